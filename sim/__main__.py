@@ -1,0 +1,39 @@
+"""Command line: python -m sim {openloop,record} SCENARIO ..."""
+from __future__ import annotations
+
+import argparse
+import sys
+
+from .records import RecordError
+from .scenario import ScenarioError, load_scenario
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m sim", description="piezo-fw reference plant and experiments")
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("openloop", help="run an open-loop experiment: CSV and PNG figures")
+    p.add_argument("scenario", help="scenario TOML file (or a name in sim/scenarios/)")
+    p.add_argument("--out", required=True, help="output folder")
+    p = sub.add_parser("record", help="write an identification record time_s,input_V,displacement_m")
+    p.add_argument("scenario")
+    p.add_argument("--out", required=True, help="output CSV file")
+    sub.add_parser("schema", help="print the scenario schema (markdown)")
+    args = parser.parse_args(argv)
+    try:
+        if args.command == "schema":
+            from .schema_doc import schema_markdown
+            print(schema_markdown(), end="")
+        elif args.command == "openloop":
+            from .openloop import run_openloop
+            run_openloop(load_scenario(args.scenario), args.out)
+        elif args.command == "record":
+            from .openloop import record
+            print(record(load_scenario(args.scenario), args.out))
+    except (ScenarioError, RecordError, ValueError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

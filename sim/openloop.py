@@ -1,0 +1,75 @@
+"""Open-loop experiments (paper section 3, Figs. 3-6 and 8): run, write CSV, draw figures."""
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+
+from .plant import Plant
+from .records import write_record
+from .scenario import Scenario
+from .signals import excitation_voltage, sample_times
+
+CSV_COLUMNS = ("time_s", "input_V", "temperature_C", "position_m", "velocity_m_per_s",
+               "contact_force_N", "measured_position_m", "measured_force_N")
+MAX_CSV_ROWS = 100_000
+
+
+def drive(plant: Plant, volts_asked) -> dict[str, np.ndarray]:
+    """Run the plant open loop through the DAC and amplifier, as a controller would."""
+    codes = plant.dac.to_code(np.asarray(volts_asked) / plant.amplifier.gain)
+    return plant.run_voltages(plant.amplifier(plant.dac.to_value(codes)))
+
+
+def cases(scenario: Scenario) -> list[tuple[str, Plant]]:
+    """(label, plant) for each open-loop run the scenario asks for."""
+    temps = scenario.openloop.temperatures_C or (None,)
+    runs = []
+    for temp in temps:
+        label = "profile" if temp is None else f"{temp:g}degC"
+        runs.append((label, Plant(scenario, constant_temperature=temp)))
+        if scenario.openloop.compare_load:
+            free = scenario.replace(load={"enabled": False})
+            runs.append((f"{label}, no load", Plant(free, constant_temperature=temp)))
+    return runs
+
+
+def run_openloop(scenario: Scenario, out_dir: str | Path, progress=print) -> dict[str, dict]:
+    """Run every case, write `<case>.csv` and the figures into `out_dir`; returns the runs."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    volts = excitation_voltage(scenario, sample_times(scenario))
+    results = {}
+    for label, plant in cases(scenario):
+        progress(f"  {scenario.run.name}: {label}, {scenario.steps} steps")
+        results[label] = drive(plant, volts)
+        _write_csv(out_dir / f"{_slug(label)}.csv", results[label], scenario)
+    from .figures import openloop_figures  # matplotlib only when drawing
+    for path in openloop_figures(scenario, results, out_dir):
+        progress(f"  wrote {path}")
+    return results
+
+
+def record(scenario: Scenario, out_file: str | Path) -> Path:
+    """Identification record `time_s,input_V,displacement_m` from the measured position."""
+    plant = Plant(scenario)
+    run = drive(plant, excitation_voltage(scenario, sample_times(scenario)))
+    comment = (f"piezo-fw plant record, scenario {scenario.run.name}: {scenario.run.description}\n"
+               f"input_V: amplifier output held over each sample; displacement_m: position sensor after its ADC")
+    return write_record(out_file, run["time"][:-1], run["volts"][:-1], run["measured_position"][:-1], comment)
+
+
+def _write_csv(path: Path, run: dict, scenario: Scenario) -> None:
+    every = max(1, -(-len(run["time"]) // MAX_CSV_ROWS))
+    keys = ("time", "volts", "temperature", "position", "velocity", "contact_force", "measured_position", "measured_force")
+    with path.open("w", newline="") as handle:
+        handle.write(f"# scenario {scenario.run.name}; every {every}. sample of Ts = {scenario.run.sample_time_s} s\n")
+        writer = csv.writer(handle, lineterminator="\n")
+        writer.writerow(CSV_COLUMNS)
+        for row in zip(*(run[k][::every] for k in keys)):
+            writer.writerow([f"{v:.9g}" for v in row])
+
+
+def _slug(label: str) -> str:
+    return "".join(c if c.isalnum() else "_" for c in label).strip("_")

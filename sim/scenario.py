@@ -1,0 +1,283 @@
+"""Scenario files (TOML): the schema, its documented defaults, and a strict loader.
+
+Every number the plant, the signal chain and the experiments use is a field below, with its
+unit and default. A scenario file either states every key, or starts with
+`extends = "defaults"` (the defaults below) or `extends = "other.toml"` (relative to the file)
+and states only what differs. Nothing is filled in silently: a missing key (without
+`extends`), an unknown or misspelled key, a wrong type or a non-physical value stops the load
+with a ScenarioError that names the file and the key.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+SCENARIO_DIR = Path(__file__).parent / "scenarios"
+
+
+class ScenarioError(ValueError):
+    """A scenario that cannot be used: names the file and the key."""
+
+
+def _f(default, unit: str, doc: str, check: str = "", choices: tuple = ()):
+    """A schema field: default value, unit, one-line doc, and a physical check."""
+    return field(default=default, metadata={"unit": unit, "doc": doc, "check": check, "choices": choices})
+
+
+# Checks: "pos" > 0, "nonneg" >= 0, "finite" (any finite), "frac" in [0, 1), "int_pos" integer >= 1.
+@dataclass(frozen=True)
+class Run:
+    name: str = _f("table2", "", "Short name used in output files.")
+    description: str = _f("Closed-loop experiment of the paper's Table 2", "", "Free text.")
+    duration_s: float = _f(75.0, "s", "Length of the run.", "pos")
+    sample_time_s: float = _f(1e-4, "s", "Controller / converter sample period.", "pos")
+    seed: int = _f(1, "", "Seed of the noise generators (same seed, same noise).", "nonneg")
+
+
+@dataclass(frozen=True)
+class Stage:
+    mass_kg: float = _f(2.17, "kg", "Moving mass m (paper Table 1).", "pos")
+    damping_Ns_per_m: float = _f(1078.0, "N s/m", "Viscous coefficient b (Table 1).", "nonneg")
+    stiffness_N_per_m: float = _f(3e5, "N/m", "Stiffness k (Table 1).", "pos")
+    disturbance_force_N: float = _f(0.0, "N", "Constant unmodelled force P in m x'' + b x' + k x = k Hx + P - Fe.", "finite")
+
+
+@dataclass(frozen=True)
+class Hysteresis:
+    reference_temperature_C: float = _f(26.0, "degC", "Temperature at which stroke and width below hold.", "finite")
+    stroke_um: float = _f(25.0, "um", "Peak-to-peak displacement of the periodic major loop 0..stroke_voltage_V.", "pos")
+    stroke_voltage_V: float = _f(100.0, "V", "Upper voltage of that major loop (lower is 0 V).", "pos")
+    loop_width_pct: float = _f(12.0, "%", "Largest vertical distance between the loop's branches, % of stroke.", "pos")
+    play_operators: int = _f(16, "", "Number of play operators; thresholds evenly spaced on [0, stroke_voltage_V/2).", "int_pos")
+    play_weight_decay: float = _f(2.5, "", "Hysteretic weights fall as exp(-decay * r_i / r_max).", "nonneg")
+    deadzone_thresholds_pct: tuple = _f((35.0, 65.0), "% of stroke", "Dead-zone thresholds of the output superposition (negative: below zero).", "finite")
+    deadzone_weights: tuple = _f((0.12, 0.12), "", "Extra slope added beyond each dead-zone threshold (makes the loop asymmetric).", "nonneg")
+
+
+@dataclass(frozen=True)
+class Thermal:
+    stroke_per_K: float = _f(0.003, "1/K", "Relative stroke change per kelvin from the reference temperature.", "finite")
+    width_per_K: float = _f(0.01, "1/K", "Relative loop-width change per kelvin.", "finite")
+    creep_per_K: float = _f(0.04, "1/K", "Relative creep-amplitude change per kelvin.", "finite")
+    expansion_um_per_K: float = _f(0.05, "um/K", "Thermal expansion of the stack: displacement drift per kelvin.", "finite")
+
+
+@dataclass(frozen=True)
+class Creep:
+    time_constants_s: tuple = _f((0.1, 1.0, 10.0, 100.0), "s", "Linear creep operator: first-order lags, one per decade.", "pos")
+    weight_per_decade: float = _f(0.015, "", "Creep per lag at the reference temperature, as a fraction of the step.", "nonneg")
+
+
+@dataclass(frozen=True)
+class Load:
+    enabled: bool = _f(True, "", "A load cell behind a gap (false: free motion, Fe = 0).")
+    gap_um: float = _f(16.0, "um", "Stage position at which contact with the load cell starts.", "finite")
+    stiffness_N_per_m: float = _f(1e5, "N/m", "Contact stiffness.", "nonneg")
+    damping_Ns_per_m: float = _f(20.0, "N s/m", "Contact damping (Kelvin-Voigt).", "nonneg")
+
+
+@dataclass(frozen=True)
+class SignalChain:
+    dac_bits: int = _f(16, "bit", "DAC resolution.", "int_pos")
+    dac_min_V: float = _f(-10.0, "V", "DAC output at code 0.", "finite")
+    dac_max_V: float = _f(10.0, "V", "DAC full scale: code 2^bits maps to this (not reached).", "finite")
+    amplifier_gain: float = _f(10.0, "V/V", "Piezo amplifier gain.", "pos")
+    amplifier_min_V: float = _f(-20.0, "V", "Amplifier output saturation, low.", "finite")
+    amplifier_max_V: float = _f(120.0, "V", "Amplifier output saturation, high.", "finite")
+    position_noise_nm: float = _f(2.0, "nm RMS", "Strain-gauge sensor noise, white, Gaussian.", "nonneg")
+    position_adc_bits: int = _f(16, "bit", "Position ADC resolution.", "int_pos")
+    position_min_um: float = _f(-10.0, "um", "Position at ADC code 0.", "finite")
+    position_max_um: float = _f(40.0, "um", "Position ADC full scale (code 2^bits, not reached).", "finite")
+    force_noise_mN: float = _f(5.0, "mN RMS", "Load-cell noise, white, Gaussian.", "nonneg")
+    force_adc_bits: int = _f(16, "bit", "Force ADC resolution.", "int_pos")
+    force_min_N: float = _f(-2.0, "N", "Force at ADC code 0.", "finite")
+    force_max_N: float = _f(8.0, "N", "Force ADC full scale (code 2^bits, not reached).", "finite")
+
+
+@dataclass(frozen=True)
+class Temperature:
+    times_s: tuple = _f((0.0, 40.0, 75.0), "s", "Breakpoints of the piecewise-linear temperature profile (held after the last).", "nonneg")
+    values_C: tuple = _f((31.0, 45.0, 41.0), "degC", "Temperature at each breakpoint.", "finite")
+
+
+@dataclass(frozen=True)
+class Excitation:
+    kind: str = _f("sine", "", "Open-loop amplifier voltage: sine, decaying_sine or step.", choices=("sine", "decaying_sine", "step"))
+    offset_V: float = _f(50.0, "V", "Centre of the sine, or voltage before the step.", "finite")
+    amplitude_V: float = _f(50.0, "V", "Sine amplitude, or step height.", "nonneg")
+    frequency_Hz: float = _f(1.0, "Hz", "Sine frequency (sines start at their minimum).", "pos")
+    decay_per_s: float = _f(0.0, "1/s", "decaying_sine: amplitude falls as exp(-decay t).", "nonneg")
+    step_time_s: float = _f(1.0, "s", "step: time of the step.", "nonneg")
+
+
+@dataclass(frozen=True)
+class Reference:
+    kind: str = _f("sine", "", "Closed-loop position reference: sine (starts at its minimum) or step.", choices=("sine", "step"))
+    offset_um: float = _f(10.0, "um", "Centre of the sine (10 um: 2 to 18 um), or level before the step.", "finite")
+    amplitude_um: float = _f(8.0, "um", "Sine amplitude, or step height.", "nonneg")
+    frequency_Hz: float = _f(1.0, "Hz", "Sine frequency.", "pos")
+    step_time_s: float = _f(0.5, "s", "step: time of the step.", "nonneg")
+
+
+@dataclass(frozen=True)
+class OpenLoop:
+    temperatures_C: tuple = _f((), "degC", "Open-loop runs at these constant temperatures (empty: one run on the profile).", "finite")
+    compare_load: bool = _f(False, "", "Also run without the load, to compare loops (paper Fig. 5).")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    run: Run = field(default_factory=Run)
+    stage: Stage = field(default_factory=Stage)
+    hysteresis: Hysteresis = field(default_factory=Hysteresis)
+    thermal: Thermal = field(default_factory=Thermal)
+    creep: Creep = field(default_factory=Creep)
+    load: Load = field(default_factory=Load)
+    signal_chain: SignalChain = field(default_factory=SignalChain)
+    temperature: Temperature = field(default_factory=Temperature)
+    excitation: Excitation = field(default_factory=Excitation)
+    reference: Reference = field(default_factory=Reference)
+    openloop: OpenLoop = field(default_factory=OpenLoop)
+
+    @property
+    def steps(self) -> int:
+        return int(round(self.run.duration_s / self.run.sample_time_s))
+
+    def replace(self, **sections: dict) -> "Scenario":
+        """A copy with some keys changed: replace(load={"enabled": False})."""
+        new = {name: dataclasses.replace(getattr(self, name), **keys) for name, keys in sections.items()}
+        merged = dataclasses.replace(self, **new)
+        _check_consistency(merged, "<replace>")
+        return merged
+
+
+SECTIONS = {f.name: f.default_factory for f in dataclasses.fields(Scenario)}
+
+
+def defaults_as_dict() -> dict[str, dict[str, Any]]:
+    return {name: dataclasses.asdict(cls()) for name, cls in SECTIONS.items()}
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Load and validate a scenario file; a bare name is looked up in sim/scenarios/."""
+    path = Path(path)
+    if not path.exists() and not path.suffix and (SCENARIO_DIR / f"{path}.toml").exists():
+        path = SCENARIO_DIR / f"{path}.toml"
+    data = _read_merged(path, seen=())
+    scenario = Scenario(**{name: _build_section(path, name, cls, data.pop(name, None)) for name, cls in SECTIONS.items()})
+    _check_consistency(scenario, path)
+    return scenario
+
+
+def _read_merged(path: Path, seen: tuple) -> dict:
+    if path in seen:
+        raise ScenarioError(f"{path}: 'extends' forms a cycle")
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise ScenarioError(f"{path}: no such scenario file") from None
+    except tomllib.TOMLDecodeError as err:
+        raise ScenarioError(f"{path}: not valid TOML: {err}") from None
+    base_name = data.pop("extends", None)
+    for key, value in data.items():
+        if key not in SECTIONS:
+            raise ScenarioError(f"{path}: unknown section or key '{key}' (known: extends, {', '.join(SECTIONS)})")
+        if not isinstance(value, dict):
+            raise ScenarioError(f"{path}: '{key}' must be a table [{key}]")
+    if base_name is None:
+        return data
+    if not isinstance(base_name, str):
+        raise ScenarioError(f"{path}: 'extends' must be a string")
+    base = defaults_as_dict() if base_name == "defaults" else _read_merged((path.parent / base_name).resolve(), seen + (path,))
+    for key, table in data.items():
+        _reject_unknown(path, key, SECTIONS[key], table)
+        base.setdefault(key, {}).update(table)
+    return base
+
+
+def _reject_unknown(path, section, cls, table):
+    known = {f.name for f in dataclasses.fields(cls)}
+    for key in table:
+        if key not in known:
+            raise ScenarioError(f"{path}: unknown key '{section}.{key}' (known: {', '.join(sorted(known))})")
+
+
+def _build_section(path, section, cls, table):
+    if table is None:
+        raise ScenarioError(f"{path}: missing section [{section}]")
+    _reject_unknown(path, section, cls, table)
+    values = {}
+    for fld in dataclasses.fields(cls):
+        key = f"{section}.{fld.name}"
+        if fld.name not in table:
+            raise ScenarioError(f"{path}: missing key '{key}' ({fld.metadata['doc']})")
+        values[fld.name] = _check_value(path, key, fld, table[fld.name])
+    return cls(**values)
+
+
+def _check_value(path, key, fld, value):
+    expected = type(fld.default)
+    unit = f" [{fld.metadata['unit']}]" if fld.metadata["unit"] else ""
+    where = f"{path}: '{key}'{unit}"
+    if expected is float and isinstance(value, int) and not isinstance(value, bool):
+        value = float(value)
+    if expected is tuple:
+        if not isinstance(value, (list, tuple)):
+            raise ScenarioError(f"{where} must be a list of numbers, got {value!r}")
+        items = []
+        for item in value:
+            if isinstance(item, bool) or not isinstance(item, (int, float)):
+                raise ScenarioError(f"{where} must be a list of numbers, got {value!r}")
+            items.append(float(item))
+        for item in items:
+            _check_number(where, fld.metadata["check"], item)
+        return tuple(items)
+    if not isinstance(value, expected) or (expected is not bool and isinstance(value, bool)):
+        raise ScenarioError(f"{where} must be of type {expected.__name__}, got {value!r}")
+    if fld.metadata["choices"] and value not in fld.metadata["choices"]:
+        raise ScenarioError(f"{where} must be one of {list(fld.metadata['choices'])}, got {value!r}")
+    if expected in (int, float):
+        _check_number(where, fld.metadata["check"], value)
+    return value
+
+
+def _check_number(where, check, value):
+    if not math.isfinite(value):
+        raise ScenarioError(f"{where} must be finite, got {value!r}")
+    if check == "pos" and not value > 0:
+        raise ScenarioError(f"{where} must be > 0, got {value!r}")
+    if check == "nonneg" and value < 0:
+        raise ScenarioError(f"{where} must be >= 0, got {value!r}")
+    if check == "int_pos" and value < 1:
+        raise ScenarioError(f"{where} must be >= 1, got {value!r}")
+
+
+def _check_consistency(s: Scenario, path) -> None:
+    """Checks that involve several keys: ranges, list lengths, limits of the converters."""
+
+    def need(ok, key, message):
+        if not ok:
+            raise ScenarioError(f"{path}: '{key}' {message}")
+
+    sc = s.signal_chain
+    for low, high in (("dac_min_V", "dac_max_V"), ("amplifier_min_V", "amplifier_max_V"),
+                      ("position_min_um", "position_max_um"), ("force_min_N", "force_max_N")):
+        need(getattr(sc, low) < getattr(sc, high), f"signal_chain.{high}",
+             f"must be above signal_chain.{low} (inverted range {getattr(sc, low)} .. {getattr(sc, high)})")
+    for bits in ("dac_bits", "position_adc_bits", "force_adc_bits"):
+        need(getattr(sc, bits) <= 24, f"signal_chain.{bits}", "must be at most 24 (codes are held in 32-bit words)")
+    need(s.run.sample_time_s <= s.run.duration_s, "run.sample_time_s", "must not exceed run.duration_s")
+    need(s.run.sample_time_s >= 1e-7, "run.sample_time_s", "must be at least 1e-7 s")
+    h = s.hysteresis
+    need(len(h.deadzone_thresholds_pct) == len(h.deadzone_weights), "hysteresis.deadzone_weights",
+         "must have one weight per entry of hysteresis.deadzone_thresholds_pct")
+    need(0 < h.loop_width_pct < 50, "hysteresis.loop_width_pct", "must be between 0 and 50 %")
+    t = s.temperature
+    need(len(t.times_s) == len(t.values_C) and len(t.times_s) >= 1, "temperature.values_C",
+         "must have one value per entry of temperature.times_s (at least one)")
+    need(all(b > a for a, b in zip(t.times_s, t.times_s[1:])), "temperature.times_s", "must be strictly increasing")
+    need(len(s.creep.time_constants_s) >= 1, "creep.time_constants_s", "must list at least one time constant")

@@ -1,0 +1,61 @@
+"""Converters and amplifier: DAC -> amplifier -> stage -> sensors -> ADCs.
+
+Codes are unsigned, offset binary: code c stands for `low + c * lsb` with
+`lsb = (high - low) / 2**bits`, so code 0 is exactly `low` and the top code is one LSB below
+`high`. Conversions round to the nearest code (ties upward) and saturate outside the range.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Converter:
+    """A uniform converter between a physical value (SI) and codes 0 .. 2**bits - 1."""
+
+    bits: int
+    low: float
+    high: float
+
+    @property
+    def lsb(self) -> float:
+        return (self.high - self.low) / 2**self.bits
+
+    @property
+    def max_code(self) -> int:
+        return 2**self.bits - 1
+
+    def to_code(self, value):
+        """Nearest code to `value`, saturated to the code range (works on arrays)."""
+        code = np.floor((np.asarray(value, dtype=float) - self.low) / self.lsb + 0.5)
+        code = np.clip(code, 0, self.max_code)
+        return code.astype(np.int64) if np.ndim(code) else int(code)
+
+    def to_value(self, code):
+        """Value that a code stands for; codes outside the range saturate."""
+        code = np.clip(np.asarray(code, dtype=np.int64), 0, self.max_code)
+        value = self.low + code * self.lsb
+        return value if np.ndim(value) else float(value)
+
+
+@dataclass(frozen=True)
+class Amplifier:
+    gain: float
+    low: float
+    high: float
+
+    def __call__(self, volts_in):
+        out = np.clip(np.asarray(volts_in, dtype=float) * self.gain, self.low, self.high)
+        return out if np.ndim(out) else float(out)
+
+
+def converters(chain):
+    """(dac, amplifier, position_adc, force_adc) from a scenario's [signal_chain], in SI units."""
+    return (
+        Converter(chain.dac_bits, chain.dac_min_V, chain.dac_max_V),
+        Amplifier(chain.amplifier_gain, chain.amplifier_min_V, chain.amplifier_max_V),
+        Converter(chain.position_adc_bits, chain.position_min_um * 1e-6, chain.position_max_um * 1e-6),
+        Converter(chain.force_adc_bits, chain.force_min_N, chain.force_max_N),
+    )

@@ -1,0 +1,83 @@
+"""Scenario files: the shipped ones load; bad ones stop with the file and the key named."""
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from sim.scenario import SCENARIO_DIR, ScenarioError, load_scenario
+from sim.schema_doc import schema_markdown
+
+ROOT = Path(__file__).resolve().parents[1]
+GOOD = """
+extends = "defaults"
+[run]
+duration_s = 1.0
+"""
+
+
+def write(tmp_path, text, name="bad.toml"):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize("name", sorted(p.stem for p in SCENARIO_DIR.glob("*.toml")))
+def test_shipped_scenarios_load(name):
+    s = load_scenario(SCENARIO_DIR / f"{name}.toml")
+    assert s.steps >= 1 and s.run.name == name
+
+
+def test_table2_defaults_are_the_issue_figures():
+    s = load_scenario("table2")
+    assert (s.reference.offset_um - s.reference.amplitude_um, s.reference.offset_um + s.reference.amplitude_um) == (2.0, 18.0)
+    assert s.reference.frequency_Hz == 1.0 and s.load.gap_um == 16.0 and s.load.stiffness_N_per_m == 1e5
+    assert s.signal_chain.position_noise_nm == 2.0 and s.signal_chain.force_noise_mN == 5.0
+    assert s.temperature.times_s == (0.0, 40.0, 75.0) and s.temperature.values_C == (31.0, 45.0, 41.0)
+    assert s.run.sample_time_s == 1e-4 and s.run.duration_s == 75.0
+    assert load_scenario("fig11").reference.frequency_Hz == 10.0
+
+
+def test_extends_overrides_only_what_it_states(tmp_path):
+    s = load_scenario(write(tmp_path, GOOD, "ok.toml"))
+    assert s.run.duration_s == 1.0 and s.stage.mass_kg == 2.17
+
+
+BAD = [
+    ("missing key", "[run]\nname='x'\n", "missing key 'run.description'"),
+    ("missing section", "\n".join(f"[{n}]" for n in ["run"]) + "\n", "missing key 'run.name'"),
+    ("unknown key", GOOD + "[stage]\nmas_kg = 2.0\n", "unknown key 'stage.mas_kg'"),
+    ("unknown section", GOOD + "[stagee]\nmass_kg = 2.0\n", "unknown section or key 'stagee'"),
+    ("wrong type", GOOD.replace("1.0", "'long'"), "'run.duration_s' [s] must be of type float"),
+    ("bool for number", GOOD + "[stage]\nmass_kg = true\n", "'stage.mass_kg' [kg] must be of type float"),
+    ("negative mass", GOOD + "[stage]\nmass_kg = -2.17\n", "'stage.mass_kg' [kg] must be > 0"),
+    ("zero sample time", GOOD.replace("duration_s = 1.0", "sample_time_s = 0.0"), "'run.sample_time_s' [s] must be > 0"),
+    ("nan", GOOD + "[stage]\nstiffness_N_per_m = nan\n", "'stage.stiffness_N_per_m' [N/m] must be finite"),
+    ("inverted range", GOOD + "[signal_chain]\ndac_min_V = 10.0\ndac_max_V = -10.0\n", "'signal_chain.dac_max_V' must be above signal_chain.dac_min_V"),
+    ("bad choice", GOOD + "[excitation]\nkind = 'square'\n", "'excitation.kind' must be one of"),
+    ("list lengths", GOOD + "[temperature]\ntimes_s = [0.0, 1.0]\nvalues_C = [20.0]\n", "'temperature.values_C' must have one value per entry"),
+    ("list of strings", GOOD + "[creep]\ntime_constants_s = ['a']\n", "'creep.time_constants_s' [s] must be a list of numbers"),
+    ("not toml", "[run\n", "not valid TOML"),
+    ("bad extends", 'extends = "nowhere.toml"\n', "no such scenario file"),
+]
+
+
+@pytest.mark.parametrize("case,text,message", BAD, ids=[c[0] for c in BAD])
+def test_bad_scenarios_are_rejected(tmp_path, case, text, message):
+    path = write(tmp_path, text)
+    with pytest.raises(ScenarioError) as err:
+        load_scenario(path)
+    assert message in str(err.value)
+    assert "nowhere.toml" in str(err.value) or str(path) in str(err.value)
+
+
+def test_cli_reports_bad_scenario_without_traceback(tmp_path):
+    path = write(tmp_path, GOOD + "[stage]\nmass_kg = -1.0\n")
+    proc = subprocess.run([sys.executable, "-m", "sim", "openloop", str(path), "--out", str(tmp_path / "o")],
+                          capture_output=True, text=True, cwd=ROOT)
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr and "stage.mass_kg" in proc.stderr and str(path) in proc.stderr
+
+
+def test_schema_doc_is_current():
+    assert (ROOT / "docs" / "scenario-schema.md").read_text() == schema_markdown()
