@@ -1,0 +1,200 @@
+/**
+ * @file pzc_fixed.h
+ * @brief Fixed-point runtime of the piezo-stage controller firmware (C99, header only).
+ *
+ * Every function is defined for EVERY input value: no signed overflow, no right shift of a
+ * negative value, no shift by the operand's width or more, no conversion of an out-of-range
+ * value to a signed type. Only fixed-width types are used in arithmetic, so the results are
+ * the same bits where `int` is 16 bits (AVR, some DSPs) as on a 64-bit host.
+ *
+ * THE rounding rule (every right shift that drops bits and rounds):
+ *     round half up:  y = floor(x / 2^n + 1/2)   (ties go toward +infinity)
+ *
+ * THE saturation rule (every narrowing):
+ *     clamp to the destination type's range:  y = min(max(x, TYPE_MIN), TYPE_MAX)
+ *
+ * A narrowing to storage (int64 intermediate -> int32/int16/uint16) first rounds with the
+ * rounding rule, then saturates with the saturation rule: one rounding, one saturation.
+ *
+ * Portable arithmetic shift: C99 leaves `x >> n` implementation-defined for negative x, so
+ * pzc_asr_s64() computes floor(x / 2^n) from shifts of non-negative values only, using
+ * floor(x / 2^n) = -floor((-x - 1) / 2^n) - 1 for x < 0 (and -x - 1 cannot overflow).
+ *
+ * Naming: pzc_<operation>_<type>, type s16/u16/s32/s64 = int16_t/uint16_t/int32_t/int64_t;
+ * shift counts are uint32_t.
+ */
+#ifndef PZC_FIXED_H
+#define PZC_FIXED_H
+
+#include <stdint.h>
+
+/* ---- saturation (the one saturation rule) ------------------------------------------------ */
+
+/** @brief Saturate to int32: min(max(x, INT32_MIN), INT32_MAX). */
+static inline int32_t pzc_sat_s32(int64_t x)
+{
+    if (x > (int64_t)INT32_MAX) { return INT32_MAX; }
+    if (x < (int64_t)INT32_MIN) { return INT32_MIN; }
+    return (int32_t)x; /* in range: the conversion is exact */
+}
+
+/** @brief Saturate to int16: min(max(x, INT16_MIN), INT16_MAX). */
+static inline int16_t pzc_sat_s16(int64_t x)
+{
+    if (x > (int64_t)INT16_MAX) { return INT16_MAX; }
+    if (x < (int64_t)INT16_MIN) { return INT16_MIN; }
+    return (int16_t)x;
+}
+
+/** @brief Saturate to uint16 (e.g. a DAC code): min(max(x, 0), UINT16_MAX). */
+static inline uint16_t pzc_sat_u16(int64_t x)
+{
+    if (x > (int64_t)UINT16_MAX) { return UINT16_MAX; }
+    if (x < 0) { return 0; }
+    return (uint16_t)x;
+}
+
+/* ---- shifts ------------------------------------------------------------------------------ */
+
+/**
+ * @brief Arithmetic shift right: floor(x / 2^n), for every n.
+ *
+ * For n >= 64 that is 0 when x >= 0 and -1 when x < 0 (|x| <= 2^63 < 2^n).
+ */
+static inline int64_t pzc_asr_s64(int64_t x, uint32_t n)
+{
+    if (n >= 64u) { return (x < 0) ? -1 : 0; }
+    if (x >= 0) { return (int64_t)((uint64_t)x >> n); }
+    /* x < 0: ~(uint64_t)x == -x - 1 in [0, 2^63 - 1], a non-negative value to shift. */
+    return -(int64_t)((~(uint64_t)x) >> n) - 1;
+}
+
+/**
+ * @brief Shift right with the rounding rule: floor(x / 2^n + 1/2), for every n.
+ *
+ * n = 0 returns x; n >= 64 returns 0 (|x / 2^n| <= 1/2 and floor(-1/2 + 1/2) = 0).
+ * Does not add 2^(n-1) before shifting (that overflows near INT64_MAX): it takes
+ * floor(x / 2^n), then adds 1 when the dropped fraction is >= 1/2, i.e. when bit n-1 of x
+ * (two's complement, so also right for negative x) is set. The +1 cannot overflow:
+ * floor(x / 2^n) <= 2^62 - 1 for n >= 1.
+ */
+static inline int64_t pzc_rshift_round_s64(int64_t x, uint32_t n)
+{
+    if (n == 0u) { return x; }
+    if (n >= 64u) { return 0; }
+    {
+        const uint64_t half_bit = ((uint64_t)x >> (n - 1u)) & UINT64_C(1);
+        return pzc_asr_s64(x, n) + (int64_t)half_bit;
+    }
+}
+
+/**
+ * @brief Round then saturate: pzc_sat_s32(pzc_rshift_round_s64(x, n)).
+ *
+ * The usual narrowing of an int64 intermediate to int32 storage.
+ */
+static inline int32_t pzc_rshift_round_sat_s32(int64_t x, uint32_t n)
+{
+    return pzc_sat_s32(pzc_rshift_round_s64(x, n));
+}
+
+/**
+ * @brief Shift left, saturated: min(max(x * 2^n, INT64_MIN), INT64_MAX), for every n.
+ *
+ * C99 makes `x << n` undefined for negative x (and on overflow), so this checks the range
+ * first and then multiplies by 2^n, which cannot overflow inside that range.
+ */
+static inline int64_t pzc_lshift_sat_s64(int64_t x, uint32_t n)
+{
+    if (x == 0 || n == 0u) { return x; }
+    if (n >= 63u) { return (x > 0) ? INT64_MAX : INT64_MIN; } /* |x * 2^n| >= 2^63 */
+    if (x > pzc_asr_s64(INT64_MAX, n)) { return INT64_MAX; }
+    if (x < pzc_asr_s64(INT64_MIN, n)) { return INT64_MIN; } /* INT64_MIN / 2^n, exact */
+    return x * (int64_t)(UINT64_C(1) << n);                  /* 2^n <= 2^62 fits int64 */
+}
+
+/* ---- saturated add / subtract ------------------------------------------------------------ */
+
+/** @brief a + b saturated to int32 (exact in int64, then the saturation rule). */
+static inline int32_t pzc_add_sat_s32(int32_t a, int32_t b)
+{
+    return pzc_sat_s32((int64_t)a + (int64_t)b);
+}
+
+/** @brief a - b saturated to int32 (exact in int64, then the saturation rule). */
+static inline int32_t pzc_sub_sat_s32(int32_t a, int32_t b)
+{
+    return pzc_sat_s32((int64_t)a - (int64_t)b);
+}
+
+/** @brief a + b saturated to int64; the overflow is detected before it can happen. */
+static inline int64_t pzc_add_sat_s64(int64_t a, int64_t b)
+{
+    if (b > 0 && a > INT64_MAX - b) { return INT64_MAX; }
+    if (b < 0 && a < INT64_MIN - b) { return INT64_MIN; }
+    return a + b;
+}
+
+/** @brief a - b saturated to int64; the overflow is detected before it can happen. */
+static inline int64_t pzc_sub_sat_s64(int64_t a, int64_t b)
+{
+    if (b < 0 && a > INT64_MAX + b) { return INT64_MAX; }
+    if (b > 0 && a < INT64_MIN + b) { return INT64_MIN; }
+    return a - b;
+}
+
+/* ---- multiply / multiply-accumulate ------------------------------------------------------ */
+
+/** @brief Exact product a * b (|a * b| <= 2^62, always fits int64). */
+static inline int64_t pzc_mul_s32_s32(int32_t a, int32_t b)
+{
+    return (int64_t)a * (int64_t)b;
+}
+
+/**
+ * @brief Q-format multiply: pzc_sat_s32(pzc_rshift_round_s64(a * b, shift)).
+ *
+ * Qa.m * Qb.k is exact in Q(a+b).(m+k); shift = m + k - r gives a Q.r result.
+ * One rounding (round half up), one saturation.
+ */
+static inline int32_t pzc_mul_q_s32(int32_t a, int32_t b, uint32_t shift)
+{
+    return pzc_rshift_round_sat_s32(pzc_mul_s32_s32(a, b), shift);
+}
+
+/**
+ * @brief Multiply-accumulate: pzc_add_sat_s64(acc, a * b).
+ *
+ * The product is exact; the accumulation saturates to int64 instead of overflowing.
+ * Narrow the final accumulator once, with pzc_rshift_round_sat_s32().
+ */
+static inline int64_t pzc_mac_s64(int64_t acc, int32_t a, int32_t b)
+{
+    return pzc_add_sat_s64(acc, pzc_mul_s32_s32(a, b));
+}
+
+/* ---- min / max / clamp ------------------------------------------------------------------- */
+
+/** @brief The smaller of a and b. */
+static inline int32_t pzc_min_s32(int32_t a, int32_t b)
+{
+    return (a < b) ? a : b;
+}
+
+/** @brief The larger of a and b. */
+static inline int32_t pzc_max_s32(int32_t a, int32_t b)
+{
+    return (a > b) ? a : b;
+}
+
+/**
+ * @brief Clamp: pzc_min_s32(pzc_max_s32(x, lo), hi).
+ *
+ * Defined for lo > hi too: the result is then hi.
+ */
+static inline int32_t pzc_clamp_s32(int32_t x, int32_t lo, int32_t hi)
+{
+    return pzc_min_s32(pzc_max_s32(x, lo), hi);
+}
+
+#endif /* PZC_FIXED_H */
