@@ -258,15 +258,20 @@ class ObserverFloat:
         self.L = np.array(d["L"], dtype=float)     # (3,)
         self.Cz = np.array(d["Cz"], dtype=float)   # (4, 3)
         self.Dz = np.array(d["Dz"], dtype=float)   # (4,)
+        # Plain-float copies: a per-sample loop runs faster on Python floats than on 3-vectors.
+        self._ad, self._bd, self._l = self.Ad.tolist(), self.Bd.tolist(), self.L.tolist()
+        self._cz, self._dz = self.Cz.tolist(), self.Dz.tolist()
         self.reset()
 
     def reset(self, s0=(0.0, 0.0, 0.0), fe0: float = 0.0) -> None:
-        self.s = np.array(s0, dtype=float)
+        self.s = [float(v) for v in s0]
         self.fe_prev = float(fe0)
 
-    def step(self, y: float, fe: float, u_prev: float) -> np.ndarray:
-        s_pred = self.Ad @ self.s + self.Bd * (u_prev - self.fe_prev)   # ZOH prediction
-        innov = y - s_pred[0]                                           # C = [1, 0, 0]
-        self.s = s_pred + self.L * innov                                # current correction
+    def step(self, y: float, fe: float, u_prev: float) -> list[float]:
+        w = u_prev - self.fe_prev
+        s_pred = [sum(a * x for a, x in zip(row, self.s)) + b * w for row, b in zip(self._ad, self._bd)]  # ZOH prediction
+        innov = y - s_pred[0]                                                  # C = [1, 0, 0]
+        self.s = [p + gain * innov for p, gain in zip(s_pred, self._l)]        # current correction
         self.fe_prev = fe
-        return self.Cz @ self.s + self.Dz * (u_prev - fe)
+        w_now = u_prev - fe
+        return [sum(c * x for c, x in zip(row, self.s)) + dz * w_now for row, dz in zip(self._cz, self._dz)]

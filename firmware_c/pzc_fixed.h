@@ -197,4 +197,33 @@ static inline int32_t pzc_clamp_s32(int32_t x, int32_t lo, int32_t hi)
     return pzc_min_s32(pzc_max_s32(x, lo), hi);
 }
 
+/* ---- modular accumulation (for sums proven not to overflow) -------------------------------- */
+
+/**
+ * @brief The int64 value whose two's complement bits are v: v for v <= INT64_MAX, else v - 2^64.
+ *
+ * Converting such a v to int64_t directly is implementation-defined in C99; this is not, and
+ * compilers reduce it to a plain move.
+ */
+static inline int64_t pzc_u64_to_s64(uint64_t v)
+{
+    if (v <= (uint64_t)INT64_MAX) { return (int64_t)v; }
+    return -(int64_t)(~v) - 1;
+}
+
+/**
+ * @brief One rounded product term in offset form: floor((a*b) / 2^n + 1/2) + 2^(62-n), n in 0..62.
+ *
+ * The product is moved up by 2^62 (plus the rounding half) in unsigned arithmetic, where it
+ * lands in [0, 2^64) without wrapping, so the shift is exact. A product sum adds such terms
+ * modulo 2^64 and subtracts the offsets once; the generated code uses it only where the
+ * design proves the true sum fits int64, and then the result is exact.
+ */
+static inline uint64_t pzc_term_u64(int32_t a, int32_t b, uint32_t n)
+{
+    const uint64_t two62 = (uint64_t)0x4000000000000000u;
+    const uint64_t half = (n > 0u) ? ((uint64_t)two62 >> (63u - n)) : 0u; /* 2^(n-1) */
+    return ((uint64_t)pzc_mul_s32_s32(a, b) + (two62 + half)) >> n;
+}
+
 #endif /* PZC_FIXED_H */

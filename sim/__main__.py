@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 
 from .records import RecordError
@@ -17,6 +18,12 @@ def main(argv=None) -> int:
     p = sub.add_parser("record", help="write an identification record time_s,input_V,displacement_m")
     p.add_argument("scenario")
     p.add_argument("--out", required=True, help="output CSV file")
+    p = sub.add_parser("run", help="closed loop: a controller from a design against the plant")
+    p.add_argument("--design", required=True, help="design JSON (python -m design SPEC -o FILE)")
+    p.add_argument("--scenario", required=True, help="scenario TOML file (or a name in sim/scenarios/)")
+    p.add_argument("--controller", required=True, help="smc-float or pid-float")
+    p.add_argument("--out", required=True, help="output folder: metrics.json and figures")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
     sub.add_parser("schema", help="print the scenario schema (markdown)")
     args = parser.parse_args(argv)
     try:
@@ -26,6 +33,10 @@ def main(argv=None) -> int:
         elif args.command == "openloop":
             from .openloop import run_openloop
             run_openloop(load_scenario(args.scenario), args.out)
+        elif args.command == "run":
+            from .run import run_command
+            metrics = run_command(args.design, args.scenario, args.controller, args.out, progress=not args.quiet)
+            print(json.dumps(metrics, indent=2))
         elif args.command == "record":
             from .openloop import record
             print(record(load_scenario(args.scenario), args.out))

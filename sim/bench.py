@@ -74,8 +74,75 @@ def main(argv=None) -> int:
     result = bench_plant()
     (out / "plant.json").write_text(json.dumps(result, indent=2) + "\n")
     print(json.dumps(result, indent=2))
+    firmware = bench_firmware()
+    (out / "firmware.json").write_text(json.dumps(firmware, indent=2) + "\n")
+    print(json.dumps(firmware["default_design"], indent=2))
     return 0
 
 
 if __name__ == "__main__":
     raise SystemExit(main())
+
+
+def _callgrind_per_step(binary, args, function: str, steps: int, workdir) -> float:
+    """Instructions per call of `function`, counted by callgrind over `steps` steps."""
+    import subprocess
+
+    out = Path(workdir) / f"cg.{function}.{args[0]}.{args[1]}.out"
+    subprocess.run(["valgrind", "--tool=callgrind", f"--toggle-collect={function}", f"--callgrind-out-file={out}",
+                    str(binary), *args, str(steps)], check=True, capture_output=True)
+    for line in out.read_text().splitlines():
+        if line.startswith("totals:") or line.startswith("summary:"):
+            return int(line.split()[1]) / steps
+    raise RuntimeError(f"no totals in {out}")
+
+
+def _text_bytes(obj) -> int:
+    import subprocess
+
+    lines = subprocess.run(["size", str(obj)], check=True, capture_output=True, text=True).stdout.splitlines()
+    return int(lines[1].split()[0])
+
+
+def bench_firmware(play_counts=(5, 10, 20, 50, 100), steps: int = 2000, log=print) -> dict:
+    """Callgrind instructions per step, fixed and double flavours, against the play count."""
+    import subprocess
+    import tempfile
+
+    from codegen.generate import generate
+    from design.pipeline import build_design, identify_plant_record
+    from design.spec import load_spec
+
+    root = Path(__file__).resolve().parents[1]
+    flags = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Wconversion", "-Wsign-conversion", "-Werror", "-O2"]
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for n_play in play_counts:
+            spec = load_spec("default").replace(hysteresis_model={"play_operators": n_play})
+            design = build_design(spec, identify_plant_record(spec))
+            gen = Path(tmp) / f"gen{n_play}"
+            generate(design, gen)
+            exe = gen / "pzc_bench"
+            inc = [f"-I{root / 'firmware_c'}", f"-I{gen}"]
+            subprocess.run(["gcc", *flags, *inc, "-o", str(exe), str(root / "firmware_c/runner/pzc_bench.c"),
+                            str(gen / "pzc_controller.c"), str(gen / "pzc_controller_f64.c")], check=True)
+            obj = gen / "pzc_controller.o"
+            subprocess.run(["gcc", *flags, *inc, "-c", "-o", str(obj), str(gen / "pzc_controller.c")], check=True)
+            sizes = subprocess.run([str(exe), "smc", "fixed", "1"], check=True, capture_output=True, text=True).stdout.split()
+            row = {
+                "play_operators": n_play,
+                "smc_fixed_instr_per_step": _callgrind_per_step(exe, ["smc", "fixed"], "pzc_smc_step", steps, tmp),
+                "smc_double_instr_per_step": _callgrind_per_step(exe, ["smc", "double"], "pzc_f64_smc_step", steps, tmp),
+                "pid_fixed_instr_per_step": _callgrind_per_step(exe, ["pid", "fixed"], "pzc_pid_step", steps, tmp),
+                "smc_state_bytes_fixed": int(sizes[1]), "smc_state_bytes_double": int(sizes[2]),
+                "text_bytes_fixed_both_laws": _text_bytes(obj),
+            }
+            log(f"  firmware, {n_play} plays: {row['smc_fixed_instr_per_step']:.0f} instr/step (fixed), "
+                f"{row['smc_double_instr_per_step']:.0f} (double)")
+            rows.append(row)
+    plays = np.array([r["play_operators"] for r in rows], dtype=float)
+    slope = {key: float(np.polyfit(plays, [r[key] for r in rows], 1)[0])
+             for key in ("smc_fixed_instr_per_step", "smc_double_instr_per_step")}
+    default = next(r for r in rows if r["play_operators"] == 10)
+    return {"compiler": "gcc -O2", "steps_counted": steps, "rows": rows, "slope_instr_per_play_operator": slope,
+            "default_design": default, "target_instr_per_step": 400}

@@ -63,3 +63,39 @@ def _save(fig, path: Path) -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def closed_loop_figures(scenario, run: dict, metrics: dict, label: str, out_dir: Path) -> list[Path]:
+    """Tracking (Figs. 10a/10b, 11), error, temperature (Fig. 8) and contact force (Fig. 9)."""
+    t = run["time"]
+    err = (run["position"] - run["xd"]) * UM
+    fig, axes = plt.subplots(4, 1, figsize=(9, 9), sharex=True)
+    axes[0].plot(t, run["xd"] * UM, lw=0.8, label="reference")
+    axes[0].plot(t, run["position"] * UM, lw=0.6, label="position")
+    axes[0].legend(loc="upper right", fontsize=8)
+    axes[1].plot(t, err, lw=0.5, color="C3")
+    axes[2].plot(t, run["temperature"], lw=0.8, color="C2")
+    axes[3].plot(t, run["contact_force"], lw=0.5, color="C4")
+    for ax, name in zip(axes, ("position (um)", "error (um)", "temperature (degC)", "contact force (N)")):
+        ax.set_ylabel(name)
+        ax.grid(alpha=0.3)
+    axes[0].set_title(f"{scenario.run.name}, {label}: e_max {metrics['e_max_um']:.3f} um, RMS {metrics['rms_um']:.3f} um")
+    axes[-1].set_xlabel("time (s)")
+    paths = [_save(fig, out_dir / "tracking.png")]
+    # A close-up of two reference periods at the hottest point of the run.
+    hot = t[int(np.argmax(run["temperature"]))]
+    period = 1.0 / scenario.reference.frequency_Hz
+    window = (t >= max(0.0, hot - period)) & (t <= hot + period)
+    fig, axes = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True)
+    axes[0].plot(t[window], run["xd"][window] * UM, lw=0.9, label="reference")
+    axes[0].plot(t[window], run["position"][window] * UM, lw=0.7, label="position")
+    axes[0].legend(fontsize=8)
+    axes[1].plot(t[window], err[window], lw=0.6, color="C3")
+    axes[0].set_ylabel("position (um)")
+    axes[1].set_ylabel("error (um)")
+    axes[1].set_xlabel("time (s)")
+    axes[0].set_title(f"{label} at {np.max(run['temperature']):.1f} degC")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    paths.append(_save(fig, out_dir / "tracking_zoom.png"))
+    return paths

@@ -51,13 +51,17 @@ def run_openloop(scenario: Scenario, out_dir: str | Path, progress=print) -> dic
     return results
 
 
+def record_arrays(scenario: Scenario):
+    """(time, amplifier voltage, measured position) of an open-loop run from rest."""
+    run = drive(Plant(scenario), excitation_voltage(scenario, sample_times(scenario)))
+    return run["time"][:-1], run["volts"][:-1], run["measured_position"][:-1]
+
+
 def record(scenario: Scenario, out_file: str | Path) -> Path:
     """Identification record `time_s,input_V,displacement_m` from the measured position."""
-    plant = Plant(scenario)
-    run = drive(plant, excitation_voltage(scenario, sample_times(scenario)))
     comment = (f"piezo-fw plant record, scenario {scenario.run.name}: {scenario.run.description}\n"
                f"input_V: amplifier output held over each sample; displacement_m: position sensor after its ADC")
-    return write_record(out_file, run["time"][:-1], run["volts"][:-1], run["measured_position"][:-1], comment)
+    return write_record(out_file, *record_arrays(scenario), comment)
 
 
 def _write_csv(path: Path, run: dict, scenario: Scenario) -> None:

@@ -310,6 +310,11 @@ class Plant:
         prm[[P_CREEP_W, P_CREEP_PER_K, P_TREF]] = cr.weight_per_decade, th.creep_per_K, scenario.hysteresis.reference_temperature_C
         prm[[P_EXPANSION, P_H]] = th.expansion_um_per_K * 1e-6, scenario.run.sample_time_s
         self.params = prm
+        self._load, self._gap = ld.enabled, ld.gap_um * 1e-6
+        self._kc, self._bc = ld.stiffness_N_per_m, ld.damping_Ns_per_m
+        run_times = np.arange(scenario.steps + 1) * scenario.run.sample_time_s
+        self._temps = (np.full(len(run_times), float(constant_temperature)) if constant_temperature is not None
+                       else temperature_profile(scenario, run_times)).tolist()
         self.tau = np.array(cr.time_constants_s, dtype=float)
         h = self.hysteresis
         self._tables = (h.thresholds, h.shape, h.dz_thresholds, h.dz_weights, self.tau, h.t_grid, h.a_table, h.b_table)
@@ -347,31 +352,39 @@ class Plant:
 
     @property
     def contact_force(self) -> float:
-        return float(_contact_force(self.params, self.state[0], self.state[1]))
+        x, v = float(self.state[0]), float(self.state[1])
+        if self._load and x > self._gap:  # same law as _contact_force, on Python floats (per-sample path)
+            return self._kc * (x - self._gap) + self._bc * v
+        return 0.0
 
     def temperature(self, time: float) -> float:
         if self.constant_temperature is not None:
             return float(self.constant_temperature)
         return float(temperature_profile(self.scenario, time))
 
+    def temperature_now(self) -> float:
+        """Temperature at the current sample instant (tabulated for the scenario's run)."""
+        return self._temps[self.k] if self.k < len(self._temps) else self.temperature(self.time)
+
     # -- one sample
     def measure(self) -> tuple[int, int]:
         """(position code, force code) sampled now, with sensor noise."""
         i = min(self.k, len(self._position_noise) - 1)
-        pos = self.position_adc.to_code(self.position + self._position_noise[i])
-        force = self.force_adc.to_code(self.contact_force + self._force_noise[i])
+        pos = self.position_adc.code_of(float(self.state[0]) + self._position_noise[i])
+        force = self.force_adc.code_of(self.contact_force + self._force_noise[i])
         return pos, force
 
     def apply(self, dac_code: int) -> float:
         """Hold `dac_code` for one sample; returns the amplifier voltage applied."""
-        volts = self.amplifier(self.dac.to_value(dac_code))
+        code = min(max(int(dac_code), 0), self.dac.max_code)
+        volts = self.amplifier.volts(self.dac.low + code * self.dac.lsb)
         self.apply_voltage(volts)
         return volts
 
     def apply_voltage(self, volts: float) -> float:
         """Hold an amplifier output voltage for one sample (bypasses the DAC); returns Hx."""
         hx = _step(self.state, self.play_z, self.creep_z, self.params, *self._tables, self._cw,
-                   float(volts), self.temperature(self.time))
+                   float(volts), self.temperature_now())
         self.k += 1
         return hx
 

@@ -10,11 +10,11 @@ with a ScenarioError that names the file and the key.
 from __future__ import annotations
 
 import dataclasses
-import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+from .toml_schema import load_sections, param as _f, replace_sections, sections_of
 
 SCENARIO_DIR = Path(__file__).parent / "scenarios"
 
@@ -23,12 +23,7 @@ class ScenarioError(ValueError):
     """A scenario that cannot be used: names the file and the key."""
 
 
-def _f(default, unit: str, doc: str, check: str = "", choices: tuple = ()):
-    """A schema field: default value, unit, one-line doc, and a physical check."""
-    return field(default=default, metadata={"unit": unit, "doc": doc, "check": check, "choices": choices})
-
-
-# Checks: "pos" > 0, "nonneg" >= 0, "finite" (any finite), "frac" in [0, 1), "int_pos" integer >= 1.
+# Checks: "pos" > 0, "nonneg" >= 0, "finite" (any finite), "int_pos" integer >= 1.
 @dataclass(frozen=True)
 class Run:
     name: str = _f("table2", "", "Short name used in output files.")
@@ -121,6 +116,7 @@ class Reference:
     amplitude_um: float = _f(8.0, "um", "Sine amplitude, or step height.", "nonneg")
     frequency_Hz: float = _f(1.0, "Hz", "Sine frequency.", "pos")
     step_time_s: float = _f(0.5, "s", "step: time of the step.", "nonneg")
+    step_duration_s: float = _f(1e9, "s", "step: how long the step lasts before the reference returns to offset_um.", "pos")
 
 
 @dataclass(frozen=True)
@@ -149,13 +145,12 @@ class Scenario:
 
     def replace(self, **sections: dict) -> "Scenario":
         """A copy with some keys changed: replace(load={"enabled": False})."""
-        new = {name: dataclasses.replace(getattr(self, name), **keys) for name, keys in sections.items()}
-        merged = dataclasses.replace(self, **new)
+        merged = replace_sections(self, **sections)
         _check_consistency(merged, "<replace>")
         return merged
 
 
-SECTIONS = {f.name: f.default_factory for f in dataclasses.fields(Scenario)}
+SECTIONS = sections_of(Scenario)
 
 
 def defaults_as_dict() -> dict[str, dict[str, Any]]:
@@ -167,93 +162,9 @@ def load_scenario(path: str | Path) -> Scenario:
     path = Path(path)
     if not path.exists() and not path.suffix and (SCENARIO_DIR / f"{path}.toml").exists():
         path = SCENARIO_DIR / f"{path}.toml"
-    data = _read_merged(path, seen=())
-    scenario = Scenario(**{name: _build_section(path, name, cls, data.pop(name, None)) for name, cls in SECTIONS.items()})
+    scenario = load_sections(path, Scenario, ScenarioError, "scenario")
     _check_consistency(scenario, path)
     return scenario
-
-
-def _read_merged(path: Path, seen: tuple) -> dict:
-    if path in seen:
-        raise ScenarioError(f"{path}: 'extends' forms a cycle")
-    try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise ScenarioError(f"{path}: no such scenario file") from None
-    except tomllib.TOMLDecodeError as err:
-        raise ScenarioError(f"{path}: not valid TOML: {err}") from None
-    base_name = data.pop("extends", None)
-    for key, value in data.items():
-        if key not in SECTIONS:
-            raise ScenarioError(f"{path}: unknown section or key '{key}' (known: extends, {', '.join(SECTIONS)})")
-        if not isinstance(value, dict):
-            raise ScenarioError(f"{path}: '{key}' must be a table [{key}]")
-    if base_name is None:
-        return data
-    if not isinstance(base_name, str):
-        raise ScenarioError(f"{path}: 'extends' must be a string")
-    base = defaults_as_dict() if base_name == "defaults" else _read_merged((path.parent / base_name).resolve(), seen + (path,))
-    for key, table in data.items():
-        _reject_unknown(path, key, SECTIONS[key], table)
-        base.setdefault(key, {}).update(table)
-    return base
-
-
-def _reject_unknown(path, section, cls, table):
-    known = {f.name for f in dataclasses.fields(cls)}
-    for key in table:
-        if key not in known:
-            raise ScenarioError(f"{path}: unknown key '{section}.{key}' (known: {', '.join(sorted(known))})")
-
-
-def _build_section(path, section, cls, table):
-    if table is None:
-        raise ScenarioError(f"{path}: missing section [{section}]")
-    _reject_unknown(path, section, cls, table)
-    values = {}
-    for fld in dataclasses.fields(cls):
-        key = f"{section}.{fld.name}"
-        if fld.name not in table:
-            raise ScenarioError(f"{path}: missing key '{key}' ({fld.metadata['doc']})")
-        values[fld.name] = _check_value(path, key, fld, table[fld.name])
-    return cls(**values)
-
-
-def _check_value(path, key, fld, value):
-    expected = type(fld.default)
-    unit = f" [{fld.metadata['unit']}]" if fld.metadata["unit"] else ""
-    where = f"{path}: '{key}'{unit}"
-    if expected is float and isinstance(value, int) and not isinstance(value, bool):
-        value = float(value)
-    if expected is tuple:
-        if not isinstance(value, (list, tuple)):
-            raise ScenarioError(f"{where} must be a list of numbers, got {value!r}")
-        items = []
-        for item in value:
-            if isinstance(item, bool) or not isinstance(item, (int, float)):
-                raise ScenarioError(f"{where} must be a list of numbers, got {value!r}")
-            items.append(float(item))
-        for item in items:
-            _check_number(where, fld.metadata["check"], item)
-        return tuple(items)
-    if not isinstance(value, expected) or (expected is not bool and isinstance(value, bool)):
-        raise ScenarioError(f"{where} must be of type {expected.__name__}, got {value!r}")
-    if fld.metadata["choices"] and value not in fld.metadata["choices"]:
-        raise ScenarioError(f"{where} must be one of {list(fld.metadata['choices'])}, got {value!r}")
-    if expected in (int, float):
-        _check_number(where, fld.metadata["check"], value)
-    return value
-
-
-def _check_number(where, check, value):
-    if not math.isfinite(value):
-        raise ScenarioError(f"{where} must be finite, got {value!r}")
-    if check == "pos" and not value > 0:
-        raise ScenarioError(f"{where} must be > 0, got {value!r}")
-    if check == "nonneg" and value < 0:
-        raise ScenarioError(f"{where} must be >= 0, got {value!r}")
-    if check == "int_pos" and value < 1:
-        raise ScenarioError(f"{where} must be >= 1, got {value!r}")
 
 
 def _check_consistency(s: Scenario, path) -> None:

@@ -6,6 +6,7 @@ Codes are unsigned, offset binary: code c stands for `low + c * lsb` with
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -33,6 +34,11 @@ class Converter:
         code = np.clip(code, 0, self.max_code)
         return code.astype(np.int64) if np.ndim(code) else int(code)
 
+    def code_of(self, value: float) -> int:
+        """Scalar `to_code` without numpy, for the per-sample loop."""
+        code = math.floor((value - self.low) / self.lsb + 0.5)
+        return 0 if code < 0 else self.max_code if code > self.max_code else code
+
     def to_value(self, code):
         """Value that a code stands for; codes outside the range saturate."""
         code = np.clip(np.asarray(code, dtype=np.int64), 0, self.max_code)
@@ -45,6 +51,10 @@ class Amplifier:
     gain: float
     low: float
     high: float
+
+    def volts(self, volts_in: float) -> float:
+        """Scalar output voltage, without numpy."""
+        return min(max(volts_in * self.gain, self.low), self.high)
 
     def __call__(self, volts_in):
         out = np.clip(np.asarray(volts_in, dtype=float) * self.gain, self.low, self.high)

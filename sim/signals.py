@@ -30,7 +30,8 @@ def reference(scenario: Scenario, time) -> tuple[np.ndarray, np.ndarray, np.ndar
     time = np.asarray(time, dtype=float)
     offset, amp = r.offset_um * 1e-6, r.amplitude_um * 1e-6
     if r.kind == "step":
-        pos = np.where(time >= r.step_time_s, offset + amp, offset)
+        on = (time >= r.step_time_s) & (time < r.step_time_s + r.step_duration_s)
+        pos = np.where(on, offset + amp, offset)
         return pos, np.zeros_like(time), np.zeros_like(time)
     w = 2 * np.pi * r.frequency_Hz
     c, s = np.cos(w * time), np.sin(w * time)

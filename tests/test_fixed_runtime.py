@@ -436,3 +436,30 @@ def test_header_compiles_warning_free_with_16_bit_int(target, tmp_path):
     if "unknown target" in res.stderr or "unable to create target" in res.stderr:
         pytest.skip(f"this clang has no {target[0]} backend")
     assert res.returncode == 0, res.stderr
+
+
+def test_modular_term_and_u64_conversion_against_the_model(tmp_path):
+    """pzc_term_u64 and pzc_u64_to_s64, through a small driver, against unbounded ints."""
+    import ctypes
+    import random
+    import subprocess
+
+    src = tmp_path / "t.c"
+    src.write_text('#include "pzc_fixed.h"\n'
+                   "uint64_t t_term(int32_t a, int32_t b, uint32_t n) { return pzc_term_u64(a, b, n); }\n"
+                   "int64_t t_conv(uint64_t v) { return pzc_u64_to_s64(v); }\n")
+    lib = tmp_path / "t.so"
+    subprocess.run(["gcc", "-std=c99", "-pedantic", "-Wall", "-Wextra", "-Wconversion", "-Wsign-conversion", "-Werror",
+                    "-O2", "-fPIC", "-shared", f"-I{HEADER.parent}", "-o", str(lib), str(src)], check=True)
+    c = ctypes.CDLL(str(lib))
+    c.t_term.argtypes, c.t_term.restype = [ctypes.c_int32, ctypes.c_int32, ctypes.c_uint32], ctypes.c_uint64
+    c.t_conv.argtypes, c.t_conv.restype = [ctypes.c_uint64], ctypes.c_int64
+    rng = random.Random(5)
+    extremes = [-2**31, -2**31 + 1, -1, 0, 1, 2**31 - 1]
+    cases = [(a, b, n) for a in extremes for b in extremes for n in (0, 1, 2, 30, 31, 61, 62)]
+    cases += [(rng.randint(-2**31, 2**31 - 1), rng.randint(-2**31, 2**31 - 1), rng.randint(0, 62)) for _ in range(20000)]
+    for a, b, n in cases:
+        rounded = (2 * a * b + (1 << n)) // (1 << (n + 1)) if n > 0 else a * b  # floor(ab / 2^n + 1/2)
+        assert c.t_term(a, b, n) == rounded + (1 << (62 - n)), (a, b, n)
+    for v in [0, 1, 2**63 - 1, 2**63, 2**64 - 1] + [rng.randrange(2**64) for _ in range(1000)]:
+        assert c.t_conv(v) == (v if v < 2**63 else v - 2**64)

@@ -34,3 +34,11 @@ def test_amplifier_saturates():
     assert amp(-3.0) == -20.0
     assert amp(13.0) == 120.0
     assert np.array_equal(amp(np.array([-10.0, 0.0, 10.0])), [-20.0, 0.0, 100.0])
+
+
+def test_scalar_paths_equal_array_paths():
+    conv = Converter(16, -10e-6, 40e-6)
+    values = np.linspace(-12e-6, 42e-6, 5001)
+    assert [conv.code_of(v) for v in values] == list(conv.to_code(values))
+    amp = Amplifier(10.0, -20.0, 120.0)
+    assert [amp.volts(v) for v in (-3.0, 0.5, 13.0)] == list(amp(np.array([-3.0, 0.5, 13.0])))

@@ -1,0 +1,392 @@
+"""Fixed-point design: Q formats from range analysis, integer coefficients, error bound.
+
+The integer step that the firmware and the bit-true model compute is specified in
+docs/fixed-point.md; this module chooses its numbers. Notation: a signal of class c is stored
+as an integer q with value q * 2^-f_c (format Q(W-1-f_c).f_c in a W-bit word).
+
+The one primitive is the product sum ("dot"):
+
+    out = sat_W( bias + sum_i shift_round(c_i * s_i, sh_i) )       [then an optional clamp]
+
+c_i is a W-bit coefficient with its own format f_i (as many fractional bits as fit), s_i a
+W-bit signal, the product exact in 64 bits, sh_i = f_i + f_s - f_out. shift_round rounds half
+up (sh > 0) or shifts left with saturation (sh < 0); the sum saturates in 64 bits; sat_W
+clamps to the W-bit range. Every narrowing therefore has one rounding rule and one saturation
+rule, and each term errs by at most half an output LSB.
+
+Range analysis (worst case): converter and reference ranges are intervals; the observer's
+states are bounded by the l1 norms of its impulse responses (it is linear and stable); every
+dot's output interval follows from its terms' intervals; S and the PID integral are clamped to
+declared ranges. Each class's format is chosen for its largest worst-case magnitude times
+`range_margin`. Ranges seen in a float simulation are recorded beside them and must lie inside.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+class FixedPointError(ValueError):
+    """A design whose numbers cannot be represented: names the signal or coefficient."""
+
+
+MAX_SHIFT = 62
+
+
+def word_limits(word_bits: int) -> tuple[int, int]:
+    return -(1 << (word_bits - 1)), (1 << (word_bits - 1)) - 1
+
+
+def format_for(bound: float, word_bits: int, margin: float, name: str) -> int:
+    """Fractional bits f so that +-bound*margin fits in a W-bit word: 2^(W-1-f) >= bound*margin."""
+    if not math.isfinite(bound) or bound < 0:
+        raise FixedPointError(f"{name}: range {bound!r} is not a finite magnitude")
+    bound = max(bound * margin, 1e-300)
+    f = (word_bits - 1) - math.ceil(math.log2(bound))
+    if not -MAX_SHIFT < f < MAX_SHIFT:
+        raise FixedPointError(f"{name}: range +-{bound:.3g} needs {f} fractional bits, outside +-{MAX_SHIFT}")
+    return f
+
+
+def quantise(value: float, f: int, word_bits: int, name: str) -> int:
+    lo, hi = word_limits(word_bits)
+    q = math.floor(value * 2.0**f + 0.5)
+    if not lo <= q <= hi:
+        raise FixedPointError(f"{name}: {value:.6g} at 2^-{f} is {q}, outside the {word_bits}-bit word")
+    return q
+
+
+class FixedDesigner:
+    """Builds the formats and the dots, keeping track of worst-case intervals."""
+
+    def __init__(self, word_bits: int, margin: float):
+        self.word_bits, self.margin = word_bits, margin
+        self.formats: dict[str, int] = {}
+        self.bounds: dict[str, float] = {}
+        self.dots: dict[str, dict] = {}
+        self.signal_class: dict[str, str] = {}
+        self.intervals: dict[str, tuple[float, float]] = {}
+
+    # -- classes and signals
+    def add_class(self, name: str, bound: float, frac_bits: int | None = None) -> None:
+        self.bounds[name] = bound
+        self.formats[name] = format_for(bound, self.word_bits, self.margin, f"class {name}") if frac_bits is None else frac_bits
+
+    def signal(self, name: str, klass: str, interval: tuple[float, float]) -> None:
+        self.signal_class[name] = klass
+        self.intervals[name] = (float(interval[0]), float(interval[1]))
+
+    def f(self, signal: str) -> int:
+        return self.formats[self.signal_class[signal]]
+
+    # -- the primitive
+    def coefficient(self, value: float, f_signal: int, f_out: int, name: str) -> tuple[int, int, int]:
+        """(integer, fractional bits, shift) of one coefficient: as precise as the word allows."""
+        lo, hi = word_limits(self.word_bits)
+        f_c = math.floor(math.log2(hi / abs(value)))
+        f_c = min(f_c, MAX_SHIFT + f_out - f_signal)  # the product's shift must stay within 62
+        q = math.floor(value * 2.0**f_c + 0.5)
+        while not lo <= q <= hi:  # rounding up to 2^(W-1): one bit less
+            f_c -= 1
+            q = math.floor(value * 2.0**f_c + 0.5)
+        shift = f_c + f_signal - f_out
+        if q == 0 or abs(shift) > MAX_SHIFT:
+            raise FixedPointError(f"{name}: coefficient {value:.6g} cannot be represented with shift {shift}")
+        if abs(q / 2.0**f_c - value) > 1e-6 * abs(value):
+            raise FixedPointError(f"{name}: coefficient {value:.6g} is represented to only "
+                                  f"{abs(q / 2.0**f_c - value) / abs(value):.2g} relative")
+        return q, f_c, shift
+
+    def dot(self, name: str, out: str, terms: list[tuple[float, str]], bias: float = 0.0,
+            clamp: tuple[float, float] | None = None) -> None:
+        """Record a dot into the (already classed) signal `out`; checks that its interval fits."""
+        f_out = self.f(out)
+        rows, lo, hi = [], bias, bias
+        for value, signal in terms:
+            if value == 0.0:
+                continue  # an exact zero contributes nothing: dropped
+            q, f_c, shift = self.coefficient(value, self.f(signal), f_out, f"{name}: {signal}")
+            rows.append({"signal": signal, "coef": q, "coef_frac_bits": f_c, "shift": shift, "value": value})
+            s_lo, s_hi = self.intervals[signal]
+            lo += min(value * s_lo, value * s_hi)
+            hi += max(value * s_lo, value * s_hi)
+        if clamp is not None:
+            lo, hi = max(lo, clamp[0]), min(hi, clamp[1])
+        bound = self.bounds[self.signal_class[out]] * (1 if self.signal_class[out] == "code" else self.margin)
+        if max(abs(lo), abs(hi)) > bound * (1 + 1e-12) and clamp is None:
+            raise FixedPointError(f"{name}: worst-case range [{lo:.4g}, {hi:.4g}] of {out} exceeds its class "
+                                  f"{self.signal_class[out]} (+-{bound:.4g})")
+        word = 32 if self.signal_class[out] == "code" else self.word_bits
+        entry = {"out": out, "out_frac_bits": f_out, "out_word_bits": word,
+                 "bias": int(math.floor(bias * 2.0**f_out + 0.5)), "bias_value": bias, "terms": rows, "interval": [lo, hi]}
+        if clamp is not None:
+            entry["clamp"] = [self.q(out, clamp[0]), self.q(out, clamp[1])]
+            entry["clamp_value"] = [float(clamp[0]), float(clamp[1])]
+        self.dots[name] = entry
+        if out not in self.intervals or clamp is not None:
+            self.intervals[out] = (lo, hi)
+
+    def q(self, signal: str, value: float) -> int:
+        word = 32 if self.signal_class[signal] == "code" else self.word_bits
+        return quantise(value, self.f(signal), word, signal)
+
+
+def observer_bounds(obs: dict, y_bound: float, w_bound: float, init_bound: np.ndarray, steps: int = 20000) -> np.ndarray:
+    """Worst-case |x^|, |v^|, |d^| from |y| <= y_bound, |w| <= w_bound and the initial state.
+
+    s(k) = A_e s(k-1) + (I - L C) Bd w(k-1) + L y(k): sup |s_j| <= sum_t |(A_e^t L)_j| y_bound
+    + sum_t |(A_e^t (I - L C) Bd)_j| w_bound + max_t |A_e^t| init_bound (the l1 norms).
+    """
+    ad, bd, L = np.array(obs["Ad"]), np.array(obs["Bd"]), np.array(obs["L"])
+    c = np.array([1.0, 0.0, 0.0])
+    a_e = (np.eye(3) - np.outer(L, c)) @ ad
+    b_w = (np.eye(3) - np.outer(L, c)) @ bd
+    h_y, h_w = L.copy(), b_w.copy()
+    power = np.eye(3)
+    l1_y, l1_w = np.zeros(3), np.zeros(3)
+    init = np.abs(init_bound).astype(float)
+    for _ in range(steps):
+        l1_y += np.abs(h_y)
+        l1_w += np.abs(h_w)
+        init = np.maximum(init, np.abs(power) @ np.abs(init_bound))
+        h_y, h_w, power = a_e @ h_y, a_e @ h_w, a_e @ power
+    if np.max(np.abs(power)) > 1e-9:
+        raise FixedPointError("observer impulse response has not decayed: is the observer stable?")
+    return l1_y * y_bound + l1_w * w_bound + init
+
+
+def design_fixed_point(design: dict, spec_fixed, simulated: dict[str, float] | None = None) -> dict:
+    """The `fixed_point` section of design.json for both laws."""
+    W, margin = spec_fixed.word_bits, spec_fixed.range_margin
+    st, imp, g, obs = design["stage"], design["impedance"], design["smc"], design["observer"]
+    conv, rng, comp, pid = design["converters"], design["ranges"], design["compensator"], design["pid"]
+    m, b, k, ts = st["m"], st["b"], st["k"], design["sample_time_s"]
+    mb, bb, kb = imp["mb"], imp["bb"], imp["kb"]
+    pos_adc, force_adc, dac = conv["position_adc"], conv["force_adc"], conv["dac"]
+    pos_lsb = (pos_adc["max"] - pos_adc["min"]) / 2 ** pos_adc["bits"]
+    force_lsb = (force_adc["max"] - force_adc["min"]) / 2 ** force_adc["bits"]
+    dac_lsb = (dac["max"] - dac["min"]) / 2 ** dac["bits"]
+    x_lo, x_hi = comp["displacement_min_m"], comp["displacement_max_m"]
+
+    # -- worst-case magnitudes of the inputs
+    y_iv = (pos_adc["min"], pos_adc["max"])
+    fe_iv = (force_adc["min"], force_adc["max"])
+    xd_iv = (rng["position_min_m"], rng["position_max_m"])
+    vd_max, ad_max = rng["velocity_max_m_per_s"], rng["acceleration_max_m_per_s2"]
+    y_max, fe_max = max(map(abs, y_iv)), max(map(abs, fe_iv))
+    u_prev_max = k * max(abs(x_lo), abs(x_hi))
+    w_max = u_prev_max + fe_max
+    init = np.array([y_max, 0.0, k * y_max + fe_max])
+    sx, sv, sd = observer_bounds(obs, y_max, w_max, init)
+    ad_m, bd_v = np.array(obs["Ad"]), np.array(obs["Bd"])
+    xp_max, vp_max, dp_max = np.abs(ad_m) @ [sx, sv, sd] + np.abs(bd_v) * w_max
+    cz, dz = np.array(obs["Cz"]), np.array(obs["Dz"])
+    a_max = float(np.abs(cz[2]) @ [sx, sv, sd] + abs(dz[2]) * w_max)
+    xd_max = max(map(abs, xd_iv))
+    s_max = spec_fixed.sliding_limit_phi * g["phi"]
+    i_max = (x_hi - x_lo) / pid["ki_per_s"] if pid["ki_per_s"] > 0 else 1e-6
+    d_max_pid = 2 * max(y_max, xd_max) / ts  # |D| <= max |e(k) - e(k-1)| / Ts
+
+    fx = FixedDesigner(W, margin)
+    fx.add_class("position", max(y_max, xd_max, xp_max, sx, y_max + xp_max, sx + xd_max, abs(x_lo), abs(x_hi),
+                                 xd_max + y_max))
+    fx.add_class("velocity", max(sv, vp_max, sv + vd_max, d_max_pid))
+    fx.add_class("acceleration", max(a_max, a_max + ad_max))
+    fx.add_class("sliding", s_max)
+    fx.add_class("ratio", 1.0)
+    fx.add_class("integral", i_max)
+    fx.add_class("code", 2.0 ** 16, frac_bits=0)  # converter codes: integers, always held in 32 bits
+    # Force: the measurement, the observer's d^, u_prev and the law's output u (bounded below).
+    law_terms = [b * sv, k * sx, abs(1 - m / mb) * fe_max, sd, m * ad_max, (m / mb) * bb * (sv + vd_max),
+                 (m / mb) * kb * (sx + xd_max), g["lambda"] * s_max, g["gamma"]]
+    u_max = sum(law_terms)
+    fx.add_class("force", max(fe_max, sd, dp_max, w_max, u_prev_max, u_max))
+
+    sym = lambda v: (-v, v)  # noqa: E731
+    for name, klass, iv in [("pos_code", "code", (0, 2 ** pos_adc["bits"] - 1)), ("force_code", "code", (0, 2 ** force_adc["bits"] - 1)),
+                            ("xd", "position", xd_iv), ("vd", "velocity", sym(vd_max)), ("ad", "acceleration", sym(ad_max)),
+                            ("y", "position", y_iv), ("fe_raw", "force", fe_iv), ("fe", "force", fe_iv),
+                            ("w", "force", sym(w_max)), ("wa", "force", sym(w_max)), ("u_prev", "force", sym(u_prev_max)),
+                            ("x", "position", sym(sx)), ("v", "velocity", sym(sv)), ("d", "force", sym(sd)),
+                            ("xp", "position", sym(xp_max)), ("vp", "velocity", sym(vp_max)), ("dp", "force", sym(dp_max)),
+                            ("innov", "position", sym(y_max + xp_max)), ("a", "acceleration", sym(a_max)),
+                            ("e", "position", sym(sx + xd_max)), ("de", "velocity", sym(sv + vd_max)),
+                            ("dde", "acceleration", sym(a_max + ad_max)), ("S", "sliding", sym(s_max)),
+                            ("r", "ratio", (-1.0, 1.0)), ("x_app", "position", (x_lo, x_hi))]:
+        fx.signal(name, klass, iv)
+    for name, klass in [("S_new", "sliding"), ("u", "force")]:
+        fx.signal(name, klass, (0.0, 0.0))
+        del fx.intervals[name]  # set by its dot
+
+    # -- converters and observer (both laws read the position the same way)
+    fx.dot("pos_adc", "y", [(pos_lsb, "pos_code")], bias=pos_adc["min"])
+    fx.dot("force_adc", "fe_raw", [(force_lsb, "force_code")], bias=force_adc["min"])
+    alpha_f = math.exp(-2 * math.pi * g["force_filter_Hz"] * ts)
+    fx.dot("force_filter", "fe", [(alpha_f, "fe"), (1 - alpha_f, "fe_raw")])
+    fx.dot("obs_init_d", "d", [(k, "y"), (1.0, "fe_raw")])
+    fx.intervals["d"] = sym(sd)
+    for j, (out, klass_sig) in enumerate((("xp", "x"), ("vp", "v"), ("dp", "d"))):
+        fx.dot(f"obs_predict_{klass_sig}", out, [(ad_m[j, 0], "x"), (ad_m[j, 1], "v"), (ad_m[j, 2], "d"), (bd_v[j], "w")])
+    L = obs["L"]
+    for j, (out, pred) in enumerate((("x", "xp"), ("v", "vp"), ("d", "dp"))):
+        fx.dot(f"obs_correct_{out}", out, [(1.0, pred), (L[j], "innov")])
+        fx.intervals[out] = sym((sx, sv, sd)[j])  # the l1 bound, tighter than the dot's interval
+    fx.dot("obs_accel", "a", [(cz[2, 0], "x"), (cz[2, 1], "v"), (cz[2, 2], "d"), (dz[2], "wa")])
+    fx.intervals["a"] = sym(a_max)
+
+    # -- SMC law
+    fx.dot("sliding", "S_new", [(1.0, "S"), (ts, "dde"), (ts * bb / mb, "de"), (ts * kb / mb, "e"), (ts / mb, "fe")],
+           clamp=sym(s_max))
+    fx.dot("ratio", "r", [(1.0 / g["phi"], "S_new")], clamp=(-1.0, 1.0))
+    fx.dot("law", "u", [(b, "v"), (k, "x"), (1 - m / mb, "fe"), (-1.0, "d"), (m, "ad"), (-(m / mb) * bb, "de"),
+                        (-(m / mb) * kb, "e"), (-g["lambda"], "S_new"), (-g["gamma"], "r")])
+    # x_cmd = u / k clamped to the actuator's range; the clamp direction is read off u itself.
+    fx.dot("command", "x_app", [(1.0 / k, "u")], clamp=(x_lo, x_hi))
+    fx.dot("applied", "u_prev", [(k, "x_app")])
+
+    # -- PID law
+    alpha_d = math.exp(-2 * math.pi * pid["derivative_filter_Hz"] * ts)
+    fx.signal("pid_e", "position", sym(y_max + xd_max))
+    fx.signal("pid_de", "position", sym(2 * (y_max + xd_max)))
+    fx.signal("pid_D", "velocity", sym(d_max_pid))
+    fx.signal("pid_I", "integral", sym(i_max))
+    fx.signal("pid_I_new", "integral", (0.0, 0.0))
+    del fx.intervals["pid_I_new"]
+    fx.dot("pid_deriv", "pid_D", [(alpha_d, "pid_D"), ((1 - alpha_d) / ts, "pid_de")])
+    fx.dot("pid_integral", "pid_I_new", [(1.0, "pid_I"), (ts, "pid_e")], clamp=sym(i_max))
+    fx.signal("pid_x_cmd", "position", (0.0, 0.0))
+    del fx.intervals["pid_x_cmd"]
+    fx.dot("pid_out", "pid_x_cmd", [(1.0, "xd"), (pid["kp"], "pid_e"), (pid["ki_per_s"], "pid_I_new"), (pid["kd_s"], "pid_D")])
+    fx.signal("pid_u", "force", (0.0, 0.0))
+    del fx.intervals["pid_u"]
+    fx.dot("pid_applied", "pid_u", [(k, "pid_x_cmd")])
+
+    # -- compensator Gamma^-1: target displacement -> DAC code
+    pm = design["pi_model"]
+    inv = pm["inverse"]
+    out_off, out_scale = pm["output"]["offset"], pm["output"]["scale"]
+    in_off, in_scale = pm["input"]["offset"], pm["input"]["scale"]
+    yn_lo, yn_hi = sorted(((x_lo - out_off) / out_scale, (x_hi - out_off) / out_scale))
+    d_inv, s_inv = np.array(inv["deadzone"]["d"]), np.array(inv["deadzone"]["s"])
+    r_inv, w_inv = np.array(inv["play"]["r"]), np.array(inv["play"]["w"])
+    yn_max = max(abs(yn_lo), abs(yn_hi))
+    feat_max = yn_max + float(np.max(np.abs(d_inv)))
+    g_max = abs(pm["play_offset"]) + float(np.sum(np.abs(s_inv))) * feat_max
+    z_max = g_max + float(np.max(r_inv))
+    fx.add_class("normalised", max(yn_max, feat_max, g_max, z_max, g_max + float(np.max(r_inv))))
+    un_max = float(np.sum(np.abs(w_inv))) * z_max
+    fx.add_class("voltage_normalised", un_max)
+    fx.signal("yn", "normalised", (yn_lo, yn_hi))
+    for j in range(len(d_inv)):
+        fx.signal(f"dz{j}", "normalised", sym(feat_max))
+    fx.signal("g", "normalised", (0.0, 0.0))
+    del fx.intervals["g"]
+    for i in range(len(r_inv)):
+        fx.signal(f"z{i}", "normalised", sym(z_max))
+    fx.signal("un", "voltage_normalised", (0.0, 0.0))
+    del fx.intervals["un"]
+    fx.signal("code", "code", (0.0, 0.0))
+    del fx.intervals["code"]
+    fx.dot("comp_in", "yn", [(1.0 / out_scale, "x_app")], bias=-out_off / out_scale)
+    fx.dot("comp_deadzone", "g", [(s_inv[j], f"dz{j}") for j in range(len(d_inv))], bias=-pm["play_offset"])
+    fx.dot("comp_out", "un", [(w_inv[i], f"z{i}") for i in range(len(r_inv))])
+    gain = conv["amplifier_gain"]
+    code_of = lambda volts: (volts / gain - dac["min"]) / dac_lsb  # noqa: E731
+    code_min = max(0, math.ceil(code_of(conv["voltage_min_V"]) - 1e-9))
+    code_max = min(2 ** dac["bits"] - 1, math.floor(code_of(conv["voltage_max_V"]) + 1e-9))
+    fx.dot("dac", "code", [(in_scale / (gain * dac_lsb), "un")], bias=round(code_of(in_off)), clamp=(code_min, code_max))
+
+    constants = {
+        "x_app_min": fx.q("x_app", x_lo), "x_app_max": fx.q("x_app", x_hi),
+        "u_min": fx.q("u", k * x_lo), "u_max": fx.q("u", k * x_hi),
+        "sliding_max": fx.q("S", s_max), "ratio_one": fx.q("r", 1.0),
+        "integral_max": fx.q("pid_I", i_max), "code_min": code_min, "code_max": code_max,
+        "play_r": [fx.q("g", float(r)) for r in r_inv],
+        "deadzone_d": [fx.q("yn", float(d)) for d in d_inv],
+    }
+    constants_real = {
+        "x_app_min": x_lo, "x_app_max": x_hi, "u_min": k * x_lo, "u_max": k * x_hi,
+        "sliding_max": s_max, "ratio_one": 1.0, "integral_max": i_max,
+        "code_min": float(code_min), "code_max": float(code_max),
+        "play_r": [float(r) for r in r_inv], "deadzone_d": [float(d) for d in d_inv],
+    }
+    word_lo, word_hi = word_limits(W)
+    result = {
+        "word_bits": W, "word_min": word_lo, "word_max": word_hi, "range_margin": margin,
+        "formats": fx.formats, "class_bounds": fx.bounds, "signal_class": fx.signal_class,
+        "dots": fx.dots, "constants": constants, "constants_real": constants_real,
+        "rounding": "round half up: floor(x / 2^sh + 1/2) for sh > 0; x * 2^-sh saturated for sh < 0",
+        "saturation": f"clamp to [{word_lo}, {word_hi}] after every dot and subtraction; 64-bit sums saturate",
+    }
+    result["intervals"] = {name: list(iv) for name, iv in fx.intervals.items()}
+    result["quantisation"] = one_step_bounds(result, fx.intervals, dac_lsb * gain)
+    result["quantisation"]["definition"] = (
+        "largest |fixed - float| after one SMC step from the same state and inputs (references unquantised)")
+    if simulated:
+        result["simulated_max"] = simulated
+        outside = {c: v for c, v in simulated.items() if c in fx.bounds and v > fx.bounds[c] * margin}
+        if outside:
+            raise FixedPointError(f"simulated ranges exceed the worst case: {outside}")
+    return result
+
+
+def _dot_error(dot: dict, errors: dict[str, float], intervals: dict[str, tuple[float, float]], f_out: int) -> float:
+    """Bound on |fixed - real| of one dot's output, from its inputs' error bounds.
+
+    Each term: |c| err(s) from the input, |c_q - c| max|s| from the coefficient, and half an
+    output LSB from its rounding (none when the term is exact: shift <= 0).
+    """
+    lsb = 2.0**-f_out
+    err = abs(dot["bias"] * lsb - dot.get("bias_value", dot["bias"] * lsb))
+    for t in dot["terms"]:
+        coef_q = t["coef"] * 2.0 ** -t["coef_frac_bits"]
+        s_max = max(map(abs, intervals[t["signal"]]))
+        err += abs(t["value"]) * errors.get(t["signal"], 0.0) + abs(coef_q - t["value"]) * s_max
+        err += 0.5 * lsb if t["shift"] > 0 else 0.0
+    return err
+
+
+def one_step_bounds(fp: dict, intervals: dict[str, tuple[float, float]], volts_per_code: float) -> dict[str, float]:
+    """Worst-case |fixed - float| after one SMC step from the same state and inputs.
+
+    The float step starts from the fixed step's state (exactly representable) and takes the
+    references unquantised, so the bound covers the references' rounding, every coefficient's
+    quantisation and every rounding of the step; clamps, dead zones and plays do not enlarge
+    an error (they are 1-Lipschitz). Units: SI of each signal.
+    """
+    f = {name: fp["formats"][klass] for name, klass in fp["signal_class"].items()}
+    half = {name: 0.5 * 2.0**-f[name] for name in ("xd", "vd", "ad")}
+    err: dict[str, float] = dict(half)
+    dots = fp["dots"]
+
+    def run(name):
+        dot = dots[name]
+        err[dot["out"]] = _dot_error(dot, err, intervals, dot["out_frac_bits"])
+
+    for name in ("pos_adc", "force_adc", "force_filter"):
+        run(name)
+    err["w"] = 0.0  # from state words only
+    for name in ("obs_predict_x", "obs_predict_v", "obs_predict_d"):
+        run(name)
+    err["innov"] = err["y"] + err["xp"]
+    for name in ("obs_correct_x", "obs_correct_v", "obs_correct_d"):
+        run(name)
+    err["wa"] = err["fe"]
+    run("obs_accel")
+    err["e"], err["de"], err["dde"] = err["x"] + err["xd"], err["v"] + err["vd"], err["a"] + err["ad"]
+    err["S"] = 0.0
+    for name in ("sliding", "ratio", "law", "command", "comp_in"):
+        run(name)
+    for key in list(intervals):
+        if key.startswith("dz"):
+            err[key] = err["yn"]
+    run("comp_deadzone")
+    for key in list(intervals):
+        if key.startswith("z") and key[1:].isdigit():
+            err[key] = err["g"]
+    run("comp_out")
+    run("dac")
+    before_rounding = err["code"] - 0.5  # the dac dot's own rounding, counted as a code below
+    return {"u_N": float(err["u"]), "x_app_m": float(err["x_app"]), "voltage_V": float(before_rounding * volts_per_code),
+            "code": math.floor(before_rounding) + 1}

@@ -1,0 +1,212 @@
+"""Float reference controllers: what the firmware computes each sample, in double precision.
+
+Both laws share the signal chain and the hysteresis compensator, so Table 2 compares the
+feedback laws alone:
+
+    codes -> SI (position y, contact force Fe)
+    SMC:  observer -> x^, v^, a^, Pest = d^ (DESIGN 3.3-3.4), impedance error Ie, sliding S,
+          force command u (N), displacement asked of the actuator x_cmd = u / k
+    PID:  x_cmd = xd + kp e + ki int(e) + kd de/dt (filtered),  e = xd - y
+    both: clamp x_cmd to the actuator's displacement range, Gamma^-1 (inverse PI, per sample),
+          clamp the voltage, DAC code.
+
+Anti-windup: when x_cmd is clamped, S (SMC) or the integral (PID) is not advanced in the
+direction that deepens the saturation (conditional integration), and the observer is fed the
+force actually asked of the actuator (k times the clamped displacement), so Pest does not
+absorb the saturation.
+
+The step takes the reference as position, velocity and acceleration (SI); the harness computes
+them from the scenario's trajectory.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .observer import ObserverFloat
+
+
+def sat(value: float) -> float:
+    return -1.0 if value < -1.0 else 1.0 if value > 1.0 else value
+
+
+class Compensator:
+    """Gamma^-1 per sample: target displacement (m) -> piezo voltage (V), from a PI model dict."""
+
+    def __init__(self, pi_model: dict, voltage_min: float, voltage_max: float):
+        inv = pi_model["inverse"]
+        self.r = [float(v) for v in inv["play"]["r"]]
+        self.w = [float(v) for v in inv["play"]["w"]]
+        self.d = [float(v) for v in inv["deadzone"]["d"]]
+        self.s = [float(v) for v in inv["deadzone"]["s"]]
+        self.play_offset = float(pi_model["play_offset"])
+        self.in_off, self.in_scale = float(pi_model["input"]["offset"]), float(pi_model["input"]["scale"])
+        self.out_off, self.out_scale = float(pi_model["output"]["offset"]), float(pi_model["output"]["scale"])
+        self.v_min, self.v_max = voltage_min, voltage_max
+        self.reset()
+
+    def reset(self) -> None:
+        self.z = [0.0] * len(self.r)  # rest at the model's input offset
+
+    def __call__(self, target: float) -> tuple[float, bool]:
+        """(voltage, clamped) for a target displacement."""
+        y = (target - self.out_off) / self.out_scale
+        g = -self.play_offset
+        for d, s in zip(self.d, self.s):  # inverse dead zone S^-1
+            g += s * (max(y - d, 0.0) if d > 0 else min(y - d, 0.0) if d < 0 else y)
+        u = 0.0
+        for i, r in enumerate(self.r):  # inverse plays H^-1
+            self.z[i] = max(g - r, min(g + r, self.z[i]))
+            u += self.w[i] * self.z[i]
+        volts = self.in_off + self.in_scale * u
+        clamped = min(max(volts, self.v_min), self.v_max)
+        return clamped, clamped != volts
+
+
+class Converters:
+    """Code <-> SI conversions the controller uses (from the design's `converters`)."""
+
+    def __init__(self, conv: dict):
+        pos, force, dac = conv["position_adc"], conv["force_adc"], conv["dac"]
+        self.pos_low, self.pos_lsb = pos["min"], (pos["max"] - pos["min"]) / 2 ** pos["bits"]
+        self.force_low, self.force_lsb = force["min"], (force["max"] - force["min"]) / 2 ** force["bits"]
+        self.dac_low, self.dac_lsb = dac["min"], (dac["max"] - dac["min"]) / 2 ** dac["bits"]
+        self.dac_top = 2 ** dac["bits"] - 1
+        self.gain = conv["amplifier_gain"]
+
+    def position(self, code: int) -> float:
+        return self.pos_low + code * self.pos_lsb
+
+    def force(self, code: int) -> float:
+        return self.force_low + code * self.force_lsb
+
+    def dac_code(self, volts: float) -> int:
+        code = math.floor((volts / self.gain - self.dac_low) / self.dac_lsb + 0.5)
+        return min(max(code, 0), self.dac_top)
+
+
+class _Law:
+    """Common plumbing: converters, compensator, displacement clamp, exposed internals."""
+
+    def __init__(self, design: dict):
+        self.design = design
+        self.ts = design["sample_time_s"]
+        self.k = design["stage"]["k"]
+        self.conv = Converters(design["converters"])
+        lim = design["compensator"]
+        self.x_min, self.x_max = lim["displacement_min_m"], lim["displacement_max_m"]
+        self.compensator = Compensator(design["pi_model"], design["converters"]["voltage_min_V"],
+                                       design["converters"]["voltage_max_V"])
+        self.u = self.s = self.p_est = 0.0
+        self.volts = 0.0
+
+    def _actuate(self, x_cmd: float) -> tuple[int, float, int]:
+        """DAC code for a displacement command; returns (code, clamped x, clamp direction)."""
+        direction = -1 if x_cmd < self.x_min else 1 if x_cmd > self.x_max else 0
+        x_cmd = min(max(x_cmd, self.x_min), self.x_max)
+        self.volts, _ = self.compensator(x_cmd)
+        return self.conv.dac_code(self.volts), x_cmd, direction
+
+
+class SmcFloat(_Law):
+    """Impedance sliding-mode control with perturbation estimation (DESIGN 3.4)."""
+
+    def __init__(self, design: dict):
+        super().__init__(design)
+        st, imp, g = design["stage"], design["impedance"], design["smc"]
+        self.m, self.b = st["m"], st["b"]
+        self.mb, self.bb, self.kb = imp["mb"], imp["bb"], imp["kb"]
+        self.lam, self.gamma, self.phi = g["lambda"], g["gamma"], g["phi"]
+        self.force_alpha = math.exp(-2 * math.pi * g["force_filter_Hz"] * self.ts)
+        self.observer = ObserverFloat(design["observer"])
+        self.reset()
+
+    def reset(self) -> None:
+        self.compensator.reset()
+        self.observer.reset()
+        self.u_prev = self.s = self.u = self.p_est = self.fe = 0.0
+        self.first = True
+
+    def step(self, pos_code: int, force_code: int, xd: float, vd: float, ad: float) -> int:
+        y, fe_raw = self.conv.position(pos_code), self.conv.force(force_code)
+        # Load-cell low-pass: the law feeds Fe straight into u, so its noise would reach the DAC.
+        self.fe = fe_raw if self.first else self.force_alpha * self.fe + (1 - self.force_alpha) * fe_raw
+        fe = self.fe
+        if self.first:  # start at rest: the disturbance state holds the measured equilibrium
+            self.u_prev = 0.0
+            self.observer.reset((y, 0.0, self.k * y + fe - self.u_prev), fe)
+            self.first = False
+        x_hat, v_hat, a_hat, d_hat = self.observer.step(y, fe, self.u_prev)
+        self.x_hat, self.v_hat, self.a_hat = x_hat, v_hat, a_hat
+        self.p_est = d_hat  # = m a^ + b v^ + k x^ + Fe - u(k-1), by the observer's construction
+        e, de, dde = x_hat - xd, v_hat - vd, a_hat - ad
+        s_new = self.s + self.ts * (self.mb * dde + self.bb * de + self.kb * e + fe) / self.mb
+        u = (self.b * v_hat + self.k * x_hat + fe - self.p_est + self.m * ad
+             - (self.m / self.mb) * (self.bb * de + self.kb * e + fe)
+             - self.lam * s_new - self.gamma * sat(s_new / self.phi))
+        code, x_applied, direction = self._actuate(u / self.k)
+        # Conditional integration: S grows -> u falls, so S may not grow at the low clamp
+        # nor fall at the high clamp.
+        if not ((direction < 0 and s_new > self.s) or (direction > 0 and s_new < self.s)):
+            self.s = s_new
+        self.u = u
+        self.u_prev = self.k * x_applied
+        return code
+
+
+class PidFloat(_Law):
+    """PID on the position error, through the same inverse-PI feedforward."""
+
+    def __init__(self, design: dict):
+        super().__init__(design)
+        p = design["pid"]
+        self.kp, self.ki, self.kd = p["kp"], p["ki_per_s"], p["kd_s"]
+        self.alpha = math.exp(-2 * math.pi * p["derivative_filter_Hz"] * self.ts)
+        self.reset()
+
+    def reset(self) -> None:
+        self.compensator.reset()
+        self.integral = self.deriv = 0.0
+        self.e_prev = None
+        self.u = self.s = self.p_est = 0.0
+
+    def step(self, pos_code: int, force_code: int, xd: float, vd: float, ad: float) -> int:
+        e = xd - self.conv.position(pos_code)
+        if self.e_prev is None:
+            self.e_prev = e
+        self.deriv = self.alpha * self.deriv + (1 - self.alpha) * (e - self.e_prev) / self.ts
+        self.e_prev = e
+        integral = self.integral + self.ts * e
+        x_cmd = xd + self.kp * e + self.ki * integral + self.kd * self.deriv
+        code, _, direction = self._actuate(x_cmd)
+        if not ((direction > 0 and e > 0) or (direction < 0 and e < 0)):
+            self.integral = integral
+        self.u = self.k * x_cmd
+        self.s = self.integral
+        return code
+
+
+LAWS = {"smc-float": SmcFloat, "pid-float": PidFloat}
+
+
+def impedance_facts(mb: float, bb: float, kb: float) -> dict:
+    """Natural frequency and damping ratio of the target impedance, with a warning if lightly damped."""
+    wn = math.sqrt(kb / mb)
+    zeta = bb / (2 * math.sqrt(kb * mb))
+    warnings = []
+    if zeta < 0.1:
+        warnings.append(f"target impedance damping ratio {zeta:.4f} is below 0.1: contact will ring "
+                        f"at {wn / (2 * math.pi):.0f} Hz (bb = {bb:g} N s/m; 0.1 needs bb >= {0.2 * math.sqrt(kb * mb):.0f})")
+    return {"natural_frequency_Hz": wn / (2 * math.pi), "damping_ratio": zeta, "warnings": warnings}
+
+
+def displacement_range(pi_model: dict, v_min: float, v_max: float) -> tuple[float, float]:
+    """Displacements reached at v_min and v_max on the initial loading curves of the model."""
+    from .pi_model import PIModel
+
+    model = PIModel.from_dict(pi_model)
+    rest = model.input_offset
+    up = model.forward(np.linspace(rest, v_max, 200))[-1]
+    down = model.forward(np.linspace(rest, v_min, 200))[-1]
+    return float(min(up, down)), float(max(up, down))

@@ -1,0 +1,115 @@
+"""Spec + identified PI model -> design artefact (design.json): everything codegen and sim need."""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+from .laws import displacement_range, impedance_facts
+from .observer import design_observer, observer_report
+from .pi_model import PIModel
+from .spec import Spec
+
+SCHEMA = "piezo-fw/design/1"
+
+
+def build_design(spec: Spec, pi_model: PIModel, fixed_point: bool = True) -> dict:
+    """The design for the spec's gain set (table1 or tuned), with its fixed-point numbers."""
+    design = _float_design(spec, pi_model)
+    if fixed_point:
+        from .fixed_point import design_fixed_point
+
+        design["fixed_point"] = design_fixed_point(design, spec.fixed_point)
+    return design
+
+
+def _float_design(spec: Spec, pi_model: PIModel) -> dict:
+    st, imp = spec.stage, spec.impedance
+    if spec.controller.gain_set == "table1":
+        g, bb, bandwidth = spec.smc_table1, imp.damping_Ns_per_m, spec.observer.bandwidth_Hz
+        gains = {"lambda": g.lambda_Ns_per_m, "gamma": g.gamma_N, "phi": g.phi_m_per_s,
+                 "force_filter_Hz": spec.observer.force_filter_Hz}
+    else:
+        t = spec.tuned
+        bb, bandwidth = t.impedance_damping_Ns_per_m, t.observer_bandwidth_Hz
+        gains = {"lambda": t.lambda_Ns_per_m, "gamma": t.gamma_N, "phi": t.phi_m_per_s,
+                 "force_filter_Hz": t.force_filter_Hz}
+    ts = spec.sampling.sample_time_s
+    obs = design_observer(st.mass_kg, st.damping_Ns_per_m, st.stiffness_N_per_m, ts,
+                          2 * math.pi * bandwidth, spec.observer.pattern)
+    report = observer_report(obs)
+    noise = spec.sensors.position_noise_nm * 1e-9
+    act, sen = spec.actuator, spec.sensors
+    model = pi_model.to_dict()
+    x_lo, x_hi = displacement_range(model, act.voltage_min_V, act.voltage_max_V)
+    facts = impedance_facts(imp.mass_kg, bb, imp.stiffness_N_per_m)
+    table1_facts = impedance_facts(imp.mass_kg, imp.damping_Ns_per_m, imp.stiffness_N_per_m)
+    return {
+        "schema": SCHEMA,
+        "sample_time_s": ts,
+        "stage": {"m": st.mass_kg, "b": st.damping_Ns_per_m, "k": st.stiffness_N_per_m},
+        "impedance": {"mb": imp.mass_kg, "bb": bb, "kb": imp.stiffness_N_per_m, **facts,
+                      "table1": {"bb": imp.damping_Ns_per_m, **table1_facts}},
+        "smc": {"gain_set": spec.controller.gain_set, **gains},
+        "observer": {**obs.to_dict(), "bandwidth_Hz": bandwidth, "report": report,
+                     "noise_std_at_sensor_noise": {k: v * noise for k, v in report["noise_gain_per_m"].items()}},
+        "pid": {"kp": spec.pid.kp, "ki_per_s": spec.pid.ki_per_s, "kd_s": spec.pid.kd_s,
+                "derivative_filter_Hz": spec.pid.derivative_filter_Hz},
+        "pi_model": model,
+        "compensator": {"displacement_min_m": x_lo, "displacement_max_m": x_hi},
+        "converters": {
+            "dac": {"bits": act.dac_bits, "min": act.dac_min_V, "max": act.dac_max_V},
+            "amplifier_gain": act.amplifier_gain,
+            "voltage_min_V": act.voltage_min_V, "voltage_max_V": act.voltage_max_V,
+            "position_adc": {"bits": sen.position_adc_bits, "min": sen.position_min_um * 1e-6, "max": sen.position_max_um * 1e-6},
+            "force_adc": {"bits": sen.force_adc_bits, "min": sen.force_min_N, "max": sen.force_max_N},
+        },
+        "ranges": {"position_min_m": spec.ranges.position_min_um * 1e-6, "position_max_m": spec.ranges.position_max_um * 1e-6,
+                   "velocity_max_m_per_s": spec.ranges.velocity_max_um_per_s * 1e-6,
+                   "acceleration_max_m_per_s2": spec.ranges.acceleration_max_m_per_s2},
+    }
+
+
+def identify_plant_record(spec: Spec) -> PIModel:
+    """Record the plant's identification scenario and fit the spec's PI model to it.
+
+    The plant starts at rest, so the whole record is fitted (skip = 0), initial loading included.
+    """
+    from sim.openloop import record_arrays
+    from sim.scenario import load_scenario
+
+    from .pi_model import identify
+
+    _, volts, displacement = record_arrays(load_scenario("identification"))
+    hm = spec.hysteresis_model
+    return identify(volts, displacement, hm.play_operators, hm.deadzone_operators, skip=0)
+
+
+def design_summary(design: dict) -> dict:
+    """A one-line view of a design, for the command line."""
+    fit = design["pi_model"].get("fit") or {}
+    return {"gain_set": design["smc"]["gain_set"], "pi_fit_rms_pct": fit.get("rms_pct"),
+            "observer_bandwidth_Hz": design["observer"]["bandwidth_Hz"],
+            "impedance_damping_ratio": design["impedance"]["damping_ratio"],
+            "smc": {k: design["smc"][k] for k in ("lambda", "gamma", "phi", "force_filter_Hz")},
+            "pid": design["pid"]}
+
+
+def write_design(design: dict, path: str | Path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(design, indent=2, sort_keys=False) + "\n")
+    return path
+
+
+def read_design(path: str | Path) -> dict:
+    path = Path(path)
+    try:
+        design = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise ValueError(f"{path}: no such design file") from None
+    except json.JSONDecodeError as err:
+        raise ValueError(f"{path}: not valid JSON: {err}") from None
+    if not isinstance(design, dict) or design.get("schema") != SCHEMA:
+        raise ValueError(f"{path}: schema is {design.get('schema') if isinstance(design, dict) else None!r}, expected {SCHEMA!r}")
+    return design

@@ -1,0 +1,187 @@
+"""Design specs (TOML): what the controller designer states about the stage and the controller.
+
+The spec is the controller's view of the world (Table 1 model, converter scalings, gains); the
+scenario (sim/) is the plant's. They are kept apart on purpose: a design made from a spec must
+work on plants that differ from it. Same strict loader as the scenarios: see docs/spec-schema.md.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from sim.toml_schema import load_sections, param as _p, replace_sections, schema_markdown, sections_of
+
+SPEC_DIR = Path(__file__).parent / "specs"
+
+
+class SpecError(ValueError):
+    """A spec that cannot be used: names the file and the key."""
+
+
+@dataclass(frozen=True)
+class Stage:
+    mass_kg: float = _p(2.17, "kg", "Nominal moving mass m (Table 1).", "pos")
+    damping_Ns_per_m: float = _p(1078.0, "N s/m", "Nominal viscous coefficient b (Table 1).", "nonneg")
+    stiffness_N_per_m: float = _p(3e5, "N/m", "Nominal stiffness k (Table 1); u = k * (displacement asked of the inverse).", "pos")
+
+
+@dataclass(frozen=True)
+class Sampling:
+    sample_time_s: float = _p(1e-4, "s", "Controller sample period Ts.", "pos")
+
+
+@dataclass(frozen=True)
+class Impedance:
+    mass_kg: float = _p(0.8, "kg", "Target mass mb (Table 1).", "pos")
+    damping_Ns_per_m: float = _p(5.0, "N s/m", "Target damping bb (Table 1).", "nonneg")
+    stiffness_N_per_m: float = _p(1e5, "N/m", "Target stiffness kb (Table 1).", "pos")
+
+
+@dataclass(frozen=True)
+class SmcGains:
+    lambda_Ns_per_m: float = _p(0.3, "N s/m", "Linear sliding gain lambda (S is in m/s).", "nonneg")
+    gamma_N: float = _p(250.0, "N", "Switching gain gamma.", "nonneg")
+    phi_m_per_s: float = _p(0.05, "m/s", "Boundary layer phi of sat(S/phi).", "pos")
+
+
+@dataclass(frozen=True)
+class Tuned:
+    """The tuned set: keeps mb and kb, may retune bb and the gains (written by `design tune`)."""
+    impedance_damping_Ns_per_m: float = _p(5.0, "N s/m", "Retuned target damping bb.", "nonneg")
+    lambda_Ns_per_m: float = _p(0.3, "N s/m", "Tuned lambda.", "nonneg")
+    gamma_N: float = _p(250.0, "N", "Tuned gamma.", "nonneg")
+    phi_m_per_s: float = _p(0.05, "m/s", "Tuned phi.", "pos")
+    observer_bandwidth_Hz: float = _p(300.0, "Hz", "Tuned observer bandwidth.", "pos")
+    force_filter_Hz: float = _p(300.0, "Hz", "Tuned corner of the load-cell low-pass filter.", "pos")
+
+
+@dataclass(frozen=True)
+class Controller:
+    gain_set: str = _p("tuned", "", "Which SMC gains the design uses: table1 or tuned.", choices=("table1", "tuned"))
+
+
+@dataclass(frozen=True)
+class Observer:
+    bandwidth_Hz: float = _p(300.0, "Hz", "Observer bandwidth omega_o / 2 pi (table1 gain set).", "pos")
+    pattern: str = _p("butterworth", "", "Pole pattern: butterworth or spread.", choices=("butterworth", "spread"))
+    force_filter_Hz: float = _p(300.0, "Hz", "First-order low-pass on the load-cell force before the law uses it (table1 set).", "pos")
+
+
+@dataclass(frozen=True)
+class Pid:
+    kp: float = _p(0.5, "", "Proportional gain on the position error (output is a displacement).", "nonneg")
+    ki_per_s: float = _p(400.0, "1/s", "Integral gain.", "nonneg")
+    kd_s: float = _p(0.0, "s", "Derivative gain.", "nonneg")
+    derivative_filter_Hz: float = _p(1000.0, "Hz", "Corner of the first-order derivative filter.", "pos")
+
+
+@dataclass(frozen=True)
+class HysteresisModel:
+    play_operators: int = _p(10, "", "Play operators of the identified PI model.", "int_pos")
+    deadzone_operators: int = _p(4, "", "Dead-zone operators of the identified PI model.", "int_pos")
+
+
+@dataclass(frozen=True)
+class Actuator:
+    dac_bits: int = _p(16, "bit", "DAC resolution.", "int_pos")
+    dac_min_V: float = _p(-10.0, "V", "DAC output at code 0.", "finite")
+    dac_max_V: float = _p(10.0, "V", "DAC full scale (code 2^bits, not reached).", "finite")
+    amplifier_gain: float = _p(10.0, "V/V", "Piezo amplifier gain.", "pos")
+    voltage_min_V: float = _p(-20.0, "V", "Lowest piezo voltage the controller may ask for.", "finite")
+    voltage_max_V: float = _p(100.0, "V", "Highest piezo voltage the controller may ask for.", "finite")
+
+
+@dataclass(frozen=True)
+class Sensors:
+    position_adc_bits: int = _p(16, "bit", "Position ADC resolution.", "int_pos")
+    position_min_um: float = _p(-10.0, "um", "Position at ADC code 0.", "finite")
+    position_max_um: float = _p(40.0, "um", "Position ADC full scale.", "finite")
+    position_noise_nm: float = _p(2.0, "nm RMS", "Expected position noise (for the noise report).", "nonneg")
+    force_adc_bits: int = _p(16, "bit", "Force ADC resolution.", "int_pos")
+    force_min_N: float = _p(-2.0, "N", "Force at ADC code 0.", "finite")
+    force_max_N: float = _p(8.0, "N", "Force ADC full scale.", "finite")
+
+
+@dataclass(frozen=True)
+class Ranges:
+    position_min_um: float = _p(-5.0, "um", "Reference position range, low.", "finite")
+    position_max_um: float = _p(30.0, "um", "Reference position range, high.", "finite")
+    velocity_max_um_per_s: float = _p(2000.0, "um/s", "Largest |reference velocity|.", "pos")
+    acceleration_max_m_per_s2: float = _p(1.0, "m/s^2", "Largest |reference acceleration|.", "pos")
+
+
+@dataclass(frozen=True)
+class FixedPoint:
+    word_bits: int = _p(32, "bit", "Storage word of every signal, state and coefficient (16..32; int32 holds it).", "int_pos")
+    range_margin: float = _p(2.0, "", "Headroom factor on every worst-case range when choosing a Q format.", "pos")
+    sliding_limit_phi: float = _p(8.0, "phi", "S saturates at +- this many boundary layers (its declared range).", "pos")
+    simulation_s: float = _p(3.0, "s", "Length of the table2 float run whose signal ranges are checked against the worst case.", "pos")
+
+
+@dataclass(frozen=True)
+class Spec:
+    stage: Stage = field(default_factory=Stage)
+    sampling: Sampling = field(default_factory=Sampling)
+    impedance: Impedance = field(default_factory=Impedance)
+    smc_table1: SmcGains = field(default_factory=SmcGains)
+    tuned: Tuned = field(default_factory=Tuned)
+    controller: Controller = field(default_factory=Controller)
+    observer: Observer = field(default_factory=Observer)
+    pid: Pid = field(default_factory=Pid)
+    hysteresis_model: HysteresisModel = field(default_factory=HysteresisModel)
+    actuator: Actuator = field(default_factory=Actuator)
+    sensors: Sensors = field(default_factory=Sensors)
+    ranges: Ranges = field(default_factory=Ranges)
+    fixed_point: FixedPoint = field(default_factory=FixedPoint)
+
+    def replace(self, **sections: dict) -> "Spec":
+        new = replace_sections(self, **sections)
+        _check_consistency(new, "<replace>")
+        return new
+
+
+def load_spec(path: str | Path) -> Spec:
+    """Load and validate a spec; a bare name is looked up in design/specs/."""
+    path = Path(path)
+    if not path.exists() and not path.suffix and (SPEC_DIR / f"{path}.toml").exists():
+        path = SPEC_DIR / f"{path}.toml"
+    spec = load_sections(path, Spec, SpecError, "spec")
+    _check_consistency(spec, path)
+    return spec
+
+
+def _check_consistency(s: Spec, path) -> None:
+    def need(ok, key, message):
+        if not ok:
+            raise SpecError(f"{path}: '{key}' {message}")
+
+    pairs = [("actuator", "dac_min_V", "dac_max_V"), ("actuator", "voltage_min_V", "voltage_max_V"),
+             ("sensors", "position_min_um", "position_max_um"), ("sensors", "force_min_N", "force_max_N"),
+             ("ranges", "position_min_um", "position_max_um")]
+    for section, low, high in pairs:
+        lo, hi = getattr(getattr(s, section), low), getattr(getattr(s, section), high)
+        need(lo < hi, f"{section}.{high}", f"must be above {section}.{low} (inverted range {lo} .. {hi})")
+    for section, bits in (("actuator", "dac_bits"), ("sensors", "position_adc_bits"), ("sensors", "force_adc_bits")):
+        need(getattr(getattr(s, section), bits) <= 16, f"{section}.{bits}", "must be at most 16 (codes are uint16)")
+    need(8 <= s.fixed_point.word_bits <= 32, "fixed_point.word_bits", "must be between 8 and 32")
+    need(s.fixed_point.range_margin >= 1.0, "fixed_point.range_margin", "must be at least 1")
+    nyquist = 0.5 / s.sampling.sample_time_s
+    for key, hz in (("observer.bandwidth_Hz", s.observer.bandwidth_Hz), ("tuned.observer_bandwidth_Hz", s.tuned.observer_bandwidth_Hz),
+                    ("pid.derivative_filter_Hz", s.pid.derivative_filter_Hz), ("observer.force_filter_Hz", s.observer.force_filter_Hz),
+                    ("tuned.force_filter_Hz", s.tuned.force_filter_Hz)):
+        need(hz < 0.4 * nyquist, key, f"must be below 0.4 x Nyquist = {0.4 * nyquist:g} Hz for Ts = {s.sampling.sample_time_s} s")
+
+
+SPEC_INTRO = [
+    "Generated by `python -m design schema` from `design/spec.py`; a test keeps this file in step.",
+    "",
+    "A design spec is a TOML file with the sections below, loaded as strictly as a scenario",
+    '(`extends = "defaults"` or `extends = "other.toml"` to state only what differs).',
+]
+
+
+def spec_markdown() -> str:
+    return schema_markdown(Spec, "Design spec schema", SPEC_INTRO)
+
+
+SECTIONS = sections_of(Spec)

@@ -1,0 +1,197 @@
+/**
+ * @file pzc_params_f64.h
+ * @brief Parameters of the controller step (double flavour), generated from design.json.
+ *
+ * Do not edit: regenerate with `python -m codegen design.json -o DIR`.
+ * Real values of the same coefficients, in SI units.
+ */
+#ifndef PZC_F64_PARAMS_H
+#define PZC_F64_PARAMS_H
+
+#include <stdint.h>
+
+/* pos_adc: y (position, 42 fractional bits) */
+#define PZC_POS_ADC_BIAS (-9.999999999999999e-06)
+#define PZC_POS_ADC_C0 (7.629394531249999e-10) /* x pos_code */
+
+/* force_adc: fe_raw (force, 20 fractional bits) */
+#define PZC_FORCE_ADC_BIAS (-2.0)
+#define PZC_FORCE_ADC_C0 (0.000152587890625) /* x force_code */
+
+/* force_filter: fe (force, 20 fractional bits) */
+#define PZC_FORCE_FILTER_BIAS (0.0)
+#define PZC_FORCE_FILTER_C0 (0.9874907884171603) /* x fe */
+#define PZC_FORCE_FILTER_C1 (0.012509211582839685) /* x fe_raw */
+
+/* obs_init_d: d (force, 20 fractional bits) */
+#define PZC_OBS_INIT_D_BIAS (0.0)
+#define PZC_OBS_INIT_D_C0 (300000.0) /* x y */
+#define PZC_OBS_INIT_D_C1 (1.0) /* x fe_raw */
+
+/* obs_predict_x: xp (position, 42 fractional bits) */
+#define PZC_OBS_PREDICT_X_BIAS (0.0)
+#define PZC_OBS_PREDICT_X_C0 (0.9993201394839742) /* x x */
+#define PZC_OBS_PREDICT_X_C1 (9.753427797815779e-05) /* x v */
+#define PZC_OBS_PREDICT_X_C2 (2.266201720085738e-09) /* x d */
+#define PZC_OBS_PREDICT_X_C3 (2.266201720085738e-09) /* x w */
+
+/* obs_predict_v: vp (velocity, 30 fractional bits) */
+#define PZC_OBS_PREDICT_V_BIAS (0.0)
+#define PZC_OBS_PREDICT_V_C0 (-13.484001563800616) /* x x */
+#define PZC_OBS_PREDICT_V_C1 (0.9508676271980507) /* x v */
+#define PZC_OBS_PREDICT_V_C2 (4.4946671879335384e-05) /* x d */
+#define PZC_OBS_PREDICT_V_C3 (4.4946671879335384e-05) /* x w */
+
+/* obs_predict_d: dp (force, 20 fractional bits) */
+#define PZC_OBS_PREDICT_D_BIAS (0.0)
+#define PZC_OBS_PREDICT_D_C0 (1.0) /* x d */
+
+/* obs_correct_x: x (position, 42 fractional bits) */
+#define PZC_OBS_CORRECT_X_BIAS (0.0)
+#define PZC_OBS_CORRECT_X_C0 (1.0) /* x xp */
+#define PZC_OBS_CORRECT_X_C1 (0.18315195068253323) /* x innov */
+
+/* obs_correct_v: v (velocity, 30 fractional bits) */
+#define PZC_OBS_CORRECT_V_BIAS (0.0)
+#define PZC_OBS_CORRECT_V_C0 (1.0) /* x vp */
+#define PZC_OBS_CORRECT_V_C1 (183.71247526266285) /* x innov */
+
+/* obs_correct_d: d (force, 20 fractional bits) */
+#define PZC_OBS_CORRECT_D_BIAS (0.0)
+#define PZC_OBS_CORRECT_D_C0 (1.0) /* x dp */
+#define PZC_OBS_CORRECT_D_C1 (392231.0256394423) /* x innov */
+
+/* obs_accel: a (acceleration, 22 fractional bits) */
+#define PZC_OBS_ACCEL_BIAS (0.0)
+#define PZC_OBS_ACCEL_C0 (-138248.84792626728) /* x x */
+#define PZC_OBS_ACCEL_C1 (-496.77419354838713) /* x v */
+#define PZC_OBS_ACCEL_C2 (0.4608294930875576) /* x d */
+#define PZC_OBS_ACCEL_C3 (0.4608294930875576) /* x wa */
+
+/* sliding: S_new (sliding, 29 fractional bits), clamped */
+#define PZC_SLIDING_BIAS (0.0)
+#define PZC_SLIDING_C0 (1.0) /* x S */
+#define PZC_SLIDING_C1 (0.0001) /* x dde */
+#define PZC_SLIDING_C2 (0.054289375) /* x de */
+#define PZC_SLIDING_C3 (12.5) /* x e */
+#define PZC_SLIDING_C4 (0.000125) /* x fe */
+#define PZC_SLIDING_LO (-1.20316)
+#define PZC_SLIDING_HI (1.20316)
+
+/* ratio: r (ratio, 30 fractional bits), clamped */
+#define PZC_RATIO_BIAS (0.0)
+#define PZC_RATIO_C0 (6.649157219322451) /* x S_new */
+#define PZC_RATIO_LO (-1.0)
+#define PZC_RATIO_HI (1.0)
+
+/* law: u (force, 20 fractional bits) */
+#define PZC_LAW_BIAS (0.0)
+#define PZC_LAW_C0 (1078.0) /* x v */
+#define PZC_LAW_C1 (300000.0) /* x x */
+#define PZC_LAW_C2 (-1.7125) /* x fe */
+#define PZC_LAW_C3 (-1.0) /* x d */
+#define PZC_LAW_C4 (2.17) /* x ad */
+#define PZC_LAW_C5 (-1178.0794375) /* x de */
+#define PZC_LAW_C6 (-271250.0) /* x e */
+#define PZC_LAW_C7 (-0.403173) /* x S_new */
+#define PZC_LAW_C8 (-1.00917) /* x r */
+
+/* command: x_app (position, 42 fractional bits), clamped */
+#define PZC_COMMAND_BIAS (0.0)
+#define PZC_COMMAND_C0 (3.3333333333333333e-06) /* x u */
+#define PZC_COMMAND_LO (-3.658314283483264e-06)
+#define PZC_COMMAND_HI (2.729155192280115e-05)
+
+/* applied: u_prev (force, 20 fractional bits) */
+#define PZC_APPLIED_BIAS (0.0)
+#define PZC_APPLIED_C0 (300000.0) /* x x_app */
+
+/* pid_deriv: pid_D (velocity, 30 fractional bits) */
+#define PZC_PID_DERIV_BIAS (0.0)
+#define PZC_PID_DERIV_C0 (0.7276328335626968) /* x pid_D */
+#define PZC_PID_DERIV_C1 (2723.671664373032) /* x pid_de */
+
+/* pid_integral: pid_I_new (integral, 54 fractional bits), clamped */
+#define PZC_PID_INTEGRAL_BIAS (0.0)
+#define PZC_PID_INTEGRAL_C0 (1.0) /* x pid_I */
+#define PZC_PID_INTEGRAL_C1 (0.0001) /* x pid_e */
+#define PZC_PID_INTEGRAL_LO (-3.1980865343219114e-08)
+#define PZC_PID_INTEGRAL_HI (3.1980865343219114e-08)
+
+/* pid_out: pid_x_cmd (position, 42 fractional bits) */
+#define PZC_PID_OUT_BIAS (0.0)
+#define PZC_PID_OUT_C0 (1.0) /* x xd */
+#define PZC_PID_OUT_C1 (1.45623) /* x pid_e */
+#define PZC_PID_OUT_C2 (967.762) /* x pid_I_new */
+#define PZC_PID_OUT_C3 (1.53241e-06) /* x pid_D */
+
+/* pid_applied: pid_u (force, 20 fractional bits) */
+#define PZC_PID_APPLIED_BIAS (0.0)
+#define PZC_PID_APPLIED_C0 (300000.0) /* x pid_x_cmd */
+
+/* comp_in: yn (normalised, 27 fractional bits) */
+#define PZC_COMP_IN_BIAS (-0.9996270452358036)
+#define PZC_COMP_IN_C0 (78845.04331087584) /* x x_app */
+
+/* comp_deadzone: g (normalised, 27 fractional bits) */
+#define PZC_COMP_DEADZONE_BIAS (1.168022732248832)
+#define PZC_COMP_DEADZONE_C0 (-0.11422343895709373) /* x dz0 */
+#define PZC_COMP_DEADZONE_C1 (0.08091366907564311) /* x dz1 */
+#define PZC_COMP_DEADZONE_C2 (0.07089883719012313) /* x dz2 */
+#define PZC_COMP_DEADZONE_C3 (0.14337673350330357) /* x dz3 */
+#define PZC_COMP_DEADZONE_C4 (1.0) /* x dz4 */
+#define PZC_COMP_DEADZONE_C5 (0.06499101621760794) /* x dz5 */
+#define PZC_COMP_DEADZONE_C6 (-0.10738673469574324) /* x dz6 */
+#define PZC_COMP_DEADZONE_C7 (0.01577658229327106) /* x dz7 */
+#define PZC_COMP_DEADZONE_C8 (-0.015828179097911458) /* x dz8 */
+
+/* comp_out: un (voltage_normalised, 26 fractional bits) */
+#define PZC_COMP_OUT_BIAS (0.0)
+#define PZC_COMP_OUT_C0 (1.6611810655984875) /* x z0 */
+#define PZC_COMP_OUT_C1 (-0.35596220334798334) /* x z1 */
+#define PZC_COMP_OUT_C2 (-0.1415006594472071) /* x z2 */
+#define PZC_COMP_OUT_C3 (-0.06824985427368953) /* x z3 */
+#define PZC_COMP_OUT_C4 (-0.09916691255146347) /* x z4 */
+#define PZC_COMP_OUT_C5 (-0.05328132553288227) /* x z5 */
+#define PZC_COMP_OUT_C6 (0.00036494829361909033) /* x z6 */
+#define PZC_COMP_OUT_C7 (-0.09649724474200856) /* x z7 */
+#define PZC_COMP_OUT_C8 (0.07171412698285637) /* x z8 */
+#define PZC_COMP_OUT_C9 (-0.07503370324716488) /* x z9 */
+
+/* dac: code (code, 0 fractional bits), clamped */
+#define PZC_DAC_BIAS (32768.0)
+#define PZC_DAC_C0 (15427.0) /* x un */
+#define PZC_DAC_LO (26215.0)
+#define PZC_DAC_HI (65535.0)
+
+/* Limits and tables */
+#define PZC_X_APP_MIN (-3.658314283483264e-06)
+#define PZC_X_APP_MAX (2.729155192280115e-05)
+#define PZC_U_MIN (-1.0974942850449791)
+#define PZC_U_MAX (8.187465576840346)
+#define PZC_SLIDING_MAX (1.20316)
+#define PZC_RATIO_ONE (1.0)
+#define PZC_INTEGRAL_MAX (3.1980865343219114e-08)
+#define PZC_CODE_MIN (26215.0)
+#define PZC_CODE_MAX (65535.0)
+#define PZC_PLAY_R0 (0.0)
+#define PZC_PLAY_R1 (0.06019813376814054)
+#define PZC_PLAY_R2 (0.13681363703138366)
+#define PZC_PLAY_R3 (0.22274509342616083)
+#define PZC_PLAY_R4 (0.3140302502581451)
+#define PZC_PLAY_R5 (0.4144014796760998)
+#define PZC_PLAY_R6 (0.5204437569216862)
+#define PZC_PLAY_R7 (0.6264450117366397)
+#define PZC_PLAY_R8 (0.744524405898721)
+#define PZC_PLAY_R9 (0.8533854865680539)
+#define PZC_DEADZONE_D0 (-0.8000000000000002)
+#define PZC_DEADZONE_D1 (-0.6)
+#define PZC_DEADZONE_D2 (-0.4)
+#define PZC_DEADZONE_D3 (-0.2)
+#define PZC_DEADZONE_D4 (0.0)
+#define PZC_DEADZONE_D5 (0.2)
+#define PZC_DEADZONE_D6 (0.4)
+#define PZC_DEADZONE_D7 (0.6)
+#define PZC_DEADZONE_D8 (0.7999999999999999)
+
+#endif

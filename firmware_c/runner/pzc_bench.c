@@ -1,0 +1,56 @@
+/*
+ * pzc_bench: N steps of the generated controller on a synthetic triangle-wave input, for
+ * instruction counting under callgrind (--toggle-collect=<step function>).
+ *
+ *   pzc_bench smc|pid fixed|double N
+ *
+ * The inputs sweep the position code between 1/4 and 3/4 of full scale (a triangle, integer
+ * arithmetic only) with the reference following it, so the step runs its ordinary paths.
+ */
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+
+#include "pzc_controller.h"
+#include "pzc_controller_f64.h"
+
+int main(int argc, char **argv)
+{
+    pzc_smc_state_t smc;
+    pzc_pid_state_t pid;
+    pzc_f64_smc_state_t smc_f;
+    pzc_f64_pid_state_t pid_f;
+    long n;
+    long k;
+    uint32_t sink = 0u;
+    int is_smc;
+    int is_fixed;
+
+    if (argc != 4) {
+        fprintf(stderr, "usage: %s smc|pid fixed|double N\n", argv[0]);
+        return 2;
+    }
+    is_smc = (argv[1][0] == 's');
+    is_fixed = (argv[2][0] == 'f');
+    n = strtol(argv[3], NULL, 10);
+    pzc_smc_init(&smc);
+    pzc_pid_init(&pid);
+    pzc_f64_smc_init(&smc_f);
+    pzc_f64_pid_init(&pid_f);
+    for (k = 0; k < n; ++k) {
+        const long phase = k % 20000L;
+        const long tri = (phase < 10000L) ? phase : (20000L - phase);      /* 0 .. 10000 */
+        const uint16_t pos = (uint16_t)(16384L + (tri * 32768L) / 10000L); /* 1/4 .. 3/4 */
+        const uint16_t force = (uint16_t)(13107L + (k % 7L));
+        const double xd = 2e-6 + 1.6e-9 * (double)tri;                     /* 2 .. 18 um */
+        const int32_t xd_q = (int32_t)((double)tri * 7036.0) + 8796093;    /* about the same */
+        if (is_fixed) {
+            sink += is_smc ? pzc_smc_step(&smc, pos, force, xd_q, 0, 0) : pzc_pid_step(&pid, pos, force, xd_q, 0, 0);
+        } else {
+            sink += is_smc ? pzc_f64_smc_step(&smc_f, pos, force, xd, 0.0, 0.0)
+                           : pzc_f64_pid_step(&pid_f, pos, force, xd, 0.0, 0.0);
+        }
+    }
+    printf("%lu %lu %lu\n", (unsigned long)sink, (unsigned long)sizeof(pzc_smc_state_t), (unsigned long)sizeof(pzc_f64_smc_state_t));
+    return 0;
+}

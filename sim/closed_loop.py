@@ -1,0 +1,121 @@
+"""Closed-loop harness: the float plant against any controller with the firmware's interface.
+
+Timing, per sample k at t_k = k Ts: the ADCs sample the plant at t_k; the controller computes
+the DAC code from those codes and the reference at t_k; the DAC holds that code over
+[t_k, t_k+1). (Computation time is taken as negligible against Ts, as on the target.)
+
+A controller is any object with `reset()` and `step(pos_code, force_code, xd, vd, ad) -> code`
+and the attributes `u`, `s` and `p_est` (recorded each sample).
+"""
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+
+from .plant import Plant
+from .scenario import Scenario
+from .signals import reference, sample_times
+
+SIGNALS = ("time", "xd", "vd", "ad", "position", "velocity", "contact_force", "temperature",
+           "pos_code", "force_code", "dac_code", "volts", "u", "s", "p_est")
+
+
+class Progress:
+    """A one-line progress bar on stderr for runs longer than a few seconds."""
+
+    def __init__(self, total: int, label: str, enabled: bool = True, min_seconds: float = 3.0):
+        self.total, self.label, self.enabled = total, label, enabled
+        self.start = time.perf_counter()
+        self.min_seconds = min_seconds
+        self.shown = False
+        self.next = max(1, total // 100)
+
+    def update(self, done: int) -> None:
+        if not self.enabled or done < self.next:
+            return
+        self.next = done + max(1, self.total // 100)
+        elapsed = time.perf_counter() - self.start
+        if elapsed < self.min_seconds and not self.shown:
+            return
+        self.shown = True
+        frac = done / self.total
+        eta = elapsed / frac * (1 - frac) if frac > 0 else 0.0
+        bar = "#" * int(30 * frac)
+        print(f"\r  {self.label} [{bar:<30}] {100 * frac:5.1f}%  {elapsed:6.1f} s, {eta:5.1f} s left",
+              end="", file=sys.stderr, flush=True)
+
+    def close(self) -> None:
+        if self.shown:
+            print(file=sys.stderr, flush=True)
+
+
+def run_closed_loop(scenario: Scenario, controller, progress: bool = True, label: str = "") -> dict:
+    """Run the whole scenario in closed loop; returns every signal per sample (SI units)."""
+    plant = Plant(scenario)
+    controller.reset()
+    t = sample_times(scenario)
+    xd, vd, ad = reference(scenario, t)
+    n = len(t)
+    rec = {name: np.zeros(n) for name in SIGNALS}
+    rec["time"], rec["xd"], rec["vd"], rec["ad"] = t, xd, vd, ad
+    codes = {name: np.zeros(n, dtype=np.int64) for name in ("pos_code", "force_code", "dac_code")}
+    bar = Progress(n, label or scenario.run.name, progress)
+    xd_l, vd_l, ad_l = xd.tolist(), vd.tolist(), ad.tolist()
+    position, velocity, force, temp, volts, u, s, p_est = ([0.0] * n for _ in range(8))
+    pos_codes, force_codes, dac_codes = [0] * n, [0] * n, [0] * n
+    for k in range(n):
+        position[k], velocity[k], force[k] = plant.position, plant.velocity, plant.contact_force
+        temp[k] = plant.temperature_now()
+        pos_code, force_code = plant.measure()
+        dac = controller.step(pos_code, force_code, xd_l[k], vd_l[k], ad_l[k])
+        volts[k] = plant.apply(dac)
+        pos_codes[k], force_codes[k], dac_codes[k] = pos_code, force_code, dac
+        u[k], s[k], p_est[k] = controller.u, controller.s, controller.p_est
+        if k % 1000 == 0:
+            bar.update(k)
+    bar.close()
+    for name, values in (("position", position), ("velocity", velocity), ("contact_force", force),
+                         ("temperature", temp), ("volts", volts), ("u", u), ("s", s), ("p_est", p_est)):
+        rec[name] = np.array(values)
+    for name, values in (("pos_code", pos_codes), ("force_code", force_codes), ("dac_code", dac_codes)):
+        codes[name][:] = values
+    rec.update(codes)
+    return rec
+
+
+def target_impedance_deflection(run: dict, mb: float, bb: float, kb: float) -> np.ndarray:
+    """x~ that the target impedance mb x~'' + bb x~' + kb x~ = -Fe prescribes for the measured Fe."""
+    from scipy.signal import cont2discrete, dlsim
+
+    ts = run["time"][1] - run["time"][0]
+    num, den = [-1.0], [mb, bb, kb]
+    dnum, dden, _ = cont2discrete((num, den), ts, method="zoh")
+    _, y = dlsim((np.squeeze(dnum), dden, ts), run["contact_force"])
+    return np.squeeze(y)
+
+
+def metrics(run: dict, design: dict, settle_s: float = 0.5) -> dict:
+    """Table 2 figures and more, in micrometres and newtons, after `settle_s`."""
+    keep = run["time"] >= settle_s
+    err = (run["position"] - run["xd"])[keep]
+    contact = (run["contact_force"] > 0)[keep]
+    imp = design["impedance"]
+    deflection = target_impedance_deflection(run, imp["mb"], imp["bb"], imp["kb"])[keep]
+    realisation = err - deflection
+    um = 1e6
+    rms = lambda a: float(np.sqrt(np.mean(a**2))) if a.size else 0.0  # noqa: E731
+    return {
+        "e_max_um": float(np.max(np.abs(err)) * um),
+        "rms_um": rms(err) * um,
+        "free_motion_rms_um": rms(err[~contact]) * um,
+        "free_motion_e_max_um": float(np.max(np.abs(err[~contact])) * um) if (~contact).any() else 0.0,
+        "peak_contact_force_N": float(np.max(run["contact_force"][keep])),
+        "contact_fraction": float(np.mean(contact)),
+        "impedance_realisation_rms_um": rms(realisation[contact]) * um,
+        "impedance_realisation_max_um": float(np.max(np.abs(realisation[contact])) * um) if contact.any() else 0.0,
+        "voltage_saturated_fraction": float(np.mean((run["volts"] <= design["converters"]["voltage_min_V"] + 1e-9)
+                                                    | (run["volts"] >= design["converters"]["voltage_max_V"] - 1e-9))),
+        "settle_s": settle_s,
+    }

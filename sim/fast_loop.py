@@ -1,0 +1,114 @@
+"""The closed loop compiled end to end: numba plant + the C firmware called through ctypes.
+
+Same timing and the same arithmetic as `sim.closed_loop.run_closed_loop` (a test checks the
+two agree to the bit), without Python in the per-sample path: a 75 s run at 10 kHz with the
+firmware in the loop takes seconds. Only for `FirmwareController`s; every other controller
+runs in the Python harness.
+"""
+from __future__ import annotations
+
+import ctypes
+import math
+
+import numpy as np
+from numba import njit
+
+from .closed_loop import SIGNALS
+from .plant import Plant, _contact_force, _step
+from .signals import reference, sample_times
+
+
+def _prototype(flavour: str, restype):
+    """Entry points re-declared with the state pointer as uint64, so numba can pass an address."""
+    ref = ctypes.c_int32 if flavour == "fixed" else ctypes.c_double
+    step = ctypes.CFUNCTYPE(ctypes.c_uint16, ctypes.c_uint64, ctypes.c_uint16, ctypes.c_uint16, ref, ref, ref)
+    getter = ctypes.CFUNCTYPE(restype, ctypes.c_uint64)
+    return step, getter
+
+
+@njit(cache=True)
+def _code(value, low, lsb, top):
+    code = math.floor((value - low) / lsb + 0.5)
+    return 0 if code < 0 else top if code > top else code
+
+
+def run_firmware_loop(scenario, controller) -> dict:
+    """Run a scenario with a `sim.firmware.FirmwareController` in the loop (compiled)."""
+    plant = Plant(scenario)
+    controller.reset()
+    lib, law, flavour = controller.fw.lib, controller.law, controller.flavour
+    prefix = "pzc" if flavour == "fixed" else "pzc_f64"
+    ref = ctypes.c_int32 if flavour == "fixed" else ctypes.c_double
+    step_t, get_t = _prototype(flavour, ref)
+    step = step_t(ctypes.cast(getattr(lib, f"{prefix}_{law}_step"), ctypes.c_void_p).value)
+    get_u = get_t(ctypes.cast(getattr(lib, f"{prefix}_{law}_u"), ctypes.c_void_p).value)
+    get_s = get_t(ctypes.cast(getattr(lib, f"{prefix}_{law}_s"), ctypes.c_void_p).value)
+    get_p = get_t(ctypes.cast(getattr(lib, f"{prefix}_smc_p_est" if law == "smc" else f"{prefix}_{law}_s"), ctypes.c_void_p).value)
+    loop = _compile(step, get_u, get_s, get_p, law == "smc", flavour == "fixed")
+
+    t = sample_times(scenario)
+    xd, vd, ad = reference(scenario, t)
+    fp = controller._word, controller._f_ref
+    scales = np.array([controller._scale_force, controller._scale_s])
+    n = len(t)
+    out = np.zeros((n, 11))
+    codes = np.zeros((n, 3), dtype=np.int64)
+    pa, fa = plant.position_adc, plant.force_adc
+    conv = np.array([pa.low, pa.lsb, pa.max_code, fa.low, fa.lsb, fa.max_code,
+                     plant.dac.low, plant.dac.lsb, plant.dac.max_code,
+                     plant.amplifier.gain, plant.amplifier.low, plant.amplifier.high])
+    temps = np.array(plant._temps[:n])
+    loop(ctypes.cast(controller._state, ctypes.c_void_p).value, plant.state, plant.play_z, plant.creep_z, plant.params,
+         *plant._tables, plant._cw, temps, plant._position_noise, plant._force_noise, conv,
+         xd, vd, ad, np.array(fp[1], dtype=np.int64), np.array(fp[0], dtype=np.int64), scales, out, codes)
+    plant.k += n
+    rec = {"time": t, "xd": xd, "vd": vd, "ad": ad}
+    for i, name in enumerate(("position", "velocity", "contact_force", "temperature", "volts", "u", "s", "p_est")):
+        rec[name] = out[:, i]
+    for i, name in enumerate(("pos_code", "force_code", "dac_code")):
+        rec[name] = codes[:, i]
+    assert set(rec) == set(SIGNALS)
+    return rec
+
+
+_CACHE: dict = {}
+
+
+def _compile(step, get_u, get_s, get_p, has_p_est: bool, fixed: bool):
+    """A numba loop bound to these C entry points (numba freezes ctypes functions at compile time)."""
+    key = (ctypes.cast(step, ctypes.c_void_p).value, fixed, has_p_est)
+    if key in _CACHE:
+        return _CACHE[key][0]
+
+    @njit
+    def loop(state_addr, st, play_z, creep_z, prm, play_r, shape, dz_d, dz_s, tau, t_grid, a_tab, b_tab, cw,
+             temps, pos_noise, force_noise, conv, xd, vd, ad, f_ref, word, scales, out, codes):
+        n = xd.shape[0]
+        for k in range(n):
+            x, v = st[0], st[1]
+            fe = _contact_force(prm, x, v)
+            out[k, 0], out[k, 1], out[k, 2], out[k, 3] = x, v, fe, temps[k]
+            pos_code = _code(x + pos_noise[k], conv[0], conv[1], conv[2])
+            force_code = _code(fe + force_noise[k], conv[3], conv[4], conv[5])
+            if fixed:
+                lo, hi = word[0], word[1]
+                q0 = min(max(math.floor(xd[k] * 2.0 ** f_ref[0] + 0.5), lo), hi)
+                q1 = min(max(math.floor(vd[k] * 2.0 ** f_ref[1] + 0.5), lo), hi)
+                q2 = min(max(math.floor(ad[k] * 2.0 ** f_ref[2] + 0.5), lo), hi)
+                dac = step(state_addr, pos_code, force_code, q0, q1, q2)
+                out[k, 5] = get_u(state_addr) * scales[0]
+                out[k, 6] = get_s(state_addr) * scales[1]
+                out[k, 7] = get_p(state_addr) * scales[0] if has_p_est else 0.0
+            else:
+                dac = step(state_addr, pos_code, force_code, xd[k], vd[k], ad[k])
+                out[k, 5] = get_u(state_addr)
+                out[k, 6] = get_s(state_addr)
+                out[k, 7] = get_p(state_addr) if has_p_est else 0.0
+            code = min(max(dac, 0), conv[8])
+            volts = min(max((conv[6] + code * conv[7]) * conv[9], conv[10]), conv[11])
+            out[k, 4] = volts
+            codes[k, 0], codes[k, 1], codes[k, 2] = pos_code, force_code, dac
+            _step(st, play_z, creep_z, prm, play_r, shape, dz_d, dz_s, tau, t_grid, a_tab, b_tab, cw, volts, temps[k])
+
+    _CACHE[key] = (loop, step, get_u, get_s, get_p)  # keep the ctypes objects alive
+    return loop

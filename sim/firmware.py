@@ -1,0 +1,98 @@
+"""The compiled firmware (build/libpzc.so) through ctypes, as a closed-loop controller.
+
+The library holds both flavours: `pzc_*` (fixed point: Q-format references in, integers out)
+and `pzc_f64_*` (double precision: SI in). The adapter converts the harness's SI references
+with the design's formats (q = floor(value * 2^f + 1/2), saturated to the word) and reports
+u, S and P_est back in SI units.
+"""
+from __future__ import annotations
+
+import ctypes
+import math
+from pathlib import Path
+
+DEFAULT_LIBRARY = Path(__file__).resolve().parents[1] / "build" / "libpzc.so"
+
+
+def to_q(value: float, frac_bits: int, word_min: int, word_max: int) -> int:
+    q = math.floor(value * 2.0**frac_bits + 0.5)
+    return word_min if q < word_min else word_max if q > word_max else q
+
+
+class Firmware:
+    """Typed entry points of one library."""
+
+    def __init__(self, path: str | Path = DEFAULT_LIBRARY):
+        path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"{path}: no firmware library (run `make firmware`)")
+        self.lib = ctypes.CDLL(str(path))
+        for prefix, ref in (("pzc", ctypes.c_int32), ("pzc_f64", ctypes.c_double)):
+            for law in ("smc", "pid"):
+                step = getattr(self.lib, f"{prefix}_{law}_step")
+                step.argtypes = [ctypes.c_void_p, ctypes.c_uint16, ctypes.c_uint16, ref, ref, ref]
+                step.restype = ctypes.c_uint16
+                getattr(self.lib, f"{prefix}_{law}_reset").argtypes = [ctypes.c_void_p]
+                getattr(self.lib, f"{prefix}_{law}_state_bytes").restype = ctypes.c_uint32
+            for name in ("smc_s", "smc_p_est", "smc_u", "pid_s", "pid_u"):
+                fn = getattr(self.lib, f"{prefix}_{name}")
+                fn.argtypes = [ctypes.c_void_p]
+                fn.restype = ref
+        for law in ("smc", "pid"):
+            fn = getattr(self.lib, f"pzc_{law}_export_words")
+            fn.argtypes = [ctypes.c_void_p, ctypes.POINTER(ctypes.c_int32), ctypes.c_uint32]
+            fn.restype = ctypes.c_uint32
+
+    def state(self, law: str, flavour: str = "fixed"):
+        prefix = "pzc" if flavour == "fixed" else "pzc_f64"
+        size = getattr(self.lib, f"{prefix}_{law}_state_bytes")()
+        return ctypes.create_string_buffer(size)
+
+
+class FirmwareController:
+    """Closed-loop adapter: law "smc" or "pid", flavour "fixed" or "double"."""
+
+    def __init__(self, design: dict, law: str, flavour: str = "fixed", library: Firmware | None = None):
+        if law not in ("smc", "pid") or flavour not in ("fixed", "double"):
+            raise ValueError(f"law must be smc or pid and flavour fixed or double, got {law!r}, {flavour!r}")
+        self.fw = library or Firmware()
+        self.law, self.flavour = law, flavour
+        prefix = "pzc" if flavour == "fixed" else "pzc_f64"
+        self._state = self.fw.state(law, flavour)
+        self._ptr = ctypes.cast(self._state, ctypes.c_void_p)
+        self._step = getattr(self.fw.lib, f"{prefix}_{law}_step")
+        self._reset = getattr(self.fw.lib, f"{prefix}_{law}_reset")
+        fp = design["fixed_point"]
+        f = fp["formats"]
+        self._word = (fp["word_min"], fp["word_max"])
+        self._f_ref = (f["position"], f["velocity"], f["acceleration"])
+        self._scale_force = 2.0 ** -f["force"]
+        self._scale_s = 2.0 ** -(f["sliding"] if law == "smc" else f["integral"])
+        self._words_fn = getattr(self.fw.lib, f"pzc_{law}_export_words")
+        self._getters = [getattr(self.fw.lib, f"{prefix}_{law}_{n}") for n in ("u", "s")]
+        self._p_est = getattr(self.fw.lib, f"{prefix}_smc_p_est")
+        self.u = self.s = self.p_est = 0.0
+        self.reset()
+
+    def reset(self) -> None:
+        self._reset(self._ptr)
+
+    def words(self) -> list[int]:
+        """The fixed-point state words (docs/fixed-point.md order)."""
+        buf = (ctypes.c_int32 * 256)()
+        n = self._words_fn(self._ptr, buf, 256)
+        return list(buf[:n])
+
+    def step(self, pos_code: int, force_code: int, xd: float, vd: float, ad: float) -> int:
+        if self.flavour == "fixed":
+            lo, hi = self._word
+            fx, fv, fa = self._f_ref
+            code = self._step(self._ptr, pos_code, force_code, to_q(xd, fx, lo, hi), to_q(vd, fv, lo, hi), to_q(ad, fa, lo, hi))
+        else:
+            code = self._step(self._ptr, pos_code, force_code, xd, vd, ad)
+        u, s = (g(self._ptr) for g in self._getters)
+        p = self._p_est(self._ptr) if self.law == "smc" else 0
+        if self.flavour == "fixed":
+            u, s, p = u * self._scale_force, s * self._scale_s, p * self._scale_force
+        self.u, self.s, self.p_est = u, s, p
+        return code

@@ -1,0 +1,144 @@
+"""Strict TOML files of frozen dataclass sections: shared by scenarios (sim) and specs (design).
+
+A file either states every key of every section, or starts with `extends = "defaults"` (the
+dataclass defaults) or `extends = "other.toml"` (relative to the file) and states only what
+differs. A missing key (without `extends`), an unknown or misspelled key, a wrong type or a
+non-physical value raises the caller's error class, naming the file and the key.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import field
+from pathlib import Path
+from typing import Any
+
+
+def param(default, unit: str, doc: str, check: str = "", choices: tuple = ()):
+    """A schema field: default, unit, one-line doc, and a check.
+
+    Checks: "pos" > 0, "nonneg" >= 0, "finite" (any finite number), "int_pos" integer >= 1.
+    Lists are tuples of numbers, each item checked.
+    """
+    return field(default=default, metadata={"unit": unit, "doc": doc, "check": check, "choices": choices})
+
+
+def sections_of(top_cls) -> dict[str, type]:
+    return {f.name: f.default_factory for f in dataclasses.fields(top_cls)}
+
+
+def load_sections(path: Path, top_cls, error_cls, what: str):
+    """Read, merge (`extends`) and validate one file into an instance of `top_cls`."""
+    sections = sections_of(top_cls)
+    reader = _Reader(sections, error_cls, what)
+    data = reader.read_merged(Path(path), seen=())
+    return top_cls(**{name: reader.build_section(path, name, cls, data.pop(name, None)) for name, cls in sections.items()})
+
+
+def replace_sections(obj, **sections: dict):
+    """A copy with some keys changed: replace_sections(s, load={"enabled": False})."""
+    new = {name: dataclasses.replace(getattr(obj, name), **keys) for name, keys in sections.items()}
+    return dataclasses.replace(obj, **new)
+
+
+def schema_markdown(top_cls, title: str, intro: list[str]) -> str:
+    lines = [f"# {title}", "", *intro, ""]
+    for name, cls in sections_of(top_cls).items():
+        lines += [f"## [{name}]", "", "| key | unit | default | meaning |", "|---|---|---|---|"]
+        for fld in dataclasses.fields(cls):
+            default = fld.default
+            shown = list(default) if isinstance(default, tuple) else default
+            lines.append(f"| `{fld.name}` | {fld.metadata['unit']} | `{shown!r}` | {fld.metadata['doc']} |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+class _Reader:
+    def __init__(self, sections, error_cls, what):
+        self.sections, self.error, self.what = sections, error_cls, what
+
+    def defaults_as_dict(self) -> dict[str, dict[str, Any]]:
+        return {name: dataclasses.asdict(cls()) for name, cls in self.sections.items()}
+
+    def read_merged(self, path: Path, seen: tuple) -> dict:
+        if path in seen:
+            raise self.error(f"{path}: 'extends' forms a cycle")
+        try:
+            data = tomllib.loads(path.read_text())
+        except FileNotFoundError:
+            raise self.error(f"{path}: no such {self.what} file") from None
+        except tomllib.TOMLDecodeError as err:
+            raise self.error(f"{path}: not valid TOML: {err}") from None
+        base_name = data.pop("extends", None)
+        for key, value in data.items():
+            if key not in self.sections:
+                raise self.error(f"{path}: unknown section or key '{key}' (known: extends, {', '.join(self.sections)})")
+            if not isinstance(value, dict):
+                raise self.error(f"{path}: '{key}' must be a table [{key}]")
+        if base_name is None:
+            return data
+        if not isinstance(base_name, str):
+            raise self.error(f"{path}: 'extends' must be a string")
+        base = self.defaults_as_dict() if base_name == "defaults" else self.read_merged((path.parent / base_name).resolve(), seen + (path,))
+        for key, table in data.items():
+            self.reject_unknown(path, key, self.sections[key], table)
+            base.setdefault(key, {}).update(table)
+        return base
+
+
+    def reject_unknown(self, path, section, cls, table):
+        known = {f.name for f in dataclasses.fields(cls)}
+        for key in table:
+            if key not in known:
+                raise self.error(f"{path}: unknown key '{section}.{key}' (known: {', '.join(sorted(known))})")
+
+
+    def build_section(self, path, section, cls, table):
+        if table is None:
+            raise self.error(f"{path}: missing section [{section}]")
+        self.reject_unknown(path, section, cls, table)
+        values = {}
+        for fld in dataclasses.fields(cls):
+            key = f"{section}.{fld.name}"
+            if fld.name not in table:
+                raise self.error(f"{path}: missing key '{key}' ({fld.metadata['doc']})")
+            values[fld.name] = self.check_value(path, key, fld, table[fld.name])
+        return cls(**values)
+
+
+    def check_value(self, path, key, fld, value):
+        expected = type(fld.default)
+        unit = f" [{fld.metadata['unit']}]" if fld.metadata["unit"] else ""
+        where = f"{path}: '{key}'{unit}"
+        if expected is float and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
+        if expected is tuple:
+            if not isinstance(value, (list, tuple)):
+                raise self.error(f"{where} must be a list of numbers, got {value!r}")
+            items = []
+            for item in value:
+                if isinstance(item, bool) or not isinstance(item, (int, float)):
+                    raise self.error(f"{where} must be a list of numbers, got {value!r}")
+                items.append(float(item))
+            for item in items:
+                self.check_number(where, fld.metadata["check"], item)
+            return tuple(items)
+        if not isinstance(value, expected) or (expected is not bool and isinstance(value, bool)):
+            raise self.error(f"{where} must be of type {expected.__name__}, got {value!r}")
+        if fld.metadata["choices"] and value not in fld.metadata["choices"]:
+            raise self.error(f"{where} must be one of {list(fld.metadata['choices'])}, got {value!r}")
+        if expected in (int, float):
+            self.check_number(where, fld.metadata["check"], value)
+        return value
+
+
+    def check_number(self, where, check, value):
+        if not math.isfinite(value):
+            raise self.error(f"{where} must be finite, got {value!r}")
+        if check == "pos" and not value > 0:
+            raise self.error(f"{where} must be > 0, got {value!r}")
+        if check == "nonneg" and value < 0:
+            raise self.error(f"{where} must be >= 0, got {value!r}")
+        if check == "int_pos" and value < 1:
+            raise self.error(f"{where} must be >= 1, got {value!r}")

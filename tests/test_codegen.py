@@ -1,0 +1,106 @@
+"""Codegen (issue 4): deterministic, committed, warning-free, refuses bad designs; the double
+flavour matches the Python float reference."""
+import copy
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from codegen.generate import CodegenError, generate, render
+from design.laws import PidFloat, SmcFloat
+from sim.closed_loop import run_closed_loop
+from sim.firmware import FirmwareController
+from sim.scenario import load_scenario
+from tests.conftest import GENERATED, ROOT, compile_library
+
+
+def test_committed_firmware_is_what_the_default_design_generates(default_design):
+    for name, text in {**render(default_design, "fixed"), **render(default_design, "double")}.items():
+        assert (GENERATED / name).read_text() == text, f"{name} differs: run `make firmware` and commit"
+
+
+def test_generation_is_deterministic(default_design):
+    assert render(copy.deepcopy(default_design), "fixed") == render(default_design, "fixed")
+
+
+@pytest.mark.parametrize("compiler", ["gcc", "clang"])
+def test_strict_flags_compile_clean(tmp_path, compiler):
+    if shutil.which(compiler) is None:
+        pytest.skip(f"{compiler} is not installed")
+    compile_library([GENERATED / "pzc_controller.c", GENERATED / "pzc_controller_f64.c"], tmp_path / "lib.so", compiler)
+
+
+def test_generated_code_has_no_libm_heap_or_mutable_globals():
+    for path in GENERATED.glob("*.[ch]"):
+        text = path.read_text()
+        for token in ("malloc", "free(", "<math.h>", "static int32_t state", "float "):
+            assert token not in text, f"{path.name}: {token}"
+    c = (GENERATED / "pzc_controller.c").read_text()
+    for line in c.splitlines():  # file-scope statics are functions or const data only
+        if line.startswith("static ") and "(" not in line:
+            assert " const " in f" {line} ", line
+
+
+def broken(design, path, value):
+    bad = copy.deepcopy(design)
+    node = bad
+    keys = path.split(".")
+    for key in keys[:-1]:
+        node = node[int(key)] if isinstance(node, list) else node[key]
+    if value is KeyError:
+        del node[keys[-1]]
+    else:
+        node[int(keys[-1]) if isinstance(node, list) else keys[-1]] = value
+    return bad
+
+
+@pytest.mark.parametrize("path,value,message", [
+    ("fixed_point", KeyError, "missing 'fixed_point"),
+    ("observer.Ad", KeyError, "missing 'observer.Ad'"),
+    ("fixed_point.dots.law.terms.0.shift", 70, "outside -62..62"),
+    ("fixed_point.dots.law.terms.0.coef", 2**40, "does not fit the 32-bit word"),
+    ("fixed_point.dots.law.bias", 2**70, "does not fit int64"),
+    ("pi_model.play.w.0", -0.5, "not invertible"),
+])
+def test_bad_designs_write_no_c(default_design, tmp_path, path, value, message):
+    out = tmp_path / "out"
+    with pytest.raises(CodegenError) as err:
+        generate(broken(default_design, path, value), out)
+    assert message in str(err.value)
+    assert not out.exists() or not any(out.iterdir())
+
+
+def test_cli_reports_a_bad_design(tmp_path, default_design):
+    import json
+
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps(broken(default_design, "pi_model.play.w.0", -0.5)))
+    done = subprocess.run([sys.executable, "-m", "codegen", str(path), "-o", str(tmp_path / "c")], cwd=ROOT,
+                          capture_output=True, text=True)
+    assert done.returncode == 2 and "not invertible" in done.stderr and "Traceback" not in done.stderr
+    assert not (tmp_path / "c").exists()
+
+
+def replay(controller, stream):
+    controller.reset()
+    codes, us = [], []
+    for pos, force, xd, vd, ad in stream:
+        codes.append(controller.step(pos, force, xd, vd, ad))
+        us.append(controller.u)
+    return np.array(codes), np.array(us)
+
+
+@pytest.mark.parametrize("law,float_cls", [("smc", SmcFloat), ("pid", PidFloat)])
+def test_double_flavour_matches_python_float_reference(default_design, firmware, law, float_cls):
+    """Same input stream into both: u agrees to 1e-9 relative, the DAC codes exactly."""
+    scenario = load_scenario("table2").replace(run={"duration_s": 1.0})
+    run = run_closed_loop(scenario, float_cls(default_design), progress=False)
+    stream = list(zip(run["pos_code"].tolist(), run["force_code"].tolist(), run["xd"], run["vd"], run["ad"]))
+    codes_c, u_c = replay(FirmwareController(default_design, law, "double", firmware), stream)
+    codes_py, u_py = replay(float_cls(default_design), stream)
+    scale = np.max(np.abs(u_py))
+    assert np.max(np.abs(u_c - u_py)) <= 1e-9 * scale
+    assert np.mean(codes_c == codes_py) >= 0.999  # a code may differ where x + 1/2 is within an ulp of an integer

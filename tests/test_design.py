@@ -1,0 +1,168 @@
+"""Design pipeline in floating point (issue 3 'Must show'): specs, identification on the
+plant's record, the float SMC in closed loop, impedance in contact, drift rejection."""
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from design.laws import PidFloat, SmcFloat, impedance_facts
+from design.pipeline import SCHEMA, build_design, identify_plant_record, read_design
+from design.spec import SpecError, load_spec, spec_markdown
+from sim.closed_loop import metrics, run_closed_loop
+from sim.openloop import record_arrays
+from sim.scenario import load_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+SENSOR_NOISE_NM = 2.0
+
+
+@pytest.fixture(scope="module")
+def spec():
+    return load_spec("default")
+
+
+@pytest.fixture(scope="module")
+def model(spec):
+    return identify_plant_record(spec)
+
+
+@pytest.fixture(scope="module")
+def design(spec, model):
+    return build_design(spec, model)
+
+
+def free_motion(**changes):
+    """26 degC, no load, 1 Hz sine of 10 um amplitude (1 to 21 um), 1.5 s."""
+    base = dict(run={"duration_s": 1.5}, temperature={"times_s": (0.0,), "values_C": (26.0,)},
+                load={"enabled": False}, reference={"kind": "sine", "offset_um": 11.0, "amplitude_um": 10.0, "frequency_Hz": 1.0})
+    for key, value in changes.items():
+        base.setdefault(key, {}).update(value)
+    return load_scenario("table2").replace(**base)
+
+
+def test_identification_on_the_plants_record(model):
+    assert model.fit["rms_pct"] <= 0.5
+    assert model.fit["skipped"] == 0  # the plant starts at rest: the whole record is fitted
+
+
+def test_design_artefact_has_what_codegen_and_sim_need(design, tmp_path):
+    assert design["schema"] == SCHEMA
+    for key in ("stage", "impedance", "smc", "observer", "pid", "pi_model", "compensator", "converters", "ranges"):
+        assert key in design
+    report = design["observer"]["report"]
+    assert max(report["eigenvalue_magnitudes"]) < 1 and report["lyapunov"]["min_eig_P"] > 0
+    path = tmp_path / "design.json"
+    path.write_text(json.dumps(design))
+    assert read_design(path)["smc"] == design["smc"]
+
+
+def test_impedance_facts_warn_for_table1_damping():
+    facts = impedance_facts(0.8, 5.0, 1e5)
+    assert facts["damping_ratio"] == pytest.approx(5.0 / (2 * np.sqrt(1e5 * 0.8)))
+    assert facts["natural_frequency_Hz"] == pytest.approx(np.sqrt(1e5 / 0.8) / (2 * np.pi))
+    assert facts["warnings"] and "below 0.1" in facts["warnings"][0]
+    assert not impedance_facts(0.8, 200.0, 1e5)["warnings"]
+
+
+def test_tuned_set_keeps_mb_and_kb(spec, design):
+    assert design["smc"]["gain_set"] == "tuned"
+    assert design["impedance"]["mb"] == spec.impedance.mass_kg == 0.8
+    assert design["impedance"]["kb"] == spec.impedance.stiffness_N_per_m == 1e5
+
+
+def test_float_smc_tracks_within_three_times_sensor_noise(design):
+    run = run_closed_loop(free_motion(), SmcFloat(design), progress=False)
+    m = metrics(run, design, settle_s=0.5)
+    assert m["contact_fraction"] == 0.0
+    assert m["rms_um"] * 1e3 <= 3 * SENSOR_NOISE_NM, m
+
+
+def test_steady_contact_realises_the_target_stiffness(design):
+    """Pressed into the load cell, the stage yields: x - xd = -Fe / kb within 5 %."""
+    s = free_motion(run={"duration_s": 1.0}, load={"enabled": True, "gap_um": 10.0, "stiffness_N_per_m": 1e5},
+                    reference={"kind": "step", "offset_um": 8.0, "amplitude_um": 5.0, "step_time_s": 0.2})
+    run = run_closed_loop(s, SmcFloat(design), progress=False)
+    last = run["time"] > 0.8
+    deflection = np.mean((run["position"] - run["xd"])[last])
+    force = np.mean(run["contact_force"][last])
+    assert force > 0.1  # N: really in contact
+    assert deflection == pytest.approx(-force / design["impedance"]["kb"], rel=0.05)
+
+
+def test_temperature_drift_is_rejected(design):
+    cold = metrics(run_closed_loop(free_motion(), SmcFloat(design), progress=False), design)
+    hot = metrics(run_closed_loop(free_motion(temperature={"values_C": (45.0,)}), SmcFloat(design), progress=False), design)
+    assert hot["rms_um"] <= 2 * cold["rms_um"], (cold, hot)
+
+
+def test_pid_runs_through_the_same_feedforward(design):
+    m = metrics(run_closed_loop(free_motion(), PidFloat(design), progress=False), design)
+    assert m["rms_um"] < 0.05  # tracks; the comparison itself is Table 2's job
+
+
+def test_saturation_is_recovered_with_anti_windup(design):
+    """A reference beyond the stroke for 0.3 s drives the voltage to its limit; once the
+    reference is reachable again, the SMC is back on track within 0.2 s."""
+    s = free_motion(run={"duration_s": 1.0},
+                    reference={"kind": "step", "offset_um": 10.0, "amplitude_um": 30.0, "step_time_s": 0.3, "step_duration_s": 0.3})
+    run = run_closed_loop(s, SmcFloat(design), progress=False)
+    during = (run["time"] > 0.4) & (run["time"] < 0.6)
+    assert np.all(run["volts"][during] >= design["converters"]["voltage_max_V"] - 0.01)
+    after = run["time"] > 0.8
+    assert np.max(np.abs(run["position"] - run["xd"])[after]) < 0.05e-6
+    assert np.max(np.abs(run["s"])) < 1.0  # S did not wind up
+
+
+def test_bad_specs_are_rejected(tmp_path):
+    cases = [
+        ("[stage]\nmass_kg = 1.0\n", "missing key 'stage.damping_Ns_per_m'"),
+        ('extends = "defaults"\n[stage]\nmass_kg = -1.0\n', "'stage.mass_kg' [kg] must be > 0"),
+        ('extends = "defaults"\n[stag]\nmass_kg = 1.0\n', "unknown section or key 'stag'"),
+        ('extends = "defaults"\n[observer]\nbandwith_Hz = 100.0\n', "unknown key 'observer.bandwith_Hz'"),
+        ('extends = "defaults"\n[sampling]\nsample_time_s = 0.0\n', "'sampling.sample_time_s' [s] must be > 0"),
+        ('extends = "defaults"\n[observer]\nbandwidth_Hz = 4000.0\n', "'observer.bandwidth_Hz' must be below"),
+        ('extends = "defaults"\n[actuator]\nvoltage_min_V = 100.0\nvoltage_max_V = -20.0\n', "inverted range"),
+        ('extends = "defaults"\n[controller]\ngain_set = "best"\n', "must be one of ['table1', 'tuned']"),
+    ]
+    for text, message in cases:
+        path = tmp_path / "bad.toml"
+        path.write_text(text)
+        with pytest.raises(SpecError) as err:
+            load_spec(path)
+        assert message in str(err.value) and str(path) in str(err.value)
+
+
+def test_design_cli_writes_a_design_and_rejects_a_bad_spec(tmp_path):
+    out = tmp_path / "design.json"
+    done = subprocess.run([sys.executable, "-m", "design", "default", "-o", str(out)], cwd=ROOT, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert read_design(out)["schema"] == SCHEMA
+    bad = tmp_path / "bad.toml"
+    bad.write_text('extends = "defaults"\n[stage]\nmass_kg = nan\n')
+    done = subprocess.run([sys.executable, "-m", "design", str(bad), "-o", str(tmp_path / "x.json")], cwd=ROOT, capture_output=True, text=True)
+    assert done.returncode == 2 and "stage.mass_kg" in done.stderr and "Traceback" not in done.stderr
+    assert not (tmp_path / "x.json").exists()
+
+
+def test_sim_run_writes_metrics_and_figures(tmp_path, design):
+    path = tmp_path / "design.json"
+    path.write_text(json.dumps(design))
+    scen = tmp_path / "short.toml"
+    scen.write_text('extends = "' + str(ROOT / "sim/scenarios/table2.toml") + '"\n[run]\nduration_s = 1.0\n')
+    done = subprocess.run([sys.executable, "-m", "sim", "run", "--design", str(path), "--scenario", str(scen),
+                           "--controller", "smc-float", "--out", str(tmp_path / "out"), "--quiet"], cwd=ROOT, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    result = json.loads((tmp_path / "out" / "metrics.json").read_text())
+    for key in ("e_max_um", "rms_um", "free_motion_rms_um", "peak_contact_force_N", "impedance_realisation_rms_um"):
+        assert np.isfinite(result[key])
+    assert (tmp_path / "out" / "tracking.png").stat().st_size > 1000
+    done = subprocess.run([sys.executable, "-m", "sim", "run", "--design", str(path), "--scenario", str(scen),
+                           "--controller", "smc-magic", "--out", str(tmp_path / "o2")], cwd=ROOT, capture_output=True, text=True)
+    assert done.returncode == 2 and "unknown controller 'smc-magic'" in done.stderr
+
+
+def test_spec_schema_doc_is_current():
+    assert (ROOT / "docs" / "spec-schema.md").read_text() == spec_markdown()
