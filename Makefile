@@ -27,15 +27,22 @@ firmware: setup
 	$(PY) -m codegen build/design.json -o $(GEN)
 	$(CC) $(CSTRICT) -O2 -fPIC -shared -Ifirmware_c -I$(GEN) -o build/libpzc.so $(GEN)/pzc_controller.c $(GEN)/pzc_controller_f64.c
 
-# The main job on the built-in default stage.
+# The main job on the built-in default stage: identify the PI model from the plant's record,
+# design, generate, compile, then Table 2 and the figures with the firmware in the loop.
 run: setup
-	$(PY) -m sim openloop sim/scenarios/table2.toml --out build/openloop/table2
-	$(PY) -m sim record sim/scenarios/identification.toml --out build/identification.csv
+	mkdir -p build/run
+	$(PY) -m sim record identification --out build/run/identification.csv
+	$(PY) -m design identify build/run/identification.csv --skip 0 -o build/run/model.json
+	$(PY) -m design default --model build/run/model.json -o build/run/design.json
+	$(PY) -m codegen build/run/design.json -o build/run/firmware
+	$(CC) $(CSTRICT) -O2 -fPIC -shared -Ifirmware_c -Ibuild/run/firmware -o build/run/libpzc.so \
+		build/run/firmware/pzc_controller.c build/run/firmware/pzc_controller_f64.c
+	$(PY) -m sim report --design build/run/design.json --library build/run/libpzc.so --out build/report
 
 test: setup
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n 2
 
-bench: setup
+bench: firmware
 	$(PY) -m sim.bench --out build/bench
 
 clean:

@@ -184,7 +184,7 @@ def design_fixed_point(design: dict, spec_fixed, simulated: dict[str, float] | N
     cz, dz = np.array(obs["Cz"]), np.array(obs["Dz"])
     a_max = float(np.abs(cz[2]) @ [sx, sv, sd] + abs(dz[2]) * w_max)
     xd_max = max(map(abs, xd_iv))
-    s_max = spec_fixed.sliding_limit_phi * g["phi"]
+    s_max = g["sliding_limit"]
     i_max = (x_hi - x_lo) / pid["ki_per_s"] if pid["ki_per_s"] > 0 else 1e-6
     d_max_pid = 2 * max(y_max, xd_max) / ts  # |D| <= max |e(k) - e(k-1)| / Ts
 

@@ -118,6 +118,7 @@ class SmcFloat(_Law):
         self.m, self.b = st["m"], st["b"]
         self.mb, self.bb, self.kb = imp["mb"], imp["bb"], imp["kb"]
         self.lam, self.gamma, self.phi = g["lambda"], g["gamma"], g["phi"]
+        self.s_limit = g["sliding_limit"]  # S saturates at its declared range, as in the firmware
         self.force_alpha = math.exp(-2 * math.pi * g["force_filter_Hz"] * self.ts)
         self.observer = ObserverFloat(design["observer"])
         self.reset()
@@ -142,6 +143,7 @@ class SmcFloat(_Law):
         self.p_est = d_hat  # = m a^ + b v^ + k x^ + Fe - u(k-1), by the observer's construction
         e, de, dde = x_hat - xd, v_hat - vd, a_hat - ad
         s_new = self.s + self.ts * (self.mb * dde + self.bb * de + self.kb * e + fe) / self.mb
+        s_new = min(max(s_new, -self.s_limit), self.s_limit)
         u = (self.b * v_hat + self.k * x_hat + fe - self.p_est + self.m * ad
              - (self.m / self.mb) * (self.bb * de + self.kb * e + fe)
              - self.lam * s_new - self.gamma * sat(s_new / self.phi))

@@ -65,6 +65,38 @@ def bench_plant(ivp_steps: int = 2000) -> dict:
     }
 
 
+def bench_closed_loop(design_path: str = "build/design.json", library: str = "build/libpzc.so", sample_s: float = 5.0) -> dict:
+    """The 75 s table2 run with the C firmware in the loop (compiled loop), and steps/s of the
+    C library, the bit-true model and the float reference measured side by side in one run."""
+    from design.laws import SmcFloat
+    from design.pipeline import read_design
+
+    from .bittrue import BitTrueController
+    from .closed_loop import run_closed_loop
+    from .fast_loop import run_firmware_loop
+    from .firmware import Firmware, FirmwareController
+
+    design = read_design(design_path)
+    fw = Firmware(library)
+    table2 = load_scenario("table2")
+    short = table2.replace(run={"duration_s": sample_s})
+    run_firmware_loop(short.replace(run={"duration_s": 0.01}), FirmwareController(design, "smc", "fixed", fw))  # compile
+    full_s = min(_timed(lambda: run_firmware_loop(table2, FirmwareController(design, "smc", "fixed", fw))) for _ in range(2))
+    rates = {}
+    for name, make in (("c_library_compiled_loop", lambda: None),
+                       ("c_library_python_harness", lambda: FirmwareController(design, "smc", "fixed", fw)),
+                       ("bit_true_model", lambda: BitTrueController(design, "smc")),
+                       ("float_reference", lambda: SmcFloat(design))):
+        if name == "c_library_compiled_loop":
+            wall = _timed(lambda: run_firmware_loop(short, FirmwareController(design, "smc", "fixed", fw)))
+        else:
+            wall = _timed(lambda: run_closed_loop(short, make(), progress=False))
+        rates[name] = round(short.steps / wall)
+    return {"scenario": "table2", "steps": table2.steps, "wall_s_75s_run_c_firmware": round(full_s, 3),
+            "target_wall_s": 10.0, "steps_per_s_side_by_side": rates, "side_by_side_steps": short.steps,
+            "ratios_to_float": {k: round(v / rates["float_reference"], 2) for k, v in rates.items()}}
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m sim.bench")
     parser.add_argument("--out", default="build/bench")
@@ -74,6 +106,9 @@ def main(argv=None) -> int:
     result = bench_plant()
     (out / "plant.json").write_text(json.dumps(result, indent=2) + "\n")
     print(json.dumps(result, indent=2))
+    loop = bench_closed_loop()
+    (out / "closed_loop.json").write_text(json.dumps(loop, indent=2) + "\n")
+    print(json.dumps(loop, indent=2))
     firmware = bench_firmware()
     (out / "firmware.json").write_text(json.dumps(firmware, indent=2) + "\n")
     print(json.dumps(firmware["default_design"], indent=2))

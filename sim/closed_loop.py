@@ -90,9 +90,10 @@ def target_impedance_deflection(run: dict, mb: float, bb: float, kb: float) -> n
     from scipy.signal import cont2discrete, dlsim
 
     ts = run["time"][1] - run["time"][0]
-    num, den = [-1.0], [mb, bb, kb]
-    dnum, dden, _ = cont2discrete((num, den), ts, method="zoh")
-    _, y = dlsim((np.squeeze(dnum), dden, ts), run["contact_force"])
+    a = np.array([[0.0, 1.0], [-kb / mb, -bb / mb]])  # state-space: no badly scaled polynomials
+    b = np.array([[0.0], [-1.0 / mb]])
+    ad, bd, cd, dd, _ = cont2discrete((a, b, np.array([[1.0, 0.0]]), np.zeros((1, 1))), ts, method="zoh")
+    _, y, _ = dlsim((ad, bd, cd, dd, ts), run["contact_force"])
     return np.squeeze(y)
 
 
@@ -115,7 +116,8 @@ def metrics(run: dict, design: dict, settle_s: float = 0.5) -> dict:
         "contact_fraction": float(np.mean(contact)),
         "impedance_realisation_rms_um": rms(realisation[contact]) * um,
         "impedance_realisation_max_um": float(np.max(np.abs(realisation[contact])) * um) if contact.any() else 0.0,
-        "voltage_saturated_fraction": float(np.mean((run["volts"] <= design["converters"]["voltage_min_V"] + 1e-9)
-                                                    | (run["volts"] >= design["converters"]["voltage_max_V"] - 1e-9))),
+        # within 10 mV (a few DAC codes) of a voltage limit counts as saturated
+        "voltage_saturated_fraction": float(np.mean((run["volts"] <= design["converters"]["voltage_min_V"] + 0.01)
+                                                    | (run["volts"] >= design["converters"]["voltage_max_V"] - 0.01))),
         "settle_s": settle_s,
     }

@@ -8,24 +8,40 @@ from .closed_loop import metrics as loop_metrics, run_closed_loop
 from .scenario import load_scenario
 
 
-def controller_for(design: dict, name: str):
-    """A controller adapter by name; float laws now, firmware adapters as they land."""
+FIRMWARE = {"smc-fixed": "smc", "pid-fixed": "pid"}
+CONTROLLER_NAMES = ("smc-fixed", "smc-float", "pid-fixed", "pid-float", "smc-bittrue", "pid-bittrue")
+
+
+def controller_for(design: dict, name: str, library=None):
+    """A controller adapter by name: the C firmware, the bit-true model or the float reference."""
     from design.laws import LAWS
 
+    if name in FIRMWARE:
+        from .firmware import DEFAULT_LIBRARY, Firmware, FirmwareController
+
+        return FirmwareController(design, FIRMWARE[name], "fixed", Firmware(library or DEFAULT_LIBRARY))
+    if name.endswith("-bittrue"):
+        from .bittrue import BitTrueController
+
+        return BitTrueController(design, name.split("-")[0])
     if name not in LAWS:
-        raise ValueError(f"unknown controller {name!r}: choose one of {', '.join(sorted(LAWS))}")
+        raise ValueError(f"unknown controller {name!r}: choose one of {', '.join(CONTROLLER_NAMES)}")
     return LAWS[name](design)
 
 
-def run_command(design_path, scenario_path, controller: str, out_dir, progress: bool = True) -> dict:
+def run_command(design_path, scenario_path, controller: str, out_dir, progress: bool = True, library=None) -> dict:
     from design.pipeline import read_design
 
+    from .fast_loop import run_firmware_loop
     from .figures import closed_loop_figures
 
     design = read_design(design_path)
     scenario = load_scenario(scenario_path)
-    ctrl = controller_for(design, controller)
-    run = run_closed_loop(scenario, ctrl, progress=progress, label=f"{scenario.run.name} {controller}")
+    ctrl = controller_for(design, controller, library)
+    if controller in FIRMWARE:
+        run = run_firmware_loop(scenario, ctrl)
+    else:
+        run = run_closed_loop(scenario, ctrl, progress=progress, label=f"{scenario.run.name} {controller}")
     result = {"controller": controller, "scenario": scenario.run.name, "steps": len(run["time"]),
               **loop_metrics(run, design)}
     out = Path(out_dir)

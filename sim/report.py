@@ -1,0 +1,180 @@
+"""The main job: the paper's Table 2 and figures with the generated firmware in the loop.
+
+    python -m sim report --design build/design.json --library build/libpzc.so --out build/report
+
+Runs table2 and fig11 with four controllers (proposed law and PID, each as fixed-point C
+firmware and as the float reference), all on the same plant with the same noise seeds, and
+writes table2.json, report.md and the figures into the output folder.
+"""
+from __future__ import annotations
+
+import json
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+from .closed_loop import metrics, run_closed_loop
+from .scenario import load_scenario
+
+PAPER = {"pid": {"e_max_um": 3.1, "rms_um": 1.76}, "proposed": {"e_max_um": 1.5, "rms_um": 0.35}}
+CONTROLLERS = {"proposed_fixed": ("smc", "fixed"), "proposed_float": ("smc", "float"),
+               "pid_fixed": ("pid", "fixed"), "pid_float": ("pid", "float")}
+SIGNALS_KEPT = ("time", "xd", "position", "contact_force", "temperature", "volts", "u", "s", "p_est", "dac_code")
+
+
+def run_one(design: dict, library: str, scenario_name: str, key: str) -> tuple[str, str, dict, dict, float]:
+    """One closed-loop run; returns (scenario, controller, metrics, signals, wall seconds)."""
+    from design.laws import PidFloat, SmcFloat
+
+    from .fast_loop import run_firmware_loop
+    from .firmware import Firmware, FirmwareController
+
+    law, flavour = CONTROLLERS[key]
+    scenario = load_scenario(scenario_name)
+    start = time.perf_counter()
+    if flavour == "fixed":
+        run = run_firmware_loop(scenario, FirmwareController(design, law, "fixed", Firmware(library)))
+    else:
+        controller = SmcFloat(design) if law == "smc" else PidFloat(design)
+        run = run_closed_loop(scenario, controller, progress=False)
+    wall = time.perf_counter() - start
+    return scenario_name, key, metrics(run, design), {k: run[k] for k in SIGNALS_KEPT}, wall
+
+
+def shadow_difference(design: dict, library: str, scenario_name: str, steps: int = 200_000) -> dict:
+    """max |u_fixed - u_float| with the float law fed the fixed loop's inputs and state each step."""
+    from design.laws import SmcFloat
+
+    from .bittrue import BitTrueSmc, from_q
+    from .fast_loop import run_firmware_loop
+    from .firmware import Firmware, FirmwareController
+    from .vectors import closed_loop_records
+
+    scenario = load_scenario(scenario_name).replace(run={"duration_s": steps * design["sample_time_s"]})
+    run = run_firmware_loop(scenario, FirmwareController(design, "smc", "fixed", Firmware(library)))
+    records = closed_loop_records(run, design)
+    fp = design["fixed_point"]
+    fixed, ref = BitTrueSmc(fp), SmcFloat(design)
+    f = fp["formats"]
+    worst = 0.0
+    for k, (pos, force, xd_q, vd_q, ad_q) in enumerate(records.tolist()):
+        if k > 0:
+            sync_float_state(ref, fixed, f)
+        fixed.step(pos, force, xd_q, vd_q, ad_q)
+        ref.step(pos, force, run["xd"][k], run["vd"][k], run["ad"][k])
+        worst = max(worst, abs(from_q(fixed.u, f["force"]) - ref.u))
+    return {"steps": len(records), "max_abs_u_difference_N": worst,
+            "bound_N": fp["quantisation"]["u_N"]}
+
+
+def sync_float_state(ref, fixed, f: dict) -> None:
+    """Give the float SMC the fixed SMC's state (exact: every word is a dyadic rational)."""
+    words = fixed.words()
+    first, x, v, d, fe, fe_prev, u_prev, s = words[:8]
+    q = lambda value, klass: value * 2.0 ** -f[klass]  # noqa: E731
+    ref.first = bool(first)
+    ref.observer.s = [q(x, "position"), q(v, "velocity"), q(d, "force")]
+    ref.observer.fe_prev = q(fe_prev, "force")
+    ref.fe = q(fe, "force")
+    ref.u_prev = q(u_prev, "force")
+    ref.s = q(s, "sliding")
+    ref.compensator.z = [q(z, "normalised") for z in words[9:]]
+
+
+def build_report(design_path: str, library: str, out_dir: str, workers: int = 2, log=print) -> dict:
+    from design.pipeline import read_design
+
+    from .report_figures import report_figures
+
+    design = read_design(design_path)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    jobs = [(s, key) for s in ("table2", "fig11") for key in CONTROLLERS]
+    results: dict[str, dict] = {"table2": {}, "fig11": {}}
+    signals: dict[tuple[str, str], dict] = {}
+    walls = {}
+    start = time.perf_counter()
+    log(f"running {len(jobs)} closed loops (75 s at 10 kHz each) on {workers} processes ...")
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        futures = [pool.submit(run_one, design, library, s, key) for s, key in jobs]
+        for done, future in enumerate(futures, start=1):
+            scenario, key, m, sig, wall = future.result()
+            results[scenario][key] = m
+            signals[(scenario, key)] = sig
+            walls[f"{scenario}/{key}"] = round(wall, 2)
+            log(f"  [{done}/{len(jobs)}] {scenario:6s} {key:15s} e_max {m['e_max_um']:.3f} um, "
+                f"RMS {m['rms_um']:.3f} um  ({wall:.1f} s)")
+    log("  fixed-point against float, state synchronised each step ...")
+    shadow = shadow_difference(design, library, "table2")
+    table2 = {key: {k: results["table2"][key][k] for k in ("e_max_um", "rms_um")} for key in CONTROLLERS}
+    summary = {
+        **table2,
+        "paper": PAPER,
+        "steps": int(len(signals[("table2", "proposed_fixed")]["time"])),
+        "wall_s": round(time.perf_counter() - start, 1),
+        "wall_s_per_run": walls,
+        "beyond_table2": {s: results[s] for s in results},
+        "fixed_minus_float": {
+            "rms_um_relative": results["table2"]["proposed_fixed"]["rms_um"] / results["table2"]["proposed_float"]["rms_um"] - 1,
+            "pid_rms_um_relative": results["table2"]["pid_fixed"]["rms_um"] / results["table2"]["pid_float"]["rms_um"] - 1,
+            **shadow,
+        },
+    }
+    (out / "table2.json").write_text(json.dumps(summary, indent=2) + "\n")
+    figures = report_figures(design, signals, out)
+    (out / "report.md").write_text(report_markdown(design, summary, figures))
+    log(table2_text(summary))
+    return summary
+
+
+def table2_text(summary: dict) -> str:
+    rows = [("PID, fixed-point C", "pid_fixed", "pid"), ("PID, float", "pid_float", "pid"),
+            ("Proposed, fixed-point C", "proposed_fixed", "proposed"), ("Proposed, float", "proposed_float", "proposed")]
+    lines = ["Table 2 (table2 scenario, 75 s; errors in um)",
+             f"{'controller':26s} {'e_max':>8s} {'RMS':>8s}   {'paper e_max':>11s} {'paper RMS':>9s}"]
+    for label, key, paper in rows:
+        m, p = summary[key], summary["paper"][paper]
+        lines.append(f"{label:26s} {m['e_max_um']:8.3f} {m['rms_um']:8.3f}   {p['e_max_um']:11.2f} {p['rms_um']:9.2f}")
+    return "\n".join(lines)
+
+
+def report_markdown(design: dict, summary: dict, figures: list[Path]) -> str:
+    fp, obs, imp, smc = design["fixed_point"], design["observer"], design["impedance"], design["smc"]
+    fit = design["pi_model"].get("fit") or {}
+    beyond = summary["beyond_table2"]
+    lines = ["# piezo-fw report", "", "Generated by `make run` (`python -m sim report`).", "",
+             "## Table 2", "", "```", table2_text(summary), "```", "",
+             "Errors are x - xd over the whole run after 0.5 s, on the plant's true position.", "",
+             "## Beyond Table 2", "",
+             "| scenario | controller | free-motion RMS (um) | impedance-realisation RMS (um) | peak contact force (N) | contact fraction |",
+             "|---|---|---|---|---|---|"]
+    for scenario, rows in beyond.items():
+        for key, m in rows.items():
+            lines.append(f"| {scenario} | {key} | {m['free_motion_rms_um']:.4f} | {m['impedance_realisation_rms_um']:.4f} | "
+                         f"{m['peak_contact_force_N']:.3f} | {m['contact_fraction']:.3f} |")
+    fm = summary["fixed_minus_float"]
+    lines += ["", "## Fixed point against float", "",
+              f"- Tracking RMS, fixed / float - 1: proposed {fm['rms_um_relative']:+.3%}, PID {fm['pid_rms_um_relative']:+.3%}.",
+              f"- One-step |u_fixed - u_float| (float law given the fixed state each step, {fm['steps']} steps of table2): "
+              f"max {fm['max_abs_u_difference_N']:.3g} N, computed bound {fm['bound_N']:.3g} N.",
+              f"- Expected quantisation error (design): u {fp['quantisation']['u_N']:.3g} N, voltage "
+              f"{fp['quantisation']['voltage_V']:.3g} V, DAC code {fp['quantisation']['code']}.", "",
+              "## Design summary", "",
+              f"- PI model: {fit.get('n_play')} play operators, {fit.get('n_deadzone')} dead zones per side; fit RMS "
+              f"{fit.get('rms_pct', float('nan')):.3f} % of range, max {fit.get('max_pct', float('nan')):.3f} %.",
+              f"- Inverse table: r' = {np.round(design['pi_model']['inverse']['play']['r'], 4).tolist()}, "
+              f"w' = {np.round(design['pi_model']['inverse']['play']['w'], 4).tolist()}.",
+              f"- Observer: bandwidth {obs['bandwidth_Hz']:.1f} Hz, eigenvalues "
+              f"{[complex(round(a, 5), round(b, 5)) for a, b in obs['report']['eigenvalues']]}, Lyapunov min eig P "
+              f"{obs['report']['lyapunov']['min_eig_P']:.3g}.",
+              f"- Target impedance: mb {imp['mb']} kg, bb {imp['bb']:.4g} N s/m, kb {imp['kb']:.4g} N/m: "
+              f"{imp['natural_frequency_Hz']:.1f} Hz, damping ratio {imp['damping_ratio']:.3f} "
+              f"(Table 1's bb = {imp['table1']['bb']} gives {imp['table1']['damping_ratio']:.4f}).",
+              f"- SMC gains ({smc['gain_set']}): lambda {smc['lambda']:.4g}, gamma {smc['gamma']:.4g} N, phi {smc['phi']:.4g} m/s, "
+              f"load-cell filter {smc['force_filter_Hz']:.4g} Hz. PID: {design['pid']}.",
+              f"- Q formats ({fp['word_bits']}-bit words; fractional bits per class): {fp['formats']}.", "",
+              "## Figures", ""]
+    lines += [f"![{p.stem}]({p.name})" for p in figures]
+    return "\n".join(lines) + "\n"
