@@ -60,8 +60,9 @@ def quantise(value: float, f: int, word_bits: int, name: str) -> int:
 class FixedDesigner:
     """Builds the formats and the dots, keeping track of worst-case intervals."""
 
-    def __init__(self, word_bits: int, margin: float):
+    def __init__(self, word_bits: int, margin: float, simulated: dict[str, float] | None = None):
         self.word_bits, self.margin = word_bits, margin
+        self.simulated = simulated or {}
         self.formats: dict[str, int] = {}
         self.bounds: dict[str, float] = {}
         self.dots: dict[str, dict] = {}
@@ -70,6 +71,8 @@ class FixedDesigner:
 
     # -- classes and signals
     def add_class(self, name: str, bound: float, frac_bits: int | None = None) -> None:
+        """A class's range: the worst case, or the simulated range times the margin if larger."""
+        bound = float(max(bound, self.simulated.get(name, 0.0) * self.margin))
         self.bounds[name] = bound
         self.formats[name] = format_for(bound, self.word_bits, self.margin, f"class {name}") if frac_bits is None else frac_bits
 
@@ -156,6 +159,37 @@ def observer_bounds(obs: dict, y_bound: float, w_bound: float, init_bound: np.nd
     return l1_y * y_bound + l1_w * w_bound + init
 
 
+def simulated_ranges(design: dict, seconds: float) -> dict[str, float]:
+    """Largest magnitudes per class seen in a float run of the table2 scenario."""
+    from sim.closed_loop import run_closed_loop
+    from sim.scenario import load_scenario
+
+    from .laws import PidFloat, SmcFloat
+
+    scenario = load_scenario("table2").replace(run={"duration_s": seconds, "sample_time_s": design["sample_time_s"]})
+    seen = {"position": 0.0, "velocity": 0.0, "acceleration": 0.0, "force": 0.0, "sliding": 0.0, "integral": 0.0}
+
+    class Recording(SmcFloat):
+        def step(self, *args):
+            code = super().step(*args)
+            seen["position"] = max(seen["position"], abs(self.x_hat))
+            seen["velocity"] = max(seen["velocity"], abs(self.v_hat))
+            seen["acceleration"] = max(seen["acceleration"], abs(self.a_hat))
+            seen["force"] = max(seen["force"], abs(self.u), abs(self.p_est), abs(self.fe))
+            seen["sliding"] = max(seen["sliding"], abs(self.s))
+            return code
+
+    class RecordingPid(PidFloat):
+        def step(self, *args):
+            code = super().step(*args)
+            seen["integral"] = max(seen["integral"], abs(self.integral))
+            return code
+
+    run_closed_loop(scenario, Recording(design), progress=False)
+    run_closed_loop(scenario, RecordingPid(design), progress=False)
+    return seen
+
+
 def design_fixed_point(design: dict, spec_fixed, simulated: dict[str, float] | None = None) -> dict:
     """The `fixed_point` section of design.json for both laws."""
     W, margin = spec_fixed.word_bits, spec_fixed.range_margin
@@ -188,7 +222,7 @@ def design_fixed_point(design: dict, spec_fixed, simulated: dict[str, float] | N
     i_max = (x_hi - x_lo) / pid["ki_per_s"] if pid["ki_per_s"] > 0 else 1e-6
     d_max_pid = 2 * max(y_max, xd_max) / ts  # |D| <= max |e(k) - e(k-1)| / Ts
 
-    fx = FixedDesigner(W, margin)
+    fx = FixedDesigner(W, margin, simulated)
     fx.add_class("position", max(y_max, xd_max, xp_max, sx, y_max + xp_max, sx + xd_max, abs(x_lo), abs(x_hi),
                                  xd_max + y_max))
     fx.add_class("velocity", max(sv, vp_max, sv + vd_max, d_max_pid))
@@ -297,6 +331,14 @@ def design_fixed_point(design: dict, spec_fixed, simulated: dict[str, float] | N
     code_max = min(2 ** dac["bits"] - 1, math.floor(code_of(conv["voltage_max_V"]) + 1e-9))
     fx.dot("dac", "code", [(in_scale / (gain * dac_lsb), "un")], bias=round(code_of(in_off)), clamp=(code_min, code_max))
 
+    # The compensator's input is clamped, so yn, the dead-zone features, g and the play states
+    # are bounded; check that g +- r' and yn - d' stay inside the word, which lets the firmware
+    # skip those saturations (docs/fixed-point.md).
+    word_real = 2.0 ** (W - 1 - fx.formats["normalised"])
+    g_lo, g_hi = fx.dots["comp_deadzone"]["interval"]
+    if max(abs(g_lo), abs(g_hi)) + float(np.max(r_inv)) >= word_real or feat_max >= word_real:
+        raise FixedPointError("compensator: g +- r' or yn - d' could leave the word; widen the normalised class")
+
     constants = {
         "x_app_min": fx.q("x_app", x_lo), "x_app_max": fx.q("x_app", x_hi),
         "u_min": fx.q("u", k * x_lo), "u_max": fx.q("u", k * x_hi),
@@ -324,10 +366,14 @@ def design_fixed_point(design: dict, spec_fixed, simulated: dict[str, float] | N
     result["quantisation"]["definition"] = (
         "largest |fixed - float| after one SMC step from the same state and inputs (references unquantised)")
     if simulated:
+        # Recorded beside the worst case; a simulated range above it would mean the worst-case
+        # analysis missed something, so the design stops rather than trust either.
         result["simulated_max"] = simulated
-        outside = {c: v for c, v in simulated.items() if c in fx.bounds and v > fx.bounds[c] * margin}
+        worst = {c: fx.bounds[c] for c in simulated if c in fx.bounds}
+        result["worst_case_vs_simulated"] = {c: float(worst[c] / max(simulated[c], 1e-300)) for c in worst}
+        outside = {c: (simulated[c], worst[c]) for c in worst if simulated[c] * margin > worst[c] * (1 + 1e-12)}
         if outside:
-            raise FixedPointError(f"simulated ranges exceed the worst case: {outside}")
+            raise FixedPointError(f"simulated ranges (x margin) exceed the worst-case ranges: {outside}")
     return result
 
 

@@ -17,9 +17,10 @@ def build_design(spec: Spec, pi_model: PIModel, fixed_point: bool = True) -> dic
     """The design for the spec's gain set (table1 or tuned), with its fixed-point numbers."""
     design = _float_design(spec, pi_model)
     if fixed_point:
-        from .fixed_point import design_fixed_point
+        from .fixed_point import design_fixed_point, simulated_ranges
 
-        design["fixed_point"] = design_fixed_point(design, spec.fixed_point)
+        simulated = simulated_ranges(design, spec.fixed_point.simulation_s) if spec.fixed_point.simulation_s > 0 else None
+        design["fixed_point"] = design_fixed_point(design, spec.fixed_point, simulated)
     return design
 
 

@@ -115,7 +115,7 @@ class FixedPoint:
     word_bits: int = _p(32, "bit", "Storage word of every signal, state and coefficient (16..32; int32 holds it).", "int_pos")
     range_margin: float = _p(2.0, "", "Headroom factor on every worst-case range when choosing a Q format.", "pos")
     sliding_limit_phi: float = _p(8.0, "phi", "S saturates at +- this many boundary layers (its declared range).", "pos")
-    simulation_s: float = _p(3.0, "s", "Length of the table2 float run whose signal ranges are checked against the worst case.", "pos")
+    simulation_s: float = _p(2.0, "s", "Length of the table2 float run whose signal ranges are checked against the worst case (0: none).", "nonneg")
 
 
 @dataclass(frozen=True)

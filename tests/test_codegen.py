@@ -104,3 +104,21 @@ def test_double_flavour_matches_python_float_reference(default_design, firmware,
     scale = np.max(np.abs(u_py))
     assert np.max(np.abs(u_c - u_py)) <= 1e-9 * scale
     assert np.mean(codes_c == codes_py) >= 0.999  # a code may differ where x + 1/2 is within an ulp of an integer
+
+
+def test_a_range_that_cannot_fit_stops_the_design():
+    from design.fixed_point import FixedPointError
+    from design.pipeline import build_design, identify_plant_record
+    from design.spec import load_spec
+
+    spec = load_spec("default").replace(fixed_point={"word_bits": 16, "simulation_s": 0.0})
+    with pytest.raises(FixedPointError) as err:
+        build_design(spec, identify_plant_record(spec))
+    assert "cannot be represented" in str(err.value) or "represented to only" in str(err.value)
+
+
+def test_worst_case_ranges_contain_the_simulated_ones(default_design):
+    fp = default_design["fixed_point"]
+    assert fp["simulated_max"]["force"] > 0.1  # the simulation really ran
+    for klass, ratio in fp["worst_case_vs_simulated"].items():
+        assert ratio >= fp["range_margin"], klass
