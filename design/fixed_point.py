@@ -84,8 +84,12 @@ class FixedDesigner:
         return self.formats[self.signal_class[signal]]
 
     # -- the primitive
-    def coefficient(self, value: float, f_signal: int, f_out: int, name: str) -> tuple[int, int, int]:
-        """(integer, fractional bits, shift) of one coefficient: as precise as the word allows."""
+    def coefficient(self, value: float, f_signal: int, f_out: int, name: str, s_max: float = 0.0) -> tuple[int, int, int]:
+        """(integer, fractional bits, shift) of one coefficient: as precise as the word allows.
+
+        Its quantisation must be fine: 1e-6 relative, or an error below one output LSB over the
+        signal's whole range (a negligible term may be coarse).
+        """
         lo, hi = word_limits(self.word_bits)
         f_c = math.floor(math.log2(hi / abs(value)))
         f_c = min(f_c, MAX_SHIFT + f_out - f_signal)  # the product's shift must stay within 62
@@ -96,7 +100,8 @@ class FixedDesigner:
         shift = f_c + f_signal - f_out
         if q == 0 or abs(shift) > MAX_SHIFT:
             raise FixedPointError(f"{name}: coefficient {value:.6g} cannot be represented with shift {shift}")
-        if abs(q / 2.0**f_c - value) > 1e-6 * abs(value):
+        error = abs(q / 2.0**f_c - value)
+        if error > 1e-6 * abs(value) and error * s_max > 2.0**-f_out:
             raise FixedPointError(f"{name}: coefficient {value:.6g} is represented to only "
                                   f"{abs(q / 2.0**f_c - value) / abs(value):.2g} relative")
         return q, f_c, shift
@@ -109,7 +114,8 @@ class FixedDesigner:
         for value, signal in terms:
             if value == 0.0:
                 continue  # an exact zero contributes nothing: dropped
-            q, f_c, shift = self.coefficient(value, self.f(signal), f_out, f"{name}: {signal}")
+            q, f_c, shift = self.coefficient(value, self.f(signal), f_out, f"{name}: {signal}",
+                                             max(map(abs, self.intervals[signal])))
             rows.append({"signal": signal, "coef": q, "coef_frac_bits": f_c, "shift": shift, "value": value})
             s_lo, s_hi = self.intervals[signal]
             lo += min(value * s_lo, value * s_hi)

@@ -115,9 +115,6 @@ def main(argv=None) -> int:
     return 0
 
 
-if __name__ == "__main__":
-    raise SystemExit(main())
-
 
 def _callgrind_per_step(binary, args, function: str, steps: int, workdir) -> float:
     """Instructions per call of `function`, counted by callgrind over `steps` steps."""
@@ -181,3 +178,7 @@ def bench_firmware(play_counts=(5, 10, 20, 50, 100), steps: int = 2000, log=prin
     default = next(r for r in rows if r["play_operators"] == 10)
     return {"compiler": "gcc -O2", "steps_counted": steps, "rows": rows, "slope_instr_per_play_operator": slope,
             "default_design": default, "target_instr_per_step": 400}
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -111,10 +111,10 @@ def test_a_range_that_cannot_fit_stops_the_design():
     from design.pipeline import build_design, identify_plant_record
     from design.spec import load_spec
 
-    spec = load_spec("default").replace(fixed_point={"word_bits": 16, "simulation_s": 0.0})
+    spec = load_spec("default").replace(fixed_point={"word_bits": 12, "simulation_s": 0.0})
     with pytest.raises(FixedPointError) as err:
         build_design(spec, identify_plant_record(spec))
-    assert "cannot be represented" in str(err.value) or "represented to only" in str(err.value)
+    assert "command: u: coefficient 3.33333e-06 is represented to only" in str(err.value)
 
 
 def test_worst_case_ranges_contain_the_simulated_ones(default_design):
