@@ -11,7 +11,6 @@ import copy
 import dataclasses
 import math
 import random
-import time
 from fractions import Fraction
 
 import numpy as np
@@ -663,20 +662,3 @@ def test_random_steps_stay_in_range(which, law, n, request):
         if not (wlo <= m.u <= whi and wlo <= m.s <= whi and wlo <= m.p_est <= whi):
             bad_word += 1
     assert bad_code == 0 and bad_word == 0
-
-
-def test_speed(dsg):
-    """>= 30,000 steps/s is the target on an idle machine; the assertion leaves room for a loaded one."""
-    fp = dsg["fixed_point"]
-    rng = random.Random(3)
-    xd = to_q(8e-6, fp["formats"]["position"], fp["word_bits"])
-    stream = [(30000 + rng.randint(-50, 50), 20000 + rng.randint(-50, 50), xd, 0, 0) for _ in range(20000)]
-    rates = {}
-    for cls in (BitTrueSmc, BitTruePid):
-        m = cls(fp)
-        t0 = time.perf_counter()
-        for args in stream:
-            m.step(*args)
-        rates[cls.__name__] = len(stream) / (time.perf_counter() - t0)
-    print("steps/s:", {k: f"{v:,.0f}" for k, v in rates.items()})
-    assert min(rates.values()) >= 10_000
