@@ -5,7 +5,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: setup run test bench clean firmware
+.PHONY: setup run test bench clean firmware verify
 
 setup: $(STAMP)
 
@@ -41,6 +41,11 @@ run: setup
 
 test: setup
 	$(PY) -m pytest -q -n 2
+
+# Target verification (issue 6, in progress): host builds at -O0..-Os with gcc and clang, and
+# the ASan/UBSan build, bit-exact against the bit-true model -> build/verify/summary.json.
+verify: firmware
+	$(PY) -m sim.verify --design build/design.json --firmware $(GEN) --out build/verify
 
 bench: firmware
 	$(PY) -m sim.bench --out build/bench
