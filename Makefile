@@ -5,7 +5,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: setup run test bench clean firmware verify
+.PHONY: setup run test bench clean firmware verify package fmu
 
 setup: $(STAMP)
 
@@ -45,7 +45,20 @@ test: setup
 # Target verification (issue 6, in progress): host builds at -O0..-Os with gcc and clang, and
 # the ASan/UBSan build, bit-exact against the bit-true model -> build/verify/summary.json.
 verify: firmware
+	bash firmware_c/tools/install-verify-tools.sh
 	$(PY) -m sim.verify --design build/design.json --firmware $(GEN) --out build/verify
+
+# The integration package for DSP / dSPACE builds, and the FMI 2.0 co-simulation FMU.
+package: setup
+	rm -rf build/firmware
+	mkdir -p build
+	$(PY) -m design default -o build/design.json
+	$(PY) -m codegen build/design.json --package build/firmware
+
+fmu: setup
+	mkdir -p build
+	$(PY) -m design default -o build/design.json
+	$(PY) -m codegen build/design.json --fmu build/pzc.fmu
 
 bench: firmware
 	$(PY) -m sim.bench --out build/bench

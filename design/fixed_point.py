@@ -350,6 +350,7 @@ def design_fixed_point(design: dict, spec_fixed, simulated: dict[str, float] | N
         "u_min": fx.q("u", k * x_lo), "u_max": fx.q("u", k * x_hi),
         "sliding_max": fx.q("S", s_max), "ratio_one": fx.q("r", 1.0),
         "integral_max": fx.q("pid_I", i_max), "code_min": code_min, "code_max": code_max,
+        "play_state_max": fx.q("z0", z_max) if len(r_inv) else 0,
         "play_r": [fx.q("g", float(r)) for r in r_inv],
         "deadzone_d": [fx.q("yn", float(d)) for d in d_inv],
     }
@@ -357,7 +358,7 @@ def design_fixed_point(design: dict, spec_fixed, simulated: dict[str, float] | N
         "x_app_min": x_lo, "x_app_max": x_hi, "u_min": k * x_lo, "u_max": k * x_hi,
         "sliding_max": s_max, "ratio_one": 1.0, "integral_max": i_max,
         "code_min": float(code_min), "code_max": float(code_max),
-        "play_r": [float(r) for r in r_inv], "deadzone_d": [float(d) for d in d_inv],
+        "play_r": [float(r) for r in r_inv], "deadzone_d": [float(d) for d in d_inv], "play_state_max": z_max,
     }
     word_lo, word_hi = word_limits(W)
     result = {

@@ -9,17 +9,15 @@
 #include "pzc_params.h"
 #include "pzc_fixed.h"
 
-#define PZC_WORD_MIN (((int32_t)-2147483647) - 1)
-#define PZC_WORD_MAX ((int32_t)2147483647)
-
 /* Narrow a 64-bit sum to the storage word (the saturation rule). */
 static int32_t narrow(int64_t x)
 {
     return pzc_clamp_s32(pzc_sat_s32(x), PZC_WORD_MIN, PZC_WORD_MAX);
 }
 
-/* a - b of two signals of one class, saturated to the word. */
+/* a - b and a + b of two signals of one class, saturated to the word. */
 static int32_t sub(int32_t a, int32_t b) { return narrow((int64_t)a - (int64_t)b); }
+static int32_t add(int32_t a, int32_t b) { return narrow((int64_t)a + (int64_t)b); }
 static int32_t clamp(int32_t x, int32_t lo, int32_t hi) { return pzc_clamp_s32(x, lo, hi); }
 static int32_t max2(int32_t a, int32_t b) { return pzc_max_s32(a, b); }
 static int32_t min2(int32_t a, int32_t b) { return pzc_min_s32(a, b); }
@@ -48,17 +46,16 @@ static uint16_t compensate(int32_t *z, int32_t x_app)
     acc = pzc_u64_to_s64(accu);
     yn = pzc_sat_s32(acc);
 
-    /* inverse dead zone: one-sided features of yn. x_app is clamped, so yn - d' and g +- r'
-       below stay inside the word (checked by the design): no saturation needed. */
-    dz0 = min2(yn - PZC_DEADZONE_D0, 0);
-    dz1 = min2(yn - PZC_DEADZONE_D1, 0);
-    dz2 = min2(yn - PZC_DEADZONE_D2, 0);
-    dz3 = min2(yn - PZC_DEADZONE_D3, 0);
+    /* inverse dead zone: one-sided features of yn */
+    dz0 = min2(sub(yn, PZC_DEADZONE_D0), 0);
+    dz1 = min2(sub(yn, PZC_DEADZONE_D1), 0);
+    dz2 = min2(sub(yn, PZC_DEADZONE_D2), 0);
+    dz3 = min2(sub(yn, PZC_DEADZONE_D3), 0);
     dz4 = yn;
-    dz5 = max2(yn - PZC_DEADZONE_D5, 0);
-    dz6 = max2(yn - PZC_DEADZONE_D6, 0);
-    dz7 = max2(yn - PZC_DEADZONE_D7, 0);
-    dz8 = max2(yn - PZC_DEADZONE_D8, 0);
+    dz5 = max2(sub(yn, PZC_DEADZONE_D5), 0);
+    dz6 = max2(sub(yn, PZC_DEADZONE_D6), 0);
+    dz7 = max2(sub(yn, PZC_DEADZONE_D7), 0);
+    dz8 = max2(sub(yn, PZC_DEADZONE_D8), 0);
     /* comp_deadzone -> g */
     accu = PZC_COMP_DEADZONE_START;
     accu += pzc_term_u64(PZC_COMP_DEADZONE_C0, dz0, PZC_COMP_DEADZONE_SH0);
@@ -74,16 +71,16 @@ static uint16_t compensate(int32_t *z, int32_t x_app)
     g = pzc_sat_s32(acc);
 
     /* inverse play operators */
-    z[0] = max2(g - PZC_PLAY_R0, min2(g + PZC_PLAY_R0, z[0]));
-    z[1] = max2(g - PZC_PLAY_R1, min2(g + PZC_PLAY_R1, z[1]));
-    z[2] = max2(g - PZC_PLAY_R2, min2(g + PZC_PLAY_R2, z[2]));
-    z[3] = max2(g - PZC_PLAY_R3, min2(g + PZC_PLAY_R3, z[3]));
-    z[4] = max2(g - PZC_PLAY_R4, min2(g + PZC_PLAY_R4, z[4]));
-    z[5] = max2(g - PZC_PLAY_R5, min2(g + PZC_PLAY_R5, z[5]));
-    z[6] = max2(g - PZC_PLAY_R6, min2(g + PZC_PLAY_R6, z[6]));
-    z[7] = max2(g - PZC_PLAY_R7, min2(g + PZC_PLAY_R7, z[7]));
-    z[8] = max2(g - PZC_PLAY_R8, min2(g + PZC_PLAY_R8, z[8]));
-    z[9] = max2(g - PZC_PLAY_R9, min2(g + PZC_PLAY_R9, z[9]));
+    z[0] = max2(sub(g, PZC_PLAY_R0), min2(add(g, PZC_PLAY_R0), z[0]));
+    z[1] = max2(sub(g, PZC_PLAY_R1), min2(add(g, PZC_PLAY_R1), z[1]));
+    z[2] = max2(sub(g, PZC_PLAY_R2), min2(add(g, PZC_PLAY_R2), z[2]));
+    z[3] = max2(sub(g, PZC_PLAY_R3), min2(add(g, PZC_PLAY_R3), z[3]));
+    z[4] = max2(sub(g, PZC_PLAY_R4), min2(add(g, PZC_PLAY_R4), z[4]));
+    z[5] = max2(sub(g, PZC_PLAY_R5), min2(add(g, PZC_PLAY_R5), z[5]));
+    z[6] = max2(sub(g, PZC_PLAY_R6), min2(add(g, PZC_PLAY_R6), z[6]));
+    z[7] = max2(sub(g, PZC_PLAY_R7), min2(add(g, PZC_PLAY_R7), z[7]));
+    z[8] = max2(sub(g, PZC_PLAY_R8), min2(add(g, PZC_PLAY_R8), z[8]));
+    z[9] = max2(sub(g, PZC_PLAY_R9), min2(add(g, PZC_PLAY_R9), z[9]));
     /* comp_out -> un */
     accu = PZC_COMP_OUT_START;
     accu += pzc_term_u64(PZC_COMP_OUT_C0, z[0], PZC_COMP_OUT_SH0);

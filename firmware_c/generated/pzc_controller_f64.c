@@ -8,6 +8,7 @@
 #include "pzc_controller_f64.h"
 #include "pzc_params_f64.h"
 static double sub(double a, double b) { return a - b; }
+static double add(double a, double b) { return a + b; }
 static double max2(double a, double b) { return a > b ? a : b; }
 static double min2(double a, double b) { return a < b ? a : b; }
 static double clamp(double x, double lo, double hi) { return min2(max2(x, lo), hi); }
@@ -31,31 +32,30 @@ static uint16_t compensate(double *z, double x_app)
     /* comp_in -> yn */
     yn = PZC_COMP_IN_BIAS + PZC_COMP_IN_C0 * x_app;
 
-    /* inverse dead zone: one-sided features of yn. x_app is clamped, so yn - d' and g +- r'
-       below stay inside the word (checked by the design): no saturation needed. */
-    dz0 = min2(yn - PZC_DEADZONE_D0, 0.0);
-    dz1 = min2(yn - PZC_DEADZONE_D1, 0.0);
-    dz2 = min2(yn - PZC_DEADZONE_D2, 0.0);
-    dz3 = min2(yn - PZC_DEADZONE_D3, 0.0);
+    /* inverse dead zone: one-sided features of yn */
+    dz0 = min2(sub(yn, PZC_DEADZONE_D0), 0.0);
+    dz1 = min2(sub(yn, PZC_DEADZONE_D1), 0.0);
+    dz2 = min2(sub(yn, PZC_DEADZONE_D2), 0.0);
+    dz3 = min2(sub(yn, PZC_DEADZONE_D3), 0.0);
     dz4 = yn;
-    dz5 = max2(yn - PZC_DEADZONE_D5, 0.0);
-    dz6 = max2(yn - PZC_DEADZONE_D6, 0.0);
-    dz7 = max2(yn - PZC_DEADZONE_D7, 0.0);
-    dz8 = max2(yn - PZC_DEADZONE_D8, 0.0);
+    dz5 = max2(sub(yn, PZC_DEADZONE_D5), 0.0);
+    dz6 = max2(sub(yn, PZC_DEADZONE_D6), 0.0);
+    dz7 = max2(sub(yn, PZC_DEADZONE_D7), 0.0);
+    dz8 = max2(sub(yn, PZC_DEADZONE_D8), 0.0);
     /* comp_deadzone -> g */
     g = PZC_COMP_DEADZONE_BIAS + PZC_COMP_DEADZONE_C0 * dz0 + PZC_COMP_DEADZONE_C1 * dz1 + PZC_COMP_DEADZONE_C2 * dz2 + PZC_COMP_DEADZONE_C3 * dz3 + PZC_COMP_DEADZONE_C4 * dz4 + PZC_COMP_DEADZONE_C5 * dz5 + PZC_COMP_DEADZONE_C6 * dz6 + PZC_COMP_DEADZONE_C7 * dz7 + PZC_COMP_DEADZONE_C8 * dz8;
 
     /* inverse play operators */
-    z[0] = max2(g - PZC_PLAY_R0, min2(g + PZC_PLAY_R0, z[0]));
-    z[1] = max2(g - PZC_PLAY_R1, min2(g + PZC_PLAY_R1, z[1]));
-    z[2] = max2(g - PZC_PLAY_R2, min2(g + PZC_PLAY_R2, z[2]));
-    z[3] = max2(g - PZC_PLAY_R3, min2(g + PZC_PLAY_R3, z[3]));
-    z[4] = max2(g - PZC_PLAY_R4, min2(g + PZC_PLAY_R4, z[4]));
-    z[5] = max2(g - PZC_PLAY_R5, min2(g + PZC_PLAY_R5, z[5]));
-    z[6] = max2(g - PZC_PLAY_R6, min2(g + PZC_PLAY_R6, z[6]));
-    z[7] = max2(g - PZC_PLAY_R7, min2(g + PZC_PLAY_R7, z[7]));
-    z[8] = max2(g - PZC_PLAY_R8, min2(g + PZC_PLAY_R8, z[8]));
-    z[9] = max2(g - PZC_PLAY_R9, min2(g + PZC_PLAY_R9, z[9]));
+    z[0] = max2(sub(g, PZC_PLAY_R0), min2(add(g, PZC_PLAY_R0), z[0]));
+    z[1] = max2(sub(g, PZC_PLAY_R1), min2(add(g, PZC_PLAY_R1), z[1]));
+    z[2] = max2(sub(g, PZC_PLAY_R2), min2(add(g, PZC_PLAY_R2), z[2]));
+    z[3] = max2(sub(g, PZC_PLAY_R3), min2(add(g, PZC_PLAY_R3), z[3]));
+    z[4] = max2(sub(g, PZC_PLAY_R4), min2(add(g, PZC_PLAY_R4), z[4]));
+    z[5] = max2(sub(g, PZC_PLAY_R5), min2(add(g, PZC_PLAY_R5), z[5]));
+    z[6] = max2(sub(g, PZC_PLAY_R6), min2(add(g, PZC_PLAY_R6), z[6]));
+    z[7] = max2(sub(g, PZC_PLAY_R7), min2(add(g, PZC_PLAY_R7), z[7]));
+    z[8] = max2(sub(g, PZC_PLAY_R8), min2(add(g, PZC_PLAY_R8), z[8]));
+    z[9] = max2(sub(g, PZC_PLAY_R9), min2(add(g, PZC_PLAY_R9), z[9]));
     /* comp_out -> un */
     un = PZC_COMP_OUT_BIAS + PZC_COMP_OUT_C0 * z[0] + PZC_COMP_OUT_C1 * z[1] + PZC_COMP_OUT_C2 * z[2] + PZC_COMP_OUT_C3 * z[3] + PZC_COMP_OUT_C4 * z[4] + PZC_COMP_OUT_C5 * z[5] + PZC_COMP_OUT_C6 * z[6] + PZC_COMP_OUT_C7 * z[7] + PZC_COMP_OUT_C8 * z[8] + PZC_COMP_OUT_C9 * z[9];
 

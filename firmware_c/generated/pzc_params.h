@@ -264,6 +264,8 @@
 #define PZC_DAC_HI ((int32_t)65535) /* 65535 */
 
 /* Limits and tables */
+#define PZC_WORD_MIN (((int32_t)-2147483647) - 1) /* storage word: 32 bits */
+#define PZC_WORD_MAX ((int32_t)2147483647)
 #define PZC_X_APP_MIN ((int32_t)-16089436) /* -3.65831428e-06 */
 #define PZC_X_APP_MAX ((int32_t)120029515) /* 2.72915519e-05 */
 #define PZC_U_MIN ((int32_t)-1150806) /* -1.09749429 */
@@ -273,6 +275,7 @@
 #define PZC_INTEGRAL_MAX ((int32_t)576116053) /* 3.19808653e-08 */
 #define PZC_CODE_MIN ((int32_t)26215) /* 26215 */
 #define PZC_CODE_MAX ((int32_t)65535) /* 65535 */
+#define PZC_PLAY_STATE_MAX ((int32_t)723471868) /* 5.39028546 */
 #define PZC_PLAY_R0 ((int32_t)0) /* r'_0 = 0 */
 #define PZC_PLAY_R1 ((int32_t)8079657) /* r'_1 = 0.0601981338 */
 #define PZC_PLAY_R2 ((int32_t)18362816) /* r'_2 = 0.136813637 */

@@ -1,0 +1,97 @@
+"""design.json -> integration package for DSP and dSPACE builds (`python -m codegen D --package DIR`).
+
+The package is one flat folder (DSP IDEs and Simulink's custom-code settings take one include
+directory):
+
+    pzc_controller.{c,h}, pzc_params.h           fixed-point firmware (generate.render "fixed")
+    pzc_controller_f64.{c,h}, pzc_params_f64.h   double flavour (generate.render "double")
+    pzc_fixed.h                                  the runtime header (firmware_c/)
+    pzc_simulink.{c,h}, pzc_isr_example.c        the C code blocks of the README, written out
+    README.md                                    templates/package_README.md.j2
+    CMakeLists.txt, pzc_firmware.mk              templates/CMakeLists.txt.j2, pzc_firmware.mk.j2
+    design.json                                  the design, for provenance
+
+The README's C blocks marked `<!-- file: NAME -->` are the files of that name, byte for byte:
+what the README shows is what is compiled (tests/test_fmu.py builds them).
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+from pathlib import Path
+
+from .fmu import RUNTIME_HEADER, _version, converters
+from .generate import CodegenError, _environment, render
+
+FILE_BLOCK = re.compile(r"<!-- file: (?P<name>[A-Za-z0-9_.]+) -->\n```c\n(?P<body>.*?)```\n", re.S)
+
+
+def _q(word_bits: int, frac: int) -> str:
+    return f"Q{word_bits - 1 - frac}.{frac}"
+
+
+def _range(fp: dict, frac: int) -> str:
+    return f"{fp['word_min'] * 2.0 ** -frac:.6g} .. {fp['word_max'] * 2.0 ** -frac:.6g}"
+
+
+def context(design: dict) -> dict:
+    fp = design["fixed_point"]
+    word = fp["word_bits"]
+    f = fp["formats"]
+    cv = converters(design)
+    conv = design["converters"]
+    consts = fp["constants"]
+    dac, pos, force = cv["dac"], cv["position_adc"], cv["force_adc"]
+    gain = float(conv["amplifier_gain"])
+    ts = float(design["sample_time_s"])
+    n_play = len(design["pi_model"]["inverse"]["play"]["r"])
+    design_id = hashlib.sha256(json.dumps(design, sort_keys=True, default=str).encode()).hexdigest()[:16]
+    volts = lambda code: f"{(dac.low + code * dac.lsb) * gain:.6g}"  # noqa: E731
+    return {
+        "design": design, "design_id": design_id, "version": _version(), "fp": fp, "word_bits": word,
+        "formats": f, "ts": repr(ts), "ts_us": f"{ts * 1e6:g}", "fs_hz": f"{1 / ts:g}", "fs_khz": f"{1e-3 / ts:g}",
+        "smc_words": 9 + n_play, "pid_words": 5 + n_play,
+        "pos": pos, "force": force, "dac": dac, "amp_gain": f"{gain:g}",
+        "pos_min_um": f"{pos.low * 1e6:g}", "pos_max_um": f"{pos.high * 1e6:g}",
+        "pos_lsb_nm": f"{pos.lsb * 1e9:.4g}", "force_lsb_mN": f"{force.lsb * 1e3:.4g}",
+        "dac_lsb_mV": f"{dac.lsb * 1e3:.4g}",
+        "q": {name: _q(word, f[name]) for name in ("position", "velocity", "acceleration", "force", "sliding")},
+        "rng": {name: _range(fp, f[name]) for name in ("position", "velocity", "acceleration")},
+        "code_min": consts["code_min"], "code_max": consts["code_max"],
+        "v_code_min": volts(consts["code_min"]), "v_code_max": volts(consts["code_max"]),
+        "voltage_min": f"{conv['voltage_min_V']:g}", "voltage_max": f"{conv['voltage_max_V']:g}",
+    }
+
+
+def render_package(design: dict) -> dict[str, str]:
+    """{file name: text} of the whole package; CodegenError before anything is written."""
+    files = {**render(design, "fixed"), **render(design, "double")}
+    files["pzc_fixed.h"] = RUNTIME_HEADER.read_text()
+    env = _environment()
+    ctx = context(design)
+    readme = env.get_template("package_README.md.j2").render(**ctx)
+    files["README.md"] = readme
+    for block in FILE_BLOCK.finditer(readme):
+        files[block["name"]] = block["body"]
+    for name in ("pzc_simulink.c", "pzc_simulink.h", "pzc_isr_example.c"):
+        if name not in files:
+            raise CodegenError(f"package_README.md.j2 lost the code block of {name}")
+    headers = sorted(name for name in files if name.endswith(".h"))
+    files["CMakeLists.txt"] = env.get_template("CMakeLists.txt.j2").render(**ctx, headers=headers)
+    files["pzc_firmware.mk"] = env.get_template("pzc_firmware.mk.j2").render(**ctx, headers=headers)
+    files["design.json"] = json.dumps(design, indent=1, sort_keys=True) + "\n"
+    return files
+
+
+def write_package(design: dict, out_dir: str | Path) -> list[Path]:
+    """Render everything, then write it into out_dir (other files there are left alone)."""
+    files = render_package(design)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for name, text in sorted(files.items()):
+        path = out / name
+        path.write_text(text)
+        paths.append(path)
+    return paths

@@ -1,0 +1,522 @@
+"""FMU and integration package (issue 7).
+
+- FMPy's validate_fmu finds nothing; FMPy's own master (simulate_fmu) runs the FMU; the source
+  FMU rebuilds from its sources (and the FMI headers), with the strict flags and with FMPy's
+  CMake build of source FMUs; the same design renders the same FMU text, GUID included.
+- Closed loop through FMPy's FMU2Slave against the Python plant on 3 s of table2: the same DAC
+  codes (and u, S, P_est, volts) as the shared library, bit for bit, SMC and PID, feeding the ADC
+  codes (use_codes) and feeding the analog SI values (the FMU's ADCs quantise like the plant's).
+- Wrong inputs (NaN, +-inf, huge, out-of-range codes) saturate as documented; wrong calls (step
+  size, law, state, value references, foreign state bytes) are refused with fmi2Error; the host
+  survives, also under UBSan.
+- `make package`'s folder builds with cmake from an empty folder, as a subdirectory with -Werror
+  and through the Makefile fragment; its Simulink wrapper converts SI inputs like the FMU.
+"""
+from __future__ import annotations
+
+import copy
+import math
+import shutil
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from fmpy import extract, read_model_description, simulate_fmu
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, free)
+from fmpy.validation import validate_fmu
+
+from codegen.fmu import (FMI_HEADERS, MODEL_IDENTIFIER, SOURCE_FILES, build_fmu, converters, fmi_headers_dir,
+                         render_fmu)
+from codegen.generate import generate
+from codegen.package import render_package, write_package
+from design.pipeline import build_design, identify_plant_record
+from design.spec import load_spec
+from sim.closed_loop import run_closed_loop
+from sim.firmware import Firmware, FirmwareController, to_q
+from sim.plant import Plant
+from sim.scenario import load_scenario
+from sim.signals import reference, sample_times
+from tests.conftest import ROOT, STRICT, compile_library
+
+UBSAN = ["-fsanitize=undefined", "-fsanitize=float-cast-overflow", "-fno-sanitize-recover=all"]
+NAN, INF = float("nan"), float("inf")
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    """One design (no range simulation: quick), its shared library, its FMU, extracted."""
+    spec = load_spec("default").replace(fixed_point={"simulation_s": 0.0})
+    design = build_design(spec, identify_plant_record(spec))
+    out = tmp_path_factory.mktemp("fmu")
+    generate(design, out / "fw")
+    library = compile_library([out / "fw" / "pzc_controller.c", out / "fw" / "pzc_controller_f64.c"], out / "libpzc.so")
+    fmu = build_fmu(design, out / "pzc.fmu")
+    unzip = Path(extract(str(fmu), str(out / "unzipped")))
+    md = read_model_description(str(fmu))
+    return SimpleNamespace(design=design, fw=Firmware(library), fmu=fmu, unzip=unzip, md=md, out=out,
+                           vr={v.name: v.valueReference for v in md.modelVariables})
+
+
+class Log:
+    """FMI logger callbacks that keep (status, category, message).
+
+    No fmpy.logging.addLoggerProxy: it keeps the last logger it wrapped in a process-wide
+    variable, which FMPy's default callbacks then call after this object is gone. The FMU's
+    messages carry no arguments (it formats them itself and writes '%' as '%%').
+    """
+
+    def __init__(self):
+        self.messages = []
+
+        def logger(env, name, status, category, message):
+            self.messages.append((status, category.decode(), message.decode().replace("%%", "%")))
+
+        self.callbacks = fmi2CallbackFunctions()
+        self.callbacks.logger = self._logger = fmi2CallbackLoggerTYPE(logger)
+        self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+
+    def texts(self, status=None):
+        return [m for s, _, m in self.messages if status is None or s == status]
+
+
+def open_slave(unzip, md, law=0, use_codes=False, log=None, library=None, instance="pzc"):
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=str(unzip), modelIdentifier=md.coSimulation.modelIdentifier,
+                      instanceName=instance, libraryPath=None if library is None else str(library))
+    slave.instantiate(callbacks=None if log is None else log.callbacks)
+    init_slave(slave, md, law, use_codes)
+    return slave
+
+
+def init_slave(slave, md, law, use_codes):
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    slave.setupExperiment(startTime=0.0)
+    slave.setInteger([vr["law"]], [law])
+    slave.setBoolean([vr["use_codes"]], [use_codes])
+    slave.enterInitializationMode()
+    slave.exitInitializationMode()
+
+
+class FmuController:
+    """The FMU through FMPy's FMU2Slave, as a closed-loop controller (sim.closed_loop's interface):
+    set the sample's inputs, doStep(t_k, Ts), and the outputs are the code to hold over the step."""
+
+    def __init__(self, built, law, use_codes=True, log=None):
+        self.slave = open_slave(built.unzip, built.md, law=("smc", "pid").index(law), use_codes=use_codes, log=log)
+        self.md, self.law, self.use_codes = built.md, ("smc", "pid").index(law), use_codes
+        self.ts = built.design["sample_time_s"]
+        vr = built.vr
+        self.codes_in = [vr["pos_code"], vr["force_code"]]
+        self.si_in = [vr["position_m"], vr["force_N"], vr["xd_m"], vr["vd_m_per_s"], vr["ad_m_per_s2"]]
+        self.refs_in = self.si_in[2:]
+        self.int_out = [vr["dac_code"], vr["adc_pos_code"], vr["adc_force_code"]]
+        self.real_out = [vr["u_N"], vr["S"], vr["p_est_N"], vr["voltage_V"]]
+        self.k = 0
+        self.u = self.s = self.p_est = self.volts = 0.0
+        self.adc = (0, 0)
+
+    def reset(self):
+        self.slave.reset()
+        init_slave(self.slave, self.md, self.law, self.use_codes)
+        self.k = 0
+
+    def _finish(self):
+        self.slave.doStep(self.k * self.ts, self.ts)
+        self.k += 1
+        code, pos, force = self.slave.getInteger(self.int_out)
+        self.u, self.s, self.p_est, self.volts = self.slave.getReal(self.real_out)
+        self.adc = (pos, force)
+        return code
+
+    def step(self, pos_code, force_code, xd, vd, ad):
+        self.slave.setInteger(self.codes_in, [pos_code, force_code])
+        self.slave.setReal(self.refs_in, [xd, vd, ad])
+        return self._finish()
+
+    def step_si(self, position_m, force_N, xd, vd, ad):
+        self.slave.setReal(self.si_in, [position_m, force_N, xd, vd, ad])
+        return self._finish()
+
+    def close(self):
+        self.slave.terminate()
+        self.slave.freeInstance()
+
+
+def table2_3s(design):
+    return load_scenario("table2").replace(run={"duration_s": 3.0, "sample_time_s": design["sample_time_s"]})
+
+
+# ------------------------------------------------------------------------------ the FMU itself
+def test_fmpy_validation_is_clean_and_the_fmu_is_a_source_fmu(built):
+    assert validate_fmu(str(built.fmu)) == []
+    with zipfile.ZipFile(built.fmu) as zf:
+        names = set(zf.namelist())
+    assert f"binaries/linux64/{MODEL_IDENTIFIER}.so" in names
+    for name in (*SOURCE_FILES, "pzc_controller.h", "pzc_params.h", "pzc_fixed.h"):
+        assert f"sources/{name}" in names, name
+    for name in FMI_HEADERS:  # the importer's own (FMI 2.0); FMPy's are edited copies
+        assert f"sources/{name}" not in names, name
+    assert built.md.fmiVersion == "2.0" and built.md.coSimulation.modelIdentifier == MODEL_IDENTIFIER
+    assert list(built.md.buildConfigurations[0].sourceFileSets[0].sourceFiles) == list(SOURCE_FILES)
+    assert built.md.defaultExperiment.stepSize == repr(built.design["sample_time_s"])
+    assert render_fmu(copy.deepcopy(built.design)) == render_fmu(built.design)
+    # The FMI headers come from FMPy at build time; none is kept in the repository.
+    for folder in ("codegen", "firmware_c", "sim", "design", "tests", "docs"):
+        assert not list((ROOT / folder).rglob("fmi2*.h")), folder
+
+
+def test_fmpy_master_runs_it(built):
+    """FMPy's own co-simulation master: default step size (Ts), every output recorded."""
+    result = simulate_fmu(str(built.fmu), stop_time=0.02, start_values={"xd_m": 5e-6},
+                          output=["dac_code", "voltage_V", "u_N", "S", "p_est_N", "adc_pos_code"])
+    assert len(result) == 201
+    assert np.all(np.isfinite(result["voltage_V"])) and np.all(np.isfinite(result["u_N"]))
+    code_min, code_max = (built.design["fixed_point"]["constants"][k] for k in ("code_min", "code_max"))
+    assert np.all((result["dac_code"] >= code_min) & (result["dac_code"] <= code_max))
+    with pytest.raises(FMICallException):  # another step size is refused
+        simulate_fmu(str(built.fmu), stop_time=0.01, output_interval=2 * built.design["sample_time_s"])
+
+
+def test_sources_rebuild_the_binary(built, tmp_path):
+    """The sources inside compile with nothing but the FMI headers (strict flags, -Werror), and with
+    FMPy's CMake build of source FMUs; each rebuilt binary steps exactly as the shipped one."""
+    sources = built.unzip / "sources"
+    strict = tmp_path / "strict.so"
+    done = subprocess.run(["gcc", *STRICT, "-O2", "-fPIC", "-shared", f"-I{sources}", f"-I{fmi_headers_dir()}",
+                           "-o", str(strict),
+                           *(str(sources / f) for f in SOURCE_FILES)], capture_output=True, text=True)
+    assert done.returncode == 0 and not done.stderr, done.stderr
+    binaries = [strict]
+    if shutil.which("cmake"):
+        from fmpy.build import build_platform_binary
+
+        source_only = tmp_path / "source_only"
+        shutil.copytree(built.unzip, source_only)
+        shutil.rmtree(source_only / "binaries")
+        (tmp_path / "cmake_build").mkdir()
+        build_platform_binary(source_only, build_dir=tmp_path / "cmake_build")
+        binaries.append(source_only / "binaries" / "linux64" / f"{MODEL_IDENTIFIER}.so")
+    rng = np.random.default_rng(7)
+    records = [(int(p), int(f), float(x)) for p, f, x in
+               zip(rng.integers(10000, 40000, 300), rng.integers(13000, 14000, 300), rng.uniform(0, 2e-5, 300))]
+
+    def codes(library):
+        slave = open_slave(built.unzip, built.md, use_codes=True, library=library, instance=str(library))
+        out = []
+        for k, (p, f, x) in enumerate(records):
+            slave.setInteger([built.vr["pos_code"], built.vr["force_code"]], [p, f])
+            slave.setReal([built.vr["xd_m"]], [x])
+            slave.doStep(k * built.design["sample_time_s"], built.design["sample_time_s"])
+            out.append(slave.getInteger([built.vr["dac_code"]])[0])
+        slave.terminate()
+        slave.freeInstance()
+        return out
+
+    shipped = codes(None)
+    for library in binaries:
+        assert codes(library) == shipped, library
+
+
+# ------------------------------------------------------------------------------ bit for bit in closed loop
+@pytest.mark.parametrize("law", ["smc", "pid"])
+def test_closed_loop_codes_are_the_librarys_bit_for_bit(built, law):
+    scenario = table2_3s(built.design)
+    ref = run_closed_loop(scenario, FirmwareController(built.design, law, "fixed", built.fw), progress=False)
+    fmu = FmuController(built, law, use_codes=True)
+    run = run_closed_loop(scenario, fmu, progress=False)
+    fmu.close()
+    assert len(run["dac_code"]) == 30000
+    mismatch = np.flatnonzero(run["dac_code"] != ref["dac_code"])
+    assert mismatch.size == 0, f"first DAC code mismatch at sample {mismatch[:1]}"
+    for name in ("u", "s", "p_est", "volts", "position", "pos_code", "force_code"):
+        assert np.array_equal(run[name], ref[name]), name
+    assert len(set(ref["dac_code"].tolist())) > 1000  # the run exercises the compensator
+
+
+def test_closed_loop_with_si_inputs_quantises_like_the_plant(built):
+    """position_m and force_N are the analog values the plant's ADCs see (state + sensor noise, as
+    Plant.measure computes them): the FMU's ADCs give the plant's codes, and the loop the library's."""
+    scenario = table2_3s(built.design)
+    ref = run_closed_loop(scenario, FirmwareController(built.design, "smc", "fixed", built.fw), progress=False)
+    fmu = FmuController(built, "smc", use_codes=False)
+    plant = Plant(scenario)
+    t = sample_times(scenario)
+    xd, vd, ad = reference(scenario, t)
+    codes, adc, volts = [], [], []
+    for k in range(len(t)):
+        i = min(plant.k, len(plant._position_noise) - 1)  # Plant.measure's analog values
+        analog = (float(plant.state[0]) + plant._position_noise[i], plant.contact_force + plant._force_noise[i])
+        measured = plant.measure()
+        codes.append(fmu.step_si(*analog, xd[k], vd[k], ad[k]))
+        adc.append(fmu.adc == measured)
+        volts.append(fmu.volts == plant.apply(codes[-1]))
+    fmu.close()
+    assert all(adc), f"FMU ADC differs from the plant's at sample {adc.index(False)}"
+    assert np.array_equal(np.array(codes), ref["dac_code"])
+    assert all(volts)
+
+
+# ------------------------------------------------------------------------------ wrong inputs, wrong calls
+def adc_rule(value, conv):
+    """The documented ADC: floor((v - min)/lsb + 1/2) saturated; NaN -> 0 (Converter.code_of otherwise)."""
+    if math.isnan(value):
+        return 0
+    t = (value - conv.low) / conv.lsb + 0.5
+    if math.isinf(t):
+        return conv.max_code if t > 0 else 0
+    return conv.code_of(value)
+
+
+def q_rule(value, frac, fp):
+    """The documented reference conversion: sim.firmware.to_q; NaN -> 0, +-inf saturate."""
+    if math.isnan(value):
+        return 0
+    if math.isinf(value * 2.0**frac + 0.5):  # also a huge finite value: to_q cannot floor inf
+        return fp["word_max"] if value > 0 else fp["word_min"]
+    return to_q(value, frac, fp["word_min"], fp["word_max"])
+
+
+def hostile_records(design, n=3000, seed=3):
+    """SI inputs mixing ordinary values with NaN, +-inf, huge, tiny, out-of-range and exact ties."""
+    rng = np.random.default_rng(seed)
+    cv = converters(design)
+    pos, force = cv["position_adc"], cv["force_adc"]
+    specials = [NAN, INF, -INF, 1e300, -1e300, 5e-324, -0.0, 1.0, -1.0]
+    records = []
+    for k in range(n):
+        row = [rng.uniform(pos.low, pos.high), rng.uniform(force.low, 0.5), rng.uniform(0, 2e-5),
+               rng.uniform(-1e-3, 1e-3), rng.uniform(-1, 1)]
+        for j in range(5):
+            r = rng.random()
+            if r < 0.08:
+                row[j] = specials[rng.integers(len(specials))]
+            elif r < 0.12:
+                row[j] *= 1e4  # out of the ADC range or the Q word
+        if k % 97 == 0:  # exactly half an LSB: the tie rounds up
+            c = int(rng.integers(0, pos.max_code))
+            row[0] = pos.low + (c + 0.5) * pos.lsb
+        records.append([float(v) for v in row])
+    return records
+
+
+def test_wrong_inputs_saturate_as_documented(built):
+    """Every hostile record: the FMU's ADC codes follow the documented rule, and its DAC code is the
+    library's for the documented codes and references; outputs stay finite and inside their limits."""
+    d = built.design
+    fp, f = d["fixed_point"], d["fixed_point"]["formats"]
+    cv = converters(d)
+    log = Log()
+    fmu = FmuController(built, "smc", use_codes=False, log=log)
+    lib = FirmwareController(d, "smc", "fixed", built.fw)
+    consts = fp["constants"]
+    for k, (p, fo, xd, vd, ad) in enumerate(hostile_records(d)):
+        code = fmu.step_si(p, fo, xd, vd, ad)
+        want_adc = (adc_rule(p, cv["position_adc"]), adc_rule(fo, cv["force_adc"]))
+        assert fmu.adc == want_adc, (k, p, fo)
+        want = lib._step(lib._ptr, *want_adc, q_rule(xd, f["position"], fp), q_rule(vd, f["velocity"], fp),
+                         q_rule(ad, f["acceleration"], fp))
+        assert code == want, (k, p, fo, xd, vd, ad)
+        assert consts["code_min"] <= code <= consts["code_max"]
+        assert all(math.isfinite(v) for v in (fmu.u, fmu.s, fmu.p_est, fmu.volts))
+        assert d["converters"]["voltage_min_V"] <= fmu.volts <= d["converters"]["voltage_max_V"]
+    warnings = log.texts(status=1)
+    for name in ("position_m", "force_N", "xd_m", "vd_m_per_s", "ad_m_per_s2"):
+        nan = [m for m in warnings if m.startswith(f"input {name} is NaN")]
+        sat = [m for m in warnings if m.startswith(f"input {name} =") and "saturated" in m]
+        assert len(nan) == 1 and len(sat) == 1, (name, nan, sat)  # each reported once
+    fmu.close()
+
+
+def test_out_of_range_codes_saturate(built):
+    lib = FirmwareController(built.design, "smc", "fixed", built.fw)
+    fmu = FmuController(built, "smc", use_codes=True)
+    top = converters(built.design)["position_adc"].max_code
+    for pos, force in [(-1, 70000), (2**31 - 1, -(2**31)), (top + 1, top), (0, -5), (30000, 13107)]:
+        code = fmu.step(pos, force, 5e-6, 0.0, 0.0)
+        want = (min(max(pos, 0), top), min(max(force, 0), top))
+        assert fmu.adc == want
+        assert code == lib.step(*want, 5e-6, 0.0, 0.0)
+    fmu.close()
+
+
+def abuse(unzip, md, library=None):
+    """A careless host: every call below must return (errors are FMICallException), never crash."""
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    ts = float(md.defaultExperiment.stepSize)
+    log = Log()
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=str(unzip), modelIdentifier=md.coSimulation.modelIdentifier,
+                      libraryPath=None if library is None else str(library))
+    slave.instantiate(callbacks=log.callbacks)
+    refused = []
+
+    def expect_error(call, *args):
+        try:
+            call(*args)
+        except FMICallException as err:
+            refused.append(err.status)
+            return
+        raise AssertionError(f"{call.__name__}{args} was accepted")
+
+    expect_error(slave.doStep, 0.0, ts)                   # before initialisation
+    expect_error(slave.setInteger, [vr["law"]], [2])      # law must be 0 or 1
+    expect_error(slave.setReal, [vr["voltage_V"]], [1.0])  # outputs are not settable
+    expect_error(slave.getReal, [9999])                   # unknown value reference
+    init_slave(slave, md, 0, False)
+    expect_error(slave.setInteger, [vr["law"]], [1])      # fixed parameter after initialisation
+    expect_error(slave.setBoolean, [vr["use_codes"]], [True])
+    state = slave.getFMUstate()
+    t = 0.0
+    for values in ([NAN] * 5, [INF] * 5, [-INF] * 5, [1e308, -1e308, 1e308, -1e308, 1e308], [0.0] * 5):
+        slave.setReal([vr[n] for n in ("position_m", "force_N", "xd_m", "vd_m_per_s", "ad_m_per_s2")], values)
+        slave.doStep(t, ts)
+        t += ts
+        assert all(math.isfinite(v) for v in slave.getReal([vr[n] for n in ("voltage_V", "u_N", "S", "p_est_N")]))
+    after = slave.getInteger([vr["dac_code"]])
+    # rollback, serialisation, and foreign bytes
+    slave.setFMUstate(state)
+    blob = slave.serializeFMUstate(state)
+    again = slave.deSerializeFMUstate(blob)
+    slave.setFMUstate(again)
+    foreign = bytes([blob[0] ^ 0xFF]) + bytes(blob[1:])   # another FMU's magic number
+    for bad in (bytes(len(blob)), bytes(blob[:-1]), bytes(blob) + b"\0", foreign):
+        expect_error(slave.deSerializeFMUstate, bad)
+    slave.freeFMUstate(again)
+    slave.freeFMUstate(state)
+    for step in (2 * ts, 0.0, -ts, NAN, INF):             # wrong step sizes
+        slave.reset()
+        init_slave(slave, md, 0, False)
+        expect_error(slave.doStep, t, step)
+    slave.reset()                                         # an errored instance comes back with reset
+    init_slave(slave, md, 1, True)
+    slave.setInteger([vr["pos_code"], vr["force_code"]], [-7, 1 << 30])
+    slave.doStep(0.0, ts)
+    slave.terminate()
+    expect_error(slave.doStep, ts, ts)                    # after terminate
+    slave.freeInstance()
+    assert refused and all(s == 3 for s in refused), refused
+    assert any("communicationStepSize" in m and "refused" in m for m in log.texts(status=3)), log.messages
+    return after
+
+
+def test_wrong_calls_are_refused_and_the_host_survives(built):
+    abuse(built.unzip, built.md)
+    bad = FMU2Slave(guid="{00000000-0000-0000-0000-000000000000}", unzipDirectory=str(built.unzip),
+                    modelIdentifier=MODEL_IDENTIFIER)
+    with pytest.raises(Exception, match="instantiate"):
+        bad.instantiate()  # wrong GUID: fmi2Instantiate returns NULL
+
+
+def test_host_survives_under_ubsan(built, tmp_path):
+    """The same abuse with the wrapper and firmware built with UBSan (float-cast-overflow
+    included: a NaN or inf converted to an integer would abort), in a child process."""
+    sources = built.unzip / "sources"
+    library = tmp_path / "pzc_ubsan.so"
+    subprocess.run(["gcc", "-std=c99", "-O1", "-fPIC", "-shared", *UBSAN, f"-I{sources}", f"-I{fmi_headers_dir()}",
+                    "-o", str(library),
+                    *(str(sources / f) for f in SOURCE_FILES)], check=True)
+    code = (f"from tests.test_fmu import abuse; from fmpy import read_model_description; "
+            f"abuse({str(built.unzip)!r}, read_model_description({str(built.fmu)!r}), {str(library)!r})")
+    done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0 and "runtime error" not in done.stderr, done.stderr[-3000:]
+
+
+# ------------------------------------------------------------------------------ the integration package
+CONSUMER_MAIN = r"""
+#include <stdio.h>
+#include <stdlib.h>
+#include "pzc_simulink.h"
+
+/* One line per sample: position_m force_N xd_m vd_m_per_s ad_m_per_s2; prints the DAC codes. */
+int main(void)
+{
+    char line[512];
+    while (fgets(line, sizeof line, stdin) != NULL) {
+        char *p = line;
+        double v[5];
+        int i;
+        for (i = 0; i < 5; ++i) { v[i] = strtod(p, &p); }
+        printf("%u\n", (unsigned)pzc_sl_smc_step(v[0], v[1], v[2], v[3], v[4]));
+    }
+    return 0;
+}
+"""
+
+
+@pytest.fixture(scope="module")
+def package(built, tmp_path_factory):
+    folder = tmp_path_factory.mktemp("package") / "firmware"
+    write_package(built.design, folder)
+    return folder
+
+
+def test_package_contents(built, package):
+    names = {p.name for p in package.iterdir()}
+    for name in ("README.md", "CMakeLists.txt", "pzc_firmware.mk", "pzc_fixed.h", "pzc_controller.c",
+                 "pzc_controller.h", "pzc_params.h", "pzc_controller_f64.c", "pzc_simulink.c", "pzc_simulink.h",
+                 "pzc_isr_example.c"):
+        assert name in names, name
+    readme = (package / "README.md").read_text()
+    for needle in ("Ts = 100 us", "C Caller", "S-Function Builder", "dSPACE", "Q-11.42", "floor(xd * 2^42 + 1/2)",
+                   "0.7629 nm"):
+        assert needle in readme, needle
+    for name in ("pzc_simulink.c", "pzc_simulink.h", "pzc_isr_example.c"):  # the README shows the very files
+        assert (package / name).read_text() in readme
+    assert render_package(built.design) == render_package(built.design)
+    done = subprocess.run(["gcc", *STRICT, "-c", f"-I{package}", "-o", str(package.parent / "isr.o"),
+                           str(package / "pzc_isr_example.c")], capture_output=True, text=True)
+    assert done.returncode == 0 and not done.stderr, done.stderr
+
+
+def test_cmake_builds_the_package_from_an_empty_folder(package, tmp_path):
+    cmake = shutil.which("cmake")
+    if cmake is None:
+        pytest.skip("cmake is not installed: the CMakeLists.txt of the package cannot be built here")
+    build = tmp_path / "b"
+    for cmd in ([cmake, "-S", str(package), "-B", str(build)], [cmake, "--build", str(build)]):
+        done = subprocess.run(cmd, capture_output=True, text=True)
+        assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    for lib in ("libpzc_firmware.a", "libpzc_firmware_f64.a", "libpzc_simulink.a"):
+        assert (build / lib).is_file(), lib
+
+
+def test_package_as_subdirectory_and_make_fragment_agree_with_the_fmu(built, package, tmp_path):
+    """A consumer project links pzc::simulink (CMake, -Werror) and the make fragment's objects; both
+    give the FMU's DAC codes for the same hostile SI inputs."""
+    records = hostile_records(built.design, n=1500, seed=11)
+    text = "".join(" ".join(float.hex(v) if math.isfinite(v) else repr(v) for v in r) + "\n" for r in records)
+    fmu = FmuController(built, "smc", use_codes=False)
+    want = [fmu.step_si(*r) for r in records]
+    fmu.close()
+
+    outputs = {}
+    consumer = tmp_path / "consumer"
+    consumer.mkdir()
+    (consumer / "main.c").write_text(CONSUMER_MAIN)
+    cmake = shutil.which("cmake")
+    if cmake:
+        (consumer / "CMakeLists.txt").write_text(
+            "cmake_minimum_required(VERSION 3.13)\nproject(consumer C)\n"
+            f"add_subdirectory({package.as_posix()} pzc_firmware)\n"
+            "add_executable(consumer main.c)\ntarget_link_libraries(consumer PRIVATE pzc::simulink)\n")
+        build = tmp_path / "cb"
+        for cmd in ([cmake, "-S", str(consumer), "-B", str(build), "-DPZC_WARNINGS_AS_ERRORS=ON"],
+                    [cmake, "--build", str(build)]):
+            done = subprocess.run(cmd, capture_output=True, text=True)
+            assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+        outputs["cmake"] = build / "consumer"
+    (consumer / "Makefile").write_text(
+        f"include {package.as_posix()}/pzc_firmware.mk\nCFLAGS := {' '.join(STRICT)}\n"
+        "consumer_make: main.o $(PZC_SIMULINK_OBJS) $(PZC_OBJS)\n\t$(CC) -o $@ $^\n"
+        "main.o: main.c\n\t$(CC) $(CFLAGS) $(PZC_CFLAGS) -c -o $@ $<\n")
+    done = subprocess.run(["make", "-C", str(consumer), "consumer_make"], capture_output=True, text=True)
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    outputs["make"] = consumer / "consumer_make"
+    for how, exe in outputs.items():
+        run = subprocess.run([str(exe)], input=text, capture_output=True, text=True, check=True)
+        assert [int(x) for x in run.stdout.split()] == want, how
