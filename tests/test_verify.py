@@ -53,3 +53,13 @@ def test_a_signed_overflow_fails_the_sanitizer(streams, tmp_path):
     gen = seeded(tmp_path, "    innov = sub(y, xp);", "    innov = sub(y, xp); innov = (y > 0) ? y + INT32_MAX : innov;")
     ok, _, why = run_target(build_runner("gcc", SAN, gen, tmp_path / "s"), s, work, env={"PATH": "/usr/bin:/bin"})
     assert not ok and "runtime error" in why
+
+
+def test_eva_proves_the_committed_step_and_flags_a_seeded_overflow(tmp_path):
+    from sim.verify import eva_alarms
+
+    if shutil.which("frama-c") is None:
+        pytest.skip("frama-c is not installed (make verify installs it)")
+    assert eva_alarms(GENERATED, "x86_64") == 0
+    gen = seeded(tmp_path, "    innov = sub(y, xp);", "    innov = sub(y, xp); innov = (y > 0) ? y + INT32_MAX : innov;")
+    assert eva_alarms(gen, "x86_64") > 0
