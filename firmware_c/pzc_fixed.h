@@ -106,7 +106,7 @@ static inline int32_t pzc_rshift_round_sat_s32(int64_t x, uint32_t n)
  */
 static inline int64_t pzc_lshift_sat_s64(int64_t x, uint32_t n)
 {
-    if (x == 0 || n == 0u) { return x; }
+    if ((x == 0) || (n == 0u)) { return x; }
     if (n >= 63u) { return (x > 0) ? INT64_MAX : INT64_MIN; } /* |x * 2^n| >= 2^63 */
     if (x > pzc_asr_s64(INT64_MAX, n)) { return INT64_MAX; }
     if (x < pzc_asr_s64(INT64_MIN, n)) { return INT64_MIN; } /* INT64_MIN / 2^n, exact */
@@ -130,16 +130,16 @@ static inline int32_t pzc_sub_sat_s32(int32_t a, int32_t b)
 /** @brief a + b saturated to int64; the overflow is detected before it can happen. */
 static inline int64_t pzc_add_sat_s64(int64_t a, int64_t b)
 {
-    if (b > 0 && a > INT64_MAX - b) { return INT64_MAX; }
-    if (b < 0 && a < INT64_MIN - b) { return INT64_MIN; }
+    if ((b > 0) && (a > (INT64_MAX - b))) { return INT64_MAX; }
+    if ((b < 0) && (a < (INT64_MIN - b))) { return INT64_MIN; }
     return a + b;
 }
 
 /** @brief a - b saturated to int64; the overflow is detected before it can happen. */
 static inline int64_t pzc_sub_sat_s64(int64_t a, int64_t b)
 {
-    if (b < 0 && a > INT64_MAX + b) { return INT64_MAX; }
-    if (b > 0 && a < INT64_MIN + b) { return INT64_MIN; }
+    if ((b < 0) && (a > (INT64_MAX + b))) { return INT64_MAX; }
+    if ((b > 0) && (a < (INT64_MIN + b))) { return INT64_MIN; }
     return a - b;
 }
 

@@ -135,8 +135,24 @@ uint16_t pzc_smc_step(pzc_smc_state_t *state, uint16_t pos_code, uint16_t force_
     uint64_t accu;
     const int32_t pos = (int32_t)pos_code;
     const int32_t force = (int32_t)force_code;
-    int32_t y, fe_raw, fe, w, xp, vp, dp, innov, wa, a, e, de, dde, S_new, r, u, x_app;
-    int32_t dir;
+    int32_t y;
+    int32_t fe_raw;
+    int32_t fe;
+    int32_t w;
+    int32_t xp;
+    int32_t vp;
+    int32_t dp;
+    int32_t innov;
+    int32_t wa;
+    int32_t a;
+    int32_t e;
+    int32_t de;
+    int32_t dde;
+    int32_t S_new;
+    int32_t r;
+    int32_t u;
+    int32_t x_app;
+    int32_t dir = 0;
 
     /* converters */
     /* pos_adc -> y */
@@ -273,7 +289,13 @@ uint16_t pzc_smc_step(pzc_smc_state_t *state, uint16_t pos_code, uint16_t force_
     acc = pzc_u64_to_s64(accu);
     u = pzc_sat_s32(acc);
 
-    dir = (u < PZC_U_MIN) ? -1 : ((u > PZC_U_MAX) ? 1 : 0);
+    if (u < PZC_U_MIN) {
+        dir = -1;
+    } else if (u > PZC_U_MAX) {
+        dir = 1;
+    } else {
+        dir = 0;
+    }
     /* command -> x_app */
     accu = PZC_COMMAND_START;
     accu += pzc_term_u64(PZC_COMMAND_C0, u, PZC_COMMAND_SH0);
@@ -282,7 +304,7 @@ uint16_t pzc_smc_step(pzc_smc_state_t *state, uint16_t pos_code, uint16_t force_
     x_app = clamp(x_app, PZC_COMMAND_LO, PZC_COMMAND_HI);
 
     /* anti-windup: S may not deepen a saturation */
-    if (!((dir < 0 && S_new > state->S) || (dir > 0 && S_new < state->S))) {
+    if (!(((dir < 0) && (S_new > state->S)) || ((dir > 0) && (S_new < state->S)))) {
         state->S = S_new;
     }
     /* applied -> u_prev */
@@ -320,8 +342,13 @@ uint16_t pzc_pid_step(pzc_pid_state_t *state, uint16_t pos_code, uint16_t force_
     int64_t acc;
     uint64_t accu;
     const int32_t pos = (int32_t)pos_code;
-    int32_t y, e, de, I_new, x_cmd, x_app;
-    int32_t dir;
+    int32_t y;
+    int32_t e;
+    int32_t de;
+    int32_t I_new;
+    int32_t x_cmd;
+    int32_t x_app;
+    int32_t dir = 0;
     (void)force_code;
     (void)vd;
     (void)ad;
@@ -363,10 +390,16 @@ uint16_t pzc_pid_step(pzc_pid_state_t *state, uint16_t pos_code, uint16_t force_
     acc = pzc_u64_to_s64(accu);
     x_cmd = pzc_sat_s32(acc);
 
-    dir = (x_cmd < PZC_X_APP_MIN) ? -1 : ((x_cmd > PZC_X_APP_MAX) ? 1 : 0);
+    if (x_cmd < PZC_X_APP_MIN) {
+        dir = -1;
+    } else if (x_cmd > PZC_X_APP_MAX) {
+        dir = 1;
+    } else {
+        dir = 0;
+    }
     x_app = clamp(x_cmd, PZC_X_APP_MIN, PZC_X_APP_MAX);
     /* anti-windup: the integral may not deepen a saturation */
-    if (!((dir > 0 && e > 0) || (dir < 0 && e < 0))) {
+    if (!(((dir > 0) && (e > 0)) || ((dir < 0) && (e < 0)))) {
         state->I = I_new;
     }
     /* pid_applied -> pid_u */
@@ -387,11 +420,13 @@ uint32_t pzc_smc_export_words(const pzc_smc_state_t *state, int32_t *words, uint
                              state->fe_prev, state->u_prev, state->S, state->u};
     uint32_t i;
     uint32_t count = 0u;
-    for (i = 0u; i < 9u && count < n; ++i) {
-        words[count++] = head[i];
+    for (i = 0u; (i < 9u) && (count < n); ++i) {
+        words[count] = head[i];
+        ++count;
     }
-    for (i = 0u; i < PZC_N_PLAY && count < n; ++i) {
-        words[count++] = state->z[i];
+    for (i = 0u; (i < PZC_N_PLAY) && (count < n); ++i) {
+        words[count] = state->z[i];
+        ++count;
     }
     return count;
 }
@@ -401,11 +436,13 @@ uint32_t pzc_pid_export_words(const pzc_pid_state_t *state, int32_t *words, uint
     const int32_t head[5] = {state->first, state->e_prev, state->D, state->I, state->u};
     uint32_t i;
     uint32_t count = 0u;
-    for (i = 0u; i < 5u && count < n; ++i) {
-        words[count++] = head[i];
+    for (i = 0u; (i < 5u) && (count < n); ++i) {
+        words[count] = head[i];
+        ++count;
     }
-    for (i = 0u; i < PZC_N_PLAY && count < n; ++i) {
-        words[count++] = state->z[i];
+    for (i = 0u; (i < PZC_N_PLAY) && (count < n); ++i) {
+        words[count] = state->z[i];
+        ++count;
     }
     return count;
 }

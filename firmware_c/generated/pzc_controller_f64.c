@@ -90,8 +90,24 @@ uint16_t pzc_f64_smc_step(pzc_f64_smc_state_t *state, uint16_t pos_code, uint16_
 {
     const double pos = (double)pos_code;
     const double force = (double)force_code;
-    double y, fe_raw, fe, w, xp, vp, dp, innov, wa, a, e, de, dde, S_new, r, u, x_app;
-    int32_t dir;
+    double y;
+    double fe_raw;
+    double fe;
+    double w;
+    double xp;
+    double vp;
+    double dp;
+    double innov;
+    double wa;
+    double a;
+    double e;
+    double de;
+    double dde;
+    double S_new;
+    double r;
+    double u;
+    double x_app;
+    int32_t dir = 0;
 
     /* converters */
     /* pos_adc -> y */
@@ -160,13 +176,19 @@ uint16_t pzc_f64_smc_step(pzc_f64_smc_state_t *state, uint16_t pos_code, uint16_
     /* law -> u */
     u = PZC_LAW_BIAS + PZC_LAW_C0 * state->v + PZC_LAW_C1 * state->x + PZC_LAW_C2 * fe + PZC_LAW_C3 * state->d + PZC_LAW_C4 * ad + PZC_LAW_C5 * de + PZC_LAW_C6 * e + PZC_LAW_C7 * S_new + PZC_LAW_C8 * r;
 
-    dir = (u < PZC_U_MIN) ? -1 : ((u > PZC_U_MAX) ? 1 : 0);
+    if (u < PZC_U_MIN) {
+        dir = -1;
+    } else if (u > PZC_U_MAX) {
+        dir = 1;
+    } else {
+        dir = 0;
+    }
     /* command -> x_app */
     x_app = PZC_COMMAND_BIAS + PZC_COMMAND_C0 * u;
     x_app = clamp(x_app, PZC_COMMAND_LO, PZC_COMMAND_HI);
 
     /* anti-windup: S may not deepen a saturation */
-    if (!((dir < 0 && S_new > state->S) || (dir > 0 && S_new < state->S))) {
+    if (!(((dir < 0) && (S_new > state->S)) || ((dir > 0) && (S_new < state->S)))) {
         state->S = S_new;
     }
     /* applied -> u_prev */
@@ -199,8 +221,13 @@ uint16_t pzc_f64_pid_step(pzc_f64_pid_state_t *state, uint16_t pos_code, uint16_
                           double xd, double vd, double ad)
 {
     const double pos = (double)pos_code;
-    double y, e, de, I_new, x_cmd, x_app;
-    int32_t dir;
+    double y;
+    double e;
+    double de;
+    double I_new;
+    double x_cmd;
+    double x_app;
+    int32_t dir = 0;
     (void)force_code;
     (void)vd;
     (void)ad;
@@ -225,10 +252,16 @@ uint16_t pzc_f64_pid_step(pzc_f64_pid_state_t *state, uint16_t pos_code, uint16_
     /* pid_out -> pid_x_cmd */
     x_cmd = PZC_PID_OUT_BIAS + PZC_PID_OUT_C0 * xd + PZC_PID_OUT_C1 * e + PZC_PID_OUT_C2 * I_new + PZC_PID_OUT_C3 * state->D;
 
-    dir = (x_cmd < PZC_X_APP_MIN) ? -1 : ((x_cmd > PZC_X_APP_MAX) ? 1 : 0);
+    if (x_cmd < PZC_X_APP_MIN) {
+        dir = -1;
+    } else if (x_cmd > PZC_X_APP_MAX) {
+        dir = 1;
+    } else {
+        dir = 0;
+    }
     x_app = clamp(x_cmd, PZC_X_APP_MIN, PZC_X_APP_MAX);
     /* anti-windup: the integral may not deepen a saturation */
-    if (!((dir > 0 && e > 0.0) || (dir < 0 && e < 0.0))) {
+    if (!(((dir > 0) && (e > 0.0)) || ((dir < 0) && (e < 0.0)))) {
         state->I = I_new;
     }
     /* pid_applied -> pid_u */

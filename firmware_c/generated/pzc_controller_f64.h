@@ -23,11 +23,11 @@ extern "C" {
 #endif
 
 /** Number of play operators of the inverse hysteresis compensator. */
-#define PZC_F64_N_PLAY 10
+#define PZC_F64_N_PLAY 10u
 /** Number of state words pzc_f64_smc_export_words() writes. */
-#define PZC_F64_SMC_N_WORDS 19
+#define PZC_F64_SMC_N_WORDS 19u
 /** Number of state words pzc_f64_pid_export_words() writes. */
-#define PZC_F64_PID_N_WORDS 15
+#define PZC_F64_PID_N_WORDS 15u
 
 /** State of the sliding-mode impedance controller. */
 typedef struct {

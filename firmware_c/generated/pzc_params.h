@@ -14,36 +14,30 @@
 #include <stdint.h>
 
 /* pos_adc: y (position, 42 fractional bits) */
-#define PZC_POS_ADC_BIAS ((int64_t)-43980465LL) /* -1e-05 */
-#define PZC_POS_ADC_START ((uint64_t)18446735277572548943u) /* bias - sum 2^(62-SH): the terms' offsets, mod 2^64 */
+#define PZC_POS_ADC_START ((uint64_t)18446735277572548943u) /* bias -43980465 (-1e-05) - sum 2^(62-SH), mod 2^64 */
 #define PZC_POS_ADC_C0 ((int32_t)1759218604) /* x pos_code: 7.62939453e-10 in */
 #define PZC_POS_ADC_SH0 19u
 
 /* force_adc: fe_raw (force, 20 fractional bits) */
-#define PZC_FORCE_ADC_BIAS ((int64_t)-2097152LL) /* -2 */
-#define PZC_FORCE_ADC_START ((uint64_t)18446743523951640576u) /* bias - sum 2^(62-SH): the terms' offsets, mod 2^64 */
+#define PZC_FORCE_ADC_START ((uint64_t)18446743523951640576u) /* bias -2097152 (-2) - sum 2^(62-SH), mod 2^64 */
 #define PZC_FORCE_ADC_C0 ((int32_t)1342177280) /* x force_code: 0.000152587891 in */
 #define PZC_FORCE_ADC_SH0 23u
 
 /* force_filter: fe (force, 20 fractional bits) */
-#define PZC_FORCE_FILTER_BIAS ((int64_t)0LL) /* 0 */
-#define PZC_FORCE_FILTER_START ((uint64_t)18446744071528513536u) /* bias - sum 2^(62-SH): the terms' offsets, mod 2^64 */
+#define PZC_FORCE_FILTER_START ((uint64_t)18446744071528513536u) /* bias 0 (0) - sum 2^(62-SH), mod 2^64 */
 #define PZC_FORCE_FILTER_C0 ((int32_t)2120620321) /* x fe: 0.987490788 in Q0.31 */
 #define PZC_FORCE_FILTER_SH0 31u
 #define PZC_FORCE_FILTER_C1 ((int32_t)1719252949) /* x fe_raw: 0.0125092116 in */
 #define PZC_FORCE_FILTER_SH1 37u
 
 /* obs_init_d: d (force, 20 fractional bits) */
-#define PZC_OBS_INIT_D_BIAS ((int64_t)0LL) /* 0 */
-#define PZC_OBS_INIT_D_START ((uint64_t)18446744073441116160u) /* bias - sum 2^(62-SH): the terms' offsets, mod 2^64 */
+#define PZC_OBS_INIT_D_START ((uint64_t)18446744073441116160u) /* bias 0 (0) - sum 2^(62-SH), mod 2^64 */
 #define PZC_OBS_INIT_D_C0 ((int32_t)1228800000) /* x y: 300000 in Q19.12 */
 #define PZC_OBS_INIT_D_SH0 34u
-#define PZC_OBS_INIT_D_C1 ((int32_t)1073741824) /* x fe_raw: 1 in Q1.30 */
-#define PZC_OBS_INIT_D_SH1 30u
+/* x fe_raw: exactly 1.0, added without a multiply */
 
 /* obs_predict_x: xp (position, 42 fractional bits) */
-#define PZC_OBS_PREDICT_X_BIAS ((int64_t)0LL) /* 0 */
-#define PZC_OBS_PREDICT_X_START ((uint64_t)18446744070421217280u) /* bias - sum 2^(62-SH): the terms' offsets, mod 2^64 */
+#define PZC_OBS_PREDICT_X_START ((uint64_t)18446744070421217280u) /* bias 0 (0) - sum 2^(62-SH), mod 2^64 */
 #define PZC_OBS_PREDICT_X_C0 ((int32_t)2146023659) /* x x: 0.999320139 in Q0.31 */
 #define PZC_OBS_PREDICT_X_SH0 31u
 #define PZC_OBS_PREDICT_X_C1 ((int32_t)1715841164) /* x v: 9.7534278e-05 in */
@@ -54,8 +48,7 @@
 #define PZC_OBS_PREDICT_X_SH3 37u
 
 /* obs_predict_v: vp (velocity, 30 fractional bits) */
-#define PZC_OBS_PREDICT_V_BIAS ((int64_t)0LL) /* 0 */
-#define PZC_OBS_PREDICT_V_START ((uint64_t)18446744071285243904u) /* bias - sum 2^(62-SH): the terms' offsets, mod 2^64 */
+#define PZC_OBS_PREDICT_V_START ((uint64_t)18446744071285243904u) /* bias 0 (0) - sum 2^(62-SH), mod 2^64 */
 #define PZC_OBS_PREDICT_V_C0 ((int32_t)-1809792054) /* x x: -13.4840016 in Q4.27 */
 #define PZC_OBS_PREDICT_V_SH0 39u
 #define PZC_OBS_PREDICT_V_C1 ((int32_t)2041972681) /* x v: 0.950867627 in Q0.31 */
@@ -66,38 +59,29 @@
 #define PZC_OBS_PREDICT_V_SH3 35u
 
 /* obs_predict_d: dp (force, 20 fractional bits) */
-#define PZC_OBS_PREDICT_D_BIAS ((int64_t)0LL) /* 0 */
-#define PZC_OBS_PREDICT_D_START ((uint64_t)0u) /* bias - sum 2^(62-SH): the terms' offsets, mod 2^64 */
-#define PZC_OBS_PREDICT_D_C0 ((int32_t)1073741824) /* x d: 1 in Q1.30 */
-#define PZC_OBS_PREDICT_D_SH0 30u
+#define PZC_OBS_PREDICT_D_START ((uint64_t)0u) /* bias 0 (0) - sum 2^(62-SH), mod 2^64 */
+/* x d: exactly 1.0, added without a multiply */
 
 /* obs_correct_x: x (position, 42 fractional bits) */
-#define PZC_OBS_CORRECT_X_BIAS ((int64_t)0LL) /* 0 */
-#define PZC_OBS_CORRECT_X_START ((uint64_t)18446744073172680704u) /* bias - sum 2^(62-SH): the terms' offsets, mod 2^64 */
-#define PZC_OBS_CORRECT_X_C0 ((int32_t)1073741824) /* x xp: 1 in Q1.30 */
-#define PZC_OBS_CORRECT_X_SH0 30u
+#define PZC_OBS_CORRECT_X_START ((uint64_t)18446744073172680704u) /* bias 0 (0) - sum 2^(62-SH), mod 2^64 */
+/* x xp: exactly 1.0, added without a multiply */
 #define PZC_OBS_CORRECT_X_C1 ((int32_t)1573263277) /* x innov: 0.183151951 in */
 #define PZC_OBS_CORRECT_X_SH1 33u
 
 /* obs_correct_v: v (velocity, 30 fractional bits) */
-#define PZC_OBS_CORRECT_V_BIAS ((int64_t)0LL) /* 0 */
-#define PZC_OBS_CORRECT_V_START ((uint64_t)18446744073575333888u) /* bias - sum 2^(62-SH): the terms' offsets, mod 2^64 */
-#define PZC_OBS_CORRECT_V_C0 ((int32_t)1073741824) /* x vp: 1 in Q1.30 */
-#define PZC_OBS_CORRECT_V_SH0 30u
+#define PZC_OBS_CORRECT_V_START ((uint64_t)18446744073575333888u) /* bias 0 (0) - sum 2^(62-SH), mod 2^64 */
+/* x vp: exactly 1.0, added without a multiply */
 #define PZC_OBS_CORRECT_V_C1 ((int32_t)1541091940) /* x innov: 183.712475 in Q8.23 */
 #define PZC_OBS_CORRECT_V_SH1 35u
 
 /* obs_correct_d: d (force, 20 fractional bits) */
-#define PZC_OBS_CORRECT_D_BIAS ((int64_t)0LL) /* 0 */
-#define PZC_OBS_CORRECT_D_START ((uint64_t)18446744073441116160u) /* bias - sum 2^(62-SH): the terms' offsets, mod 2^64 */
-#define PZC_OBS_CORRECT_D_C0 ((int32_t)1073741824) /* x dp: 1 in Q1.30 */
-#define PZC_OBS_CORRECT_D_SH0 30u
+#define PZC_OBS_CORRECT_D_START ((uint64_t)18446744073441116160u) /* bias 0 (0) - sum 2^(62-SH), mod 2^64 */
+/* x dp: exactly 1.0, added without a multiply */
 #define PZC_OBS_CORRECT_D_C1 ((int32_t)1606578281) /* x innov: 392231.026 in Q19.12 */
 #define PZC_OBS_CORRECT_D_SH1 34u
 
 /* obs_accel: a (acceleration, 22 fractional bits) */
-#define PZC_OBS_ACCEL_BIAS ((int64_t)0LL) /* 0 */
-#define PZC_OBS_ACCEL_START ((uint64_t)18446744060287778816u) /* bias - sum 2^(62-SH): the terms' offsets, mod 2^64 */
+#define PZC_OBS_ACCEL_START ((uint64_t)18446744060287778816u) /* bias 0 (0) - sum 2^(62-SH), mod 2^64 */
 #define PZC_OBS_ACCEL_C0 ((int32_t)-1132534562) /* x x: -138248.848 in Q18.13 */
 #define PZC_OBS_ACCEL_SH0 33u
 #define PZC_OBS_ACCEL_C1 ((int32_t)-2083621987) /* x v: -496.774194 in Q9.22 */
@@ -108,10 +92,8 @@
 #define PZC_OBS_ACCEL_SH3 30u
 
 /* sliding: S_new (sliding, 29 fractional bits), clamped */
-#define PZC_SLIDING_BIAS ((int64_t)0LL) /* 0 */
-#define PZC_SLIDING_START ((uint64_t)18446744073336258560u) /* bias - sum 2^(62-SH): the terms' offsets, mod 2^64 */
-#define PZC_SLIDING_C0 ((int32_t)1073741824) /* x S: 1 in Q1.30 */
-#define PZC_SLIDING_SH0 30u
+#define PZC_SLIDING_START ((uint64_t)18446744073336258560u) /* bias 0 (0) - sum 2^(62-SH), mod 2^64 */
+/* x S: exactly 1.0, added without a multiply */
 #define PZC_SLIDING_C1 ((int32_t)1759218604) /* x dde: 0.0001 in */
 #define PZC_SLIDING_SH1 37u
 #define PZC_SLIDING_C2 ((int32_t)1865368721) /* x de: 0.054289375 in */
@@ -124,16 +106,14 @@
 #define PZC_SLIDING_HI ((int32_t)645941606) /* 1.20316 */
 
 /* ratio: r (ratio, 30 fractional bits), clamped */
-#define PZC_RATIO_BIAS ((int64_t)0LL) /* 0 */
-#define PZC_RATIO_START ((uint64_t)18446744039349813248u) /* bias - sum 2^(62-SH): the terms' offsets, mod 2^64 */
+#define PZC_RATIO_START ((uint64_t)18446744039349813248u) /* bias 0 (0) - sum 2^(62-SH), mod 2^64 */
 #define PZC_RATIO_C0 ((int32_t)1784869550) /* x S_new: 6.64915722 in Q3.28 */
 #define PZC_RATIO_SH0 27u
 #define PZC_RATIO_LO ((int32_t)-1073741824) /* -1 */
 #define PZC_RATIO_HI ((int32_t)1073741824) /* 1 */
 
 /* law: u (force, 20 fractional bits) */
-#define PZC_LAW_BIAS ((int64_t)0LL) /* 0 */
-#define PZC_LAW_START ((uint64_t)18446744053839036416u) /* bias - sum 2^(62-SH): the terms' offsets, mod 2^64 */
+#define PZC_LAW_START ((uint64_t)18446744053839036416u) /* bias 0 (0) - sum 2^(62-SH), mod 2^64 */
 #define PZC_LAW_C0 ((int32_t)1130364928) /* x v: 1078 in Q11.20 */
 #define PZC_LAW_SH0 30u
 #define PZC_LAW_C1 ((int32_t)1228800000) /* x x: 300000 in Q19.12 */
@@ -154,42 +134,35 @@
 #define PZC_LAW_SH8 40u
 
 /* command: x_app (position, 42 fractional bits), clamped */
-#define PZC_COMMAND_BIAS ((int64_t)0LL) /* 0 */
-#define PZC_COMMAND_START ((uint64_t)18446744039349813248u) /* bias - sum 2^(62-SH): the terms' offsets, mod 2^64 */
+#define PZC_COMMAND_START ((uint64_t)18446744039349813248u) /* bias 0 (0) - sum 2^(62-SH), mod 2^64 */
 #define PZC_COMMAND_C0 ((int32_t)1876499845) /* x u: 3.33333333e-06 in */
 #define PZC_COMMAND_SH0 27u
 #define PZC_COMMAND_LO ((int32_t)-16089436) /* -3.65831428e-06 */
 #define PZC_COMMAND_HI ((int32_t)120029515) /* 2.72915519e-05 */
 
 /* applied: u_prev (force, 20 fractional bits) */
-#define PZC_APPLIED_BIAS ((int64_t)0LL) /* 0 */
-#define PZC_APPLIED_START ((uint64_t)18446744073441116160u) /* bias - sum 2^(62-SH): the terms' offsets, mod 2^64 */
+#define PZC_APPLIED_START ((uint64_t)18446744073441116160u) /* bias 0 (0) - sum 2^(62-SH), mod 2^64 */
 #define PZC_APPLIED_C0 ((int32_t)1228800000) /* x x_app: 300000 in Q19.12 */
 #define PZC_APPLIED_SH0 34u
 
 /* pid_deriv: pid_D (velocity, 30 fractional bits) */
-#define PZC_PID_DERIV_BIAS ((int64_t)0LL) /* 0 */
-#define PZC_PID_DERIV_START ((uint64_t)18446744069414584320u) /* bias - sum 2^(62-SH): the terms' offsets, mod 2^64 */
+#define PZC_PID_DERIV_START ((uint64_t)18446744069414584320u) /* bias 0 (0) - sum 2^(62-SH), mod 2^64 */
 #define PZC_PID_DERIV_C0 ((int32_t)1562579612) /* x pid_D: 0.727632834 in Q0.31 */
 #define PZC_PID_DERIV_SH0 31u
 #define PZC_PID_DERIV_C1 ((int32_t)1427988370) /* x pid_de: 2723.67166 in Q12.19 */
 #define PZC_PID_DERIV_SH1 31u
 
 /* pid_integral: pid_I_new (integral, 54 fractional bits), clamped */
-#define PZC_PID_INTEGRAL_BIAS ((int64_t)0LL) /* 0 */
-#define PZC_PID_INTEGRAL_START ((uint64_t)18446744072635809792u) /* bias - sum 2^(62-SH): the terms' offsets, mod 2^64 */
-#define PZC_PID_INTEGRAL_C0 ((int32_t)1073741824) /* x pid_I: 1 in Q1.30 */
-#define PZC_PID_INTEGRAL_SH0 30u
+#define PZC_PID_INTEGRAL_START ((uint64_t)18446744072635809792u) /* bias 0 (0) - sum 2^(62-SH), mod 2^64 */
+/* x pid_I: exactly 1.0, added without a multiply */
 #define PZC_PID_INTEGRAL_C1 ((int32_t)1759218604) /* x pid_e: 0.0001 in */
 #define PZC_PID_INTEGRAL_SH1 32u
 #define PZC_PID_INTEGRAL_LO ((int32_t)-576116053) /* -3.19808653e-08 */
 #define PZC_PID_INTEGRAL_HI ((int32_t)576116053) /* 3.19808653e-08 */
 
 /* pid_out: pid_x_cmd (position, 42 fractional bits) */
-#define PZC_PID_OUT_BIAS ((int64_t)0LL) /* 0 */
-#define PZC_PID_OUT_START ((uint64_t)18446744068860936192u) /* bias - sum 2^(62-SH): the terms' offsets, mod 2^64 */
-#define PZC_PID_OUT_C0 ((int32_t)1073741824) /* x xd: 1 in Q1.30 */
-#define PZC_PID_OUT_SH0 30u
+#define PZC_PID_OUT_START ((uint64_t)18446744068860936192u) /* bias 0 (0) - sum 2^(62-SH), mod 2^64 */
+/* x xd: exactly 1.0, added without a multiply */
 #define PZC_PID_OUT_C1 ((int32_t)1563615056) /* x pid_e: 1.45623 in Q1.30 */
 #define PZC_PID_OUT_SH1 30u
 #define PZC_PID_OUT_C2 ((int32_t)2029544014) /* x pid_I_new: 967.762 in Q10.21 */
@@ -198,20 +171,17 @@
 #define PZC_PID_OUT_SH3 38u
 
 /* pid_applied: pid_u (force, 20 fractional bits) */
-#define PZC_PID_APPLIED_BIAS ((int64_t)0LL) /* 0 */
-#define PZC_PID_APPLIED_START ((uint64_t)18446744073441116160u) /* bias - sum 2^(62-SH): the terms' offsets, mod 2^64 */
+#define PZC_PID_APPLIED_START ((uint64_t)18446744073441116160u) /* bias 0 (0) - sum 2^(62-SH), mod 2^64 */
 #define PZC_PID_APPLIED_C0 ((int32_t)1228800000) /* x pid_x_cmd: 300000 in Q19.12 */
 #define PZC_PID_APPLIED_SH0 34u
 
 /* comp_in: yn (normalised, 27 fractional bits) */
-#define PZC_COMP_IN_BIAS ((int64_t)-134167671LL) /* -0.999627045 */
-#define PZC_COMP_IN_START ((uint64_t)18446744064985449353u) /* bias - sum 2^(62-SH): the terms' offsets, mod 2^64 */
+#define PZC_COMP_IN_START ((uint64_t)18446744064985449353u) /* bias -134167671 (-0.999627045) - sum 2^(62-SH), mod 2^64 */
 #define PZC_COMP_IN_C0 ((int32_t)1291797190) /* x x_app: 78845.0433 in Q17.14 */
 #define PZC_COMP_IN_SH0 29u
 
 /* comp_deadzone: g (normalised, 27 fractional bits) */
-#define PZC_COMP_DEADZONE_BIAS ((int64_t)156769357LL) /* 1.16802273 */
-#define PZC_COMP_DEADZONE_START ((uint64_t)18446744071853055053u) /* bias - sum 2^(62-SH): the terms' offsets, mod 2^64 */
+#define PZC_COMP_DEADZONE_START ((uint64_t)18446744071853055053u) /* bias 156769357 (1.16802273) - sum 2^(62-SH), mod 2^64 */
 #define PZC_COMP_DEADZONE_C0 ((int32_t)-1962343739) /* x dz0: -0.114223439 in */
 #define PZC_COMP_DEADZONE_SH0 34u
 #define PZC_COMP_DEADZONE_C1 ((int32_t)1390086250) /* x dz1: 0.0809136691 in */
@@ -220,8 +190,7 @@
 #define PZC_COMP_DEADZONE_SH2 34u
 #define PZC_COMP_DEADZONE_C3 ((int32_t)1231596763) /* x dz3: 0.143376734 in */
 #define PZC_COMP_DEADZONE_SH3 33u
-#define PZC_COMP_DEADZONE_C4 ((int32_t)1073741824) /* x dz4: 1 in Q1.30 */
-#define PZC_COMP_DEADZONE_SH4 30u
+/* x dz4: exactly 1.0, added without a multiply */
 #define PZC_COMP_DEADZONE_C5 ((int32_t)1116537157) /* x dz5: 0.0649910162 in */
 #define PZC_COMP_DEADZONE_SH5 34u
 #define PZC_COMP_DEADZONE_C6 ((int32_t)-1844890054) /* x dz6: -0.107386735 in */
@@ -232,8 +201,7 @@
 #define PZC_COMP_DEADZONE_SH8 36u
 
 /* comp_out: un (voltage_normalised, 26 fractional bits) */
-#define PZC_COMP_OUT_BIAS ((int64_t)0LL) /* 0 */
-#define PZC_COMP_OUT_START ((uint64_t)18446744070018039808u) /* bias - sum 2^(62-SH): the terms' offsets, mod 2^64 */
+#define PZC_COMP_OUT_START ((uint64_t)18446744070018039808u) /* bias 0 (0) - sum 2^(62-SH), mod 2^64 */
 #define PZC_COMP_OUT_C0 ((int32_t)1783679587) /* x z0: 1.66118107 in Q1.30 */
 #define PZC_COMP_OUT_SH0 31u
 #define PZC_COMP_OUT_C1 ((int32_t)-1528846022) /* x z1: -0.355962203 in */
@@ -256,8 +224,7 @@
 #define PZC_COMP_OUT_SH9 35u
 
 /* dac: code (code, 0 fractional bits), clamped */
-#define PZC_DAC_BIAS ((int64_t)32768LL) /* 32768 */
-#define PZC_DAC_START ((uint64_t)18446744073709060096u) /* bias - sum 2^(62-SH): the terms' offsets, mod 2^64 */
+#define PZC_DAC_START ((uint64_t)18446744073709060096u) /* bias 32768 (32768) - sum 2^(62-SH), mod 2^64 */
 #define PZC_DAC_C0 ((int32_t)2022047744) /* x un: 15427 in Q14.17 */
 #define PZC_DAC_SH0 43u
 #define PZC_DAC_LO ((int32_t)26215) /* 26215 */
