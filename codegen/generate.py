@@ -161,10 +161,15 @@ def generate(design: dict, out_dir: str | Path, flavours=("fixed", "double")) ->
     rendered = {}
     for flavour in flavours:
         rendered.update(render(design, flavour))
+    return write_files(rendered, out_dir)
+
+
+def write_files(files: dict[str, str], out_dir: str | Path) -> list[Path]:
+    """Write rendered {name: text} into out_dir (created if needed), in name order."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = []
-    for name, text in sorted(rendered.items()):
+    for name, text in sorted(files.items()):
         path = out / name
         path.write_text(text)
         paths.append(path)

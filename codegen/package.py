@@ -22,7 +22,7 @@ import re
 from pathlib import Path
 
 from .fmu import RUNTIME_HEADER, _version, converters
-from .generate import CodegenError, _environment, render
+from .generate import CodegenError, _environment, render, write_files
 
 FILE_BLOCK = re.compile(r"<!-- file: (?P<name>[A-Za-z0-9_.]+) -->\n```c\n(?P<body>.*?)```\n", re.S)
 
@@ -86,12 +86,4 @@ def render_package(design: dict) -> dict[str, str]:
 
 def write_package(design: dict, out_dir: str | Path) -> list[Path]:
     """Render everything, then write it into out_dir (other files there are left alone)."""
-    files = render_package(design)
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    paths = []
-    for name, text in sorted(files.items()):
-        path = out / name
-        path.write_text(text)
-        paths.append(path)
-    return paths
+    return write_files(render_package(design), out_dir)

@@ -76,9 +76,11 @@ class FixedDesigner:
         self.bounds[name] = bound
         self.formats[name] = format_for(bound, self.word_bits, self.margin, f"class {name}") if frac_bits is None else frac_bits
 
-    def signal(self, name: str, klass: str, interval: tuple[float, float]) -> None:
+    def signal(self, name: str, klass: str, interval: tuple[float, float] | None = None) -> None:
+        """Declare a signal's class; its interval is given, or set later by the dot computing it."""
         self.signal_class[name] = klass
-        self.intervals[name] = (float(interval[0]), float(interval[1]))
+        if interval is not None:
+            self.intervals[name] = (float(interval[0]), float(interval[1]))
 
     def f(self, signal: str) -> int:
         return self.formats[self.signal_class[signal]]
@@ -256,8 +258,7 @@ def design_fixed_point(design: dict, spec_fixed, simulated: dict[str, float] | N
                             ("r", "ratio", (-1.0, 1.0)), ("x_app", "position", (x_lo, x_hi))]:
         fx.signal(name, klass, iv)
     for name, klass in [("S_new", "sliding"), ("u", "force")]:
-        fx.signal(name, klass, (0.0, 0.0))
-        del fx.intervals[name]  # set by its dot
+        fx.signal(name, klass)
 
     # -- converters and observer (both laws read the position the same way)
     fx.dot("pos_adc", "y", [(pos_lsb, "pos_code")], bias=pos_adc["min"])
@@ -291,15 +292,12 @@ def design_fixed_point(design: dict, spec_fixed, simulated: dict[str, float] | N
     fx.signal("pid_de", "position", sym(2 * (y_max + xd_max)))
     fx.signal("pid_D", "velocity", sym(d_max_pid))
     fx.signal("pid_I", "integral", sym(i_max))
-    fx.signal("pid_I_new", "integral", (0.0, 0.0))
-    del fx.intervals["pid_I_new"]
+    fx.signal("pid_I_new", "integral")
     fx.dot("pid_deriv", "pid_D", [(alpha_d, "pid_D"), ((1 - alpha_d) / ts, "pid_de")])
     fx.dot("pid_integral", "pid_I_new", [(1.0, "pid_I"), (ts, "pid_e")], clamp=sym(i_max))
-    fx.signal("pid_x_cmd", "position", (0.0, 0.0))
-    del fx.intervals["pid_x_cmd"]
+    fx.signal("pid_x_cmd", "position")
     fx.dot("pid_out", "pid_x_cmd", [(1.0, "xd"), (pid["kp"], "pid_e"), (pid["ki_per_s"], "pid_I_new"), (pid["kd_s"], "pid_D")])
-    fx.signal("pid_u", "force", (0.0, 0.0))
-    del fx.intervals["pid_u"]
+    fx.signal("pid_u", "force")
     fx.dot("pid_applied", "pid_u", [(k, "pid_x_cmd")])
 
     # -- compensator Gamma^-1: target displacement -> DAC code
@@ -320,14 +318,11 @@ def design_fixed_point(design: dict, spec_fixed, simulated: dict[str, float] | N
     fx.signal("yn", "normalised", (yn_lo, yn_hi))
     for j in range(len(d_inv)):
         fx.signal(f"dz{j}", "normalised", sym(feat_max))
-    fx.signal("g", "normalised", (0.0, 0.0))
-    del fx.intervals["g"]
+    fx.signal("g", "normalised")
     for i in range(len(r_inv)):
         fx.signal(f"z{i}", "normalised", sym(z_max))
-    fx.signal("un", "voltage_normalised", (0.0, 0.0))
-    del fx.intervals["un"]
-    fx.signal("code", "code", (0.0, 0.0))
-    del fx.intervals["code"]
+    fx.signal("un", "voltage_normalised")
+    fx.signal("code", "code")
     fx.dot("comp_in", "yn", [(1.0 / out_scale, "x_app")], bias=-out_off / out_scale)
     fx.dot("comp_deadzone", "g", [(s_inv[j], f"dz{j}") for j in range(len(d_inv))], bias=-pm["play_offset"])
     fx.dot("comp_out", "un", [(w_inv[i], f"z{i}") for i in range(len(r_inv))])

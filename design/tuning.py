@@ -119,7 +119,7 @@ def tune(spec: Spec, pi_model, law: str, max_evaluations: int = 60, scenario=Non
 
 def tuned_spec_toml(base_name: str, results: list[dict]) -> str:
     """A spec file extending `base_name` with the tuned values."""
-    lines = [f"# Tuned by `python -m design tune` (same cost and budget for both laws).",
+    lines = ["# Tuned by `python -m design tune` (same cost and budget for both laws).",
              f'extends = "{base_name}"', ""]
     sections: dict[str, list[str]] = {}
     for result in results:

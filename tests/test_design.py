@@ -12,7 +12,6 @@ from design.laws import PidFloat, SmcFloat, impedance_facts
 from design.pipeline import SCHEMA, build_design, identify_plant_record, read_design
 from design.spec import SpecError, load_spec, spec_markdown
 from sim.closed_loop import metrics, run_closed_loop
-from sim.openloop import record_arrays
 from sim.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
