@@ -42,8 +42,10 @@ run: setup
 test: setup
 	$(PY) -m pytest -q -n 2
 
-# Target verification (issue 6, in progress): host builds at -O0..-Os with gcc and clang, and
-# the ASan/UBSan build, bit-exact against the bit-true model -> build/verify/summary.json.
+# Target verification: installs the cross toolchains and simulators it lacks (Debian packages),
+# then checks the firmware bit-exact against the bit-true model on host builds (gcc, clang,
+# -O0..-Os), PowerPC 603e, 32-bit ARM, Cortex-M4 and AVR, under ASan+UBSan, with Frama-C EVA,
+# cppcheck's MISRA addon and libFuzzer -> build/verify/summary.json. Fails on any shortfall.
 verify: firmware
 	bash firmware_c/tools/install-verify-tools.sh
 	$(PY) -m sim.verify --design build/design.json --firmware $(GEN) --out build/verify

@@ -3,6 +3,9 @@
 plant.json: open-loop plant steps per second on the table2 scenario, for the compiled batch
 run and for the per-sample API a closed-loop harness uses, and, in the same run, the same
 plant stepped by solve_ivp once per sample (on a shorter stretch; the rate is per step).
+closed_loop.json: the controllers in the loop, side by side, and the 75 s table2 run.
+firmware.json: callgrind instructions per step against the play count, and the worst case:
+instructions of every single step over the random and extreme stream, max / median.
 """
 from __future__ import annotations
 
@@ -110,6 +113,8 @@ def main(argv=None) -> int:
     (out / "closed_loop.json").write_text(json.dumps(loop, indent=2) + "\n")
     print(json.dumps(loop, indent=2))
     firmware = bench_firmware()
+    firmware["worst_case"] = bench_worst_case()
+    print(json.dumps(firmware["worst_case"], indent=2))
     (out / "firmware.json").write_text(json.dumps(firmware, indent=2) + "\n")
     print(json.dumps(firmware["default_design"], indent=2))
     return 0
@@ -178,6 +183,40 @@ def bench_firmware(play_counts=(5, 10, 20, 50, 100), steps: int = 2000, log=prin
     default = next(r for r in rows if r["play_operators"] == 10)
     return {"compiler": "gcc -O2", "steps_counted": steps, "rows": rows, "slope_instr_per_play_operator": slope,
             "default_design": default, "target_instr_per_step": 400}
+
+
+def bench_worst_case(design_path: str = "build/design.json", gen: str = "firmware_c/generated", steps: int = 20_000,
+                     seed: int = 6) -> dict:
+    """Instructions of each step of pzc_smc_step over the random and extreme stream (the first
+    `steps` of make verify's), counted by callgrind: a profile is dumped after every call and
+    only the step's own instructions are collected, so each dump holds one step."""
+    import subprocess
+    import tempfile
+
+    from design.pipeline import read_design
+
+    from .verify import build_runner
+    from .vectors import random_extreme_records, write_vectors
+
+    records = random_extreme_records(read_design(design_path), steps, seed=seed)
+    with tempfile.TemporaryDirectory() as tmp:
+        work = Path(tmp)
+        runner = build_runner("gcc", ["-O2"], Path(gen), work / "pzc_runner")
+        vec = write_vectors(work / "random.vec", records)
+        (work / "cg").mkdir()
+        subprocess.run(["valgrind", "--tool=callgrind", "--toggle-collect=pzc_smc_step", "--dump-after=pzc_smc_step",
+                        "--dump-instr=no", f"--callgrind-out-file={work / 'cg' / 'step'}", str(runner), "smc", str(vec),
+                        str(work / "random.out")], check=True, capture_output=True)
+        per_step = []
+        for k in range(1, steps + 1):
+            with open(work / "cg" / f"step.{k}") as dump:
+                per_step.append(next(int(line.split()[1]) for line in dump if line.startswith("summary:")))
+    counts = np.array(per_step)
+    median = float(np.median(counts))
+    return {"compiler": "gcc -O2", "stream": f"random and extreme, seed {seed}", "steps": steps,
+            "min": int(counts.min()), "median": median, "p99": float(np.percentile(counts, 99)), "max": int(counts.max()),
+            "max_over_median": round(float(counts.max()) / median, 4), "target_max_over_median": 1.2,
+            "worst_step": int(np.argmax(counts))}
 
 
 if __name__ == "__main__":

@@ -1,22 +1,24 @@
 """Target verification (make verify): the firmware computes the bit-true model's integers on
-every build and target that is available here, and runs clean under the sanitizers.
+every build and target, and runs clean under the sanitizers.
 
-    python -m sim.verify --out build/verify [--random-steps N]
+    python -m sim.verify --out build/verify [--random-steps N] [--fuzz-seconds S]
 
 Two input streams go to vector files: the table2 closed-loop stream and a random and extreme
 stream. The bit-true model's outputs are the expected ones; firmware_c/runner/pzc_runner.c,
 built for each target, must reproduce them byte for byte. Results: build/verify/summary.json.
 
 Checked: host builds (gcc and clang at -O0, -O2, -O3, -Os), PowerPC 603e and 32-bit ARM under
-qemu-user, the AddressSanitizer/UBSan build, Frama-C EVA (x86_64 and x86_16), cppcheck's MISRA
-addon and a bounded libFuzzer run. Cortex-M4 (qemu-system-arm) and AVR (simavr) are listed
-under "not_run" until they are wired in.
+qemu-user, Cortex-M4 bare metal under qemu-system-arm (mps2-an386, files through semihosting),
+the 8-bit AVR under simavr (vectors in flash, outputs on the USART; a shortened set), the
+AddressSanitizer/UBSan build, Frama-C EVA (x86_64 and x86_16), cppcheck's MISRA addon and a
+bounded libFuzzer run.
 """
 from __future__ import annotations
 
 import argparse
 import json
 import shutil
+import re
 import subprocess
 from pathlib import Path
 
@@ -24,13 +26,23 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 STRICT = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Wconversion", "-Wsign-conversion", "-Werror"]
-NOT_RUN = ["cortex-m4 (qemu-system-arm mps2-an386)", "avr atmega328p (simavr)"]
+TIMEOUT_S = 900  # a hung simulator fails the target instead of blocking make verify
 # Linux user-mode cross targets: (compiler, flags, how to run a binary). binfmt_misc is not
 # mounted here, so qemu is called explicitly.
 CROSS = {
     "powerpc-603e-big-endian": ("powerpc-linux-gnu-gcc", ["-mcpu=603e", "-static", "-O2"], ["qemu-ppc-static", "-cpu", "603e"]),
     "arm-linux-gnueabihf": ("arm-linux-gnueabihf-gcc", ["-static", "-O2"], ["qemu-arm-static"]),
 }
+# Cortex-M4 bare metal: newlib's semihosting crt0 (rdimon.specs) behind our own vector table and
+# memory map; the FPU is not used by the fixed-point step, so the soft-float ABI is enough.
+M4_DIR = ROOT / "firmware_c/targets/cortex-m4"
+M4_CC = "arm-none-eabi-gcc"
+M4_FLAGS = ["-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=soft", "-O2"]
+M4_LINK = ["--specs=rdimon.specs", f"-T{M4_DIR / 'mps2_an386.ld'}"]
+# AVR: int is 16 bits; -Os and section garbage collection keep code and vectors in 32 KiB.
+AVR_MCU = "atmega328p"
+AVR_FLAGS = [f"-mmcu={AVR_MCU}", "-Os", "-ffunction-sections", "-fdata-sections"]
+AVR_STEPS_PER_IMAGE = 1000
 
 
 def expected_outputs(design: dict, records: np.ndarray, law: str = "smc") -> np.ndarray:
@@ -46,9 +58,11 @@ def expected_outputs(design: dict, records: np.ndarray, law: str = "smc") -> np.
     return np.asarray(rows, dtype="<i4")
 
 
-def build_runner(compiler: str, flags: list[str], gen: Path, out: Path) -> Path:
-    cmd = [compiler, *STRICT, *flags, f"-I{ROOT / 'firmware_c'}", f"-I{gen}", "-o", str(out),
-           str(ROOT / "firmware_c/runner/pzc_runner.c"), str(gen / "pzc_controller.c")]
+def build_runner(compiler: str, flags: list[str], gen: Path, out: Path, sources=(ROOT / "firmware_c/runner/pzc_runner.c",),
+                 link=(), include=()) -> Path:
+    """Compile a runner with the strict flags; any warning is an error."""
+    inc = [f"-I{d}" for d in (*include, ROOT / "firmware_c", gen)]
+    cmd = [compiler, *STRICT, *flags, *inc, "-o", str(out), *map(str, sources), str(gen / "pzc_controller.c"), *link]
     done = subprocess.run(cmd, capture_output=True, text=True)
     if done.returncode != 0 or done.stderr:
         raise RuntimeError(f"{' '.join(cmd)} failed:\n{done.stderr}")
@@ -65,21 +79,107 @@ def sizes(compiler: str, flags: list[str], gen: Path, workdir: Path) -> dict:
     return {"text": int(text), "data": int(data), "bss": int(bss)}
 
 
-def run_target(runner: Path, streams: dict, workdir: Path, env=None, prefix=()) -> tuple[bool, int, str]:
+def first_difference(got: np.ndarray, expected: np.ndarray) -> str:
+    """Where an output stream first departs from the bit-true model's."""
+    width = expected.shape[1]
+    if got.size % width == 0 and got.size // width == len(expected):
+        rows = got.reshape(-1, width)
+        return f"output differs from the bit-true model (first step {int(np.argmax(np.any(rows != expected, axis=1)))})"
+    return f"output differs from the bit-true model ({got.size} words, expected {expected.size})"
+
+
+def user_mode(prefix=()):
+    """Command line of a hosted runner, directly or under qemu-user."""
+    return lambda runner, law, vec, out: [*prefix, str(runner), law, str(vec), str(out)]
+
+
+def semihosted_m4(runner, law, vec, out):
+    """Command line of the Cortex-M4 runner under qemu-system-arm; argv and the files go through
+    semihosting (qemu splits the option at commas, so paths must not hold one)."""
+    args = ["pzc_runner", law, str(vec), str(out)]
+    if any("," in a for a in args):
+        raise ValueError(f"semihosting arguments cannot contain a comma: {args}")
+    return ["qemu-system-arm", "-M", "mps2-an386", "-nographic", "-monitor", "none", "-serial", "none",
+            "-semihosting-config", "enable=on,target=native," + ",".join(f"arg={a}" for a in args), "-kernel", str(runner)]
+
+
+def run_target(runner: Path, streams: dict, workdir: Path, env=None, prefix=(), command=None) -> tuple[bool, int, str]:
     """Run every stream; (all bit-exact, vectors compared, first difference or sanitizer output)."""
+    command = command or user_mode(prefix)
     vectors = 0
     for name, (vec, law, expected) in streams.items():
         out = workdir / f"{runner.name}.{name}.out"
-        done = subprocess.run([*prefix, str(runner), law, str(vec), str(out)], capture_output=True, text=True, env=env)
-        if done.returncode != 0 or done.stderr:
+        out.unlink(missing_ok=True)
+        try:
+            done = subprocess.run(command(runner, law, vec, out), capture_output=True, text=True, env=env, timeout=TIMEOUT_S)
+        except subprocess.TimeoutExpired:
+            return False, vectors, f"{name}: no result within {TIMEOUT_S} s"
+        if done.returncode != 0 or done.stderr or not out.exists():
             return False, vectors, f"{name}: exit {done.returncode}: {done.stderr[:2000]}"
         got = np.frombuffer(out.read_bytes(), dtype="<i4")
-        if got.shape != expected.ravel().shape or not np.array_equal(got, expected.ravel()):
-            width = expected.shape[1]
-            rows = got.reshape(-1, width) if got.size % width == 0 else None
-            first = int(np.argmax(np.any(rows != expected, axis=1))) if rows is not None and rows.shape == expected.shape else -1
-            return False, vectors, f"{name}: output differs from the bit-true model (first step {first})"
+        if not np.array_equal(got, expected.ravel()):
+            return False, vectors, f"{name}: {first_difference(got, expected)}"
         vectors += len(expected)
+    return True, vectors, ""
+
+
+def avr_vector_header(records: np.ndarray) -> str:
+    """C source of pzc_vectors_avr.h: the records in flash (PROGMEM), as 32-bit long literals."""
+    def literal(v: int) -> str:
+        return "(-2147483647L - 1L)" if v == -2**31 else f"{v}L"
+
+    rows = ",\n".join("    {" + ", ".join(literal(int(v)) for v in rec) + "}" for rec in records)
+    return ("/* Written by sim/verify.py: input records for pzc_runner_avr.c. */\n"
+            f"#define PZC_AVR_STEPS {len(records)}u\n"
+            f"static const int32_t pzc_avr_records[PZC_AVR_STEPS][5] PROGMEM = {{\n{rows}\n}};\n")
+
+
+ANSI = re.compile(r"\x1b\[[0-9;]*m")
+
+
+def parse_avr_uart(text: str) -> np.ndarray:
+    """The runner's USART lines as simavr prints them (coloured, a newline shown as '.') ->
+    one flat int32 array like a runner's output file; ValueError if the END line is missing."""
+    words: list[int] = []
+    for line in ANSI.sub("", text).splitlines():
+        line = line.strip().rstrip(".")
+        if line == "END":
+            return np.asarray(words, dtype=np.int64).astype("<i4")
+        tokens = line.split()
+        if tokens and all(len(t) == 8 and all(c in "0123456789abcdef" for c in t) for t in tokens):
+            words += [int(t, 16) - (1 << 32) * (int(t, 16) >> 31) for t in tokens]
+    raise ValueError("the AVR runner did not reach its END line")
+
+
+def avr_segments(records: dict, steps: int = AVR_STEPS_PER_IMAGE) -> dict:
+    """The shortened AVR vector set: the start of the table2 stream and one image per block of
+    the random and extreme stream, each run from init (each fits the 32 KiB flash)."""
+    segments = {"table2": records["table2"][:steps]}
+    random = records["random"]
+    for i in range(min(5, len(random) // steps)):
+        segments[f"random{i}"] = random[i * steps:(i + 1) * steps]
+    return segments
+
+
+def run_avr(design: dict, gen: Path, segments: dict, workdir: Path) -> tuple[bool, int, str]:
+    """Build one AVR image per segment, run it under simavr, compare with the bit-true model."""
+    vectors = 0
+    for name, rec in segments.items():
+        inc = workdir / f"avr_{name}"
+        inc.mkdir(exist_ok=True)
+        (inc / "pzc_vectors_avr.h").write_text(avr_vector_header(rec))
+        elf = build_runner("avr-gcc", AVR_FLAGS, gen, inc / "pzc_runner_avr.elf", link=["-Wl,--gc-sections"], include=[inc],
+                           sources=[ROOT / "firmware_c/targets/avr/pzc_runner_avr.c"])
+        try:
+            done = subprocess.run(["simavr", "-m", AVR_MCU, "-f", "16000000", str(elf)], capture_output=True, text=True,
+                                  timeout=TIMEOUT_S)
+            got = parse_avr_uart(done.stdout + done.stderr)
+        except (subprocess.TimeoutExpired, ValueError) as err:
+            return False, vectors, f"{name}: {err}"
+        expected = expected_outputs(design, rec)
+        if not np.array_equal(got, expected.ravel()):
+            return False, vectors, f"{name}: {first_difference(got, expected)}"
+        vectors += len(rec)
     return True, vectors, ""
 
 
@@ -132,6 +232,16 @@ def run_fuzzer(gen: Path, out_dir: Path, seconds: int) -> dict:
             **({"problem": done.stderr[-2000:]} if done.returncode != 0 else {})}
 
 
+def bare_metal_target(name: str, tools: list[str], compiler: str, flags: list[str], gen: Path, out_dir: Path, run, log) -> dict:
+    """One simulated target's summary entry: run() -> (bit-exact, vectors, problem)."""
+    missing = [t for t in tools if not shutil.which(t)]
+    if missing:
+        return {"bit_exact": False, "vectors": 0, "problem": f"not installed: {', '.join(missing)}"}
+    ok, n, why = run()
+    log(f"  {name} ({compiler} {' '.join(flags)}): {'bit-exact' if ok else 'FAILED ' + why} over {n} steps")
+    return {"bit_exact": ok, "vectors": n, **sizes(compiler, flags, gen, out_dir), **({"problem": why} if why else {})}
+
+
 def verify(design: dict, gen: Path, out_dir: Path, random_steps: int = 200_000, log=print, fuzz_seconds: int = 60) -> dict:
     from .fast_loop import run_firmware_loop
     from .firmware import Firmware, FirmwareController
@@ -166,6 +276,14 @@ def verify(design: dict, gen: Path, out_dir: Path, random_steps: int = 200_000, 
         ok, n, why = run_target(runner, streams, out_dir, prefix=prefix)
         targets[name] = {"bit_exact": ok, "vectors": n, **sizes(cc, flags, gen, out_dir), **({"problem": why} if why else {})}
         log(f"  {name}: {'bit-exact' if ok else 'FAILED ' + why} over {n} steps")
+    targets["cortex-m4-mps2-an386"] = bare_metal_target(
+        "cortex-m4-mps2-an386", [M4_CC, "qemu-system-arm"], M4_CC, M4_FLAGS, gen, out_dir,
+        lambda: run_target(build_runner(M4_CC, M4_FLAGS, gen, out_dir / "runner_cortex-m4.elf", link=M4_LINK,
+                                        sources=[ROOT / "firmware_c/runner/pzc_runner.c", M4_DIR / "pzc_startup_m4.c"]),
+                           streams, out_dir, command=semihosted_m4), log)
+    targets[f"avr-{AVR_MCU}"] = bare_metal_target(
+        f"avr-{AVR_MCU}", ["avr-gcc", "simavr"], "avr-gcc", AVR_FLAGS, gen, out_dir,
+        lambda: run_avr(design, gen, avr_segments(records), out_dir), log)
     sanitizer = {"built": False}
     san_flags = ["-O1", "-g", "-fsanitize=address,undefined", "-fno-sanitize-recover=all"]
     try:
@@ -181,11 +299,25 @@ def verify(design: dict, gen: Path, out_dir: Path, random_steps: int = 200_000, 
     log(f"  cppcheck MISRA C:2012 findings: {misra['count']} {misra['by_rule']}")
     fuzz = run_fuzzer(gen, out_dir, fuzz_seconds) if fuzz_seconds > 0 else {"execs": 0, "skipped": True}
     log(f"  libFuzzer: {fuzz}")
-    summary = {"targets": targets, "sanitizers": sanitizer, "not_run": NOT_RUN,
+    summary = {"targets": targets, "sanitizers": sanitizer,
                "eva_alarms": eva, "misra_findings": misra["count"], "misra_by_rule": misra["by_rule"],
                "fuzz_execs": fuzz.get("execs"), "fuzz": fuzz}
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     return summary
+
+
+def failed_checks(summary: dict, fuzz_expected: bool = True) -> list[str]:
+    """What in a summary falls short of the issue's targets (empty: all passed)."""
+    failures = [f"{name}: {t.get('problem', 'not bit-exact')}" for name, t in summary["targets"].items() if not t["bit_exact"]]
+    if not summary["sanitizers"].get("clean_and_bit_exact", False):
+        failures.append(f"sanitizers: {summary['sanitizers'].get('problem', 'not run')}")
+    failures += [f"EVA ({md}): " + ("frama-c is not installed" if n is None else f"{n} alarms")
+                 for md, n in summary["eva_alarms"].items() if n != 0]
+    if summary["misra_findings"] is None:
+        failures.append("MISRA: cppcheck is not installed")
+    if summary["fuzz"].get("finding") or (fuzz_expected and summary["fuzz_execs"] is None):
+        failures.append(f"fuzzing: {summary['fuzz'].get('problem', 'no run')[:500]}")
+    return failures
 
 
 def main(argv=None) -> int:
@@ -200,10 +332,11 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     summary = verify(read_design(args.design), Path(args.firmware), Path(args.out), args.random_steps,
                      fuzz_seconds=args.fuzz_seconds)
-    ok = (all(t["bit_exact"] for t in summary["targets"].values())
-          and summary["sanitizers"].get("clean_and_bit_exact", False)
-          and all(v == 0 for v in summary["eva_alarms"].values()) and not summary["fuzz"].get("finding"))
+    failures = failed_checks(summary, fuzz_expected=args.fuzz_seconds > 0)
     print(json.dumps({k: v["bit_exact"] for k, v in summary["targets"].items()}))
+    for failure in failures:
+        print(f"verify: FAILED: {failure}")
+    ok = not failures
     return 0 if ok else 1
 
 

@@ -63,3 +63,74 @@ def test_eva_proves_the_committed_step_and_flags_a_seeded_overflow(tmp_path):
     assert eva_alarms(GENERATED, "x86_64") == 0
     gen = seeded(tmp_path, "    innov = sub(y, xp);", "    innov = sub(y, xp); innov = (y > 0) ? y + INT32_MAX : innov;")
     assert eva_alarms(gen, "x86_64") > 0
+
+
+def test_the_avr_uart_lines_parse_to_int32_words():
+    from sim.verify import parse_avr_uart
+
+    # simavr prints each USART line in colour and shows the newline itself as '.'
+    text = ("Loaded 21620 .text at address 0x0\n"
+            "\x1b[32m00006667 00000002 ffffffff 80000000.\n\x1b[0m"
+            "\x1b[32m00000000 00000002 7fffffff 00000010.\n\x1b[0m\x1b[32mEND.\n\x1b[0m")
+    assert parse_avr_uart(text).tolist() == [26215, 2, -1, -2**31, 0, 2, 2**31 - 1, 16]
+    with pytest.raises(ValueError, match="END"):
+        parse_avr_uart("\x1b[32m00006667 00000000.\n")
+
+
+def test_the_avr_vector_header_spells_int32_min_without_overflow():
+    import numpy as np
+
+    from sim.verify import avr_vector_header
+
+    text = avr_vector_header(np.array([[0, 65535, -2**31, 2**31 - 1, -5]]))
+    assert "#define PZC_AVR_STEPS 1u" in text
+    assert "{0L, 65535L, (-2147483647L - 1L), 2147483647L, -5L}" in text
+
+
+def needs(*tools):
+    missing = [t for t in tools if shutil.which(t) is None]
+    return pytest.mark.skipif(bool(missing), reason=f"not installed: {missing} (make verify installs them)")
+
+
+@needs("avr-gcc", "simavr")
+def test_the_avr_target_runs_the_committed_step_and_catches_a_seeded_bug(default_design, streams, tmp_path):
+    from sim.verify import run_avr
+
+    rec = random_extreme_records(default_design, 300, seed=1)
+    assert run_avr(default_design, GENERATED, {"random": rec}, tmp_path) == (True, 300, "")
+    gen = seeded(tmp_path, "pzc_term_u64(PZC_LAW_C0,", "pzc_term_u64(PZC_LAW_C0 + 1,")
+    (tmp_path / "bad").mkdir()
+    ok, _, why = run_avr(default_design, gen, {"random": rec}, tmp_path / "bad")
+    assert not ok and "differs from the bit-true model" in why
+
+
+@needs("arm-none-eabi-gcc", "qemu-system-arm")
+def test_the_cortex_m4_target_runs_the_committed_step_and_catches_a_seeded_bug(streams, tmp_path):
+    from sim.verify import M4_CC, M4_DIR, M4_FLAGS, M4_LINK, ROOT, semihosted_m4
+
+    s, work = streams
+    sources = [ROOT / "firmware_c/runner/pzc_runner.c", M4_DIR / "pzc_startup_m4.c"]
+    good = build_runner(M4_CC, M4_FLAGS, GENERATED, tmp_path / "good.elf", sources=sources, link=M4_LINK)
+    assert run_target(good, s, work, command=semihosted_m4) == (True, 3000, "")
+    gen = seeded(tmp_path, "pzc_term_u64(PZC_LAW_C0,", "pzc_term_u64(PZC_LAW_C0 + 1,")
+    bad = build_runner(M4_CC, M4_FLAGS, gen, tmp_path / "bad.elf", sources=sources, link=M4_LINK)
+    ok, _, why = run_target(bad, s, work, command=semihosted_m4)
+    assert not ok and "differs from the bit-true model" in why
+
+
+@needs("cppcheck")
+def test_every_misra_finding_is_a_listed_deviation():
+    """The deviation table in firmware_c/README.md names each rule cppcheck reports, with its count."""
+    import re
+
+    from sim.verify import ROOT, misra_findings
+
+    table = {}
+    for line in (ROOT / "firmware_c/README.md").read_text().splitlines():
+        m = re.match(r"\| ([0-9.]+(?:, [0-9.]+)*) [^|]*\| (\d+) \|", line)
+        if m:
+            table[m.group(1)] = int(m.group(2))
+    found = misra_findings(GENERATED)["by_rule"]
+    grouped = {rules: sum(found.get(r, 0) for r in rules.split(", ")) for rules in table}
+    assert grouped == table
+    assert sum(table.values()) == sum(found.values())
