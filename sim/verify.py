@@ -43,6 +43,14 @@ M4_LINK = ["--specs=rdimon.specs", f"-T{M4_DIR / 'mps2_an386.ld'}"]
 AVR_MCU = "atmega328p"
 AVR_FLAGS = [f"-mmcu={AVR_MCU}", "-Os", "-ffunction-sections", "-fdata-sections"]
 AVR_STEPS_PER_IMAGE = 1000
+# Designs besides the default that the fuzzer also runs on: the structural extremes (1 and 50
+# play operators, Ts = 50 and 200 us, a narrower word) ...
+DESIGN_VARIANTS = {
+    "1_play_Ts_200us": {"hysteresis_model": {"play_operators": 1}, "sampling": {"sample_time_s": 2e-4}},
+    "50_plays_Ts_50us": {"hysteresis_model": {"play_operators": 50}, "sampling": {"sample_time_s": 5e-5}},
+    "24_bit_words": {"fixed_point": {"word_bits": 24}},
+}
+GAIN_DRAWS = 2  # ... and gain sets drawn log-uniformly inside the tuner's bounds
 
 
 def expected_outputs(design: dict, records: np.ndarray, law: str = "smc") -> np.ndarray:
@@ -232,6 +240,48 @@ def run_fuzzer(gen: Path, out_dir: Path, seconds: int) -> dict:
             **({"problem": done.stderr[-2000:]} if done.returncode != 0 else {})}
 
 
+def gain_draw(rng) -> dict:
+    """A spec override with every SMC and PID gain drawn log-uniformly inside its tuning bounds."""
+    from design.tuning import PID_KNOBS, SMC_KNOBS
+
+    sections: dict = {}
+    for knob in (*SMC_KNOBS, *PID_KNOBS):
+        sections.setdefault(knob.section, {})[knob.key] = float(np.exp(rng.uniform(np.log(knob.low), np.log(knob.high))))
+    return sections
+
+
+def fuzz_designs(out_dir: Path, seconds: int, log=print, draws: int = GAIN_DRAWS, seed: int = 0) -> dict:
+    """The fuzzer on the design variants and on `draws` gain sets, `seconds` each. A draw the
+    fixed-point design refuses (a range that does not fit, say) is outside the legal ranges:
+    it is counted and replaced."""
+    from codegen.generate import generate
+    from design.fixed_point import FixedPointError
+    from design.pipeline import build_design, identify_plant_record
+    from design.spec import load_spec
+
+    base = load_spec("default")
+    model = identify_plant_record(base)
+    designs = {name: build_design(base.replace(**o), identify_plant_record(base.replace(**o)))
+               for name, o in DESIGN_VARIANTS.items()}
+    rng, refused, gains = np.random.default_rng(seed), 0, {}
+    while len(gains) < draws and refused < 20 * draws:
+        override = gain_draw(rng)
+        try:
+            designs[f"gains_{len(gains)}"] = build_design(base.replace(**override), model)
+            gains[f"gains_{len(gains)}"] = override
+        except FixedPointError:
+            refused += 1
+    runs = {}
+    for name, design in designs.items():
+        work = out_dir / f"fuzz_{name}"
+        generate(design, work / "gen")
+        runs[name] = {**run_fuzzer(work / "gen", work, seconds), **({"spec": gains[name]} if name in gains else {})}
+        log(f"  libFuzzer on design {name}: execs {runs[name]['execs']}, finding {runs[name].get('finding')}")
+    if refused:
+        log(f"  ({refused} gain draws refused by the fixed-point design and replaced)")
+    return runs
+
+
 def bare_metal_target(name: str, tools: list[str], compiler: str, flags: list[str], gen: Path, out_dir: Path, run, log) -> dict:
     """One simulated target's summary entry: run() -> (bit-exact, vectors, problem)."""
     missing = [t for t in tools if not shutil.which(t)]
@@ -298,10 +348,15 @@ def verify(design: dict, gen: Path, out_dir: Path, random_steps: int = 200_000, 
     misra = misra_findings(gen)
     log(f"  cppcheck MISRA C:2012 findings: {misra['count']} {misra['by_rule']}")
     fuzz = run_fuzzer(gen, out_dir, fuzz_seconds) if fuzz_seconds > 0 else {"execs": 0, "skipped": True}
-    log(f"  libFuzzer: {fuzz}")
+    log(f"  libFuzzer on the default design: {fuzz}")
+    variants = fuzz_designs(out_dir, max(1, fuzz_seconds // 6), log) if fuzz_seconds > 0 else {}
+    fuzz = {"default_design": fuzz, "other_designs": variants,
+            "finding": bool(fuzz.get("finding")) or any(r.get("finding") for r in variants.values()),
+            "execs": None if any(r.get("execs") is None for r in (fuzz, *variants.values()))
+            else fuzz["execs"] + sum(r["execs"] for r in variants.values())}
     summary = {"targets": targets, "sanitizers": sanitizer,
                "eva_alarms": eva, "misra_findings": misra["count"], "misra_by_rule": misra["by_rule"],
-               "fuzz_execs": fuzz.get("execs"), "fuzz": fuzz}
+               "fuzz_execs": fuzz["execs"], "fuzz": fuzz}
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     return summary
 
@@ -316,7 +371,8 @@ def failed_checks(summary: dict, fuzz_expected: bool = True) -> list[str]:
     if summary["misra_findings"] is None:
         failures.append("MISRA: cppcheck is not installed")
     if summary["fuzz"].get("finding") or (fuzz_expected and summary["fuzz_execs"] is None):
-        failures.append(f"fuzzing: {summary['fuzz'].get('problem', 'no run')[:500]}")
+        problems = [r.get("problem", "") for r in (summary["fuzz"]["default_design"], *summary["fuzz"]["other_designs"].values())]
+        failures.append(f"fuzzing: {' '.join(p for p in problems if p)[:1000] or 'no run'}")
     return failures
 
 

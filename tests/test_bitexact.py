@@ -14,17 +14,13 @@ from sim.bittrue import BitTruePid, BitTrueSmc
 from sim.fast_loop import run_firmware_loop
 from sim.firmware import Firmware, FirmwareController
 from sim.scenario import load_scenario
+from sim.verify import DESIGN_VARIANTS
 from sim.vectors import closed_loop_records, random_extreme_records, read_outputs, write_vectors
 from tests.conftest import ROOT, STRICT, compile_library
 
-# Three variants cover the five kinds the issue names: 1 and 50 play operators, Ts = 50 and
-# 200 us, and a narrower word.
-VARIANTS = {
-    "default": {},
-    "1_play_Ts_200us": {"hysteresis_model": {"play_operators": 1}, "sampling": {"sample_time_s": 2e-4}},
-    "50_plays_Ts_50us": {"hysteresis_model": {"play_operators": 50}, "sampling": {"sample_time_s": 5e-5}},
-    "24_bit_words": {"fixed_point": {"word_bits": 24}},
-}
+# The default and three variants cover the five kinds the issue names: 1 and 50 play operators,
+# Ts = 50 and 200 us, and a narrower word (the same variants the fuzzer runs on).
+VARIANTS = {"default": {}, **DESIGN_VARIANTS}
 RANDOM_STEPS = 1_000_000
 CHUNK = 50_000
 

@@ -134,3 +134,14 @@ def test_every_misra_finding_is_a_listed_deviation():
     grouped = {rules: sum(found.get(r, 0) for r in rules.split(", ")) for rules in table}
     assert grouped == table
     assert sum(table.values()) == sum(found.values())
+
+
+@needs("clang")
+def test_the_fuzzer_finds_a_state_word_leaving_its_declared_range(tmp_path):
+    """Without the clamp on S, some declared state and input drive S past PZC_SLIDING_MAX."""
+    from sim.verify import run_fuzzer
+
+    gen = seeded(tmp_path, "    S_new = clamp(S_new, PZC_SLIDING_LO, PZC_SLIDING_HI);\n", "")
+    result = run_fuzzer(gen, tmp_path, 60)
+    assert result["finding"] and "deadly signal" in result["problem"]
+    assert list(tmp_path.glob("crash-*"))

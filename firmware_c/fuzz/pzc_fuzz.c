@@ -1,6 +1,8 @@
 /*
- * libFuzzer harness: init, then one step per 16 input bytes (pos_code, force_code: 2 bytes
- * each; xd, vd, ad: 4 bytes each, little-endian), for both laws. Any undefined behaviour is
+ * libFuzzer harness, for both laws. The first input byte chooses the start: bit 0 clear, init;
+ * set, any state inside the declared ranges, taken from the next 4 * (8 + PZC_N_PLAY) bytes
+ * (the same words seed both laws). Then one step per 16 input bytes (pos_code, force_code:
+ * 2 bytes each; xd, vd, ad: 4 bytes each, little-endian). Any undefined behaviour is
  * fatal (built with -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all). After
  * every step the DAC code must lie in [PZC_CODE_MIN, PZC_CODE_MAX] and every state word in
  * its declared range; otherwise the harness aborts and libFuzzer keeps the input.
@@ -18,6 +20,37 @@ static int32_t le32(const uint8_t *p)
     return (u <= 0x7FFFFFFFu) ? (int32_t)u : (int32_t)(-(int32_t)(~u) - 1);
 }
 
+/* A 32-bit input word mapped onto [lo, hi] (lo <= hi), without overflow. */
+static int32_t in_range(const uint8_t *p, int64_t lo, int64_t hi)
+{
+    const uint64_t span = (uint64_t)(hi - lo) + 1u;
+    return (int32_t)(lo + (int64_t)((uint64_t)(uint32_t)le32(p) % span));
+}
+
+static size_t declared_state(const uint8_t *p, pzc_smc_state_t *smc, pzc_pid_state_t *pid)
+{
+    uint32_t i;
+    smc->first = 0;
+    smc->x = in_range(p, PZC_WORD_MIN, PZC_WORD_MAX);
+    smc->v = in_range(p + 4, PZC_WORD_MIN, PZC_WORD_MAX);
+    smc->d = in_range(p + 8, PZC_WORD_MIN, PZC_WORD_MAX);
+    smc->fe = in_range(p + 12, PZC_WORD_MIN, PZC_WORD_MAX);
+    smc->fe_prev = in_range(p + 16, PZC_WORD_MIN, PZC_WORD_MAX);
+    smc->u_prev = in_range(p + 20, PZC_WORD_MIN, PZC_WORD_MAX);
+    smc->S = in_range(p + 24, -PZC_SLIDING_MAX, PZC_SLIDING_MAX);
+    smc->u = in_range(p + 28, PZC_WORD_MIN, PZC_WORD_MAX);
+    pid->first = 0;
+    pid->e_prev = smc->x;
+    pid->D = smc->v;
+    pid->I = in_range(p + 24, -PZC_INTEGRAL_MAX, PZC_INTEGRAL_MAX);
+    pid->u = smc->u;
+    for (i = 0u; i < PZC_N_PLAY; ++i) {
+        smc->z[i] = in_range(p + 32u + 4u * i, -PZC_PLAY_STATE_MAX, PZC_PLAY_STATE_MAX);
+        pid->z[i] = smc->z[i];
+    }
+    return 32u + 4u * PZC_N_PLAY;
+}
+
 static void check(int ok)
 {
     if (!ok) {
@@ -33,7 +66,14 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     uint32_t i;
     pzc_smc_init(&smc);
     pzc_pid_init(&pid);
-    for (k = 0; k + 16u <= size; k += 16u) {
+    if (size == 0u) {
+        return 0;
+    }
+    k = 1u;
+    if ((data[0] & 1u) != 0u && size >= 1u + 32u + 4u * PZC_N_PLAY) {
+        k += declared_state(data + 1, &smc, &pid);
+    }
+    for (; k + 16u <= size; k += 16u) {
         const uint16_t pos = (uint16_t)(data[k] | (data[k + 1] << 8));
         const uint16_t force = (uint16_t)(data[k + 2] | (data[k + 3] << 8));
         const int32_t xd = le32(data + k + 4), vd = le32(data + k + 8), ad = le32(data + k + 12);
