@@ -28,30 +28,52 @@
 
 #include <stdint.h>
 
+/* INT64_MIN spelled with signed constants only (cppcheck's MISRA addon reads <stdint.h>'s
+   INT64_MIN as needing an unsigned suffix, rule 7.2). */
+#define PZC_S64_MIN (-INT64_C(0x7FFFFFFFFFFFFFFF) - INT64_C(1))
+
 /* ---- saturation (the one saturation rule) ------------------------------------------------ */
 
 /** @brief Saturate to int32: min(max(x, INT32_MIN), INT32_MAX). */
 static inline int32_t pzc_sat_s32(int64_t x)
 {
-    if (x > (int64_t)INT32_MAX) { return INT32_MAX; }
-    if (x < (int64_t)INT32_MIN) { return INT32_MIN; }
-    return (int32_t)x; /* in range: the conversion is exact */
+    int32_t y;
+    if (x > (int64_t)INT32_MAX) {
+        y = INT32_MAX;
+    } else if (x < (int64_t)INT32_MIN) {
+        y = (int32_t)INT32_MIN;
+    } else {
+        y = (int32_t)x; /* in range: the conversion is exact */
+    }
+    return y;
 }
 
 /** @brief Saturate to int16: min(max(x, INT16_MIN), INT16_MAX). */
 static inline int16_t pzc_sat_s16(int64_t x)
 {
-    if (x > (int64_t)INT16_MAX) { return INT16_MAX; }
-    if (x < (int64_t)INT16_MIN) { return INT16_MIN; }
-    return (int16_t)x;
+    int16_t y;
+    if (x > (int64_t)INT16_MAX) {
+        y = INT16_MAX;
+    } else if (x < (int64_t)INT16_MIN) {
+        y = INT16_MIN;
+    } else {
+        y = (int16_t)x;
+    }
+    return y;
 }
 
 /** @brief Saturate to uint16 (e.g. a DAC code): min(max(x, 0), UINT16_MAX). */
 static inline uint16_t pzc_sat_u16(int64_t x)
 {
-    if (x > (int64_t)UINT16_MAX) { return UINT16_MAX; }
-    if (x < 0) { return 0; }
-    return (uint16_t)x;
+    uint16_t y;
+    if (x > (int64_t)UINT16_MAX) {
+        y = UINT16_MAX;
+    } else if (x < 0) {
+        y = 0u;
+    } else {
+        y = (uint16_t)x;
+    }
+    return y;
 }
 
 /* ---- shifts ------------------------------------------------------------------------------ */
@@ -63,10 +85,16 @@ static inline uint16_t pzc_sat_u16(int64_t x)
  */
 static inline int64_t pzc_asr_s64(int64_t x, uint32_t n)
 {
-    if (n >= 64u) { return (x < 0) ? -1 : 0; }
-    if (x >= 0) { return (int64_t)((uint64_t)x >> n); }
-    /* x < 0: ~(uint64_t)x == -x - 1 in [0, 2^63 - 1], a non-negative value to shift. */
-    return -(int64_t)((~(uint64_t)x) >> n) - 1;
+    int64_t y;
+    if (n >= 64u) {
+        y = (x < 0) ? INT64_C(-1) : INT64_C(0);
+    } else if (x >= 0) {
+        y = (int64_t)((uint64_t)x >> n);
+    } else {
+        /* x < 0: ~(uint64_t)x == -x - 1 in [0, 2^63 - 1], a non-negative value to shift. */
+        y = -(int64_t)((~(uint64_t)x) >> n) - 1;
+    }
+    return y;
 }
 
 /**
@@ -80,12 +108,16 @@ static inline int64_t pzc_asr_s64(int64_t x, uint32_t n)
  */
 static inline int64_t pzc_rshift_round_s64(int64_t x, uint32_t n)
 {
-    if (n == 0u) { return x; }
-    if (n >= 64u) { return 0; }
-    {
+    int64_t y;
+    if (n == 0u) {
+        y = x;
+    } else if (n >= 64u) {
+        y = 0;
+    } else {
         const uint64_t half_bit = ((uint64_t)x >> (n - 1u)) & UINT64_C(1);
-        return pzc_asr_s64(x, n) + (int64_t)half_bit;
+        y = pzc_asr_s64(x, n) + (int64_t)half_bit;
     }
+    return y;
 }
 
 /**
@@ -99,18 +131,26 @@ static inline int32_t pzc_rshift_round_sat_s32(int64_t x, uint32_t n)
 }
 
 /**
- * @brief Shift left, saturated: min(max(x * 2^n, INT64_MIN), INT64_MAX), for every n.
+ * @brief Shift left, saturated: min(max(x * 2^n, PZC_S64_MIN), INT64_MAX), for every n.
  *
  * C99 makes `x << n` undefined for negative x (and on overflow), so this checks the range
  * first and then multiplies by 2^n, which cannot overflow inside that range.
  */
 static inline int64_t pzc_lshift_sat_s64(int64_t x, uint32_t n)
 {
-    if ((x == 0) || (n == 0u)) { return x; }
-    if (n >= 63u) { return (x > 0) ? INT64_MAX : INT64_MIN; } /* |x * 2^n| >= 2^63 */
-    if (x > pzc_asr_s64(INT64_MAX, n)) { return INT64_MAX; }
-    if (x < pzc_asr_s64(INT64_MIN, n)) { return INT64_MIN; } /* INT64_MIN / 2^n, exact */
-    return x * (int64_t)(UINT64_C(1) << n);                  /* 2^n <= 2^62 fits int64 */
+    int64_t y;
+    if ((x == 0) || (n == 0u)) {
+        y = x;
+    } else if (n >= 63u) {
+        y = (x > 0) ? INT64_MAX : PZC_S64_MIN; /* |x * 2^n| >= 2^63 */
+    } else if (x > pzc_asr_s64(INT64_MAX, n)) {
+        y = INT64_MAX;
+    } else if (x < pzc_asr_s64(PZC_S64_MIN, n)) {
+        y = PZC_S64_MIN; /* PZC_S64_MIN / 2^n, exact */
+    } else {
+        y = x * (int64_t)(UINT64_C(1) << n); /* 2^n <= 2^62 fits int64 */
+    }
+    return y;
 }
 
 /* ---- saturated add / subtract ------------------------------------------------------------ */
@@ -130,17 +170,29 @@ static inline int32_t pzc_sub_sat_s32(int32_t a, int32_t b)
 /** @brief a + b saturated to int64; the overflow is detected before it can happen. */
 static inline int64_t pzc_add_sat_s64(int64_t a, int64_t b)
 {
-    if ((b > 0) && (a > (INT64_MAX - b))) { return INT64_MAX; }
-    if ((b < 0) && (a < (INT64_MIN - b))) { return INT64_MIN; }
-    return a + b;
+    int64_t y;
+    if ((b > 0) && (a > (INT64_MAX - b))) {
+        y = INT64_MAX;
+    } else if ((b < 0) && (a < (PZC_S64_MIN - b))) {
+        y = PZC_S64_MIN;
+    } else {
+        y = a + b;
+    }
+    return y;
 }
 
 /** @brief a - b saturated to int64; the overflow is detected before it can happen. */
 static inline int64_t pzc_sub_sat_s64(int64_t a, int64_t b)
 {
-    if ((b < 0) && (a > (INT64_MAX + b))) { return INT64_MAX; }
-    if ((b > 0) && (a < (INT64_MIN + b))) { return INT64_MIN; }
-    return a - b;
+    int64_t y;
+    if ((b < 0) && (a > (INT64_MAX + b))) {
+        y = INT64_MAX;
+    } else if ((b > 0) && (a < (PZC_S64_MIN + b))) {
+        y = PZC_S64_MIN;
+    } else {
+        y = a - b;
+    }
+    return y;
 }
 
 /* ---- multiply / multiply-accumulate ------------------------------------------------------ */
@@ -207,8 +259,13 @@ static inline int32_t pzc_clamp_s32(int32_t x, int32_t lo, int32_t hi)
  */
 static inline int64_t pzc_u64_to_s64(uint64_t v)
 {
-    if (v <= (uint64_t)INT64_MAX) { return (int64_t)v; }
-    return -(int64_t)(~v) - 1;
+    int64_t y;
+    if (v <= (uint64_t)INT64_MAX) {
+        y = (int64_t)v;
+    } else {
+        y = -(int64_t)(~v) - 1;
+    }
+    return y;
 }
 
 /**
