@@ -131,15 +131,21 @@ def run_target(runner: Path, streams: dict, workdir: Path, env=None, prefix=(), 
     return True, vectors, ""
 
 
-def avr_vector_header(records: np.ndarray) -> str:
-    """C source of pzc_vectors_avr.h: the records in flash (PROGMEM), as 32-bit long literals."""
+def avr_vector_header(records: np.ndarray, start_words=None) -> str:
+    """C source of pzc_vectors_avr.h: the records in flash (PROGMEM), as 32-bit long literals,
+    and, for a run that does not start at init, the state words to start from (export order)."""
     def literal(v: int) -> str:
         return "(-2147483647L - 1L)" if v == -2**31 else f"{v}L"
 
     rows = ",\n".join("    {" + ", ".join(literal(int(v)) for v in rec) + "}" for rec in records)
-    return ("/* Written by sim/verify.py: input records for pzc_runner_avr.c. */\n"
+    text = ("/* Written by sim/verify.py: input records for pzc_runner_avr.c. */\n"
             f"#define PZC_AVR_STEPS {len(records)}u\n"
             f"static const int32_t pzc_avr_records[PZC_AVR_STEPS][5] PROGMEM = {{\n{rows}\n}};\n")
+    if start_words is not None:
+        words = ", ".join(literal(int(v)) for v in start_words)
+        text += ("#define PZC_AVR_START_WORDS 1\n"
+                 f"static const int32_t pzc_avr_start[{len(start_words)}] PROGMEM = {{{words}}};\n")
+    return text
 
 
 ANSI = re.compile(r"\x1b\[[0-9;]*m")
@@ -159,23 +165,31 @@ def parse_avr_uart(text: str) -> np.ndarray:
     raise ValueError("the AVR runner did not reach its END line")
 
 
-def avr_segments(records: dict, steps: int = AVR_STEPS_PER_IMAGE) -> dict:
-    """The shortened AVR vector set: the start of the table2 stream and one image per block of
-    the random and extreme stream, each run from init (each fits the 32 KiB flash)."""
-    segments = {"table2": records["table2"][:steps]}
+def avr_segments(design: dict, records: dict, table2_expected: np.ndarray, steps: int = AVR_STEPS_PER_IMAGE) -> dict:
+    """The shortened AVR vector set, one flash image per segment: {name: (records, start words
+    or None for init, expected outputs)}. Table2 windows: its start, from init, and three
+    stretches where the stage makes contact (once per 1 s period, 0.35 s in), early, midway and
+    at the end, each started from the bit-true model's state before it and checked against the
+    model's outputs over the whole stream. Random and extreme: four blocks, each from init."""
+    segments = {}
+    for k0 in (0, 3_500, 403_500, 743_500):
+        if k0 + steps <= len(records["table2"]):
+            start = None if k0 == 0 else table2_expected[k0 - 1, 2:]
+            segments[f"table2@{k0}"] = (records["table2"][k0:k0 + steps], start, table2_expected[k0:k0 + steps])
     random = records["random"]
-    for i in range(min(5, len(random) // steps)):
-        segments[f"random{i}"] = random[i * steps:(i + 1) * steps]
+    for i in range(min(4, len(random) // steps)):
+        rec = random[i * steps:(i + 1) * steps]
+        segments[f"random{i}"] = (rec, None, expected_outputs(design, rec))
     return segments
 
 
-def run_avr(design: dict, gen: Path, segments: dict, workdir: Path) -> tuple[bool, int, str]:
-    """Build one AVR image per segment, run it under simavr, compare with the bit-true model."""
+def run_avr(gen: Path, segments: dict, workdir: Path) -> tuple[bool, int, str]:
+    """Build one AVR image per segment, run it under simavr, compare with the expected outputs."""
     vectors = 0
-    for name, rec in segments.items():
-        inc = workdir / f"avr_{name}"
+    for name, (rec, start_words, expected) in segments.items():
+        inc = workdir / f"avr_{name.replace('@', '_at_')}"
         inc.mkdir(exist_ok=True)
-        (inc / "pzc_vectors_avr.h").write_text(avr_vector_header(rec))
+        (inc / "pzc_vectors_avr.h").write_text(avr_vector_header(rec, start_words))
         elf = build_runner("avr-gcc", AVR_FLAGS, gen, inc / "pzc_runner_avr.elf", link=["-Wl,--gc-sections"], include=[inc],
                            sources=[ROOT / "firmware_c/targets/avr/pzc_runner_avr.c"])
         try:
@@ -184,7 +198,6 @@ def run_avr(design: dict, gen: Path, segments: dict, workdir: Path) -> tuple[boo
             got = parse_avr_uart(done.stdout + done.stderr)
         except (subprocess.TimeoutExpired, ValueError) as err:
             return False, vectors, f"{name}: {err}"
-        expected = expected_outputs(design, rec)
         if not np.array_equal(got, expected.ravel()):
             return False, vectors, f"{name}: {first_difference(got, expected)}"
         vectors += len(rec)
@@ -333,7 +346,7 @@ def verify(design: dict, gen: Path, out_dir: Path, random_steps: int = 200_000, 
                            streams, out_dir, command=semihosted_m4), log)
     targets[f"avr-{AVR_MCU}"] = bare_metal_target(
         f"avr-{AVR_MCU}", ["avr-gcc", "simavr"], "avr-gcc", AVR_FLAGS, gen, out_dir,
-        lambda: run_avr(design, gen, avr_segments(records), out_dir), log)
+        lambda: run_avr(gen, avr_segments(design, records, streams["table2"][2]), out_dir), log)
     sanitizer = {"built": False}
     san_flags = ["-O1", "-g", "-fsanitize=address,undefined", "-fno-sanitize-recover=all"]
     try:

@@ -85,6 +85,9 @@ def test_the_avr_vector_header_spells_int32_min_without_overflow():
     text = avr_vector_header(np.array([[0, 65535, -2**31, 2**31 - 1, -5]]))
     assert "#define PZC_AVR_STEPS 1u" in text
     assert "{0L, 65535L, (-2147483647L - 1L), 2147483647L, -5L}" in text
+    assert "PZC_AVR_START_WORDS" not in text
+    started = avr_vector_header(np.array([[0, 0, 0, 0, 0]]), start_words=[0, -7, 2**31 - 1])
+    assert "#define PZC_AVR_START_WORDS 1" in started and "pzc_avr_start[3] PROGMEM = {0L, -7L, 2147483647L};" in started
 
 
 def needs(*tools):
@@ -96,11 +99,14 @@ def needs(*tools):
 def test_the_avr_target_runs_the_committed_step_and_catches_a_seeded_bug(default_design, streams, tmp_path):
     from sim.verify import run_avr
 
-    rec = random_extreme_records(default_design, 300, seed=1)
-    assert run_avr(default_design, GENERATED, {"random": rec}, tmp_path) == (True, 300, "")
+    rec = random_extreme_records(default_design, 400, seed=1)
+    expected = expected_outputs(default_design, rec)
+    # the first 200 steps from init, the last 200 from the model's state after step 199
+    segments = {"head": (rec[:200], None, expected[:200]), "tail": (rec[200:], expected[199, 2:], expected[200:])}
+    assert run_avr(GENERATED, segments, tmp_path) == (True, 400, "")
     gen = seeded(tmp_path, "pzc_term_u64(PZC_LAW_C0,", "pzc_term_u64(PZC_LAW_C0 + 1,")
     (tmp_path / "bad").mkdir()
-    ok, _, why = run_avr(default_design, gen, {"random": rec}, tmp_path / "bad")
+    ok, _, why = run_avr(gen, {"tail": segments["tail"]}, tmp_path / "bad")
     assert not ok and "differs from the bit-true model" in why
 
 

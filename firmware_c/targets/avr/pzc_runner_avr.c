@@ -1,7 +1,8 @@
 /*
  * pzc_runner_avr: the vector runner for the 8-bit AVR (atmega328p, int is 16 bits), run under
  * simavr. There is no file system, so the input records are compiled in (pzc_vectors_avr.h,
- * written by sim/verify.py into flash) and the outputs go out on USART0, one line per step:
+ * written by sim/verify.py into flash, with the state words to start from when the stretch
+ * does not start at init) and the outputs go out on USART0, one line per step:
  * the DAC code, the number of state words W, then the W state words, each as 8 hex digits of
  * its 32-bit two's complement. After the last step the core sleeps with interrupts off, which
  * ends the simulation.
@@ -53,6 +54,21 @@ int main(void)
     UBRR0 = 0u;
     UCSR0B = (uint8_t)(1u << TXEN0);
     pzc_smc_init(&smc);
+#ifdef PZC_AVR_START_WORDS
+    /* the state before the stretch, in pzc_smc_export_words() order */
+    smc.first = (int32_t)pgm_read_dword(&pzc_avr_start[0]);
+    smc.x = (int32_t)pgm_read_dword(&pzc_avr_start[1]);
+    smc.v = (int32_t)pgm_read_dword(&pzc_avr_start[2]);
+    smc.d = (int32_t)pgm_read_dword(&pzc_avr_start[3]);
+    smc.fe = (int32_t)pgm_read_dword(&pzc_avr_start[4]);
+    smc.fe_prev = (int32_t)pgm_read_dword(&pzc_avr_start[5]);
+    smc.u_prev = (int32_t)pgm_read_dword(&pzc_avr_start[6]);
+    smc.S = (int32_t)pgm_read_dword(&pzc_avr_start[7]);
+    smc.u = (int32_t)pgm_read_dword(&pzc_avr_start[8]);
+    for (i = 0u; i < PZC_N_PLAY; ++i) {
+        smc.z[i] = (int32_t)pgm_read_dword(&pzc_avr_start[9u + i]);
+    }
+#endif
     for (k = 0u; k < PZC_AVR_STEPS; ++k) {
         int32_t rec[5];
         uint16_t code;
