@@ -87,6 +87,16 @@ def sizes(compiler: str, flags: list[str], gen: Path, workdir: Path) -> dict:
     return {"text": int(text), "data": int(data), "bss": int(bss)}
 
 
+def tool_version(tool: str) -> str:
+    """First line of `tool --version` (Debian's simavr has none: its package version instead)."""
+    done = subprocess.run([tool, "--version"], capture_output=True, text=True)
+    line = (done.stdout or "").strip().splitlines()
+    if done.returncode == 0 and line:
+        return line[0]
+    pkg = subprocess.run(["dpkg-query", "-W", "-f=${Version}", tool], capture_output=True, text=True)
+    return f"{tool} {pkg.stdout.strip()}" if pkg.returncode == 0 else f"{tool} (version unknown)"
+
+
 def first_difference(got: np.ndarray, expected: np.ndarray) -> str:
     """Where an output stream first departs from the bit-true model's."""
     width = expected.shape[1]
@@ -302,7 +312,8 @@ def bare_metal_target(name: str, tools: list[str], compiler: str, flags: list[st
         return {"bit_exact": False, "vectors": 0, "problem": f"not installed: {', '.join(missing)}"}
     ok, n, why = run()
     log(f"  {name} ({compiler} {' '.join(flags)}): {'bit-exact' if ok else 'FAILED ' + why} over {n} steps")
-    return {"bit_exact": ok, "vectors": n, **sizes(compiler, flags, gen, out_dir), **({"problem": why} if why else {})}
+    return {"bit_exact": ok, "vectors": n, **sizes(compiler, flags, gen, out_dir),
+            "toolchain": [tool_version(t) for t in tools], **({"problem": why} if why else {})}
 
 
 def verify(design: dict, gen: Path, out_dir: Path, random_steps: int = 200_000, log=print, fuzz_seconds: int = 60) -> dict:
@@ -329,7 +340,8 @@ def verify(design: dict, gen: Path, out_dir: Path, random_steps: int = 200_000, 
         name = f"host-x86_64-{cc}{opt}"
         runner = build_runner(cc, [opt], gen, out_dir / f"runner_{cc}{opt}")
         ok, n, why = run_target(runner, streams, out_dir)
-        targets[name] = {"bit_exact": ok, "vectors": n, **sizes(cc, [opt], gen, out_dir), **({"problem": why} if why else {})}
+        targets[name] = {"bit_exact": ok, "vectors": n, **sizes(cc, [opt], gen, out_dir), "toolchain": [tool_version(cc)],
+                         **({"problem": why} if why else {})}
         log(f"  {name}: {'bit-exact' if ok else 'FAILED ' + why} over {n} steps")
     for name, (cc, flags, prefix) in CROSS.items():
         if not (shutil.which(cc) and shutil.which(prefix[0])):
@@ -337,7 +349,8 @@ def verify(design: dict, gen: Path, out_dir: Path, random_steps: int = 200_000, 
             continue
         runner = build_runner(cc, flags, gen, out_dir / f"runner_{name}")
         ok, n, why = run_target(runner, streams, out_dir, prefix=prefix)
-        targets[name] = {"bit_exact": ok, "vectors": n, **sizes(cc, flags, gen, out_dir), **({"problem": why} if why else {})}
+        targets[name] = {"bit_exact": ok, "vectors": n, **sizes(cc, flags, gen, out_dir),
+                         "toolchain": [tool_version(cc), tool_version(prefix[0])], **({"problem": why} if why else {})}
         log(f"  {name}: {'bit-exact' if ok else 'FAILED ' + why} over {n} steps")
     targets["cortex-m4-mps2-an386"] = bare_metal_target(
         "cortex-m4-mps2-an386", [M4_CC, "qemu-system-arm"], M4_CC, M4_FLAGS, gen, out_dir,
@@ -367,7 +380,8 @@ def verify(design: dict, gen: Path, out_dir: Path, random_steps: int = 200_000, 
             "finding": bool(fuzz.get("finding")) or any(r.get("finding") for r in variants.values()),
             "execs": None if any(r.get("execs") is None for r in (fuzz, *variants.values()))
             else fuzz["execs"] + sum(r["execs"] for r in variants.values())}
-    summary = {"targets": targets, "sanitizers": sanitizer,
+    analysers = {t: tool_version(t) for t in ("frama-c", "cppcheck", "clang") if shutil.which(t)}
+    summary = {"targets": targets, "sanitizers": sanitizer, "analysers": analysers,
                "eva_alarms": eva, "misra_findings": misra["count"], "misra_by_rule": misra["by_rule"],
                "fuzz_execs": fuzz["execs"], "fuzz": fuzz}
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
