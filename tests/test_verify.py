@@ -96,7 +96,7 @@ def needs(*tools):
 
 
 @needs("avr-gcc", "simavr")
-def test_the_avr_target_runs_the_committed_step_and_catches_a_seeded_bug(default_design, streams, tmp_path):
+def test_the_avr_target_runs_the_committed_step_and_catches_a_seeded_bug(default_design, tmp_path):
     from sim.verify import run_avr
 
     rec = random_extreme_records(default_design, 400, seed=1)
