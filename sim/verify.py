@@ -284,8 +284,10 @@ def fuzz_designs(out_dir: Path, seconds: int, log=print, draws: int = GAIN_DRAWS
 
     base = load_spec("default")
     model = identify_plant_record(base)
-    designs = {name: build_design(base.replace(**o), identify_plant_record(base.replace(**o)))
-               for name, o in DESIGN_VARIANTS.items()}
+    designs = {}
+    for name, override in DESIGN_VARIANTS.items():
+        spec = base.replace(**override)  # a structural change: identify its own PI model
+        designs[name] = build_design(spec, identify_plant_record(spec))
     rng, refused, gains = np.random.default_rng(seed), 0, {}
     while len(gains) < draws and refused < 20 * draws:
         override = gain_draw(rng)
@@ -419,8 +421,7 @@ def main(argv=None) -> int:
     print(json.dumps({k: v["bit_exact"] for k, v in summary["targets"].items()}))
     for failure in failures:
         print(f"verify: FAILED: {failure}")
-    ok = not failures
-    return 0 if ok else 1
+    return 1 if failures else 0
 
 
 if __name__ == "__main__":
