@@ -5,7 +5,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: setup run test bench clean firmware verify package fmu
+.PHONY: setup run test bench clean firmware check-firmware library verify package fmu
 
 setup: $(STAMP)
 
@@ -19,12 +19,23 @@ CC      := gcc
 CSTRICT := -std=c99 -pedantic -Wall -Wextra -Wconversion -Wsign-conversion -Werror
 GEN     := firmware_c/generated
 
-# Design the default stage, generate its firmware (committed under firmware_c/generated/, so
+# Design the default stage, regenerate its firmware (committed under firmware_c/generated/, so
 # every change shows in review) and compile both flavours into build/libpzc.so.
 firmware: setup
 	mkdir -p build
 	$(PY) -m design default -o build/design.json
 	$(PY) -m codegen build/design.json -o $(GEN)
+	$(MAKE) library
+
+# Design the default stage and fail if the committed firmware is not what it generates (writes
+# nothing under firmware_c/): verify and bench check the committed files, never fresh copies.
+check-firmware: setup
+	mkdir -p build
+	$(PY) -m design default -o build/design.json
+	$(PY) -m codegen build/design.json --check $(GEN)
+
+library:
+	mkdir -p build
 	$(CC) $(CSTRICT) -O2 -fPIC -shared -Ifirmware_c -I$(GEN) -o build/libpzc.so $(GEN)/pzc_controller.c $(GEN)/pzc_controller_f64.c
 
 # The main job on the built-in default stage: identify the PI model from the plant's record,
@@ -46,7 +57,7 @@ test: setup
 # then checks the firmware bit-exact against the bit-true model on host builds (gcc, clang,
 # -O0..-Os), PowerPC 603e, 32-bit ARM, Cortex-M4 and AVR, under ASan+UBSan, with Frama-C EVA,
 # cppcheck's MISRA addon and libFuzzer -> build/verify/summary.json. Fails on any shortfall.
-verify: firmware
+verify: check-firmware library
 	bash firmware_c/tools/install-verify-tools.sh
 	$(PY) -m sim.verify --design build/design.json --firmware $(GEN) --out build/verify
 
@@ -62,7 +73,7 @@ fmu: setup
 	$(PY) -m design default -o build/design.json
 	$(PY) -m codegen build/design.json --fmu build/pzc.fmu
 
-bench: firmware
+bench: check-firmware library
 	$(PY) -m sim.bench --out build/bench
 
 clean:

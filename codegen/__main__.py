@@ -1,29 +1,53 @@
-"""python -m codegen DESIGN.json [-o DIR] [--flavour fixed|double|both] [--fmu FILE.fmu] [--package DIR]"""
+"""python -m codegen DESIGN.json [-o DIR | --check DIR] [--flavour fixed|double|both] [--fmu FILE.fmu] [--package DIR]"""
 from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 from design.pipeline import read_design
 
-from .generate import CodegenError, generate
+from .generate import CodegenError, generate, render
+
+
+def stale_files(design: dict, folder: str | Path, flavours) -> list[str]:
+    """Names of the files in `folder` that differ from what the design generates (or are missing)."""
+    folder = Path(folder)
+    stale = []
+    for flavour in flavours:
+        for name, text in render(design, flavour).items():
+            path = folder / name
+            if not path.is_file() or path.read_text() != text:
+                stale.append(name)
+    return stale
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m codegen", description="design.json -> C99 firmware")
     parser.add_argument("design", help="design JSON (python -m design SPEC -o FILE)")
     parser.add_argument("-o", "--out", help="output folder for the C sources (required unless --fmu or --package)")
+    parser.add_argument("--check", metavar="DIR",
+                        help="write nothing; fail (exit 1) if the C sources in DIR differ from what the design generates")
     parser.add_argument("--flavour", choices=("fixed", "double", "both"), default="both")
     # Issue 7: deliverables for target tools (codegen/fmu.py, codegen/package.py).
     parser.add_argument("--fmu", metavar="PATH", help="also write an FMI 2.0 co-simulation FMU of the fixed-point step")
     parser.add_argument("--package", metavar="DIR",
                         help="also write the integration package (sources, runtime header, README, CMake, make)")
     args = parser.parse_args(argv)
-    if not (args.out or args.fmu or args.package):
-        parser.error("give -o DIR, --fmu PATH or --package DIR")
+    if not (args.out or args.check or args.fmu or args.package):
+        parser.error("give -o DIR, --check DIR, --fmu PATH or --package DIR")
+    if args.out and args.check:
+        parser.error("-o and --check exclude each other")
     flavours = ("fixed", "double") if args.flavour == "both" else (args.flavour,)
     try:
         design = read_design(args.design)
+        if args.check:
+            stale = stale_files(design, args.check, flavours)
+            if stale:
+                print(f"codegen: {args.check} is stale: {', '.join(stale)} differ from what {args.design} generates; "
+                      "regenerate (make firmware) and commit", file=sys.stderr)
+                return 1
+            print(f"{args.check}: up to date with {args.design}")
         if args.out:
             for path in generate(design, args.out, flavours):
                 print(path)

@@ -27,19 +27,20 @@ from sim.scenario import load_scenario
 SHORT_S = 2.0
 
 
+# The session's design fixtures (tests/conftest.py), built once per worker.
 @pytest.fixture(scope="module")
-def spec():
-    return design.spec.load_spec("default")
-
-
-@pytest.fixture(scope="module")
-def pi_record(spec):
-    return design.pipeline.identify_plant_record(spec)
+def spec(default_spec):
+    return default_spec
 
 
 @pytest.fixture(scope="module")
-def dsg(spec, pi_record):
-    return design.pipeline.build_design(spec, pi_record)
+def pi_record(plant_model):
+    return plant_model
+
+
+@pytest.fixture(scope="module")
+def dsg(default_design):
+    return default_design
 
 
 @pytest.fixture(scope="module")

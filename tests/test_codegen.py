@@ -13,12 +13,37 @@ from design.laws import PidFloat, SmcFloat
 from sim.closed_loop import run_closed_loop
 from sim.firmware import FirmwareController
 from sim.scenario import load_scenario
-from tests.conftest import GENERATED, ROOT, compile_library
+from tests.conftest import GENERATED, ROOT, compile_library, require_tools
 
 
 def test_committed_firmware_is_what_the_default_design_generates(default_design):
     for name, text in {**render(default_design, "fixed"), **render(default_design, "double")}.items():
         assert (GENERATED / name).read_text() == text, f"{name} differs: run `make firmware` and commit"
+
+
+def test_the_stale_firmware_check_fails_on_an_edited_committed_file(default_design, tmp_path):
+    """What make verify (and so CI) runs before it uses the committed firmware_c/generated/."""
+    from design.pipeline import write_design
+
+    design_path = write_design(default_design, tmp_path / "design.json")
+    copy_dir = tmp_path / "generated"
+    shutil.copytree(GENERATED, copy_dir)
+
+    def check():
+        return subprocess.run([sys.executable, "-m", "codegen", str(design_path), "--check", str(copy_dir)],
+                              capture_output=True, text=True, cwd=ROOT)
+
+    done = check()
+    assert done.returncode == 0, done.stderr
+    params = copy_dir / "pzc_params.h"
+    text = params.read_text()
+    params.write_text(text.replace("#define", "#define  ", 1))  # one extra blank: still valid C
+    done = check()
+    assert done.returncode == 1 and "pzc_params.h" in done.stderr and "stale" in done.stderr
+    params.write_text(text)
+    (copy_dir / "pzc_controller_f64.c").unlink()
+    done = check()
+    assert done.returncode == 1 and "pzc_controller_f64.c" in done.stderr
 
 
 def test_generation_is_deterministic(default_design):
@@ -27,8 +52,7 @@ def test_generation_is_deterministic(default_design):
 
 @pytest.mark.parametrize("compiler", ["gcc", "clang"])
 def test_strict_flags_compile_clean(tmp_path, compiler):
-    if shutil.which(compiler) is None:
-        pytest.skip(f"{compiler} is not installed")
+    require_tools(compiler)
     compile_library([GENERATED / "pzc_controller.c", GENERATED / "pzc_controller_f64.c"], tmp_path / "lib.so", compiler)
 
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from design.laws import PidFloat, SmcFloat, impedance_facts
-from design.pipeline import SCHEMA, build_design, identify_plant_record, read_design
+from design.pipeline import SCHEMA, read_design
 from design.spec import SpecError, load_spec, spec_markdown
 from sim.closed_loop import metrics, run_closed_loop
 from sim.scenario import load_scenario
@@ -18,19 +18,20 @@ ROOT = Path(__file__).resolve().parents[1]
 SENSOR_NOISE_NM = 2.0
 
 
-@pytest.fixture(scope="module")
-def spec():
-    return load_spec("default")
+# The session's design fixtures (tests/conftest.py), built once per worker.
+@pytest.fixture
+def spec(default_spec):
+    return default_spec
 
 
-@pytest.fixture(scope="module")
-def model(spec):
-    return identify_plant_record(spec)
+@pytest.fixture
+def model(plant_model):
+    return plant_model
 
 
-@pytest.fixture(scope="module")
-def design(spec, model):
-    return build_design(spec, model)
+@pytest.fixture
+def design(default_design):
+    return default_design
 
 
 def free_motion(**changes):

@@ -22,12 +22,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tests.conftest import STRICT, missing_tool
+
 FIRMWARE = Path(__file__).resolve().parents[1] / "firmware_c"
 HEADER = FIRMWARE / "pzc_fixed.h"
 SHIM = FIRMWARE / "tests" / "pzc_fixed_shim.c"
 
-STRICT = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Wconversion", "-Wsign-conversion",
-          "-Werror"]
 COMPILERS = ["gcc", "clang"]
 
 S16 = (-(2**15), 2**15 - 1)
@@ -228,7 +228,7 @@ def _compile(cc, args, cwd):
 def shim(request, tmp_path_factory):
     cc = request.param
     if not _have(cc):
-        pytest.skip(f"{cc} is not installed (not on PATH); this compiler's build is untested")
+        missing_tool(cc, "this compiler's build is untested")
     out = tmp_path_factory.mktemp(f"pzc_{cc}") / "libpzc_fixed_shim.so"
     _compile(cc, [*STRICT, "-O2", "-fPIC", "-shared", str(SHIM), "-o", str(out)], out.parent)
     return ctypes.CDLL(str(out))
@@ -353,13 +353,13 @@ SANITIZE = {
 @pytest.mark.parametrize("cc", COMPILERS)
 def test_sanitized_build_on_extreme_inputs(cc, tmp_path):
     if not _have(cc):
-        pytest.skip(f"{cc} is not installed (not on PATH)")
+        missing_tool(cc)
     probe = tmp_path / "probe.c"
     probe.write_text("int main(void) { return 0; }\n")
     res = subprocess.run([cc, *SANITIZE[cc], str(probe), "-o", str(tmp_path / "probe")],
                          capture_output=True, text=True)
     if res.returncode != 0:
-        pytest.skip(f"{cc} cannot link the sanitizer runtime (libubsan/libasan missing): "
+        missing_tool(f"{cc}'s sanitizer runtime", "libubsan/libasan or libclang-rt: "
                     f"{res.stderr.strip()[:200]}")
     (tmp_path / "driver.c").write_text(DRIVER)
     exe = tmp_path / "driver"
@@ -427,14 +427,14 @@ def test_header_compiles_warning_free_with_16_bit_int(target, tmp_path):
     """clang can type-check (not run) for 16-bit-int targets: the header must be free of
     conversion warnings there too. The typedef fails to compile unless int is 16 bits."""
     if not _have("clang"):
-        pytest.skip("clang is not installed (not on PATH)")
+        missing_tool("clang")
     src = tmp_path / "int16.c"
     src.write_text('#include "pzc_fixed.h"\n'
                    "typedef char int_is_16_bits[(sizeof(int) == 2) ? 1 : -1];\n")
     res = subprocess.run(["clang", *target, "-ffreestanding", *STRICT, f"-I{FIRMWARE}",
                           "-fsyntax-only", str(src)], capture_output=True, text=True)
     if "unknown target" in res.stderr or "unable to create target" in res.stderr:
-        pytest.skip(f"this clang has no {target[0]} backend")
+        missing_tool(f"clang's {target[0]} backend")
     assert res.returncode == 0, res.stderr
 
 

@@ -42,7 +42,7 @@ from sim.firmware import Firmware, FirmwareController, to_q
 from sim.plant import Plant
 from sim.scenario import load_scenario
 from sim.signals import reference, sample_times
-from tests.conftest import ROOT, STRICT, compile_library
+from tests.conftest import ROOT, STRICT, compile_library, missing_tool
 
 UBSAN = ["-fsanitize=undefined", "-fsanitize=float-cast-overflow", "-fno-sanitize-recover=all"]
 NAN, INF = float("nan"), float("inf")
@@ -371,17 +371,31 @@ def abuse(unzip, md, library=None):
     expect_error(slave.setInteger, [vr["law"]], [1])      # fixed parameter after initialisation
     expect_error(slave.setBoolean, [vr["use_codes"]], [True])
     state = slave.getFMUstate()
-    t = 0.0
-    for values in ([NAN] * 5, [INF] * 5, [-INF] * 5, [1e308, -1e308, 1e308, -1e308, 1e308], [0.0] * 5):
-        slave.setReal([vr[n] for n in ("position_m", "force_N", "xd_m", "vd_m_per_s", "ad_m_per_s2")], values)
-        slave.doStep(t, ts)
-        t += ts
-        assert all(math.isfinite(v) for v in slave.getReal([vr[n] for n in ("voltage_V", "u_N", "S", "p_est_N")]))
-    after = slave.getInteger([vr["dac_code"]])
-    # rollback, serialisation, and foreign bytes
+    inputs = [vr[n] for n in ("position_m", "force_N", "xd_m", "vd_m_per_s", "ad_m_per_s2")]
+    outputs = [vr[n] for n in ("voltage_V", "u_N", "S", "p_est_N")]
+
+    def drive():
+        """Abusive inputs, then ordinary ones: the outputs after each step, from t = 0."""
+        seen = []
+        for k, values in enumerate(([NAN] * 5, [INF] * 5, [-INF] * 5, [1e308, -1e308, 1e308, -1e308, 1e308],
+                                    [0.0] * 5, [2e-6, 0.05, 3e-6, 1e-3, 0.5], [4e-6, 0.0, 3e-6, 0.0, 0.0])):
+            slave.setReal(inputs, values)
+            slave.doStep(k * ts, ts)
+            reals = slave.getReal(outputs)
+            assert all(math.isfinite(v) for v in reals)
+            seen.append((*reals, *slave.getInteger([vr["dac_code"]])))
+        return seen
+
+    first = drive()
+    t = len(first) * ts
+    # rollback: the saved state reproduces the same outputs, bit for bit ...
     slave.setFMUstate(state)
+    assert drive() == first
+    # ... and so does its serialised copy, restored over a state that has moved on
     blob = slave.serializeFMUstate(state)
     again = slave.deSerializeFMUstate(blob)
+    slave.setFMUstate(again)
+    assert drive() == first
     slave.setFMUstate(again)
     foreign = bytes([blob[0] ^ 0xFF]) + bytes(blob[1:])   # another FMU's magic number
     for bad in (bytes(len(blob)), bytes(blob[:-1]), bytes(blob) + b"\0", foreign):
@@ -401,7 +415,6 @@ def abuse(unzip, md, library=None):
     slave.freeInstance()
     assert refused and all(s == 3 for s in refused), refused
     assert any("communicationStepSize" in m and "refused" in m for m in log.texts(status=3)), log.messages
-    return after
 
 
 def test_wrong_calls_are_refused_and_the_host_survives(built):
@@ -476,7 +489,7 @@ def test_package_contents(built, package):
 def test_cmake_builds_the_package_from_an_empty_folder(package, tmp_path):
     cmake = shutil.which("cmake")
     if cmake is None:
-        pytest.skip("cmake is not installed: the CMakeLists.txt of the package cannot be built here")
+        missing_tool("cmake", "the CMakeLists.txt of the package cannot be built here")
     build = tmp_path / "b"
     for cmd in ([cmake, "-S", str(package), "-B", str(build)], [cmake, "--build", str(build)]):
         done = subprocess.run(cmd, capture_output=True, text=True)

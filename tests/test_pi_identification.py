@@ -5,6 +5,7 @@ import json
 import subprocess
 import sys
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -14,8 +15,12 @@ from sim.records import read_record, write_record
 from design import cli
 from design.pi_model import MIN_SLOPE, DataError, PIModel, default_skip, fit_problem, identify, solve
 
+from tests.conftest import MINOR_LOOPS_RECORD
+
 ROOT = Path(__file__).resolve().parents[1]
-MEASURED = Path("/work/shared/data/piezo_loop_10Hz_10kHz.csv")
+# Per measured record: the fit RMS the default orders reach on it (% of the output's span),
+# and the longest warm-up default_skip may drop (fraction of the record).
+MEASURED_LIMITS = {"minor_loops_200Hz": (1.0, 0.02), "loop_10Hz_10kHz": (0.3, 0.01)}
 
 # A known model with an asymmetric dead zone, a falling output (negative scale) and offsets,
 # and thresholds that are not on the identification grid.
@@ -37,11 +42,12 @@ def excitation(n: int, freq: float = 2.0, minor: float = 7.0, amplitude: float =
     return 50.0 + amp * wave
 
 
-@pytest.fixture(scope="module")
-def measured():
-    if not MEASURED.is_file():
-        pytest.skip(f"{MEASURED} not present")
-    return read_record(MEASURED, output_column="sensor_V")
+@pytest.fixture(scope="module", params=list(MEASURED_LIMITS))
+def measured(request):
+    """Each measured record: the project's own copy, and the external one beside the checkout."""
+    path = MINOR_LOOPS_RECORD if request.param == "minor_loops_200Hz" else request.getfixturevalue("external_record")
+    record = read_record(path, output_column="sensor_V")
+    return SimpleNamespace(input=record.input, output=record.output, limits=MEASURED_LIMITS[request.param])
 
 
 @pytest.fixture(scope="module")
@@ -60,16 +66,16 @@ def side_sums(model: PIModel):
 # ---------------------------------------------------------------------------- measured record
 
 
-def test_measured_record_fit_within_0p3_percent(measured, measured_model):
+def test_measured_record_fit_within_its_limit(measured, measured_model):
     fit = measured_model.fit
     print(f"\nmeasured record, 10 plays, 3+3 dead zones: {json.dumps(fit)}")
     assert fit["n_play"] >= 10
-    assert fit["rms_pct"] <= 0.3
+    assert fit["rms_pct"] <= measured.limits[0]
     # the figure is the forward model's prediction, recomputed here independently
     y = measured.output
     err = (measured_model.forward(measured.input) - y)[fit["skipped"]:] / np.ptp(y) * 100
     assert np.sqrt(np.mean(err**2)) == pytest.approx(fit["rms_pct"], rel=1e-9)
-    assert fit["skipped"] < len(y) // 100  # only the initial transient is left out
+    assert fit["skipped"] < measured.limits[1] * len(y)  # only the initial transient is left out
 
 
 def test_measured_record_casadi_and_scipy_agree(measured, measured_model):
@@ -159,7 +165,7 @@ def test_solvers_agree_when_plays_are_frozen_after_the_warmup():
 
 
 def test_default_skip_only_drops_a_short_warmup(measured):
-    assert 0 < default_skip(measured.input) < 0.01 * len(measured.input)
+    assert 0 < default_skip(measured.input) < measured.limits[1] * len(measured.input)
     assert default_skip(excitation(4000)) == 0  # synthetic records start at rest
 
 

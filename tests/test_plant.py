@@ -130,7 +130,8 @@ def test_exact_stepping_matches_solve_ivp_through_contact():
     touching = run["contact_force"] > 0
     assert np.count_nonzero(np.diff(touching.astype(int)) != 0) >= 4  # made and broken twice
     reference = IvpPlant(s, rtol=1e-10).run(run["position"][0], 0.0, run["hysteresis"][1:], run["temperature"][:-1])
-    assert np.max(np.abs(reference - run["position"][1:])) <= 1e-9
+    # Measured 7.6e-17 m (of an 18 um stroke) with scipy 1.17; 3e-16 m leaves a margin of 4.
+    assert np.max(np.abs(reference - run["position"][1:])) <= 3e-16
 
 
 def test_noise_is_reproducible_and_as_set():

@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 
 from sim.records import RecordError, read_record
-from tests.conftest import MEASURED_RECORD
+from tests.conftest import MINOR_LOOPS_RECORD
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -34,7 +34,14 @@ def test_record_round_trips_through_the_reader(tmp_path):
 
 
 def test_reader_takes_the_measured_record_with_its_column_names():
-    rec = read_record(MEASURED_RECORD, output_column="sensor_V")
+    rec = read_record(MINOR_LOOPS_RECORD, output_column="sensor_V")
+    assert len(rec.time) == 8027 and abs(rec.sample_time - 5e-3) < 1e-9
+    assert rec.input.min() == 0.0 and rec.input.max() == 3.6
+    assert -123.1 < rec.output.min() < -123.0 and -73.7 < rec.output.max() < -73.6
+
+
+def test_reader_takes_the_external_record_beside_the_checkout(external_record):
+    rec = read_record(external_record, output_column="sensor_V")
     assert len(rec.time) == 100_001 and abs(rec.sample_time - 1e-4) < 1e-9
     assert 0 < rec.input.min() < 0.1 and 5.9 < rec.input.max() < 6.1
 

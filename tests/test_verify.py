@@ -5,7 +5,7 @@ import pytest
 
 from sim.verify import build_runner, expected_outputs, run_target
 from sim.vectors import random_extreme_records, write_vectors
-from tests.conftest import GENERATED
+from tests.conftest import GENERATED, needs_tools, require_tools
 
 SAN = ["-O1", "-g", "-fsanitize=address,undefined", "-fno-sanitize-recover=all"]
 
@@ -58,8 +58,7 @@ def test_a_signed_overflow_fails_the_sanitizer(streams, tmp_path):
 def test_eva_proves_the_committed_step_and_flags_a_seeded_overflow(tmp_path):
     from sim.verify import eva_alarms
 
-    if shutil.which("frama-c") is None:
-        pytest.skip("frama-c is not installed (make verify installs it)")
+    require_tools("frama-c")
     assert eva_alarms(GENERATED, "x86_64") == 0
     gen = seeded(tmp_path, "    innov = sub(y, xp);", "    innov = sub(y, xp); innov = (y > 0) ? y + INT32_MAX : innov;")
     assert eva_alarms(gen, "x86_64") > 0
@@ -90,9 +89,7 @@ def test_the_avr_vector_header_spells_int32_min_without_overflow():
     assert "#define PZC_AVR_START_WORDS 1" in started and "pzc_avr_start[3] PROGMEM = {0L, -7L, 2147483647L};" in started
 
 
-def needs(*tools):
-    missing = [t for t in tools if shutil.which(t) is None]
-    return pytest.mark.skipif(bool(missing), reason=f"not installed: {missing} (make verify installs them)")
+needs = needs_tools
 
 
 @needs("avr-gcc", "simavr")
@@ -124,22 +121,34 @@ def test_the_cortex_m4_target_runs_the_committed_step_and_catches_a_seeded_bug(s
     assert not ok and "differs from the bit-true model" in why
 
 
-@needs("cppcheck")
-def test_every_misra_finding_is_a_listed_deviation():
-    """The deviation table in firmware_c/README.md names each rule cppcheck reports, with its count."""
+def deviation_rules() -> set[str]:
+    """The MISRA rules that firmware_c/README.md's deviation table lists (its counts are one
+    cppcheck version's output, for the reader: the rules are the contract)."""
     import re
 
-    from sim.verify import ROOT, misra_findings
+    from sim.verify import ROOT
 
-    table = {}
+    rules = set()
     for line in (ROOT / "firmware_c/README.md").read_text().splitlines():
-        m = re.match(r"\| ([0-9.]+(?:, [0-9.]+)*) [^|]*\| (\d+) \|", line)
+        m = re.match(r"\| ([0-9.]+(?:, [0-9.]+)*) [^|]*\| \d+ \|", line)
         if m:
-            table[m.group(1)] = int(m.group(2))
-    found = misra_findings(GENERATED)["by_rule"]
-    grouped = {rules: sum(found.get(r, 0) for r in rules.split(", ")) for rules in table}
-    assert grouped == table
-    assert sum(table.values()) == sum(found.values())
+            rules.update(m.group(1).split(", "))
+    return rules
+
+
+@needs("cppcheck")
+def test_every_misra_finding_is_a_listed_deviation(tmp_path):
+    """Each rule cppcheck reports is a listed deviation, and each listed deviation still occurs."""
+    from sim.verify import misra_findings
+
+    listed = deviation_rules()
+    assert {"2.5", "8.7", "10.7", "10.8"} <= listed  # the table was read
+    found = set(misra_findings(GENERATED)["by_rule"])
+    assert found - listed == set(), "findings that are not listed deviations"
+    assert listed - found == set(), "listed deviations that no longer occur: remove them from the table"
+    # a finding of a rule outside the table (15.1: goto) is caught
+    gen = seeded(tmp_path, "    innov = sub(y, xp);", "    innov = sub(y, xp);\n    goto pzc_done;\npzc_done:")
+    assert "15.1" in set(misra_findings(gen)["by_rule"]) - listed
 
 
 @needs("clang")
