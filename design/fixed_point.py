@@ -16,9 +16,13 @@ rule, and each term errs by at most half an output LSB.
 
 Range analysis (worst case): converter and reference ranges are intervals; the observer's
 states are bounded by the l1 norms of its impulse responses (it is linear and stable); every
-dot's output interval follows from its terms' intervals; S and the PID integral are clamped to
-declared ranges. Each class's format is chosen for its largest worst-case magnitude times
-`range_margin`. Ranges seen in a float simulation are recorded beside them and must lie inside.
+dot's output interval follows from its terms' intervals, and must lie inside the output's
+declared interval if it has one; S and the PID integral are clamped to declared ranges. A dot
+that reads its own output (the force filter, the PID derivative) is a recursion: its declared
+interval must be invariant (one step from it stays inside it), and is declared at the smallest
+invariant interval (first_order_invariant). Every signal's interval must lie inside its class's
+range. Each class's format is chosen for its largest worst-case magnitude times `range_margin`.
+Ranges seen in a float simulation are recorded beside them and must lie inside.
 """
 from __future__ import annotations
 
@@ -39,11 +43,16 @@ def word_limits(word_bits: int) -> tuple[int, int]:
 
 
 def format_for(bound: float, word_bits: int, margin: float, name: str) -> int:
-    """Fractional bits f so that +-bound*margin fits in a W-bit word: 2^(W-1-f) >= bound*margin."""
+    """Fractional bits f so that +-bound*margin fits in a W-bit word: 2^(W-1-f) >= bound*margin,
+    and so that +-bound itself is representable: bound <= (2^(W-1) - 1) 2^-f (which only binds
+    at a margin near 1, for a bound of exactly a power of two, e.g. the ratio class's 1.0)."""
     if not math.isfinite(bound) or bound < 0:
         raise FixedPointError(f"{name}: range {bound!r} is not a finite magnitude")
+    exact = max(bound, 1e-300)
     bound = max(bound * margin, 1e-300)
     f = (word_bits - 1) - math.ceil(math.log2(bound))
+    if -MAX_SHIFT < f < MAX_SHIFT and exact * 2.0**f > (1 << (word_bits - 1)) - 1:
+        f -= 1
     if not -MAX_SHIFT < f < MAX_SHIFT:
         raise FixedPointError(f"{name}: range +-{bound:.3g} needs {f} fractional bits, outside +-{MAX_SHIFT}")
     return f
@@ -57,8 +66,43 @@ def quantise(value: float, f: int, word_bits: int, name: str) -> int:
     return q
 
 
+REL_TOL = 1e-12  # interval comparisons: relative to the largest end involved (float rounding)
+
+
+def _inside(inner: tuple[float, float], outer: tuple[float, float]) -> bool:
+    tol = REL_TOL * max(map(abs, (*inner, *outer)))
+    return outer[0] - tol <= inner[0] and inner[1] <= outer[1] + tol
+
+
+def _fmt(iv: tuple[float, float]) -> str:
+    return f"[{iv[0]:.4g}, {iv[1]:.4g}]"
+
+
+def first_order_invariant(a: float, drive: tuple[float, float]) -> tuple[float, float] | None:
+    """The smallest interval invariant under y <- a y + s with s anywhere in drive = [L, H].
+
+    For 0 <= a < 1 it is [L, H] / (1 - a); for -1 < a < 0, [L + a H, H + a L] / (1 - a^2)
+    (symmetric drives: sum_i |b_i| max|s_i| / (1 - |a|) either way). It is tight: the drive held
+    at H (a >= 0) or alternating H, L (a < 0) takes y to its upper end, and no interval that
+    misses it is invariant. None when |a| >= 1 (no bounded interval is invariant).
+    """
+    lo, hi = drive
+    if not abs(a) < 1:
+        return None
+    if a >= 0:
+        return lo / (1 - a), hi / (1 - a)
+    return (lo + a * hi) / (1 - a * a), (hi + a * lo) / (1 - a * a)
+
+
 class FixedDesigner:
-    """Builds the formats and the dots, keeping track of worst-case intervals."""
+    """Builds the formats and the dots, keeping track of worst-case intervals.
+
+    Every interval it holds is checked against its class's range (class bound times the margin)
+    when it is set. A dot whose output was declared beforehand must compute an interval inside
+    the declared one; for a dot that reads its own output (a recursion such as a first-order
+    filter) that is the invariance of the declared interval, and the message names the
+    invariant interval when the recursion is first order. `recursions` records each one.
+    """
 
     def __init__(self, word_bits: int, margin: float, simulated: dict[str, float] | None = None):
         self.word_bits, self.margin = word_bits, margin
@@ -68,6 +112,7 @@ class FixedDesigner:
         self.dots: dict[str, dict] = {}
         self.signal_class: dict[str, str] = {}
         self.intervals: dict[str, tuple[float, float]] = {}
+        self.recursions: list[dict] = []
 
     # -- classes and signals
     def add_class(self, name: str, bound: float, frac_bits: int | None = None) -> None:
@@ -76,11 +121,51 @@ class FixedDesigner:
         self.bounds[name] = bound
         self.formats[name] = format_for(bound, self.word_bits, self.margin, f"class {name}") if frac_bits is None else frac_bits
 
+    def class_range(self, signal: str) -> float:
+        """Largest magnitude a signal of this class may take: its bound times the margin
+        (converter codes: the bound itself, they are integers in 32 bits)."""
+        klass = self.signal_class[signal]
+        return self.bounds[klass] * (1 if klass == "code" else self.margin)
+
+    def _set_interval(self, name: str, interval: tuple[float, float], what: str | None = None) -> None:
+        lo, hi = float(interval[0]), float(interval[1])
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
+            raise FixedPointError(f"{what or name}: interval [{lo!r}, {hi!r}] of {name} is not a finite interval")
+        bound = self.class_range(name)
+        if max(abs(lo), abs(hi)) > bound * (1 + REL_TOL):
+            raise FixedPointError(f"{what or name}: interval {_fmt((lo, hi))}" + ("" if what is None else f" of {name}")
+                                  + f" exceeds its class {self.signal_class[name]} (+-{bound:.4g})")
+        self.intervals[name] = (lo, hi)
+
     def signal(self, name: str, klass: str, interval: tuple[float, float] | None = None) -> None:
         """Declare a signal's class; its interval is given, or set later by the dot computing it."""
         self.signal_class[name] = klass
         if interval is not None:
-            self.intervals[name] = (float(interval[0]), float(interval[1]))
+            self._set_interval(name, interval)
+
+    def sub(self, out: str, a: str, b: str) -> None:
+        """out = sub(a, b): the declared interval of out must hold a - b; b may name the signal
+        whose earlier value a state holds (fe for fe_prev, pid_e for pid_e_prev)."""
+        (a_lo, a_hi), (b_lo, b_hi) = self.intervals[a], self.intervals[b]
+        diff = (a_lo - b_hi, a_hi - b_lo)
+        if out not in self.intervals:
+            self._set_interval(out, diff, f"{out} = {a} - {b}")
+        elif not _inside(diff, self.intervals[out]):
+            raise FixedPointError(f"{out} = {a} - {b}: {_fmt(diff)} is outside its declared interval "
+                                  f"{_fmt(self.intervals[out])}")
+
+    def assign(self, state: str, value: str) -> None:
+        """A state word takes a signal's value (S = S_new): the signal must stay inside the
+        state's declared interval, which is then invariant."""
+        if not _inside(self.intervals[value], self.intervals[state]):
+            raise FixedPointError(f"{state} = {value}: {_fmt(self.intervals[value])} is outside the declared interval "
+                                  f"{_fmt(self.intervals[state])} of {state}")
+
+    def require(self, name: str, interval: tuple[float, float], what: str) -> None:
+        """The declared interval of name must hold interval (what: the reason, for the message)."""
+        if not _inside(interval, self.intervals[name]):
+            raise FixedPointError(f"{what}: {_fmt(interval)} is outside the declared interval "
+                                  f"{_fmt(self.intervals[name])} of {name}")
 
     def f(self, signal: str) -> int:
         return self.formats[self.signal_class[signal]]
@@ -109,10 +194,18 @@ class FixedDesigner:
         return q, f_c, shift
 
     def dot(self, name: str, out: str, terms: list[tuple[float, str]], bias: float = 0.0,
-            clamp: tuple[float, float] | None = None) -> None:
-        """Record a dot into the (already classed) signal `out`; checks that its interval fits."""
+            clamp: tuple[float, float] | None = None, bound: tuple[float, float] | None = None) -> None:
+        """Record a dot into the (already classed) signal `out` and check its interval.
+
+        The interval is computed from the terms' intervals (one step). It must fit the class of
+        out; if out has a declared interval, the computed one (after the clamp) must lie inside
+        it. When out is among the terms (a recursion), that is the invariance of the declared
+        interval. `bound`: out's interval is proven over every step by other means (the
+        observer's l1 bound, see observer_bounds), and replaces the one-step interval.
+        """
         f_out = self.f(out)
         rows, lo, hi = [], bias, bias
+        a_self, d_lo, d_hi = 0.0, bias, bias  # a recursion: out = a_self * out + drive
         for value, signal in terms:
             if value == 0.0:
                 continue  # an exact zero contributes nothing: dropped
@@ -122,12 +215,30 @@ class FixedDesigner:
             s_lo, s_hi = self.intervals[signal]
             lo += min(value * s_lo, value * s_hi)
             hi += max(value * s_lo, value * s_hi)
+            if signal == out:
+                a_self += value
+            else:
+                d_lo += min(value * s_lo, value * s_hi)
+                d_hi += max(value * s_lo, value * s_hi)
+        recursive = any(row["signal"] == out for row in rows)
+        one_step = (lo, hi)
         if clamp is not None:
             lo, hi = max(lo, clamp[0]), min(hi, clamp[1])
-        bound = self.bounds[self.signal_class[out]] * (1 if self.signal_class[out] == "code" else self.margin)
-        if max(abs(lo), abs(hi)) > bound * (1 + 1e-12) and clamp is None:
+        bound_out = self.class_range(out)
+        if max(abs(lo), abs(hi)) > bound_out * (1 + REL_TOL) and clamp is None:
             raise FixedPointError(f"{name}: worst-case range [{lo:.4g}, {hi:.4g}] of {out} exceeds its class "
-                                  f"{self.signal_class[out]} (+-{bound:.4g})")
+                                  f"{self.signal_class[out]} (+-{bound_out:.4g})")
+        declared = self.intervals.get(out)
+        if recursive and declared is None:
+            raise FixedPointError(f"{name}: reads its own output {out}, which has no declared interval")
+        if declared is not None and bound is None and not _inside((lo, hi), declared):
+            if recursive:
+                invariant = first_order_invariant(a_self, (d_lo, d_hi))
+                hint = (f"the invariant interval of {out} = {a_self:.6g} {out} + {_fmt((d_lo, d_hi))} is {_fmt(invariant)}"
+                        if invariant is not None else f"no bounded invariant interval exists (coefficient {a_self:.6g} on {out})")
+                raise FixedPointError(f"{name}: {out} is not invariant: one step from its declared interval {_fmt(declared)} "
+                                      f"reaches {_fmt((lo, hi))}; {hint}")
+            raise FixedPointError(f"{name}: computes {_fmt((lo, hi))} for {out}, outside its declared interval {_fmt(declared)}")
         word = 32 if self.signal_class[out] == "code" else self.word_bits
         entry = {"out": out, "out_frac_bits": f_out, "out_word_bits": word,
                  "bias": int(math.floor(bias * 2.0**f_out + 0.5)), "bias_value": bias, "terms": rows, "interval": [lo, hi]}
@@ -135,8 +246,20 @@ class FixedDesigner:
             entry["clamp"] = [self.q(out, clamp[0]), self.q(out, clamp[1])]
             entry["clamp_value"] = [float(clamp[0]), float(clamp[1])]
         self.dots[name] = entry
-        if out not in self.intervals or clamp is not None:
-            self.intervals[out] = (lo, hi)
+        if recursive:
+            invariant = first_order_invariant(a_self, (d_lo, d_hi))
+            self.recursions.append({"dot": name, "out": out, "check": "one step from the declared interval stays inside",
+                                    "declared": list(declared), "one_step": list(one_step),
+                                    "clamp": None if clamp is None else [float(c) for c in clamp],
+                                    "invariant": None if invariant is None else list(invariant)})
+        elif bound is not None and declared is not None:
+            self.recursions.append({"dot": name, "out": out, "check": "bound over every step, proven outside the dot",
+                                    "declared": [float(bound[0]), float(bound[1])], "one_step": list(one_step),
+                                    "clamp": None, "invariant": None})
+        if bound is not None:
+            self._set_interval(out, bound, name)
+        elif declared is None or clamp is not None:
+            self._set_interval(out, (lo, hi), name)
 
     def q(self, signal: str, value: float) -> int:
         word = 32 if self.signal_class[signal] == "code" else self.word_bits
@@ -228,11 +351,24 @@ def design_fixed_point(design: dict, spec_fixed, simulated: dict[str, float] | N
     xd_max = max(map(abs, xd_iv))
     s_max = g["sliding_limit"]
     i_max = (x_hi - x_lo) / pid["ki_per_s"] if pid["ki_per_s"] > 0 else 1e-6
-    d_max_pid = 2 * max(y_max, xd_max) / ts  # |D| <= max |e(k) - e(k-1)| / Ts
+    # The two first-order recursions, declared at their invariant intervals (first_order_invariant),
+    # each joined with its first value (fe = fe_raw; D = 0), so that the dot's one step stays inside.
+    hull = lambda *ivs: (min(iv[0] for iv in ivs), max(iv[1] for iv in ivs))  # noqa: E731
+    alpha_f = math.exp(-2 * math.pi * g["force_filter_Hz"] * ts)
+    fe_filt_iv = hull(fe_iv, first_order_invariant(alpha_f, ((1 - alpha_f) * fe_iv[0], (1 - alpha_f) * fe_iv[1])))
+    # PID: e = xd - y, so e(k) - e(k-1) spans (xd_hi - xd_lo) + (y_hi - y_lo), and
+    # D = alpha_d D + (1 - alpha_d)/Ts de is bounded by max|de| / Ts.
+    alpha_d = math.exp(-2 * math.pi * pid["derivative_filter_Hz"] * ts)
+    pid_e_iv = (xd_iv[0] - y_iv[1], xd_iv[1] - y_iv[0])
+    pid_de_max = pid_e_iv[1] - pid_e_iv[0]
+    pid_e_max = max(map(abs, pid_e_iv))
+    c_d = (1 - alpha_d) / ts
+    pid_d_iv = hull((0.0, 0.0), first_order_invariant(alpha_d, (-c_d * pid_de_max, c_d * pid_de_max)))
+    d_max_pid = max(map(abs, pid_d_iv))
 
     fx = FixedDesigner(W, margin, simulated)
     fx.add_class("position", max(y_max, xd_max, xp_max, sx, y_max + xp_max, sx + xd_max, abs(x_lo), abs(x_hi),
-                                 xd_max + y_max))
+                                 pid_e_max, pid_de_max))
     fx.add_class("velocity", max(sv, vp_max, sv + vd_max, d_max_pid))
     fx.add_class("acceleration", max(a_max, a_max + ad_max))
     fx.add_class("sliding", s_max)
@@ -248,7 +384,7 @@ def design_fixed_point(design: dict, spec_fixed, simulated: dict[str, float] | N
     sym = lambda v: (-v, v)  # noqa: E731
     for name, klass, iv in [("pos_code", "code", (0, 2 ** pos_adc["bits"] - 1)), ("force_code", "code", (0, 2 ** force_adc["bits"] - 1)),
                             ("xd", "position", xd_iv), ("vd", "velocity", sym(vd_max)), ("ad", "acceleration", sym(ad_max)),
-                            ("y", "position", y_iv), ("fe_raw", "force", fe_iv), ("fe", "force", fe_iv),
+                            ("y", "position", y_iv), ("fe_raw", "force", fe_iv), ("fe", "force", fe_filt_iv),
                             ("w", "force", sym(w_max)), ("wa", "force", sym(w_max)), ("u_prev", "force", sym(u_prev_max)),
                             ("x", "position", sym(sx)), ("v", "velocity", sym(sv)), ("d", "force", sym(sd)),
                             ("xp", "position", sym(xp_max)), ("vp", "velocity", sym(vp_max)), ("dp", "force", sym(dp_max)),
@@ -263,38 +399,48 @@ def design_fixed_point(design: dict, spec_fixed, simulated: dict[str, float] | N
     # -- converters and observer (both laws read the position the same way)
     fx.dot("pos_adc", "y", [(pos_lsb, "pos_code")], bias=pos_adc["min"])
     fx.dot("force_adc", "fe_raw", [(force_lsb, "force_code")], bias=force_adc["min"])
-    alpha_f = math.exp(-2 * math.pi * g["force_filter_Hz"] * ts)
-    fx.dot("force_filter", "fe", [(alpha_f, "fe"), (1 - alpha_f, "fe_raw")])
+    fx.dot("force_filter", "fe", [(alpha_f, "fe"), (1 - alpha_f, "fe_raw")])  # a recursion: checked invariant
+    fx.require("fe", fx.intervals["fe_raw"], "fe = fe_raw (first step)")
     fx.dot("obs_init_d", "d", [(k, "y"), (1.0, "fe_raw")])
-    fx.intervals["d"] = sym(sd)
+    fx.sub("w", "u_prev", "fe")  # w = sub(u_prev, fe_prev); fe_prev holds an earlier fe
     for j, (out, klass_sig) in enumerate((("xp", "x"), ("vp", "v"), ("dp", "d"))):
         fx.dot(f"obs_predict_{klass_sig}", out, [(ad_m[j, 0], "x"), (ad_m[j, 1], "v"), (ad_m[j, 2], "d"), (bd_v[j], "w")])
+    fx.sub("innov", "y", "xp")
     L = obs["L"]
+    # The observer's states: a recursion through predict and correct. A box is invariant under
+    # one step of it only if the spectral radius of |A_e| is below 1, which it need not be (1.08
+    # for the default design), so the states are declared at their l1 bound (observer_bounds),
+    # which holds at every step of every trajectory from the first step's state; each
+    # correction's one-step interval (wider) is only checked against its class.
     for j, (out, pred) in enumerate((("x", "xp"), ("v", "vp"), ("d", "dp"))):
-        fx.dot(f"obs_correct_{out}", out, [(1.0, pred), (L[j], "innov")])
-        fx.intervals[out] = sym((sx, sv, sd)[j])  # the l1 bound, tighter than the dot's interval
+        fx.dot(f"obs_correct_{out}", out, [(1.0, pred), (L[j], "innov")], bound=sym((sx, sv, sd)[j]))
+    fx.sub("wa", "u_prev", "fe")
     fx.dot("obs_accel", "a", [(cz[2, 0], "x"), (cz[2, 1], "v"), (cz[2, 2], "d"), (dz[2], "wa")])
-    fx.intervals["a"] = sym(a_max)
+    for out, minuend, subtrahend in (("e", "x", "xd"), ("de", "v", "vd"), ("dde", "a", "ad")):
+        fx.sub(out, minuend, subtrahend)
 
     # -- SMC law
     fx.dot("sliding", "S_new", [(1.0, "S"), (ts, "dde"), (ts * bb / mb, "de"), (ts * kb / mb, "e"), (ts / mb, "fe")],
            clamp=sym(s_max))
+    fx.assign("S", "S_new")
     fx.dot("ratio", "r", [(1.0 / g["phi"], "S_new")], clamp=(-1.0, 1.0))
     fx.dot("law", "u", [(b, "v"), (k, "x"), (1 - m / mb, "fe"), (-1.0, "d"), (m, "ad"), (-(m / mb) * bb, "de"),
                         (-(m / mb) * kb, "e"), (-g["lambda"], "S_new"), (-g["gamma"], "r")])
     # x_cmd = u / k clamped to the actuator's range; the clamp direction is read off u itself.
     fx.dot("command", "x_app", [(1.0 / k, "u")], clamp=(x_lo, x_hi))
-    fx.dot("applied", "u_prev", [(k, "x_app")])
+    fx.dot("applied", "u_prev", [(k, "x_app")])  # u_prev is declared: checked inside
 
     # -- PID law
-    alpha_d = math.exp(-2 * math.pi * pid["derivative_filter_Hz"] * ts)
-    fx.signal("pid_e", "position", sym(y_max + xd_max))
-    fx.signal("pid_de", "position", sym(2 * (y_max + xd_max)))
-    fx.signal("pid_D", "velocity", sym(d_max_pid))
+    fx.signal("pid_e", "position")
+    fx.sub("pid_e", "xd", "y")
+    fx.signal("pid_de", "position")
+    fx.sub("pid_de", "pid_e", "pid_e")  # pid_e - pid_e_prev, the previous sample's pid_e (0 at first)
+    fx.signal("pid_D", "velocity", pid_d_iv)
     fx.signal("pid_I", "integral", sym(i_max))
     fx.signal("pid_I_new", "integral")
-    fx.dot("pid_deriv", "pid_D", [(alpha_d, "pid_D"), ((1 - alpha_d) / ts, "pid_de")])
+    fx.dot("pid_deriv", "pid_D", [(alpha_d, "pid_D"), (c_d, "pid_de")])  # a recursion: checked invariant
     fx.dot("pid_integral", "pid_I_new", [(1.0, "pid_I"), (ts, "pid_e")], clamp=sym(i_max))
+    fx.assign("pid_I", "pid_I_new")
     fx.signal("pid_x_cmd", "position")
     fx.dot("pid_out", "pid_x_cmd", [(1.0, "xd"), (pid["kp"], "pid_e"), (pid["ki_per_s"], "pid_I_new"), (pid["kd_s"], "pid_D")])
     fx.signal("pid_u", "force")
@@ -324,7 +470,12 @@ def design_fixed_point(design: dict, spec_fixed, simulated: dict[str, float] | N
     fx.signal("un", "voltage_normalised")
     fx.signal("code", "code")
     fx.dot("comp_in", "yn", [(1.0 / out_scale, "x_app")], bias=-out_off / out_scale)
+    for j, d_j in enumerate(d_inv):  # dz_j = max(yn - d_j, 0), min(yn - d_j, 0) or yn
+        fx.require(f"dz{j}", hull((0.0, 0.0), (yn_lo - d_j, yn_hi - d_j)), f"dead zone {j}")
     fx.dot("comp_deadzone", "g", [(s_inv[j], f"dz{j}") for j in range(len(d_inv))], bias=-pm["play_offset"])
+    for i, r_i in enumerate(r_inv):  # z_i = max(g - r_i, min(g + r_i, z_i)) from 0: an invariant interval
+        g_iv = fx.intervals["g"]
+        fx.require(f"z{i}", hull((0.0, 0.0), (g_iv[0] - r_i, g_iv[1] + r_i)), f"play {i}")
     fx.dot("comp_out", "un", [(w_inv[i], f"z{i}") for i in range(len(r_inv))])
     gain = conv["amplifier_gain"]
     code_of = lambda volts: (volts / gain - dac["min"]) / dac_lsb  # noqa: E731
@@ -364,6 +515,7 @@ def design_fixed_point(design: dict, spec_fixed, simulated: dict[str, float] | N
         "saturation": f"clamp to [{word_lo}, {word_hi}] after every dot and subtraction; 64-bit sums saturate",
     }
     result["intervals"] = {name: list(iv) for name, iv in fx.intervals.items()}
+    result["recursions"] = fx.recursions
     result["quantisation"] = one_step_bounds(result, fx.intervals, dac_lsb * gain)
     result["quantisation"]["definition"] = (
         "largest |fixed - float| after one SMC step from the same state and inputs (references unquantised)")

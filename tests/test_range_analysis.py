@@ -1,0 +1,195 @@
+"""Range analysis of the fixed-point design (issue 11, item 5): a dot that reads its own previous
+output must have an invariant declared interval (one step from it stays inside it), that
+interval is the tight one of its recursion, and every signal's interval lies inside its class's
+range. The designs here are built without the float range simulation (`simulation_s = 0`)."""
+import numpy as np
+import pytest
+
+from design.fixed_point import FixedDesigner, FixedPointError, observer_bounds
+from design.pipeline import build_design, identify_plant_record
+from design.spec import load_spec
+
+
+@pytest.fixture(scope="module")
+def model():
+    return identify_plant_record(load_spec("default"))
+
+
+def design_with(model, **fixed_point):
+    spec = load_spec("default").replace(fixed_point={"simulation_s": 0.0, **fixed_point})
+    return build_design(spec, model)
+
+
+def one_step(dot, intervals):
+    """The dot's output interval from its terms' intervals (real values, no clamp)."""
+    lo = hi = dot["bias_value"]
+    for t in dot["terms"]:
+        s_lo, s_hi = intervals[t["signal"]]
+        lo += min(t["value"] * s_lo, t["value"] * s_hi)
+        hi += max(t["value"] * s_lo, t["value"] * s_hi)
+    return lo, hi
+
+
+def inside(inner, outer, rel=1e-12):
+    tol = rel * max(map(abs, (*inner, *outer)))
+    return outer[0] - tol <= inner[0] and inner[1] <= outer[1] + tol
+
+
+@pytest.mark.parametrize("margin", [1.0, 1.1])
+def test_a_range_margin_near_one_still_gives_a_consistent_design(model, margin):
+    """With no headroom, the margin no longer hides a declared interval that one step leaves:
+    the design builds only when each recursion's declared interval is invariant, and every
+    signal lies inside its class's range."""
+    fp = design_with(model, range_margin=margin)["fixed_point"]
+    iv = {name: tuple(v) for name, v in fp["intervals"].items()}
+    self_referencing = [name for name, dot in fp["dots"].items() if dot["out"] in [t["signal"] for t in dot["terms"]]]
+    assert {"force_filter", "pid_deriv"} <= set(self_referencing)
+    for name in self_referencing:
+        dot = fp["dots"][name]
+        assert "clamp" not in dot
+        assert inside(one_step(dot, iv), iv[dot["out"]]), (name, one_step(dot, iv), iv[dot["out"]])
+    for name, (lo, hi) in iv.items():
+        klass = fp["signal_class"][name]
+        bound = fp["class_bounds"][klass] * (1.0 if klass == "code" else margin)
+        assert max(abs(lo), abs(hi)) <= bound * (1 + 1e-12), (name, klass, (lo, hi), bound)
+    # The PID's derivative: |e(k) - e(k-1)| <= (xd_hi - xd_lo) + (y_hi - y_lo) = 35 + 50 um, and
+    # the invariant bound of D = a D + (1 - a)/Ts de is max|de| / Ts = 0.85 m/s.
+    assert iv["pid_de"] == pytest.approx((-85e-6, 85e-6), rel=1e-12)
+    assert iv["pid_D"] == pytest.approx((-0.85, 0.85), rel=1e-12)
+    assert iv["fe"] == pytest.approx((-2.0, 8.0), rel=1e-12)
+
+
+def test_a_self_referencing_dot_with_a_non_invariant_interval_is_refused():
+    fx = FixedDesigner(32, 2.0)
+    fx.add_class("velocity", 2.0)
+    fx.signal("s", "velocity", (-0.5, 0.5))
+    fx.signal("lowpass", "velocity", (-0.5, 0.5))
+    with pytest.raises(FixedPointError) as err:
+        fx.dot("my_filter", "lowpass", [(0.9, "lowpass"), (0.2, "s")])  # one step: 0.45 + 0.1 = 0.55
+    message = str(err.value)
+    assert message.startswith("my_filter:") and "lowpass" in message
+    assert "[-0.55, 0.55]" in message and "[-0.5, 0.5]" in message  # computed and declared
+    assert "[-1, 1]" in message  # the invariant interval 0.2 * 0.5 / (1 - 0.9)
+    # Declared at the invariant interval, it is accepted; so is a clamp that keeps it inside.
+    fx.signal("lowpass", "velocity", (-1.0, 1.0))
+    fx.dot("my_filter", "lowpass", [(0.9, "lowpass"), (0.2, "s")])
+    fx.signal("clamped", "velocity", (-0.5, 0.5))
+    fx.dot("clamped_filter", "clamped", [(0.9, "clamped"), (0.2, "s")], clamp=(-0.5, 0.5))
+    # |a| >= 1: no bounded interval is invariant.
+    fx.signal("integrator", "velocity", (-1.0, 1.0))
+    with pytest.raises(FixedPointError, match=r"^leaky: .*integrator.*no bounded invariant interval"):
+        fx.dot("leaky", "integrator", [(1.0, "integrator"), (1e-4, "s")])
+
+
+def test_a_signal_outside_its_class_is_refused_with_its_name():
+    fx = FixedDesigner(32, 2.0)
+    fx.add_class("position", 1e-4)
+    fx.signal("inside", "position", (-2e-4, 2e-4))  # class bound times the margin
+    with pytest.raises(FixedPointError, match=r"^outside: interval \[-0\.00021, 0\] exceeds its class position"):
+        fx.signal("outside", "position", (-2.1e-4, 0.0))
+
+
+def test_a_declared_output_the_dot_leaves_is_refused():
+    fx = FixedDesigner(32, 2.0)
+    fx.add_class("force", 10.0)
+    fx.signal("a", "force", (-1.0, 1.0))
+    fx.signal("b", "force", (-1.0, 1.0))
+    with pytest.raises(FixedPointError, match=r"^sum: computes \[-1\.5, 1\.5\] for b, outside its declared interval \[-1, 1\]"):
+        fx.dot("sum", "b", [(1.0, "a"), (0.5, "a")])
+    with pytest.raises(FixedPointError, match=r"^c = a - b: \[-2, 2\] is outside its declared interval \[-1, 1\]"):
+        fx.signal("c", "force", (-1.0, 1.0))
+        fx.sub("c", "a", "b")
+
+
+@pytest.mark.parametrize("a", [0.99, 0.7276, 0.3, 0.0, -0.5, -0.95])
+def test_the_first_order_invariant_interval_is_attained_and_never_exceeded(a):
+    """y <- a y + s, s in [L, H]: worst-case drives reach the interval's ends (constant H or L
+    for a >= 0; alternating for a < 0) and no drive leaves it."""
+    from design.fixed_point import first_order_invariant
+
+    drive = (-0.3, 1.0)
+    lo, hi = first_order_invariant(a, drive)
+    n = 20000
+    rng = np.random.default_rng(1)
+    for start in (lo, hi, 0.0):
+        for sequence in (np.full(n, drive[1]), np.full(n, drive[0]), np.resize(drive, n), np.resize(drive[::-1], n),
+                         rng.uniform(*drive, n), rng.choice(drive, n)):
+            y, seen = start, [start]
+            for s in sequence:
+                y = a * y + s
+                seen.append(y)
+            assert lo - 1e-12 <= min(seen) and max(seen) <= hi + 1e-12
+    # attained: the worst case from the middle approaches each end
+    def run(sequence, y=0.0):
+        seen = []
+        for s in sequence:
+            y = a * y + s
+            seen.append(y)
+        return seen
+    worst_hi = np.full(n, drive[1]) if a >= 0 else np.resize(drive[::-1], n)
+    worst_lo = np.full(n, drive[0]) if a >= 0 else np.resize(drive, n)
+    assert max(run(worst_hi)) == pytest.approx(hi, rel=1e-9)
+    assert min(run(worst_lo)) == pytest.approx(lo, rel=1e-9, abs=1e-12)
+
+
+def test_the_defaults_recursions_are_declared_at_their_tight_invariant_bound(model):
+    """Simulating each self-referencing dot with its worst-case inputs (each input at the end
+    of its interval that pushes the output outwards, every step) approaches the declared
+    interval and never exceeds it."""
+    fp = design_with(model)["fixed_point"]
+    iv = fp["intervals"]
+    for name in ("force_filter", "pid_deriv"):
+        dot = fp["dots"][name]
+        out = dot["out"]
+        (a,) = [t["value"] for t in dot["terms"] if t["signal"] == out]
+        others = [t for t in dot["terms"] if t["signal"] != out]
+        assert 0 < a < 1
+        for side, end in ((1, iv[out][1]), (-1, iv[out][0])):
+            drive = dot["bias_value"] + sum(t["value"] * (max if side * t["value"] > 0 else min)(iv[t["signal"]]) for t in others)
+            y, peak = 0.0, 0.0
+            for _ in range(int(40 / (1 - a))):
+                y = a * y + drive
+                peak = max(peak, side * y)
+            assert peak <= side * end * (1 + 1e-12), (name, side, peak, end)
+            assert peak == pytest.approx(side * end, rel=1e-9), (name, side, peak, end)
+    recursions = {r["dot"]: r for r in fp["recursions"]}
+    assert set(recursions) == {"force_filter", "pid_deriv", "obs_correct_x", "obs_correct_v", "obs_correct_d"}
+    assert recursions["pid_deriv"]["invariant"] == pytest.approx(iv["pid_D"], rel=1e-12)
+    assert recursions["force_filter"]["invariant"] == pytest.approx(iv["fe"], rel=1e-12)
+    for name in ("obs_correct_x", "obs_correct_v", "obs_correct_d"):  # the l1 bound, tighter than one step
+        out = recursions[name]["out"]
+        assert recursions[name]["declared"] == list(iv[out]) and recursions[name]["invariant"] is None
+        assert inside(iv[out], recursions[name]["one_step"])
+
+
+def test_the_observer_states_stay_inside_their_l1_bounds(model):
+    """The observer's box is not one-step invariant (rho(|A_e|) > 1: no box is), so its states
+    are declared at their l1 bound, which holds for every trajectory: check it against the
+    worst-case inputs of each state (the signs of its impulse responses) from the worst start."""
+    d = design_with(model)
+    obs, fp = d["observer"], d["fixed_point"]
+    ad, bd, L = np.array(obs["Ad"]), np.array(obs["Bd"]), np.array(obs["L"])
+    ic = np.eye(3) - np.outer(L, [1.0, 0.0, 0.0])
+    a_e, b_w = ic @ ad, ic @ bd
+    assert max(abs(np.linalg.eigvals(np.abs(a_e)))) > 1
+    y_max, w_max = max(map(abs, fp["intervals"]["y"])), fp["intervals"]["w"][1]
+    declared = np.array([fp["intervals"][s][1] for s in ("x", "v", "d")])
+    k, fe_max = d["stage"]["k"], max(map(abs, fp["intervals"]["fe_raw"]))
+    n = 3000
+    h_y, h_w = [L], [b_w]
+    for _ in range(n - 1):
+        h_y.append(a_e @ h_y[-1])
+        h_w.append(a_e @ h_w[-1])
+    for j in range(3):
+        # inputs y(k - t) = y_max sign(h_y[t][j]), w(k - 1 - t) = w_max sign(h_w[t][j]), run from the start
+        ys = y_max * np.sign([h[j] for h in h_y])[::-1]
+        ws = w_max * np.sign([h[j] for h in h_w])[::-1]
+        for y0 in (y_max, -y_max):
+            s = np.array([y0, 0.0, k * y0 + fe_max * np.sign(y0)])
+            peak = abs(s[j])
+            for t in range(n):
+                s = a_e @ s + b_w * ws[t] + L * ys[t]
+                peak = max(peak, abs(s[j]))
+            assert peak <= declared[j]
+            assert peak >= 0.5 * declared[j]  # the l1 part is reached; the start's part is loose
+    assert np.allclose(declared, observer_bounds(obs, y_max, w_max, np.array([y_max, 0.0, k * y_max + fe_max])))
