@@ -80,6 +80,7 @@ def validate(design: dict) -> None:
         if "clamp" in dot and not (isinstance(dot["clamp"], list) and len(dot["clamp"]) == 2 and dot["clamp"][0] <= dot["clamp"][1]):
             raise CodegenError(f"fixed_point.dots.{name}.clamp must be [lo, hi] with lo <= hi")
     n_play = len(design["pi_model"]["inverse"]["play"]["r"])
+    deadzone_sides(design)  # raises on an undeclared or inconsistent branch
     consts = fp["constants"]
     if len(consts.get("play_r", [])) != n_play:
         raise CodegenError(f"fixed_point.constants.play_r must have {n_play} entries (one per play operator)")
@@ -87,6 +88,41 @@ def validate(design: dict) -> None:
         values = value if isinstance(value, list) else [value]
         if any(not isinstance(v, int) or abs(v) > 2**31 for v in values):
             raise CodegenError(f"fixed_point.constants.{key} {value!r} does not fit int32")
+
+
+def deadzone_sides(design: dict) -> list[int]:
+    """The branch of each inverse dead-zone feature (docs/fixed-point.md, Compensator): +1 for
+    max(sub(yn, d'_j), 0), -1 for min(sub(yn, d'_j), 0), 0 for yn itself.
+
+    One declared fact for the firmware and the bit-true model: `fixed_point.deadzone_side`, or,
+    in a design that does not carry it, the sign of the real threshold
+    `fixed_point.constants_real.deadzone_d[j]`. Not the sign of the quantised threshold: a
+    small threshold that rounds to 0 is still a one-sided feature (the float model's meaning).
+    Checked against the quantised thresholds (a side's threshold may round to 0, never across
+    it) and against the PI inverse table the float compensator reads.
+    """
+    fp = design["fixed_point"]
+    real_inv = design["pi_model"]["inverse"]["deadzone"]["d"]
+    if "deadzone_side" in fp:
+        where, sides = "fixed_point.deadzone_side", fp["deadzone_side"]
+    else:
+        real = fp.get("constants_real", {}).get("deadzone_d")
+        if not isinstance(real, list) or any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in real):
+            raise CodegenError("design has neither fixed_point.deadzone_side nor a numeric "
+                               "fixed_point.constants_real.deadzone_d: the dead-zone branches are undeclared")
+        where, sides = "fixed_point.constants_real.deadzone_d (sign)", [(v > 0) - (v < 0) for v in real]
+    quantised = fp["constants"].get("deadzone_d", [])
+    if not isinstance(sides, list) or len(sides) != len(real_inv) or len(quantised) != len(real_inv):
+        raise CodegenError(f"{where} and fixed_point.constants.deadzone_d must have {len(real_inv)} entries "
+                           "(one per inverse dead-zone feature)")
+    for j, (side, q, real) in enumerate(zip(sides, quantised, real_inv)):
+        if isinstance(side, bool) or side not in (-1, 0, 1):
+            raise CodegenError(f"{where}[{j}] is {side!r}; a side is -1, 0 or +1")
+        if not isinstance(q, int) or (side == 0 and q != 0) or side * q < 0:
+            raise CodegenError(f"{where}[{j}] = {side:+d} but fixed_point.constants.deadzone_d[{j}] is {q!r}")
+        if side != (real > 0) - (real < 0):
+            raise CodegenError(f"{where}[{j}] = {side:+d} disagrees with pi_model.inverse.deadzone.d[{j}] = {real!r}")
+    return [int(side) for side in sides]
 
 
 def _modular_form(dot: dict) -> dict:
@@ -133,7 +169,7 @@ def context(design: dict, flavour: str) -> dict:
         "design": design, "fp": fp, "dots": dots, "consts": fp["constants"], "flavour": flavour,
         "word_bits": word, "n_play": len(inv["play"]["r"]), "n_deadzone": len(inv["deadzone"]["d"]),
         "formats": fp["formats"], "signal_class": fp["signal_class"],
-        "deadzone_d_real": inv["deadzone"]["d"], "play_r_real": inv["play"]["r"],
+        "deadzone_side": deadzone_sides(design), "play_r_real": inv["play"]["r"],
         "dz_args": {f"dz{j}": f"dz{j}" for j in range(len(inv["deadzone"]["d"]))},
         "z_args": {f"z{i}": f"z[{i}]" for i in range(len(inv["play"]["r"]))},
     }

@@ -510,6 +510,9 @@ def design_fixed_point(design: dict, spec_fixed, simulated: dict[str, float] | N
     result = {
         "word_bits": W, "word_min": word_lo, "word_max": word_hi, "range_margin": margin,
         "formats": fx.formats, "class_bounds": fx.bounds, "signal_class": fx.signal_class,
+        # each inverse dead-zone feature's branch (docs/fixed-point.md, Compensator): the sign of
+        # its real threshold, kept when a small threshold quantises to 0
+        "deadzone_side": [int(np.sign(d)) for d in d_inv],
         "dots": fx.dots, "constants": constants, "constants_real": constants_real,
         "rounding": "round half up: floor(x / 2^sh + 1/2) for sh > 0; x * 2^-sh saturated for sh < 0",
         "saturation": f"clamp to [{word_lo}, {word_hi}] after every dot and subtraction; 64-bit sums saturate",

@@ -19,7 +19,8 @@ worst case (every input anywhere in its 32-bit word, every term at its largest) 
 the 64-bit limits, the saturations of add64 and of the left shift can never act, so the sum is
 taken without them and `>>` (Python's arithmetic shift, which is floor division by 2^sh)
 stands for `// 2^sh`; the final sat_{out} and clamp are one clamp (a clamp of a clamp is a
-clamp). Dots whose worst case could saturate keep the literal helper sequence. Both paths give
+clamp). Dots whose worst case could saturate keep the literal helper sequence (and count in
+`Dot.saturated` the evaluations in which a 64-bit saturation acted). Both paths give
 the same integers; tests/test_bittrue.py checks them against `dot_reference` (the literal
 rule) on random and extreme inputs.
 
@@ -82,11 +83,21 @@ def clamp(x: int, lo: int, hi: int) -> int:
     return min(max(x, lo), hi)
 
 
-def dot_reference(entry: dict, values: dict[str, int]) -> int:
-    """One dot, literally as the document writes it (slow; the reference for the fast path)."""
+def dot_reference(entry: dict, values: dict[str, int], saturations: list[int] | None = None) -> int:
+    """One dot, literally as the document writes it (slow; the reference for the fast path).
+
+    `saturations`, if given, is a list [shift, sum] of counters, incremented each time a 64-bit
+    saturation acts: a left-shifted product beyond [-2^63, 2^63 - 1] (shift), a partial sum
+    beyond it (sum).
+    """
     acc = int(entry["bias"])
     for term in entry["terms"]:
-        acc = add64(acc, shift_round(int(term["coef"]) * values[term["signal"]], int(term["shift"])))
+        product, sh = int(term["coef"]) * values[term["signal"]], int(term["shift"])
+        rounded = shift_round(product, sh)
+        if saturations is not None:
+            saturations[0] += sh < 0 and rounded != product << -sh
+            saturations[1] += sat64(acc + rounded) != acc + rounded
+        acc = add64(acc, rounded)
     out = sat(acc, int(entry["out_word_bits"]))
     if "clamp" in entry:
         lo, hi = entry["clamp"]
@@ -147,7 +158,7 @@ class Dot:
     """
 
     __slots__ = ("name", "entry", "bias", "rterms", "lterms", "lo", "hi", "fast", "signals",
-                 "params", "source", "call")
+                 "params", "source", "call", "saturated")
 
     def __init__(self, name: str, entry: dict, params: tuple[str, ...] | None = None):
         self.name, self.entry = name, entry
@@ -184,6 +195,8 @@ class Dot:
         # No partial sum, and no left-shifted term, can leave the 64-bit range: saturation
         # inside the dot never acts, and the plain sum is the document's result.
         self.fast = worst <= INT64_MAX
+        # Evaluations (of a dot that is not fast) in which a left-shifted product / a partial sum saturated.
+        self.saturated = {"shift": 0, "sum": 0}
         self.params, self.source, self.call = params, None, None
         if params is not None:
             if not set(self.signals) <= set(params) or not all(p.isidentifier() for p in params):
@@ -197,11 +210,19 @@ class Dot:
                 exec(compile(self.source, f"<dot {name}>", "exec"), {"__builtins__": {}}, scope)
                 self.call = scope["call"]
             else:
-                self.call = lambda *values: dot_reference(entry, dict(zip(params, values)))
+                self.call = lambda *values: self._literal(dict(zip(params, values)))
+
+    def _literal(self, env: dict) -> int:
+        """The literal rule, counting the evaluations in which a 64-bit saturation acted."""
+        count = [0, 0]
+        out = dot_reference(self.entry, env, count)
+        self.saturated["shift"] += count[0] > 0
+        self.saturated["sum"] += count[1] > 0
+        return out
 
     def ev(self, env: dict) -> int:
         if not self.fast:
-            return dot_reference(self.entry, env)
+            return self._literal(env)
         acc = self.bias
         for c, sh, half, sig in self.rterms:
             acc += (c * env[sig] + half) >> sh
@@ -271,6 +292,7 @@ class _BitTrueBase:
             self._check_word(f"play_r[{i}]", r)
         for j, d in enumerate(self.deadzone_d):
             self._check_word(f"deadzone_d[{j}]", d)
+        self.deadzone_side = self._deadzone_sides(fp)
         wanted = {**_COMMON_DOTS, **self.LAW_DOTS,
                   "comp_deadzone": ("g", tuple(f"dz{j}" for j in range(len(self.deadzone_d)))),
                   "comp_out": ("un", tuple(f"z{i}" for i in range(self.n_plays)))}
@@ -291,7 +313,32 @@ class _BitTrueBase:
             raise ValueError(f"code_min/code_max {self.code_min}/{self.code_max} are not uint16 codes")
         self.call = {name: dot.call for name, dot in self.dots.items()}
         self._plays = tuple(enumerate(self.play_r))
+        self._deadzones = tuple(zip(self.deadzone_d, self.deadzone_side))
         self.reset()
+
+    def _deadzone_sides(self, fp: dict) -> tuple[int, ...]:
+        """Each dead-zone feature's branch: +1 max(sub(yn, d), 0), -1 min(sub(yn, d), 0), 0 yn.
+
+        Declared by `deadzone_side` (-1, 0, +1 per feature), or else by the sign of the real
+        threshold `constants_real.deadzone_d[j]`; never by the quantised threshold, which is 0
+        for a small threshold that is still one-sided. A side's threshold may round to 0 but not
+        across it.
+        """
+        sides = fp.get("deadzone_side")
+        if sides is None:
+            real = fp.get("constants_real", {}).get("deadzone_d")
+            if real is None:
+                raise ValueError("fixed_point has neither deadzone_side nor constants_real.deadzone_d: "
+                                 "the dead-zone branches are not declared")
+            sides = [(float(v) > 0) - (float(v) < 0) for v in real]
+        sides = tuple(sides)
+        if len(sides) != len(self.deadzone_d) or any(type(v) is not int or v not in (-1, 0, 1) for v in sides):
+            raise ValueError(f"dead-zone sides {list(sides)}: expected one of -1, 0, +1 per threshold "
+                             f"({len(self.deadzone_d)})")
+        for j, (side, d) in enumerate(zip(sides, self.deadzone_d)):
+            if (side == 0 and d != 0) or side * d < 0:
+                raise ValueError(f"dead-zone feature {j}: side {side:+d} but threshold deadzone_d[{j}] = {d}")
+        return sides
 
     def _check_word(self, name: str, value: int) -> None:
         if not self.wmin <= value <= self.wmax:
@@ -314,10 +361,10 @@ class _BitTrueBase:
         lo, hi, call = self.wmin, self.wmax, self.call
         yn = call["comp_in"](x_app)
         dz = []
-        for dzd in self.deadzone_d:
+        for dzd, side in self._deadzones:
             t = yn - dzd  # sub(yn, deadzone_d[j])
             t = lo if t < lo else hi if t > hi else t
-            dz.append((t if t > 0 else 0) if dzd > 0 else (t if t < 0 else 0) if dzd < 0 else yn)
+            dz.append((t if t > 0 else 0) if side > 0 else (t if t < 0 else 0) if side < 0 else yn)
         g = call["comp_deadzone"](*dz)
         z = self.z
         for i, r in self._plays:

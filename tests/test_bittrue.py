@@ -23,6 +23,7 @@ from sim.bittrue import (INT64_MAX, INT64_MIN, BitTrueController, BitTruePid, Bi
                          add, add64, clamp, dot_reference, sat, shift_round, sub, to_q)
 from sim.closed_loop import metrics, run_closed_loop
 from sim.scenario import load_scenario
+from tests.code_compare import EXPLAINED, code_bound, code_reason, dot_bound, float_code, running_code_bound
 
 SHORT_S = 2.0
 
@@ -325,7 +326,10 @@ def test_shadow_per_step(law, stream, dsg, float_runs):
     """One step from the same state, for every sample of a stream: |u_fixed - u_float| <= 21 LSB
     of the force format (1e-5 N at 2^-21 N, 2e-5 N at 2^-20 N) and <= the design's own bound
     fixed_point.quantisation.u_N when it states one (and u_prev = k x_app, which follows u),
-    every other state word within 4 LSB of the float one, DAC codes within 1 on >= 99.9 %.
+    every other state word within 4 LSB of the float one, and every DAC code equal to the float's
+    except where `code_reason` gives the reason: the float code below code_min at the
+    voltage limit, or the float's unrounded code within the one-step bound B (`code_bound`) of
+    a rounding boundary (B < 1/2, so such codes differ by 1).
 
     What one step can differ by: the law's 9 rounded terms (<= 4.5 LSB of u), the one-step
     roundings of x^, v^, d^, fe, S, r carried through the law's coefficients (a few LSB more)
@@ -333,7 +337,8 @@ def test_shadow_per_step(law, stream, dsg, float_runs):
     a margin of 2 (measured: <= 5.3 LSB). Each state word is a dot or a sum of
     at most four rounded terms plus inputs already within ~1 LSB: <= 4 LSB (measured <= 2.3).
     The code: x_app = u / k moves ~3e-11 m, ~0.05 DAC code, so codes differ only where the float
-    code sits at a rounding boundary. The stress stream (force steps of 15000 codes, a reference
+    code sits at a rounding boundary (B, the design's bound, is 0.27 codes for the SMC; measured
+    distances are below 0.05). The stress stream (force steps of 15000 codes, a reference
     beyond the stroke: the command saturates) exercises the observer's use of fe and the
     anti-windup decisions, which the free-running comparison cannot isolate.
     """
@@ -344,10 +349,19 @@ def test_shadow_per_step(law, stream, dsg, float_runs):
     b = BitTrueController(dsg, law)
     f.reset(), b.reset()
     du, dcode, worst = [], [], {}
+    bound, consts, unexplained = code_bound(dsg, law), dsg["fixed_point"]["constants"], []
+    reasons, boundary = dict.fromkeys(EXPLAINED, 0), 0.0
+    assert bound < 0.5
     for k, args in enumerate(stream_in):
         if k:
             _load_float_state(f, b.model, fmt, law)
         code_f, code_b = f.step(*args), b.step(*args)
+        why, distance = code_reason(code_b, code_f, float_code(f, dsg), bound, consts)
+        if why in reasons:
+            reasons[why] += 1
+            boundary = max(boundary, distance) if why == "rounding boundary" else boundary
+        else:
+            unexplained.append(f"step {k}: {why}")
         du.append(max(abs(b.u - f.u), abs(b.model.u_prev - f.u_prev * 2.0 ** fmt["force"]) * 2.0 ** -fmt["force"])
                   if law == "smc" else b.u - f.u)
         dcode.append(code_b - code_f)
@@ -357,11 +371,12 @@ def test_shadow_per_step(law, stream, dsg, float_runs):
     print(f"{law} per step ({stream}): max |du| = {du.max():.3g} N ({du.max() / 2.0 ** -fmt['force']:.2f} LSB), rms {np.sqrt(np.mean(du**2)):.3g} N, "
           f"codes differing by 1: {np.mean(dcode == 1):.3%}, by more: {np.mean(dcode > 1):.3%}; "
           f"worst state error (LSB): " + ", ".join(f"{n} {v:.2f}" for n, v in worst.items()))
+    print(f"  codes: {reasons} (bound B = {bound:.3f} codes, largest distance to the boundary {boundary:.3f})")
     lsb_u = 2.0 ** -fmt["force"]
     assert du.max() <= 21 * lsb_u
     if law == "smc" and "quantisation" in dsg["fixed_point"]:  # the design's own one-step bound
         assert du.max() <= dsg["fixed_point"]["quantisation"]["u_N"]
-    assert np.mean(dcode <= 1) >= 0.999
+    assert not unexplained, f"{len(unexplained)} codes differ without a reason: " + "; ".join(unexplained[:3])
     assert max(worst.values()) <= 4.0, worst
 
 
@@ -415,23 +430,43 @@ def test_shadow_smc_free_running(dsg, float_runs):
 
 
 def test_shadow_pid_free_running(dsg, float_runs):
-    """The PID has no such mode: free-running |du| <= 1e-4 N and codes within 1 on >= 99.9 %.
+    """The PID has no such mode: free-running |du| <= 1e-4 N, and every DAC code equal to the
+    float's except where `code_reason` gives the reason.
 
     Its integral sums Ts e with e rounded (<= 1/2 LSB of position = 1.1e-13 m, the same for a
     repeated code): k ki Ts N LSB/2 = 3e5 * 635 * 1e-4 * 2e4 * 1.1e-13 = 4.3e-5 N after 2 s at
     worst, plus a few LSB of u (4.8e-7 N) per step.
+
+    Codes: the states drift apart, so the one-step bound does not hold; instead, at each step the
+    compensator's input has differed from the float's by at most dx = the largest
+    (|u_fixed - u_float| + pid_applied's own error) / k + 1/2 LSB (the clamp limits' rounding) so
+    far, which moves the unrounded code by at most compensator_gain * dx (a play's state carries
+    the largest error of its input so far), plus the one-step bound for the compensator's own
+    roundings (`running_code_bound`). Measured: about 0.25 codes at most, and the codes that differ
+    sit within 0.06 of a boundary; 2.9 % of them differ, all by 1.
     """
+    fp = dsg["fixed_point"]
+    k, f_u, consts = dsg["stage"]["k"], fp["formats"]["force"], fp["constants"]
+    applied = dot_bound(fp["dots"]["pid_applied"], {}, fp) + 0.5 * 2.0 ** -fp["formats"]["position"] * k
+    step_bound = code_bound(dsg, "pid")
     f, b = PidFloat(dsg), BitTrueController(dsg, "pid")
     f.reset(), b.reset()
-    du, dcode = [], []
-    for args in inputs_of(float_runs["pid"]):
+    du, dx, bounds, reasons, unexplained = [], 0.0, [], dict.fromkeys(EXPLAINED, 0), []
+    for i, args in enumerate(inputs_of(float_runs["pid"])):
         code_f, code_b = f.step(*args), b.step(*args)
-        du.append(b.u - f.u)
-        dcode.append(code_b - code_f)
-    du, dcode = np.abs(du), np.abs(dcode)
-    print(f"PID free-running: max |du| = {du.max():.3g} N, codes differing by 1: {np.mean(dcode == 1):.3%}")
+        du.append(abs(b.model.pid_u * 2.0 ** -f_u - f.u))
+        dx = max(dx, (du[-1] + applied) / k * (1 + 1e-12))  # (and a margin for the doubles' roundings)
+        bounds.append(running_code_bound(fp, step_bound, dx))
+        why, _ = code_reason(code_b, code_f, float_code(f, dsg), bounds[-1], consts)
+        if why in reasons:
+            reasons[why] += 1
+        else:
+            unexplained.append(f"step {i}: {why}")
+    du = np.array(du)
+    print(f"PID free-running: max |du| = {du.max():.3g} N, codes: {reasons} (bound up to {max(bounds):.3f} codes)")
     assert du.max() <= 1e-4
-    assert np.mean(dcode <= 1) >= 0.999
+    assert max(bounds) < 0.5  # so a code that differs differs by 1
+    assert not unexplained, f"{len(unexplained)} codes differ without a reason: " + "; ".join(unexplained[:3])
 
 
 # ------------------------------------------------------------------------------ literal transcription
@@ -465,8 +500,10 @@ class Literal:
         c, st = self.c, self.st
         yn = self.dot("comp_in", x_app=x_app)
         dz = {}
-        for j, dj in enumerate(c["deadzone_d"]):
-            dz[f"dz{j}"] = (max(self.sub(yn, dj), 0) if dj > 0 else min(self.sub(yn, dj), 0) if dj < 0 else yn)
+        # the branch is the declared side (the real threshold's sign), not the quantised threshold's
+        sides = self.fp.get("deadzone_side") or [(r > 0) - (r < 0) for r in self.fp["constants_real"]["deadzone_d"]]
+        for j, (dj, side) in enumerate(zip(c["deadzone_d"], sides)):
+            dz[f"dz{j}"] = (max(self.sub(yn, dj), 0) if side > 0 else min(self.sub(yn, dj), 0) if side < 0 else yn)
         g = self.dot("comp_deadzone", **dz)
         for i, r in enumerate(c["play_r"]):
             st["z"][i] = max(self.sub(g, r), min(add(g, r, self.W), st["z"][i]))

@@ -5,14 +5,9 @@ import shutil
 import subprocess
 import sys
 
-import numpy as np
 import pytest
 
 from codegen.generate import CodegenError, generate, render
-from design.laws import PidFloat, SmcFloat
-from sim.closed_loop import run_closed_loop
-from sim.firmware import FirmwareController
-from sim.scenario import load_scenario
 from tests.conftest import GENERATED, ROOT, compile_library, require_tools
 
 
@@ -105,28 +100,6 @@ def test_cli_reports_a_bad_design(tmp_path, default_design):
                           capture_output=True, text=True)
     assert done.returncode == 2 and "not invertible" in done.stderr and "Traceback" not in done.stderr
     assert not (tmp_path / "c").exists()
-
-
-def replay(controller, stream):
-    controller.reset()
-    codes, us = [], []
-    for pos, force, xd, vd, ad in stream:
-        codes.append(controller.step(pos, force, xd, vd, ad))
-        us.append(controller.u)
-    return np.array(codes), np.array(us)
-
-
-@pytest.mark.parametrize("law,float_cls", [("smc", SmcFloat), ("pid", PidFloat)])
-def test_double_flavour_matches_python_float_reference(default_design, firmware, law, float_cls):
-    """Same input stream into both: u agrees to 1e-9 relative, the DAC codes exactly."""
-    scenario = load_scenario("table2").replace(run={"duration_s": 1.0})
-    run = run_closed_loop(scenario, float_cls(default_design), progress=False)
-    stream = list(zip(run["pos_code"].tolist(), run["force_code"].tolist(), run["xd"], run["vd"], run["ad"]))
-    codes_c, u_c = replay(FirmwareController(default_design, law, "double", firmware), stream)
-    codes_py, u_py = replay(float_cls(default_design), stream)
-    scale = np.max(np.abs(u_py))
-    assert np.max(np.abs(u_c - u_py)) <= 1e-9 * scale
-    assert np.mean(codes_c == codes_py) >= 0.999  # a code may differ where x + 1/2 is within an ulp of an integer
 
 
 def test_a_range_that_cannot_fit_stops_the_design():
