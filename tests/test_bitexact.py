@@ -200,10 +200,12 @@ def test_deadzone_side_is_one_declared_fact(default_design):
     constants_real.deadzone_d; both readers refuse a side its quantised threshold contradicts."""
     fp = default_design["fixed_point"]
     sides = [int(np.sign(d)) for d in fp["constants_real"]["deadzone_d"]]
+    assert fp["deadzone_side"] == sides  # the designer declares it
     explicit = copy.deepcopy(default_design)
-    explicit["fixed_point"]["deadzone_side"] = sides
-    assert render(explicit) == render(default_design)  # the field changes no byte
-    assert BitTrueSmc(explicit["fixed_point"]).deadzone_side == tuple(sides) == BitTrueSmc(fp).deadzone_side
+    implicit = copy.deepcopy(default_design)
+    del implicit["fixed_point"]["deadzone_side"]  # a design written before the field existed
+    assert render(implicit) == render(explicit)  # the field changes no byte
+    assert BitTrueSmc(implicit["fixed_point"]).deadzone_side == tuple(sides) == BitTrueSmc(fp).deadzone_side
     j_pos, j_zero = sides.index(1), sides.index(0)
     for j, side, why in [(j_pos, -1, "deadzone_d"), (j_pos, 0, "deadzone_d"), (j_pos, 2, "-1, 0 or \\+1")]:
         bad = copy.deepcopy(explicit)
@@ -218,7 +220,7 @@ def test_deadzone_side_is_one_declared_fact(default_design):
     bad["fixed_point"]["deadzone_side"][j_zero] = 1
     with pytest.raises(CodegenError, match="disagrees with pi_model.inverse.deadzone.d"):
         render(bad)
-    bare = copy.deepcopy(default_design)
+    bare = copy.deepcopy(implicit)
     del bare["fixed_point"]["constants_real"]["deadzone_d"]
     with pytest.raises(CodegenError, match="undeclared"):
         render(bare)
