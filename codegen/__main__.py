@@ -7,7 +7,9 @@ from pathlib import Path
 
 from design.pipeline import read_design
 
-from .generate import CodegenError, generate, render
+from design.errors import PzcError
+
+from .generate import generate, render
 
 
 def stale_files(design: dict, folder: str | Path, flavours) -> list[str]:
@@ -60,7 +62,7 @@ def main(argv=None) -> int:
 
             for path in write_package(design, args.package):
                 print(path)
-    except (CodegenError, ValueError) as err:
+    except PzcError as err:
         print(f"codegen: error: {err}", file=sys.stderr)
         return 2
     return 0

@@ -12,15 +12,12 @@ from pathlib import Path
 
 import jinja2
 
-from design.pi_model import ModelError, PIModel
+from design.errors import CodegenError, ModelError
+from design.pi_model import PIModel
 
 TEMPLATES = Path(__file__).parent / "templates"
 FLAVOURS = ("fixed", "double")
 INT64_MAX = 2**63 - 1
-
-
-class CodegenError(ValueError):
-    """A design that codegen refuses: says which field and why."""
 
 
 def c_int(value: int, bits: int = 32) -> str:

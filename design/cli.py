@@ -18,10 +18,11 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
-from sim.records import INPUT_COLUMN, OUTPUT_COLUMN, TIME_COLUMN, RecordError, read_record
+from sim.records import INPUT_COLUMN, OUTPUT_COLUMN, TIME_COLUMN, read_record
 
+from design.errors import PzcError
 from design.pipeline import build_design, design_summary, identify_plant_record, write_design
-from design.spec import SPEC_DIR, SpecError, load_spec, spec_markdown
+from design.spec import SPEC_DIR, load_spec, spec_markdown
 from design.tuning import tune, tuned_spec_toml
 from design.pi_model import DataError, ModelError, PIModel, check_data, default_skip, identify, prediction_error
 
@@ -178,7 +179,7 @@ def main(argv: list[str] | None = None) -> int:
         args = _subcommand_parser().parse_args(argv)
     try:
         args.run(args)
-    except (CliError, RecordError, ModelError, SpecError, ValueError) as exc:
+    except (CliError, PzcError) as exc:
         print(f"design: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     return 0

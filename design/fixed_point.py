@@ -30,9 +30,7 @@ import math
 
 import numpy as np
 
-
-class FixedPointError(ValueError):
-    """A design whose numbers cannot be represented: names the signal or coefficient."""
+from design.errors import FixedPointError
 
 
 MAX_SHIFT = 62

@@ -37,6 +37,8 @@ import numpy as np
 from scipy.linalg import expm, solve_discrete_lyapunov
 from scipy.signal import place_poles
 
+from design.errors import DesignError
+
 # Above this, |s|*Ts of a pole is too close to the Nyquist rate (pi rad per sample) for the
 # z = exp(s Ts) mapping to mean the continuous bandwidth it was asked for.
 MAX_POLE_RAD_PER_SAMPLE = 1.5
@@ -49,16 +51,16 @@ def _check_finite(name: str, value: float) -> float:
     try:
         value = float(value)
     except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {value!r}") from None
+        raise DesignError(f"{name} must be a number, got {value!r}") from None
     if not np.isfinite(value):
-        raise ValueError(f"{name} must be a finite number, got {value!r}")
+        raise DesignError(f"{name} must be a finite number, got {value!r}")
     return value
 
 
 def _check_positive(name: str, value: float) -> float:
     value = _check_finite(name, value)
     if value <= 0.0:
-        raise ValueError(f"{name} must be positive, got {value!r}")
+        raise DesignError(f"{name} must be positive, got {value!r}")
     return value
 
 
@@ -95,7 +97,7 @@ def continuous_poles(omega_o: float, pattern: str = "butterworth") -> np.ndarray
         return np.array([-omega_o, pair, pair.conjugate()])
     if pattern == "spread":
         return -omega_o * np.array([0.8, 1.0, 1.25]) + 0j
-    raise ValueError(f"pattern must be one of {PATTERNS}, got {pattern!r}")
+    raise DesignError(f"pattern must be one of {PATTERNS}, got {pattern!r}")
 
 
 def _pairs(z: np.ndarray) -> list[list[float]]:
@@ -155,11 +157,11 @@ def design_observer(m: float, b: float, k: float, Ts: float = 1e-4,
     omega_o = _check_positive("omega_o", omega_o)
     b = _check_finite("b", b)
     if b < 0.0:
-        raise ValueError(f"b must be non-negative, got {b!r}")
+        raise DesignError(f"b must be non-negative, got {b!r}")
     poles_s = continuous_poles(omega_o, pattern)
     spread = float(np.max(np.abs(poles_s))) / omega_o   # fastest pole / omega_o
     if spread * omega_o * Ts > MAX_POLE_RAD_PER_SAMPLE:
-        raise ValueError(
+        raise DesignError(
             f"omega_o = {omega_o:g} rad/s is too high for Ts = {Ts:g} s: the fastest pole is at "
             f"{spread * omega_o * Ts:.3g} rad/sample, above {MAX_POLE_RAD_PER_SAMPLE} "
             f"(Nyquist is pi); use omega_o <= {MAX_POLE_RAD_PER_SAMPLE / (spread * Ts):g} rad/s "

@@ -25,6 +25,8 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from design.errors import DataError, ModelError
+
 from sim.hysteresis import deadzone, play_response, play_update
 
 SCHEMA = "piezo-fw/pi-model/1"
@@ -32,18 +34,6 @@ MIN_SLOPE = 1e-3  # margin for the strict inequalities W_i > 0 in the fit (norma
 WARMUP_LIMIT = 0.05  # see default_skip
 RIDGE = 1e-10  # relative Tikhonov weight of the fit: harmless, but makes the QP strictly convex
 SOLVERS = ("casadi", "scipy")
-
-
-class ModelError(ValueError):
-    """A PI model that is malformed or not invertible."""
-
-
-class DataError(ValueError):
-    """A record that cannot be identified; `column` is "input" or "output" when one is to blame."""
-
-    def __init__(self, message: str, column: str | None = None):
-        super().__init__(message)
-        self.column = column
 
 
 # ----------------------------------------------------------------------------- inversion tables
@@ -208,7 +198,7 @@ class PIModel:
         lo = -np.inf if v_min is None else (v_min - self.input_offset) / self.input_scale
         hi = np.inf if v_max is None else (v_max - self.input_offset) / self.input_scale
         if not lo <= hi:
-            raise ValueError(f"v_min = {v_min} must not exceed v_max = {v_max}")
+            raise ModelError(f"v_min = {v_min} must not exceed v_max = {v_max}")
         M = play_state_map(self.w)
         u, saturated = _compensate(g, inv.r, inv.w, self.r, M, np.linalg.inv(M), lo, hi)
         voltage = self.input_offset + self.input_scale * u
@@ -402,9 +392,9 @@ def fit_problem(record_input, record_output, n_play: int, n_deadzone: int, skip:
     u = (x - x0)/xs, ytil = (y - y0)/ys and the number of leading samples left out.
     """
     if int(n_play) != n_play or n_play < 1:
-        raise ValueError(f"n_play must be an integer >= 1, got {n_play}")
+        raise ModelError(f"n_play must be an integer >= 1, got {n_play}")
     if int(n_deadzone) != n_deadzone or n_deadzone < 0:
-        raise ValueError(f"n_deadzone must be an integer >= 0, got {n_deadzone}")
+        raise ModelError(f"n_deadzone must be an integer >= 0, got {n_deadzone}")
     n, m = int(n_play), int(n_deadzone)
     x, y = check_data(record_input, record_output, n + 1 + 2 * m)
     # The record is taken to start at rest: the plays are zero at the first input.
@@ -464,7 +454,7 @@ def solve(problem: FitProblem, solver: str = "casadi") -> np.ndarray:
         if not res.success:
             raise DataError(f"the scipy fit failed ({res.message}); try fewer play operators or dead zones")
         return res.x
-    raise ValueError(f"solver must be one of {SOLVERS}, got {solver!r}")
+    raise ModelError(f"solver must be one of {SOLVERS}, got {solver!r}")
 
 
 def prediction_error(model: PIModel, x, y, skip: int = 0) -> dict:

@@ -5,6 +5,7 @@ import json
 import math
 from pathlib import Path
 
+from .errors import DesignError
 from .laws import displacement_range, impedance_facts
 from .observer import design_observer, observer_report
 from .pi_model import PIModel
@@ -109,9 +110,9 @@ def read_design(path: str | Path) -> dict:
     try:
         design = json.loads(path.read_text())
     except FileNotFoundError:
-        raise ValueError(f"{path}: no such design file") from None
+        raise DesignError(f"{path}: no such design file") from None
     except json.JSONDecodeError as err:
-        raise ValueError(f"{path}: not valid JSON: {err}") from None
+        raise DesignError(f"{path}: not valid JSON: {err}") from None
     if not isinstance(design, dict) or design.get("schema") != SCHEMA:
-        raise ValueError(f"{path}: schema is {design.get('schema') if isinstance(design, dict) else None!r}, expected {SCHEMA!r}")
+        raise DesignError(f"{path}: schema is {design.get('schema') if isinstance(design, dict) else None!r}, expected {SCHEMA!r}")
     return design

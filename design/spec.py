@@ -9,13 +9,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from design.errors import SpecError
 from sim.toml_schema import load_sections, param as _p, replace_sections, schema_markdown, sections_of
 
 SPEC_DIR = Path(__file__).parent / "specs"
-
-
-class SpecError(ValueError):
-    """A spec that cannot be used: names the file and the key."""
 
 
 @dataclass(frozen=True)

@@ -24,6 +24,7 @@ from scipy.optimize import minimize
 from sim.closed_loop import run_closed_loop
 from sim.scenario import load_scenario
 
+from .errors import PzcError
 from .laws import PidFloat, SmcFloat
 from .pipeline import build_design
 from .spec import Spec
@@ -96,7 +97,7 @@ def tune(spec: Spec, pi_model, law: str, max_evaluations: int = 60, scenario=Non
         values = np.exp(np.clip(theta, lows, highs))
         try:
             j = evaluate(_spec_with(spec, knobs, values), pi_model, law, scenario)
-        except ValueError:  # e.g. an observer bandwidth the design refuses
+        except PzcError:  # e.g. an observer bandwidth the design refuses
             j = INVALID_COST
         history.append((values.tolist(), j))
         log(f"  {law} eval {len(history):3d}/{max_evaluations}: cost {j:10.3f}  " +

@@ -5,8 +5,9 @@ import argparse
 import json
 import sys
 
-from .records import RecordError
-from .scenario import ScenarioError, load_scenario
+from design.errors import PzcError
+
+from .scenario import load_scenario
 
 
 def main(argv=None) -> int:
@@ -50,7 +51,7 @@ def main(argv=None) -> int:
         elif args.command == "record":
             from .openloop import record
             print(record(load_scenario(args.scenario), args.out))
-    except (ScenarioError, RecordError, ValueError, FileNotFoundError) as err:
+    except (PzcError, FileNotFoundError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     return 0

@@ -32,6 +32,8 @@ from __future__ import annotations
 import math
 from fractions import Fraction
 
+from design.errors import DesignError
+
 INT64_MIN, INT64_MAX = -(1 << 63), (1 << 63) - 1
 CODE_MAX = (1 << 16) - 1  # the ADC codes are uint16 (docs/fixed-point.md, Inputs and outputs)
 
@@ -168,7 +170,7 @@ class Dot:
         if "clamp" in entry:
             c_lo, c_hi = (int(v) for v in entry["clamp"])
             if c_lo > c_hi:
-                raise ValueError(f"dot {name}: clamp [{c_lo}, {c_hi}] is inverted")
+                raise DesignError(f"dot {name}: clamp [{c_lo}, {c_hi}] is inverted")
             # clamp(sat(x)) is the clamp to [clamp(w_lo), clamp(w_hi)] (monotone composition).
             self.lo, self.hi = clamp(w_lo, c_lo, c_hi), clamp(w_hi, c_lo, c_hi)
         else:
@@ -178,7 +180,7 @@ class Dot:
         for t in entry["terms"]:
             coef, sh, sig = int(t["coef"]), int(t["shift"]), str(t["signal"])
             if not -(1 << 31) <= coef < (1 << 31):
-                raise ValueError(f"dot {name}: coefficient {coef} of {sig} is not a 32-bit word "
+                raise DesignError(f"dot {name}: coefficient {coef} of {sig} is not a 32-bit word "
                                  f"(the document's products are exact in 64 bits only for those)")
             big = abs(coef) << 31  # |coef * value| for any value held in 32 bits
             if sh >= 0:
@@ -200,7 +202,7 @@ class Dot:
         self.params, self.source, self.call = params, None, None
         if params is not None:
             if not set(self.signals) <= set(params) or not all(p.isidentifier() for p in params):
-                raise ValueError(f"dot {name} reads {sorted(set(self.signals) - set(params))}, "
+                raise DesignError(f"dot {name} reads {sorted(set(self.signals) - set(params))}, "
                                  f"which the document does not give it")
             if self.fast:
                 self.source = (f"def call({', '.join(params)}):\n"
@@ -274,10 +276,10 @@ class _BitTrueBase:
         fp = self.fp = fixed_point
         self.W = W = int(fp["word_bits"])
         if not 2 <= W <= 32:
-            raise ValueError(f"word_bits = {W}: the document allows at most 32 (and a sign bit)")
+            raise DesignError(f"word_bits = {W}: the document allows at most 32 (and a sign bit)")
         self.wmin, self.wmax = word_limits(W)
         if (fp.get("word_min"), fp.get("word_max")) not in ((None, None), (self.wmin, self.wmax)):
-            raise ValueError(f"word_min/word_max {fp.get('word_min')}/{fp.get('word_max')} "
+            raise DesignError(f"word_min/word_max {fp.get('word_min')}/{fp.get('word_max')} "
                              f"disagree with word_bits = {W}")
         self.formats, self.signal_class = fp["formats"], fp["signal_class"]
         c = fp["constants"]
@@ -299,18 +301,18 @@ class _BitTrueBase:
         self.dots: dict[str, Dot] = {}
         for name, (out, params) in wanted.items():
             if name not in fp["dots"]:
-                raise ValueError(f"fixed_point.dots has no '{name}'")
+                raise DesignError(f"fixed_point.dots has no '{name}'")
             entry = fp["dots"][name]
             if entry["out"] != out:
-                raise ValueError(f"dot {name} writes '{entry['out']}', the document has it write '{out}'")
+                raise DesignError(f"dot {name} writes '{entry['out']}', the document has it write '{out}'")
             word = 32 if self.signal_class.get(out) == "code" else W
             if int(entry["out_word_bits"]) != word:
-                raise ValueError(f"dot {name}: out_word_bits {entry['out_word_bits']}, expected {word}")
+                raise DesignError(f"dot {name}: out_word_bits {entry['out_word_bits']}, expected {word}")
             self.dots[name] = Dot(name, entry, params)
         self._expect_clamp("command", self.x_app_min, self.x_app_max)
         self._expect_clamp("dac", self.code_min, self.code_max)
         if not 0 <= self.code_min <= self.code_max <= CODE_MAX:
-            raise ValueError(f"code_min/code_max {self.code_min}/{self.code_max} are not uint16 codes")
+            raise DesignError(f"code_min/code_max {self.code_min}/{self.code_max} are not uint16 codes")
         self.call = {name: dot.call for name, dot in self.dots.items()}
         self._plays = tuple(enumerate(self.play_r))
         self._deadzones = tuple(zip(self.deadzone_d, self.deadzone_side))
@@ -328,33 +330,33 @@ class _BitTrueBase:
         if sides is None:
             real = fp.get("constants_real", {}).get("deadzone_d")
             if real is None:
-                raise ValueError("fixed_point has neither deadzone_side nor constants_real.deadzone_d: "
+                raise DesignError("fixed_point has neither deadzone_side nor constants_real.deadzone_d: "
                                  "the dead-zone branches are not declared")
             sides = [(float(v) > 0) - (float(v) < 0) for v in real]
         sides = tuple(sides)
         if len(sides) != len(self.deadzone_d) or any(type(v) is not int or v not in (-1, 0, 1) for v in sides):
-            raise ValueError(f"dead-zone sides {list(sides)}: expected one of -1, 0, +1 per threshold "
+            raise DesignError(f"dead-zone sides {list(sides)}: expected one of -1, 0, +1 per threshold "
                              f"({len(self.deadzone_d)})")
         for j, (side, d) in enumerate(zip(sides, self.deadzone_d)):
             if (side == 0 and d != 0) or side * d < 0:
-                raise ValueError(f"dead-zone feature {j}: side {side:+d} but threshold deadzone_d[{j}] = {d}")
+                raise DesignError(f"dead-zone feature {j}: side {side:+d} but threshold deadzone_d[{j}] = {d}")
         return sides
 
     def _check_word(self, name: str, value: int) -> None:
         if not self.wmin <= value <= self.wmax:
-            raise ValueError(f"constant {name} = {value} is outside the {self.W}-bit word")
+            raise DesignError(f"constant {name} = {value} is outside the {self.W}-bit word")
 
     def _expect_clamp(self, dot: str, lo: int, hi: int) -> None:
         got = self.fp["dots"][dot].get("clamp")
         if got is None or [int(v) for v in got] != [lo, hi]:
-            raise ValueError(f"dot {dot}: clamp {got} differs from the constants [{lo}, {hi}] the document names")
+            raise DesignError(f"dot {dot}: clamp {got} differs from the constants [{lo}, {hi}] the document names")
 
     def _check_inputs(self, pos_code, force_code, xd, vd, ad) -> None:
         if not (0 <= pos_code <= CODE_MAX and 0 <= force_code <= CODE_MAX):
-            raise ValueError(f"ADC codes {pos_code}, {force_code} are not uint16")
+            raise DesignError(f"ADC codes {pos_code}, {force_code} are not uint16")
         lo, hi = self.wmin, self.wmax
         if not (lo <= xd <= hi and lo <= vd <= hi and lo <= ad <= hi):
-            raise ValueError(f"references {xd}, {vd}, {ad} are outside the {self.W}-bit word")
+            raise DesignError(f"references {xd}, {vd}, {ad} are outside the {self.W}-bit word")
 
     def _compensator(self, x_app: int) -> int:
         """Target displacement (position class) -> DAC code; updates z."""
@@ -528,7 +530,7 @@ class BitTrueController:
 
     def __init__(self, design: dict, law: str = "smc"):
         if law not in ("smc", "pid"):
-            raise ValueError(f"law must be 'smc' or 'pid', got {law!r}")
+            raise DesignError(f"law must be 'smc' or 'pid', got {law!r}")
         fp = design["fixed_point"]
         self.law = law
         self.model = BitTrueSmc(fp) if law == "smc" else BitTruePid(fp)

@@ -11,6 +11,8 @@ import ctypes
 import math
 from pathlib import Path
 
+from design.errors import UsageError
+
 DEFAULT_LIBRARY = Path(__file__).resolve().parents[1] / "build" / "libpzc.so"
 
 
@@ -54,7 +56,7 @@ class FirmwareController:
 
     def __init__(self, design: dict, law: str, flavour: str = "fixed", library: Firmware | None = None):
         if law not in ("smc", "pid") or flavour not in ("fixed", "double"):
-            raise ValueError(f"law must be smc or pid and flavour fixed or double, got {law!r}, {flavour!r}")
+            raise UsageError(f"law must be smc or pid and flavour fixed or double, got {law!r}, {flavour!r}")
         self.fw = library or Firmware()
         self.law, self.flavour = law, flavour
         prefix = "pzc" if flavour == "fixed" else "pzc_f64"

@@ -24,7 +24,7 @@ from numba import njit
 from scipy.optimize import fsolve
 
 from .hysteresis import deadzone_superposition, play_update, play_response, deadzone
-from .scenario import Scenario
+from .scenario import Scenario, ScenarioError
 from .signal_chain import converters
 
 # Layout of the packed parameter vector handed to the compiled kernels.
@@ -60,7 +60,7 @@ class HysteresisTruth:
         stroke = self.hyst.stroke_um * 1e-6 * (1 + self.thermal.stroke_per_K * dt)
         width_frac = self.hyst.loop_width_pct / 100 * (1 + self.thermal.width_per_K * dt)
         if stroke <= 0 or not 0 < width_frac < 0.5:
-            raise ValueError(f"temperature {temperature_C} degC gives a non-physical loop "
+            raise ScenarioError(f"temperature {temperature_C} degC gives a non-physical loop "
                              f"(stroke {stroke:.3g} m, width {width_frac:.3g} of stroke): check [thermal]")
         return stroke, width_frac * stroke
 
@@ -87,7 +87,7 @@ class HysteresisTruth:
         guess = np.log([stroke / vmax, stroke / vmax * 0.3])
         solution, info, ok, msg = fsolve(residual, guess, full_output=True, xtol=1e-12)
         if ok != 1 or max(abs(r) for r in residual(solution)) > 1e-8:
-            raise ValueError(f"cannot calibrate the hysteresis to stroke {stroke:.3g} m and width "
+            raise ScenarioError(f"cannot calibrate the hysteresis to stroke {stroke:.3g} m and width "
                              f"{width:.3g} m at {temperature_C} degC: {msg}")
         return tuple(np.exp(solution))
 
@@ -331,7 +331,7 @@ class Plant:
         x0 = expansion + self.params[P_FORCE] / self.params[P_K]
         self.state = np.array([x0, 0.0])
         if _contact_force(self.params, x0, 0.0) != 0.0:
-            raise ValueError("the stage starts inside the load-cell gap: set load.gap_um above the rest position")
+            raise ScenarioError("the stage starts inside the load-cell gap: set load.gap_um above the rest position")
         rng = np.random.default_rng(self.scenario.run.seed)
         n = self.scenario.steps + 1
         chain = self.scenario.signal_chain

@@ -13,13 +13,11 @@ from pathlib import Path
 
 import numpy as np
 
+from design.errors import RecordError
+
 TIME_COLUMN = "time_s"
 INPUT_COLUMN = "input_V"
 OUTPUT_COLUMN = "displacement_m"
-
-
-class RecordError(ValueError):
-    """A record file that cannot be used, with the file (and column) named."""
 
 
 @dataclass(frozen=True)

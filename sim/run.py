@@ -4,6 +4,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from design.errors import UsageError
+
 from .closed_loop import metrics as loop_metrics, run_closed_loop
 from .scenario import load_scenario
 
@@ -25,7 +27,7 @@ def controller_for(design: dict, name: str, library=None):
 
         return BitTrueController(design, name.split("-")[0])
     if name not in LAWS:
-        raise ValueError(f"unknown controller {name!r}: choose one of {', '.join(CONTROLLER_NAMES)}")
+        raise UsageError(f"unknown controller {name!r}: choose one of {', '.join(CONTROLLER_NAMES)}")
     return LAWS[name](design)
 
 

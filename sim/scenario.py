@@ -14,13 +14,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from design.errors import ScenarioError
+
 from .toml_schema import load_sections, param as _f, replace_sections, sections_of
 
 SCENARIO_DIR = Path(__file__).parent / "scenarios"
-
-
-class ScenarioError(ValueError):
-    """A scenario that cannot be used: names the file and the key."""
 
 
 # Checks: "pos" > 0, "nonneg" >= 0, "finite" (any finite), "int_pos" integer >= 1.
