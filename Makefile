@@ -5,7 +5,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: setup run test bench clean firmware check-firmware library verify package fmu
+.PHONY: setup run test bench clean firmware check-firmware library verify package fmu fuzz
 
 setup: $(STAMP)
 
@@ -79,3 +79,9 @@ bench: check-firmware library
 clean:
 	rm -rf build .pytest_cache
 	find . -name __pycache__ -type d -prune -exec rm -rf {} +
+
+# libFuzzer alone for FUZZ_S seconds on the default design's committed firmware (checked first, as
+# for verify) -> build/fuzz/summary.json; prints executions and execs/s, fails on a finding.
+FUZZ_S ?= 60
+fuzz: check-firmware
+	$(PY) -m sim.fuzz --seconds $(FUZZ_S) --firmware $(GEN) --out build/fuzz

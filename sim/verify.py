@@ -243,24 +243,51 @@ def misra_findings(gen: Path) -> dict:
     return {"count": sum(rules.values()), "by_rule": dict(sorted(rules.items(), key=lambda kv: -kv[1]))}
 
 
-def run_fuzzer(gen: Path, out_dir: Path, seconds: int) -> dict:
-    """libFuzzer (clang, ASan + UBSan, fatal) over the committed corpus for `seconds`."""
+def run_fuzzer(gen: Path, out_dir: Path, seconds: int | None = None, *, runs: int | None = None, seed: int | None = None,
+               corpus: Path | None = ROOT / "firmware_c/fuzz/corpus") -> dict:
+    """libFuzzer (clang, ASan + UBSan, fatal) for `seconds` (-max_total_time) or for `runs` inputs
+    (-runs; with a `seed`, the same run again: the harness's states are static and the build is
+    not PIE, so no address varies), from a copy of `corpus` (None: empty). Returns execs, seconds
+    (wall clock), execs_per_s, seed, finding, and on a finding problem and artifact."""
+    import time
+
+    if (seconds is None) == (runs is None):
+        raise ValueError("run_fuzzer: give either seconds or runs")
     if not shutil.which("clang"):
         return {"execs": None, "problem": "clang is not installed"}
+    out_dir.mkdir(parents=True, exist_ok=True)
     exe = out_dir / "pzc_fuzz"
-    build = subprocess.run(["clang", "-g", "-O1", "-fsanitize=fuzzer,address,undefined", "-fno-sanitize-recover=all",
-                            f"-I{ROOT / 'firmware_c'}", f"-I{gen}", "-o", str(exe),
+    # -O2: about 1.7 times the executions per second of -O1 (firmware_c/README.md, Fuzzing)
+    build = subprocess.run(["clang", "-g", "-O2", "-fno-pie", "-no-pie", "-fsanitize=fuzzer,address,undefined",
+                            "-fno-sanitize-recover=all", f"-I{ROOT / 'firmware_c'}", f"-I{gen}", "-o", str(exe),
                             str(ROOT / "firmware_c/fuzz/pzc_fuzz.c"), str(gen / "pzc_controller.c")], capture_output=True, text=True)
     if build.returncode != 0:
         return {"execs": None, "problem": build.stderr[-2000:]}
-    corpus = out_dir / "fuzz_corpus"
-    shutil.rmtree(corpus, ignore_errors=True)
-    shutil.copytree(ROOT / "firmware_c/fuzz/corpus", corpus)
-    done = subprocess.run([str(exe), f"-max_total_time={seconds}", "-print_final_stats=1", f"-artifact_prefix={out_dir}/",
-                           str(corpus)], capture_output=True, text=True)
-    execs = [int(line.split(":")[-1]) for line in done.stderr.splitlines() if "number_of_executed_units" in line]
-    return {"execs": execs[0] if execs else None, "seconds": seconds, "finding": done.returncode != 0,
-            **({"problem": done.stderr[-2000:]} if done.returncode != 0 else {})}
+    work = out_dir / "fuzz_corpus"
+    shutil.rmtree(work, ignore_errors=True)
+    if corpus is None:
+        work.mkdir()
+    else:
+        shutil.copytree(corpus, work)
+    limit = [f"-max_total_time={seconds}"] if runs is None else [f"-runs={runs}"]
+    log = out_dir / "pzc_fuzz.log"
+    started = time.monotonic()
+    with log.open("w") as sink:
+        done = subprocess.run([str(exe), *limit, *([f"-seed={seed}"] if seed is not None else []), "-print_final_stats=1",
+                               f"-artifact_prefix={out_dir}/", str(work)], stdout=sink, stderr=subprocess.STDOUT)
+    elapsed = time.monotonic() - started
+    text = log.read_text(errors="replace")
+    execs = re.findall(r"stat::number_of_executed_units: *(\d+)", text)
+    used_seed = re.findall(r"INFO: Seed: (\d+)", text)
+    artifact = re.findall(r"Test unit written to (\S+)", text)
+    result = {"execs": int(execs[0]) if execs else None, "seconds": round(elapsed, 1),
+              "execs_per_s": round(int(execs[0]) / elapsed) if execs else None,
+              "seed": int(used_seed[0]) if used_seed else seed, **({"runs": runs} if runs is not None else {}),
+              "finding": done.returncode != 0}
+    if done.returncode != 0:  # the report from its first line on (the input's bytes follow it)
+        first = re.search(r"^.*(runtime error:|ERROR:)", text, re.M)
+        result.update(problem=text[first.start():][:2000] if first else text[-2000:], **({"artifact": artifact[0]} if artifact else {}))
+    return result
 
 
 def gain_draw(rng) -> dict:

@@ -153,10 +153,15 @@ def test_every_misra_finding_is_a_listed_deviation(tmp_path):
 
 @needs("clang")
 def test_the_fuzzer_finds_a_state_word_leaving_its_declared_range(tmp_path):
-    """Without the clamp on S, some declared state and input drive S past PZC_SLIDING_MAX."""
+    """Without the clamp on S, some declared state and input drive S past PZC_SLIDING_MAX.
+
+    A run count and a seed, not a time: the same run every time. From an empty corpus (the
+    committed one already holds such an input, found while it is read in), seeds 1..20 needed
+    22,704 to 35,010 runs (seed 1: 24,413, under a second); the limit is about 8.5 times the most.
+    """
     from sim.verify import run_fuzzer
 
     gen = seeded(tmp_path, "    S_new = clamp(S_new, PZC_SLIDING_LO, PZC_SLIDING_HI);\n", "")
-    result = run_fuzzer(gen, tmp_path, 60)
+    result = run_fuzzer(gen, tmp_path, runs=300_000, seed=1, corpus=None)
     assert result["finding"] and "deadly signal" in result["problem"]
     assert list(tmp_path.glob("crash-*"))

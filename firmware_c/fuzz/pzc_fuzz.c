@@ -6,6 +6,11 @@
  * fatal (built with -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all). After
  * every step the DAC code must lie in [PZC_CODE_MIN, PZC_CODE_MAX] and every state word in
  * its declared range; otherwise the harness aborts and libFuzzer keeps the input.
+ *
+ * The states are static, not on the stack: UBSan's pointer checks are comparisons, which
+ * libFuzzer's comparison tracing records and feeds back into mutations, so a randomised stack
+ * address would make two runs with the same -seed differ. With static states and a non-PIE
+ * build (sim/verify.py) every address is fixed and -seed=N -runs=M repeats exactly.
  */
 #include <stddef.h>
 #include <stdint.h>
@@ -60,8 +65,8 @@ static void check(int ok)
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {
-    pzc_smc_state_t smc;
-    pzc_pid_state_t pid;
+    static pzc_smc_state_t smc;
+    static pzc_pid_state_t pid;
     size_t k;
     uint32_t i;
     pzc_smc_init(&smc);
