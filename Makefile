@@ -23,7 +23,7 @@ GEN     := firmware_c/generated
 # every change shows in review) and compile both flavours into build/libpzc.so.
 firmware: setup
 	mkdir -p build
-	$(PY) -m design default -o build/design.json
+	$(PY) -m sim design default -o build/design.json
 	$(PY) -m codegen build/design.json -o $(GEN)
 	$(MAKE) library
 
@@ -31,7 +31,7 @@ firmware: setup
 # nothing under firmware_c/): verify and bench check the committed files, never fresh copies.
 check-firmware: setup
 	mkdir -p build
-	$(PY) -m design default -o build/design.json
+	$(PY) -m sim design default -o build/design.json
 	$(PY) -m codegen build/design.json --check $(GEN)
 
 library:
@@ -44,7 +44,7 @@ run: setup
 	mkdir -p build/run
 	$(PY) -m sim record identification --out build/run/identification.csv
 	$(PY) -m design identify build/run/identification.csv --skip 0 -o build/run/model.json
-	$(PY) -m design default --model build/run/model.json -o build/run/design.json
+	$(PY) -m sim design default --model build/run/model.json -o build/run/design.json
 	$(PY) -m codegen build/run/design.json -o build/run/firmware
 	$(CC) $(CSTRICT) -O2 -fPIC -shared -Ifirmware_c -Ibuild/run/firmware -o build/run/libpzc.so \
 		build/run/firmware/pzc_controller.c build/run/firmware/pzc_controller_f64.c
@@ -59,22 +59,22 @@ test: setup
 # cppcheck's MISRA addon and libFuzzer -> build/verify/summary.json. Fails on any shortfall.
 verify: check-firmware library
 	bash firmware_c/tools/install-verify-tools.sh
-	$(PY) -m sim.verify --design build/design.json --firmware $(GEN) --out build/verify
+	$(PY) -m sim.verification.verify --design build/design.json --firmware $(GEN) --out build/verify
 
 # The integration package for DSP / dSPACE builds, and the FMI 2.0 co-simulation FMU.
 package: setup
 	rm -rf build/firmware
 	mkdir -p build
-	$(PY) -m design default -o build/design.json
+	$(PY) -m sim design default -o build/design.json
 	$(PY) -m codegen build/design.json --package build/firmware
 
 fmu: setup
 	mkdir -p build
-	$(PY) -m design default -o build/design.json
+	$(PY) -m sim design default -o build/design.json
 	$(PY) -m codegen build/design.json --fmu build/pzc.fmu
 
 bench: check-firmware library
-	$(PY) -m sim.bench --out build/bench
+	$(PY) -m sim.verification.bench --out build/bench
 
 clean:
 	rm -rf build .pytest_cache

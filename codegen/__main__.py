@@ -5,11 +5,11 @@ import argparse
 import sys
 from pathlib import Path
 
-from design.pipeline import read_design
-
+from codegen.fmu import build_fmu
+from codegen.generate import generate, render
+from codegen.package import write_package
 from design.errors import PzcError
-
-from .generate import generate, render
+from design.pipeline import read_design
 
 
 def stale_files(design: dict, folder: str | Path, flavours) -> list[str]:
@@ -54,12 +54,8 @@ def main(argv=None) -> int:
             for path in generate(design, args.out, flavours):
                 print(path)
         if args.fmu:
-            from .fmu import build_fmu
-
             print(build_fmu(design, args.fmu))
         if args.package:
-            from .package import write_package
-
             for path in write_package(design, args.package):
                 print(path)
     except PzcError as err:

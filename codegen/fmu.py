@@ -45,11 +45,11 @@ import subprocess
 import tempfile
 import uuid
 import zipfile
+from importlib.metadata import version
 from pathlib import Path
 
-from sim.signal_chain import Converter
-
-from .generate import TEMPLATES, CodegenError, _environment, render
+from codegen.generate import TEMPLATES, CodegenError, _environment, render
+from design.converters import Converter
 
 MODEL_IDENTIFIER = "pzc"
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
@@ -161,8 +161,6 @@ def _xml_value(value) -> str:
 
 def _version() -> str:
     try:
-        from importlib.metadata import version
-
         return version("piezo-fw")
     except Exception:  # running from a tree that is not installed
         return "0+unknown"

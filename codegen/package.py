@@ -21,8 +21,8 @@ import json
 import re
 from pathlib import Path
 
-from .fmu import RUNTIME_HEADER, _version, converters
-from .generate import CodegenError, _environment, render, write_files
+from codegen.fmu import RUNTIME_HEADER, _version, converters
+from codegen.generate import CodegenError, _environment, render, write_files
 
 FILE_BLOCK = re.compile(r"<!-- file: (?P<name>[A-Za-z0-9_.]+) -->\n```c\n(?P<body>.*?)```\n", re.S)
 

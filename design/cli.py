@@ -3,28 +3,26 @@
     python -m design identify DATA.csv [--input-column C] [--output-column C] [--time-column C]
                               [--play N] [--deadzone M] [--skip K] -o model.json
     python -m design check-model model.json DATA.csv [--input-column C] [--output-column C]
-    python -m design SPEC [--model model.json] -o design.json
-    python -m design tune SPEC [--model model.json] [--evaluations N] -o tuned.toml
+    python -m design SPEC --model model.json -o design.json
     python -m design schema
 
 User errors (bad files, bad data, bad models) print one line on stderr and exit with code 2.
+The steps that need the reference plant (identification from the plant's own record, simulated
+ranges, tuning) are `python -m sim design` and `python -m sim tune`: design/ does not run it.
 """
 from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 from dataclasses import replace
 from pathlib import Path
 
-from sim.records import INPUT_COLUMN, OUTPUT_COLUMN, TIME_COLUMN, read_record
-
 from design.errors import PzcError
-from design.pipeline import build_design, design_summary, identify_plant_record, write_design
-from design.spec import SPEC_DIR, load_spec, spec_markdown
-from design.tuning import tune, tuned_spec_toml
 from design.pi_model import DataError, ModelError, PIModel, check_data, default_skip, identify, prediction_error
+from design.pipeline import build_design, design_summary, write_design
+from design.records import INPUT_COLUMN, OUTPUT_COLUMN, TIME_COLUMN, read_record
+from design.spec import load_spec, spec_markdown
 
 EXIT_USAGE = 2
 
@@ -68,25 +66,18 @@ def _subcommand_parser() -> argparse.ArgumentParser:
     _columns(p)
     p.set_defaults(run=_check_model)
 
-    p = sub.add_parser("tune", help="tune the SMC and PID gains with the same cost and budget")
-    p.add_argument("spec", help="design spec (TOML) to start from")
-    p.add_argument("--model", help="PI model JSON (default: identify from the plant's identification record)")
-    p.add_argument("--evaluations", type=_count(1), default=120, help="cost evaluations per law (default 120)")
-    p.add_argument("-o", "--output", required=True, help="spec TOML to write (extends the input spec)")
-    p.set_defaults(run=_tune)
-
     p = sub.add_parser("schema", help="print the spec schema (markdown)")
     p.set_defaults(run=lambda args: print(spec_markdown(), end=""))
     return parser
 
 
-SUBCOMMANDS = ("identify", "check-model", "tune", "schema")
+SUBCOMMANDS = ("identify", "check-model", "schema")
 
 
 def _spec_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m design", description="design from a spec (TOML)")
     parser.add_argument("spec", help="design spec (TOML), or a name in design/specs/")
-    parser.add_argument("--model", help="PI model JSON (default: identify from the plant's identification record)")
+    parser.add_argument("--model", required=True, help="PI model JSON (python -m design identify)")
     parser.add_argument("-o", "--output", required=True, help="design JSON to write")
     parser.set_defaults(run=_design_from_spec)
     return parser
@@ -137,37 +128,26 @@ def _check_model(args) -> None:
     print(json.dumps({k: errors[k] for k in ("rms_pct", "max_pct", "samples", "skipped")}))
 
 
-def _model_for(args, spec) -> PIModel:
-    """The PI model from --model, or identified from the plant's own identification record."""
-    if args.model:
-        try:
-            return PIModel.from_json(Path(args.model).read_text())
-        except OSError as exc:
-            raise CliError(f"{args.model}: cannot read the model: {exc.strerror}") from None
-        except ModelError as exc:
-            raise CliError(f"{args.model}: {exc}") from None
-    return identify_plant_record(spec)
+def read_model(path: str) -> PIModel:
+    """A PI model JSON file (python -m design identify); CliError names the file."""
+    try:
+        return PIModel.from_json(Path(path).read_text())
+    except OSError as exc:
+        raise CliError(f"{path}: cannot read the model: {exc.strerror}") from None
+    except ModelError as exc:
+        raise CliError(f"{path}: {exc}") from None
 
 
-def _design_from_spec(args) -> None:
-    spec = load_spec(args.spec)
-    design = build_design(spec, _model_for(args, spec))
-    write_design(design, args.output)
+def report_design(design: dict, path: str, prog: str = "design") -> None:
+    """Write design.json, its warnings on stderr and its one-line summary on stdout."""
+    write_design(design, path)
     for warning in design["impedance"]["warnings"]:
-        print(f"design: warning: {warning}", file=sys.stderr)
+        print(f"{prog}: warning: {warning}", file=sys.stderr)
     print(json.dumps(design_summary(design)))
 
 
-def _tune(args) -> None:
-    spec = load_spec(args.spec)
-    model = _model_for(args, spec)
-    results = [tune(spec, model, law, args.evaluations, log=lambda line: print(line, file=sys.stderr))
-               for law in ("smc", "pid")]
-    base = Path(args.spec).resolve() if Path(args.spec).exists() else (SPEC_DIR / f"{args.spec}.toml")
-    out = Path(args.output)
-    relative = os.path.relpath(base, out.resolve().parent)
-    out.write_text(tuned_spec_toml(relative, results))
-    print(json.dumps({r["law"]: {"cost": r["cost"], "start_cost": r["start_cost"], **r["values"]} for r in results}, indent=2))
+def _design_from_spec(args) -> None:
+    report_design(build_design(load_spec(args.spec), read_model(args.model)), args.output)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -22,7 +22,8 @@ that reads its own output (the force filter, the PID derivative) is a recursion:
 interval must be invariant (one step from it stays inside it), and is declared at the smallest
 invariant interval (first_order_invariant). Every signal's interval must lie inside its class's
 range. Each class's format is chosen for its largest worst-case magnitude times `range_margin`.
-Ranges seen in a float simulation are recorded beside them and must lie inside.
+Ranges seen in a float simulation (given as data: sim/loop/ranges.py measures them) are
+recorded beside them and must lie inside.
 """
 from __future__ import annotations
 
@@ -31,7 +32,6 @@ import math
 import numpy as np
 
 from design.errors import FixedPointError
-
 
 MAX_SHIFT = 62
 
@@ -286,37 +286,6 @@ def observer_bounds(obs: dict, y_bound: float, w_bound: float, init_bound: np.nd
     if np.max(np.abs(power)) > 1e-9:
         raise FixedPointError("observer impulse response has not decayed: is the observer stable?")
     return l1_y * y_bound + l1_w * w_bound + init
-
-
-def simulated_ranges(design: dict, seconds: float) -> dict[str, float]:
-    """Largest magnitudes per class seen in a float run of the table2 scenario."""
-    from sim.closed_loop import run_closed_loop
-    from sim.scenario import load_scenario
-
-    from .laws import PidFloat, SmcFloat
-
-    scenario = load_scenario("table2").replace(run={"duration_s": seconds, "sample_time_s": design["sample_time_s"]})
-    seen = {"position": 0.0, "velocity": 0.0, "acceleration": 0.0, "force": 0.0, "sliding": 0.0, "integral": 0.0}
-
-    class Recording(SmcFloat):
-        def step(self, *args):
-            code = super().step(*args)
-            seen["position"] = max(seen["position"], abs(self.x_hat))
-            seen["velocity"] = max(seen["velocity"], abs(self.v_hat))
-            seen["acceleration"] = max(seen["acceleration"], abs(self.a_hat))
-            seen["force"] = max(seen["force"], abs(self.u), abs(self.p_est), abs(self.fe))
-            seen["sliding"] = max(seen["sliding"], abs(self.s))
-            return code
-
-    class RecordingPid(PidFloat):
-        def step(self, *args):
-            code = super().step(*args)
-            seen["integral"] = max(seen["integral"], abs(self.integral))
-            return code
-
-    run_closed_loop(scenario, Recording(design), progress=False)
-    run_closed_loop(scenario, RecordingPid(design), progress=False)
-    return seen
 
 
 def design_fixed_point(design: dict, spec_fixed, simulated: dict[str, float] | None = None) -> dict:

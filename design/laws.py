@@ -24,7 +24,8 @@ import math
 
 import numpy as np
 
-from .observer import ObserverFloat
+from design.observer import ObserverFloat
+from design.pi_model import PIModel
 
 
 def sat(value: float) -> float:
@@ -205,7 +206,6 @@ def impedance_facts(mb: float, bb: float, kb: float) -> dict:
 
 def displacement_range(pi_model: dict, v_min: float, v_max: float) -> tuple[float, float]:
     """Displacements reached at v_min and v_max on the initial loading curves of the model."""
-    from .pi_model import PIModel
 
     model = PIModel.from_dict(pi_model)
     rest = model.input_offset

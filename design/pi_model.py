@@ -26,8 +26,7 @@ import numpy as np
 from numba import njit
 
 from design.errors import DataError, ModelError
-
-from sim.hysteresis import deadzone, play_response, play_update
+from design.pi_operators import deadzone, play_response, play_update
 
 SCHEMA = "piezo-fw/pi-model/1"
 MIN_SLOPE = 1e-3  # margin for the strict inequalities W_i > 0 in the fit (normalised units)

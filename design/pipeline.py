@@ -3,24 +3,48 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Callable
 from pathlib import Path
 
-from .errors import DesignError
-from .laws import displacement_range, impedance_facts
-from .observer import design_observer, observer_report
-from .pi_model import PIModel
-from .spec import Spec
+from design.errors import DesignError
+from design.fixed_point import design_fixed_point
+from design.laws import displacement_range, impedance_facts
+from design.observer import design_observer, observer_report
+from design.pi_model import PIModel
+from design.spec import Spec
 
 SCHEMA = "piezo-fw/design/1"
 
 
-def build_design(spec: Spec, pi_model: PIModel, fixed_point: bool = True) -> dict:
-    """The design for the spec's gain set (table1 or tuned), with its fixed-point numbers."""
+def build_design(spec: Spec, pi_model: PIModel, fixed_point: bool = True,
+                 simulate: Callable[[dict, float], dict[str, float]] | None = None) -> dict:
+    """The design for the spec's gain set (table1 or tuned), with its fixed-point numbers.
+
+    Parameters
+    ----------
+    spec : Spec
+        The design spec (`design.spec.load_spec`).
+    pi_model : PIModel
+        The identified hysteresis model (`python -m design identify`).
+    fixed_point : bool
+        Also choose the fixed-point formats (the `fixed_point` section).
+    simulate : callable (design, seconds) -> {class: magnitude}, optional
+        Measures the largest magnitude of each fixed-point class in a float closed-loop run of
+        `seconds` s (SI units). Needed when the spec's `fixed_point.simulation_s` is above 0;
+        `sim.loop.ranges.simulated_ranges` is the one on the reference plant.
+
+    Returns
+    -------
+    dict
+        The design (design.json's content), SI units throughout.
+    """
     design = _float_design(spec, pi_model)
     if fixed_point:
-        from .fixed_point import design_fixed_point, simulated_ranges
-
-        simulated = simulated_ranges(design, spec.fixed_point.simulation_s) if spec.fixed_point.simulation_s > 0 else None
+        seconds = spec.fixed_point.simulation_s
+        if seconds > 0 and simulate is None:
+            raise DesignError(f"the spec asks for {seconds:g} s of simulated ranges (fixed_point.simulation_s): "
+                              "build it with `python -m sim design`, which runs the plant, or set simulation_s = 0")
+        simulated = simulate(design, seconds) if seconds > 0 else None
         design["fixed_point"] = design_fixed_point(design, spec.fixed_point, simulated)
     return design
 
@@ -71,21 +95,6 @@ def _float_design(spec: Spec, pi_model: PIModel) -> dict:
                    "velocity_max_m_per_s": spec.ranges.velocity_max_um_per_s * 1e-6,
                    "acceleration_max_m_per_s2": spec.ranges.acceleration_max_m_per_s2},
     }
-
-
-def identify_plant_record(spec: Spec) -> PIModel:
-    """Record the plant's identification scenario and fit the spec's PI model to it.
-
-    The plant starts at rest, so the whole record is fitted (skip = 0), initial loading included.
-    """
-    from sim.openloop import record_arrays
-    from sim.scenario import load_scenario
-
-    from .pi_model import identify
-
-    _, volts, displacement = record_arrays(load_scenario("identification"))
-    hm = spec.hysteresis_model
-    return identify(volts, displacement, hm.play_operators, hm.deadzone_operators, skip=0)
 
 
 def design_summary(design: dict) -> dict:

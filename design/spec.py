@@ -10,7 +10,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from design.errors import SpecError
-from sim.toml_schema import load_sections, param as _p, replace_sections, schema_markdown, sections_of
+from design.toml_schema import load_sections, replace_sections, schema_markdown, sections_of
+from design.toml_schema import param as _p
 
 SPEC_DIR = Path(__file__).parent / "specs"
 

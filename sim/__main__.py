@@ -1,27 +1,75 @@
-"""Command line: python -m sim {openloop,record} SCENARIO ..."""
+"""Command line of the plant side: python -m sim {openloop,record,design,tune,run,report,schema} ...
+
+`design` and `tune` are the design steps that need the reference plant: the PI model identified
+from the plant's own record (unless --model gives one), the simulated ranges, the tuning runs.
+"""
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
+from pathlib import Path
 
+from design.cli import CliError, read_model, report_design
 from design.errors import PzcError
+from design.spec import SPEC_DIR, load_spec
+from sim.experiments.openloop import record, run_openloop
+from sim.experiments.report import build_report
+from sim.experiments.run import run_command
+from sim.loop.plant_design import design_from_spec
+from sim.loop.tuning import tune, tuned_spec_toml
+from sim.plant.identification import identify_plant_record
+from sim.plant.scenario import load_scenario
+from sim.plant.schema_doc import schema_markdown
 
-from .scenario import load_scenario
+
+def _count(minimum: int):
+    def parse(text: str) -> int:
+        value = int(text)
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"must be an integer >= {minimum}, got {value}")
+        return value
+    return parse
+
+
+def _model(args, spec):
+    return read_model(args.model) if args.model else identify_plant_record(spec)
+
+
+def _tune(args) -> None:
+    spec = load_spec(args.spec)
+    model = _model(args, spec)
+    results = [tune(spec, model, law, args.evaluations, log=lambda line: print(line, file=sys.stderr))
+               for law in ("smc", "pid")]
+    base = Path(args.spec).resolve() if Path(args.spec).exists() else (SPEC_DIR / f"{args.spec}.toml")
+    out = Path(args.output)
+    relative = os.path.relpath(base, out.resolve().parent)
+    out.write_text(tuned_spec_toml(relative, results))
+    print(json.dumps({r["law"]: {"cost": r["cost"], "start_cost": r["start_cost"], **r["values"]} for r in results}, indent=2))
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m sim", description="piezo-fw reference plant and experiments")
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("openloop", help="run an open-loop experiment: CSV and PNG figures")
-    p.add_argument("scenario", help="scenario TOML file (or a name in sim/scenarios/)")
+    p.add_argument("scenario", help="scenario TOML file (or a name in sim/plant/scenarios/)")
     p.add_argument("--out", required=True, help="output folder")
     p = sub.add_parser("record", help="write an identification record time_s,input_V,displacement_m")
     p.add_argument("scenario")
     p.add_argument("--out", required=True, help="output CSV file")
+    p = sub.add_parser("design", help="design from a spec on the reference plant (identification, simulated ranges)")
+    p.add_argument("spec", help="design spec (TOML), or a name in design/specs/")
+    p.add_argument("--model", help="PI model JSON (default: identify from the plant's identification record)")
+    p.add_argument("-o", "--output", required=True, help="design JSON to write")
+    p = sub.add_parser("tune", help="tune the SMC and PID gains with the same cost and budget")
+    p.add_argument("spec", help="design spec (TOML) to start from")
+    p.add_argument("--model", help="PI model JSON (default: identify from the plant's identification record)")
+    p.add_argument("--evaluations", type=_count(1), default=120, help="cost evaluations per law (default 120)")
+    p.add_argument("-o", "--output", required=True, help="spec TOML to write (extends the input spec)")
     p = sub.add_parser("run", help="closed loop: a controller from a design against the plant")
-    p.add_argument("--design", required=True, help="design JSON (python -m design SPEC -o FILE)")
-    p.add_argument("--scenario", required=True, help="scenario TOML file (or a name in sim/scenarios/)")
+    p.add_argument("--design", required=True, help="design JSON (python -m sim design SPEC -o FILE)")
+    p.add_argument("--scenario", required=True, help="scenario TOML file (or a name in sim/plant/scenarios/)")
     p.add_argument("--controller", required=True, help="smc-fixed, smc-float, pid-fixed, pid-float (or *-bittrue)")
     p.add_argument("--library", help="firmware shared library for *-fixed (default build/libpzc.so)")
     p.add_argument("--out", required=True, help="output folder: metrics.json and figures")
@@ -35,23 +83,23 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         if args.command == "schema":
-            from .schema_doc import schema_markdown
             print(schema_markdown(), end="")
         elif args.command == "openloop":
-            from .openloop import run_openloop
             run_openloop(load_scenario(args.scenario), args.out)
         elif args.command == "run":
-            from .run import run_command
             metrics = run_command(args.design, args.scenario, args.controller, args.out, progress=not args.quiet,
                                   library=args.library)
             print(json.dumps(metrics, indent=2))
         elif args.command == "report":
-            from .report import build_report
             build_report(args.design, args.library, args.out, args.workers)
         elif args.command == "record":
-            from .openloop import record
             print(record(load_scenario(args.scenario), args.out))
-    except (PzcError, FileNotFoundError) as err:
+        elif args.command == "design":
+            spec = load_spec(args.spec)
+            report_design(design_from_spec(spec, _model(args, spec)), args.output, prog="sim")
+        elif args.command == "tune":
+            _tune(args)
+    except (CliError, PzcError, FileNotFoundError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     return 0

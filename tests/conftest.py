@@ -114,7 +114,7 @@ def default_spec():
 @pytest.fixture(scope="session")
 def plant_model(default_spec):
     """The PI model identified from the default plant's own identification record."""
-    from design.pipeline import identify_plant_record
+    from sim.plant.identification import identify_plant_record
 
     return identify_plant_record(default_spec)
 
@@ -122,9 +122,9 @@ def plant_model(default_spec):
 @pytest.fixture(scope="session")
 def default_design(default_spec, plant_model):
     """The design of the built-in default spec, as `make firmware` builds it."""
-    from design.pipeline import build_design
+    from sim.loop.plant_design import design_from_spec
 
-    return build_design(default_spec, plant_model)
+    return design_from_spec(default_spec, plant_model)
 
 
 def compile_library(sources, out, compiler="gcc", extra=()):
@@ -139,7 +139,7 @@ def compile_library(sources, out, compiler="gcc", extra=()):
 @pytest.fixture(scope="session")
 def firmware(tmp_path_factory):
     """The committed generated firmware, compiled into a temporary shared library."""
-    from sim.firmware import Firmware
+    from sim.loop.firmware import Firmware
 
     out = tmp_path_factory.mktemp("fw") / "libpzc.so"
     compile_library([GENERATED / "pzc_controller.c", GENERATED / "pzc_controller_f64.c"], out)

@@ -14,14 +14,15 @@ import pytest
 
 from codegen.generate import CodegenError, context, generate, render
 from design.pi_model import PIModel
-from design.pipeline import build_design, identify_plant_record
 from design.spec import load_spec
-from sim.bittrue import BitTruePid, BitTrueSmc
-from sim.fast_loop import run_firmware_loop
-from sim.firmware import Firmware, FirmwareController
-from sim.scenario import load_scenario
-from sim.verify import DESIGN_VARIANTS
-from sim.vectors import closed_loop_records, random_extreme_records, read_outputs, write_vectors
+from sim.loop.fast_loop import run_firmware_loop
+from sim.loop.firmware import Firmware, FirmwareController
+from sim.loop.plant_design import design_from_spec
+from sim.plant.identification import identify_plant_record
+from sim.plant.scenario import load_scenario
+from sim.verification.bittrue import BitTruePid, BitTrueSmc
+from sim.verification.vectors import closed_loop_records, random_extreme_records, read_outputs, write_vectors
+from sim.verification.verify import DESIGN_VARIANTS
 from tests.conftest import ROOT, STRICT, compile_library
 
 # The default and three variants cover the five kinds the issue names: 1 and 50 play operators,
@@ -38,7 +39,7 @@ def built(request, tmp_path_factory, default_design):
         design = default_design
     else:
         spec = load_spec("default").replace(**VARIANTS[name])
-        design = build_design(spec, identify_plant_record(spec))
+        design = design_from_spec(spec, identify_plant_record(spec))
     out = tmp_path_factory.mktemp(f"fw_{name}")
     generate(design, out)
     library = compile_library([out / "pzc_controller.c", out / "pzc_controller_f64.c"], out / "libpzc.so")
@@ -137,7 +138,7 @@ def test_deadzone_threshold_that_quantises_to_zero_bit_exact(default_spec, plant
     """A one-sided dead-zone feature whose threshold rounds to 0: C and bit-true take the same
     branch (the real threshold's side, max/min(yn - 0, 0)), not yn, which the quantised
     threshold alone would suggest."""
-    design = build_design(_constructed_spec(default_spec), _tiny_threshold_model(plant_model))
+    design = design_from_spec(_constructed_spec(default_spec), _tiny_threshold_model(plant_model))
     fp = design["fixed_point"]
     real, quantised = fp["constants_real"]["deadzone_d"], fp["constants"]["deadzone_d"]
     tiny = [j for j, (r, q) in enumerate(zip(real, quantised)) if r != 0 and q == 0]
@@ -167,7 +168,7 @@ def saturating_design(default_spec, plant_model):
     terms shift left (by 4, 8 and 21 bits) and its worst case is far beyond 64 bits: the
     generator must emit the saturating sum, and references anywhere in the word drive it."""
     spec = _constructed_spec(default_spec).replace(impedance={"mass_kg": 1e-4}, tuned={"phi_m_per_s": 1e-10})
-    return build_design(spec, plant_model)
+    return design_from_spec(spec, plant_model)
 
 
 def test_saturating_dot_bit_exact(default_spec, plant_model, tmp_path):

@@ -1,4 +1,4 @@
-"""The bit-true model of the fixed-point step (sim/bittrue.py) against docs/fixed-point.md and
+"""The bit-true model of the fixed-point step (sim/verification/bittrue.py) against docs/fixed-point.md and
 against the float reference laws (design/laws.py).
 
 - the integer helpers, on hand-computed cases and against an exact-rational formula;
@@ -16,13 +16,26 @@ from fractions import Fraction
 import numpy as np
 import pytest
 
-import design.pipeline
-import design.spec
 from design.laws import PidFloat, SmcFloat
-from sim.bittrue import (INT64_MAX, INT64_MIN, BitTrueController, BitTruePid, BitTrueSmc, Dot,
-                         add, add64, clamp, dot_reference, sat, shift_round, sub, to_q)
-from sim.closed_loop import metrics, run_closed_loop
-from sim.scenario import load_scenario
+from sim.loop.closed_loop import metrics, run_closed_loop
+from sim.loop.plant_design import design_from_spec
+from sim.plant.scenario import load_scenario
+from sim.verification.bittrue import (
+    INT64_MAX,
+    INT64_MIN,
+    BitTrueController,
+    BitTruePid,
+    BitTrueSmc,
+    Dot,
+    add,
+    add64,
+    clamp,
+    dot_reference,
+    sat,
+    shift_round,
+    sub,
+    to_q,
+)
 from tests.code_compare import EXPLAINED, code_bound, code_reason, dot_bound, float_code, running_code_bound
 
 SHORT_S = 2.0
@@ -48,7 +61,7 @@ def dsg(default_design):
 def dsg24(spec, pi_record):
     """The same design on 24-bit words (the W-bit saturations then differ from int32's)."""
     s24 = dataclasses.replace(spec, fixed_point=dataclasses.replace(spec.fixed_point, word_bits=24))
-    return design.pipeline.build_design(s24, pi_record)
+    return design_from_spec(s24, pi_record)
 
 
 @pytest.fixture(scope="module")

@@ -2,10 +2,10 @@
 import numpy as np
 import pytest
 
-from sim.closed_loop import metrics, run_closed_loop
-from sim.fast_loop import run_firmware_loop
-from sim.firmware import FirmwareController
-from sim.scenario import load_scenario
+from sim.loop.closed_loop import metrics, run_closed_loop
+from sim.loop.fast_loop import run_firmware_loop
+from sim.loop.firmware import FirmwareController
+from sim.plant.scenario import load_scenario
 
 SHORT = load_scenario("table2").replace(run={"duration_s": 0.3})
 
@@ -31,7 +31,7 @@ class Probe:
 def test_adc_at_the_sample_instant_and_dac_held():
     probe = Probe()
     run = run_closed_loop(SHORT, probe, progress=False)
-    from sim.plant import Plant
+    from sim.plant.model import Plant
 
     plant = Plant(SHORT)
     pa = plant.position_adc
@@ -93,7 +93,7 @@ def test_fixed_firmware_tracks_like_the_float_reference_on_table2(default_design
 def test_u_difference_within_the_computed_quantisation_bound(default_design, tmp_path):
     """The float law, given the fixed law's state before each step, computes u within the
     design's one-step bound of the fixed u, over 100,000 steps of the table2 loop."""
-    from sim.report import shadow_difference
+    from sim.experiments.report import shadow_difference
 
     library = tmp_path / "libpzc.so"
     from tests.conftest import GENERATED, compile_library

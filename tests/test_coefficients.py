@@ -24,7 +24,8 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from design.pipeline import build_design, identify_plant_record
+from sim.loop.plant_design import design_from_spec
+from sim.plant.identification import identify_plant_record
 from tests.conftest import GENERATED
 from tests.test_bitexact import saturating_design
 
@@ -144,7 +145,7 @@ def derive_tables(dsg: dict, formats: dict) -> dict:
 @pytest.fixture(scope="module")
 def float_design(default_spec, plant_model):
     """The default design without its fixed-point section: nothing to copy from."""
-    dsg = build_design(default_spec, plant_model, fixed_point=False)
+    dsg = design_from_spec(default_spec, plant_model, fixed_point=False)
     assert "fixed_point" not in dsg
     return dsg
 
@@ -282,10 +283,10 @@ def check_header(text: str, source: str, float_design: dict) -> None:
 
 def _designs(default_design, spec, pi_model):
     yield "default", default_design
-    yield "24_bit_words", build_design(spec.replace(fixed_point={"word_bits": 24, "simulation_s": 0.0}), pi_model)
+    yield "24_bit_words", design_from_spec(spec.replace(fixed_point={"word_bits": 24, "simulation_s": 0.0}), pi_model)
     ts200 = spec.replace(hysteresis_model={"play_operators": 1}, sampling={"sample_time_s": 2e-4},
                          fixed_point={"simulation_s": 0.0})
-    yield "1_play_Ts_200us", build_design(ts200, identify_plant_record(ts200))
+    yield "1_play_Ts_200us", design_from_spec(ts200, identify_plant_record(ts200))
     # the constructed design of tests/test_bitexact.py whose sliding dot shifts left and saturates
     yield "saturating_sliding", saturating_design(spec, pi_model)
 

@@ -11,8 +11,8 @@ import pytest
 from design.laws import PidFloat, SmcFloat, impedance_facts
 from design.pipeline import SCHEMA, read_design
 from design.spec import SpecError, load_spec, spec_markdown
-from sim.closed_loop import metrics, run_closed_loop
-from sim.scenario import load_scenario
+from sim.loop.closed_loop import metrics, run_closed_loop
+from sim.plant.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 SENSOR_NOISE_NM = 2.0
@@ -137,21 +137,37 @@ def test_bad_specs_are_rejected(tmp_path):
 
 def test_design_cli_writes_a_design_and_rejects_a_bad_spec(tmp_path):
     out = tmp_path / "design.json"
-    done = subprocess.run([sys.executable, "-m", "design", "default", "-o", str(out)], cwd=ROOT, capture_output=True, text=True)
+    done = subprocess.run([sys.executable, "-m", "sim", "design", "default", "-o", str(out)], cwd=ROOT, capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     assert read_design(out)["schema"] == SCHEMA
     bad = tmp_path / "bad.toml"
     bad.write_text('extends = "defaults"\n[stage]\nmass_kg = nan\n')
-    done = subprocess.run([sys.executable, "-m", "design", str(bad), "-o", str(tmp_path / "x.json")], cwd=ROOT, capture_output=True, text=True)
+    done = subprocess.run([sys.executable, "-m", "sim", "design", str(bad), "-o", str(tmp_path / "x.json")], cwd=ROOT, capture_output=True, text=True)
     assert done.returncode == 2 and "stage.mass_kg" in done.stderr and "Traceback" not in done.stderr
     assert not (tmp_path / "x.json").exists()
+
+
+def test_the_design_cli_builds_from_data_alone(tmp_path, model):
+    """python -m design takes the spec and a model; a spec that asks for simulated ranges is
+    sent to python -m sim design, which runs the plant."""
+    model_path = tmp_path / "model.json"
+    model_path.write_text(model.to_json())
+    run = lambda *args: subprocess.run([sys.executable, "-m", "design", *map(str, args)], cwd=ROOT,  # noqa: E731
+                                       capture_output=True, text=True)
+    done = run("default", "--model", model_path, "-o", tmp_path / "a.json")
+    assert done.returncode == 2 and "python -m sim design" in done.stderr and not (tmp_path / "a.json").exists()
+    pure = tmp_path / "pure.toml"
+    pure.write_text(f'extends = "{ROOT / "design/specs/default.toml"}"\n[fixed_point]\nsimulation_s = 0.0\n')
+    done = run(pure, "--model", model_path, "-o", tmp_path / "b.json")
+    assert done.returncode == 0, done.stderr
+    assert "simulated_max" not in read_design(tmp_path / "b.json")["fixed_point"]
 
 
 def test_sim_run_writes_metrics_and_figures(tmp_path, design):
     path = tmp_path / "design.json"
     path.write_text(json.dumps(design))
     scen = tmp_path / "short.toml"
-    scen.write_text('extends = "' + str(ROOT / "sim/scenarios/table2.toml") + '"\n[run]\nduration_s = 1.0\n')
+    scen.write_text('extends = "' + str(ROOT / "sim/plant/scenarios/table2.toml") + '"\n[run]\nduration_s = 1.0\n')
     done = subprocess.run([sys.executable, "-m", "sim", "run", "--design", str(path), "--scenario", str(scen),
                            "--controller", "smc-float", "--out", str(tmp_path / "out"), "--quiet"], cwd=ROOT, capture_output=True, text=True)
     assert done.returncode == 0, done.stderr

@@ -18,9 +18,9 @@ import numpy as np
 import pytest
 
 from design.laws import PidFloat, SmcFloat
-from sim.closed_loop import run_closed_loop
-from sim.firmware import FirmwareController
-from sim.scenario import load_scenario
+from sim.loop.closed_loop import run_closed_loop
+from sim.loop.firmware import FirmwareController
+from sim.plant.scenario import load_scenario
 from tests.code_compare import EXPLAINED, code_reason, float_code, running_code_bound
 
 DOUBLE_ROUNDING_CODES = 1e-9

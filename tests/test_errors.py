@@ -10,9 +10,9 @@ from design.errors import DesignError, PzcError
 from design.fixed_point import FixedPointError
 from design.pi_model import DataError, ModelError
 from design.pipeline import read_design
+from design.records import RecordError, read_record
 from design.spec import SpecError, load_spec
-from sim.records import RecordError, read_record
-from sim.scenario import ScenarioError, load_scenario
+from sim.plant.scenario import ScenarioError, load_scenario
 
 
 def test_every_error_class_derives_from_the_one_base():
@@ -49,6 +49,9 @@ def test_the_command_lines_report_user_errors_and_let_bugs_through(monkeypatch, 
     monkeypatch.setattr(sim_cli, "load_scenario", bug)
     with pytest.raises(ValueError, match="a bug"):
         sim_cli.main(["record", "identification", "--out", str(tmp_path / "r.csv")])
+    monkeypatch.setattr(sim_cli, "load_spec", bug)
+    with pytest.raises(ValueError, match="a bug"):
+        sim_cli.main(["design", "default", "-o", str(tmp_path / "d.json")])
     monkeypatch.setattr(design_cli, "load_spec", bug)
     with pytest.raises(ValueError, match="a bug"):
-        design_cli.main(["default", "-o", str(tmp_path / "d.json")])
+        design_cli.main(["default", "--model", "m.json", "-o", str(tmp_path / "d.json")])

@@ -27,21 +27,28 @@ import numpy as np
 import pytest
 from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, free)
+from fmpy.fmi2 import (
+    FMU2Slave,
+    calloc,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+    free,
+)
 from fmpy.validation import validate_fmu
 
-from codegen.fmu import (FMI_HEADERS, MODEL_IDENTIFIER, SOURCE_FILES, build_fmu, converters, fmi_headers_dir,
-                         render_fmu)
+from codegen.fmu import FMI_HEADERS, MODEL_IDENTIFIER, SOURCE_FILES, build_fmu, converters, fmi_headers_dir, render_fmu
 from codegen.generate import generate
 from codegen.package import render_package, write_package
-from design.pipeline import build_design, identify_plant_record
 from design.spec import load_spec
-from sim.closed_loop import run_closed_loop
-from sim.firmware import Firmware, FirmwareController, to_q
-from sim.plant import Plant
-from sim.scenario import load_scenario
-from sim.signals import reference, sample_times
+from sim.loop.closed_loop import run_closed_loop
+from sim.loop.firmware import Firmware, FirmwareController, to_q
+from sim.loop.plant_design import design_from_spec
+from sim.plant.identification import identify_plant_record
+from sim.plant.model import Plant
+from sim.plant.scenario import load_scenario
+from sim.plant.signals import reference, sample_times
 from tests.conftest import ROOT, STRICT, compile_library, missing_tool
 
 UBSAN = ["-fsanitize=undefined", "-fsanitize=float-cast-overflow", "-fno-sanitize-recover=all"]
@@ -52,7 +59,7 @@ NAN, INF = float("nan"), float("inf")
 def built(tmp_path_factory):
     """One design (no range simulation: quick), its shared library, its FMU, extracted."""
     spec = load_spec("default").replace(fixed_point={"simulation_s": 0.0})
-    design = build_design(spec, identify_plant_record(spec))
+    design = design_from_spec(spec, identify_plant_record(spec))
     out = tmp_path_factory.mktemp("fmu")
     generate(design, out / "fw")
     library = compile_library([out / "fw" / "pzc_controller.c", out / "fw" / "pzc_controller_f64.c"], out / "libpzc.so")

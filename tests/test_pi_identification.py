@@ -9,12 +9,11 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from sim.hysteresis import play_response
-from sim.records import read_record, write_record
 
 from design import cli
 from design.pi_model import MIN_SLOPE, DataError, PIModel, default_skip, fit_problem, identify, solve
-
+from design.pi_operators import play_response
+from design.records import read_record, write_record
 from tests.conftest import MINOR_LOOPS_RECORD
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -280,7 +279,7 @@ def test_cli_bad_options_are_usage_errors(capsys, good_csv, tmp_path, option):
 
 
 def test_cli_missing_spec_is_a_clear_error(capsys):
-    code, _, err = _run_cli(capsys, "stage.toml", "-o", "design.json")
+    code, _, err = _run_cli(capsys, "stage.toml", "--model", "m.json", "-o", "design.json")
     assert code == 2 and "stage.toml: no such spec file" in err
 
 

@@ -11,11 +11,16 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from sim.hysteresis import deadzone, play_response
 
 from design.pi_model import (
-    SCHEMA, ModelError, PIModel, invert_deadzone, invert_superposition, play_state_map,
+    SCHEMA,
+    ModelError,
+    PIModel,
+    invert_deadzone,
+    invert_superposition,
+    play_state_map,
 )
+from design.pi_operators import deadzone, play_response
 
 EXAMPLES = settings(max_examples=60, deadline=None)
 

@@ -2,10 +2,10 @@
 import numpy as np
 import pytest
 
-from sim.ivp_reference import IvpPlant
-from sim.plant import Plant
-from sim.scenario import Scenario, load_scenario
-from sim.signals import excitation_voltage, sample_times
+from sim.plant.ivp_reference import IvpPlant
+from sim.plant.model import Plant
+from sim.plant.scenario import Scenario, load_scenario
+from sim.plant.signals import excitation_voltage, sample_times
 
 # A bare stage: no creep, no load, no drift, so each test sees one effect at a time.
 BARE = dict(creep={"weight_per_decade": 0.0}, load={"enabled": False}, thermal={"expansion_um_per_K": 0.0},

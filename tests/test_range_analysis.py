@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 from design.fixed_point import FixedDesigner, FixedPointError, observer_bounds
-from design.pipeline import build_design, identify_plant_record
 from design.spec import load_spec
+from sim.loop.plant_design import design_from_spec
+from sim.plant.identification import identify_plant_record
 
 
 @pytest.fixture(scope="module")
@@ -17,7 +18,7 @@ def model():
 
 def design_with(model, **fixed_point):
     spec = load_spec("default").replace(fixed_point={"simulation_s": 0.0, **fixed_point})
-    return build_design(spec, model)
+    return design_from_spec(spec, model)
 
 
 def one_step(dot, intervals):

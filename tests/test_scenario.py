@@ -5,8 +5,8 @@ from pathlib import Path
 
 import pytest
 
-from sim.scenario import SCENARIO_DIR, ScenarioError, load_scenario
-from sim.schema_doc import schema_markdown
+from sim.plant.scenario import SCENARIO_DIR, ScenarioError, load_scenario
+from sim.plant.schema_doc import schema_markdown
 
 ROOT = Path(__file__).resolve().parents[1]
 GOOD = """

@@ -2,7 +2,8 @@
 import numpy as np
 import pytest
 
-from sim.signal_chain import Amplifier, Converter
+from design.converters import Converter
+from sim.plant.signal_chain import Amplifier
 
 
 @pytest.mark.parametrize("bits,low,high", [(16, -10.0, 10.0), (16, -10e-6, 40e-6), (12, 0.0, 5.0)])

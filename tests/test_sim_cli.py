@@ -5,7 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.records import RecordError, read_record
+from design.records import RecordError, read_record
 from tests.conftest import MINOR_LOOPS_RECORD
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -3,8 +3,8 @@ import shutil
 
 import pytest
 
-from sim.verify import build_runner, expected_outputs, run_target
-from sim.vectors import random_extreme_records, write_vectors
+from sim.verification.vectors import random_extreme_records, write_vectors
+from sim.verification.verify import build_runner, expected_outputs, run_target
 from tests.conftest import GENERATED, needs_tools, require_tools
 
 SAN = ["-O1", "-g", "-fsanitize=address,undefined", "-fno-sanitize-recover=all"]
@@ -56,7 +56,7 @@ def test_a_signed_overflow_fails_the_sanitizer(streams, tmp_path):
 
 
 def test_eva_proves_the_committed_step_and_flags_a_seeded_overflow(tmp_path):
-    from sim.verify import eva_alarms
+    from sim.verification.verify import eva_alarms
 
     require_tools("frama-c")
     assert eva_alarms(GENERATED, "x86_64") == 0
@@ -65,7 +65,7 @@ def test_eva_proves_the_committed_step_and_flags_a_seeded_overflow(tmp_path):
 
 
 def test_the_avr_uart_lines_parse_to_int32_words():
-    from sim.verify import parse_avr_uart
+    from sim.verification.verify import parse_avr_uart
 
     # simavr prints each USART line in colour and shows the newline itself as '.'
     text = ("Loaded 21620 .text at address 0x0\n"
@@ -79,7 +79,7 @@ def test_the_avr_uart_lines_parse_to_int32_words():
 def test_the_avr_vector_header_spells_int32_min_without_overflow():
     import numpy as np
 
-    from sim.verify import avr_vector_header
+    from sim.verification.verify import avr_vector_header
 
     text = avr_vector_header(np.array([[0, 65535, -2**31, 2**31 - 1, -5]]))
     assert "#define PZC_AVR_STEPS 1u" in text
@@ -94,7 +94,7 @@ needs = needs_tools
 
 @needs("avr-gcc", "simavr")
 def test_the_avr_target_runs_the_committed_step_and_catches_a_seeded_bug(default_design, tmp_path):
-    from sim.verify import run_avr
+    from sim.verification.verify import run_avr
 
     rec = random_extreme_records(default_design, 400, seed=1)
     expected = expected_outputs(default_design, rec)
@@ -109,7 +109,7 @@ def test_the_avr_target_runs_the_committed_step_and_catches_a_seeded_bug(default
 
 @needs("arm-none-eabi-gcc", "qemu-system-arm")
 def test_the_cortex_m4_target_runs_the_committed_step_and_catches_a_seeded_bug(streams, tmp_path):
-    from sim.verify import M4_CC, M4_DIR, M4_FLAGS, M4_LINK, ROOT, semihosted_m4
+    from sim.verification.verify import M4_CC, M4_DIR, M4_FLAGS, M4_LINK, ROOT, semihosted_m4
 
     s, work = streams
     sources = [ROOT / "firmware_c/runner/pzc_runner.c", M4_DIR / "pzc_startup_m4.c"]
@@ -126,7 +126,7 @@ def deviation_rules() -> set[str]:
     cppcheck version's output, for the reader: the rules are the contract)."""
     import re
 
-    from sim.verify import ROOT
+    from sim.verification.verify import ROOT
 
     rules = set()
     for line in (ROOT / "firmware_c/README.md").read_text().splitlines():
@@ -139,7 +139,7 @@ def deviation_rules() -> set[str]:
 @needs("cppcheck")
 def test_every_misra_finding_is_a_listed_deviation(tmp_path):
     """Each rule cppcheck reports is a listed deviation, and each listed deviation still occurs."""
-    from sim.verify import misra_findings
+    from sim.verification.verify import misra_findings
 
     listed = deviation_rules()
     assert {"2.5", "8.7", "10.7", "10.8"} <= listed  # the table was read
@@ -154,7 +154,7 @@ def test_every_misra_finding_is_a_listed_deviation(tmp_path):
 @needs("clang")
 def test_the_fuzzer_finds_a_state_word_leaving_its_declared_range(tmp_path):
     """Without the clamp on S, some declared state and input drive S past PZC_SLIDING_MAX."""
-    from sim.verify import run_fuzzer
+    from sim.verification.verify import run_fuzzer
 
     gen = seeded(tmp_path, "    S_new = clamp(S_new, PZC_SLIDING_LO, PZC_SLIDING_HI);\n", "")
     result = run_fuzzer(gen, tmp_path, 60)

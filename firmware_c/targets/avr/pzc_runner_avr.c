@@ -1,7 +1,7 @@
 /*
  * pzc_runner_avr: the vector runner for the 8-bit AVR (atmega328p, int is 16 bits), run under
  * simavr. There is no file system, so the input records are compiled in (pzc_vectors_avr.h,
- * written by sim/verify.py into flash, with the state words to start from when the stretch
+ * written by sim/verification/verify.py into flash, with the state words to start from when the stretch
  * does not start at init) and the outputs go out on USART0, one line per step:
  * the DAC code, the number of state words W, then the W state words, each as 8 hex digits of
  * its 32-bit two's complement. After the last step the core sleeps with interrupts off, which

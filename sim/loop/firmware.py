@@ -13,7 +13,7 @@ from pathlib import Path
 
 from design.errors import UsageError
 
-DEFAULT_LIBRARY = Path(__file__).resolve().parents[1] / "build" / "libpzc.so"
+DEFAULT_LIBRARY = Path(__file__).resolve().parents[2] / "build" / "libpzc.so"
 
 
 def to_q(value: float, frac_bits: int, word_min: int, word_max: int) -> int:

@@ -15,8 +15,8 @@ from pathlib import Path
 from typing import Any
 
 from design.errors import ScenarioError
-
-from .toml_schema import load_sections, param as _f, replace_sections, sections_of
+from design.toml_schema import load_sections, replace_sections, sections_of
+from design.toml_schema import param as _f
 
 SCENARIO_DIR = Path(__file__).parent / "scenarios"
 
@@ -156,7 +156,7 @@ def defaults_as_dict() -> dict[str, dict[str, Any]]:
 
 
 def load_scenario(path: str | Path) -> Scenario:
-    """Load and validate a scenario file; a bare name is looked up in sim/scenarios/."""
+    """Load and validate a scenario file; a bare name is looked up in sim/plant/scenarios/."""
     path = Path(path)
     if not path.exists() and not path.suffix and (SCENARIO_DIR / f"{path}.toml").exists():
         path = SCENARIO_DIR / f"{path}.toml"

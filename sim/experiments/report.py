@@ -15,8 +15,15 @@ from pathlib import Path
 
 import numpy as np
 
-from .closed_loop import metrics, run_closed_loop
-from .scenario import load_scenario
+from design.laws import PidFloat, SmcFloat
+from design.pipeline import read_design
+from sim.experiments.report_figures import report_figures
+from sim.loop.closed_loop import metrics, run_closed_loop
+from sim.loop.fast_loop import run_firmware_loop
+from sim.loop.firmware import Firmware, FirmwareController
+from sim.plant.scenario import load_scenario
+from sim.verification.bittrue import BitTrueSmc, from_q
+from sim.verification.vectors import closed_loop_records
 
 PAPER = {"pid": {"e_max_um": 3.1, "rms_um": 1.76}, "proposed": {"e_max_um": 1.5, "rms_um": 0.35}}
 CONTROLLERS = {"proposed_fixed": ("smc", "fixed"), "proposed_float": ("smc", "float"),
@@ -26,10 +33,7 @@ SIGNALS_KEPT = ("time", "xd", "position", "contact_force", "temperature", "volts
 
 def run_one(design: dict, library: str, scenario_name: str, key: str) -> tuple[str, str, dict, dict, float]:
     """One closed-loop run; returns (scenario, controller, metrics, signals, wall seconds)."""
-    from design.laws import PidFloat, SmcFloat
 
-    from .fast_loop import run_firmware_loop
-    from .firmware import Firmware, FirmwareController
 
     law, flavour = CONTROLLERS[key]
     scenario = load_scenario(scenario_name)
@@ -45,12 +49,7 @@ def run_one(design: dict, library: str, scenario_name: str, key: str) -> tuple[s
 
 def shadow_difference(design: dict, library: str, scenario_name: str, steps: int = 200_000) -> dict:
     """max |u_fixed - u_float| with the float law fed the fixed loop's inputs and state each step."""
-    from design.laws import SmcFloat
 
-    from .bittrue import BitTrueSmc, from_q
-    from .fast_loop import run_firmware_loop
-    from .firmware import Firmware, FirmwareController
-    from .vectors import closed_loop_records
 
     scenario = load_scenario(scenario_name).replace(run={"duration_s": steps * design["sample_time_s"]})
     run = run_firmware_loop(scenario, FirmwareController(design, "smc", "fixed", Firmware(library)))
@@ -84,10 +83,6 @@ def sync_float_state(ref, fixed, f: dict) -> None:
 
 
 def build_report(design_path: str, library: str, out_dir: str, workers: int = 2, log=print) -> dict:
-    from design.pipeline import read_design
-
-    from .report_figures import report_figures
-
     design = read_design(design_path)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -153,7 +148,7 @@ def report_markdown(design: dict, summary: dict, figures: list[Path]) -> str:
              "PID tracks stiffly through the same inverse-PI feedforward, pushing the load cell about twice",
              "as hard; on this simulated plant, whose hysteresis, creep and thermal drift the feedforward and",
              "an integrator handle well, it tracks to a few nm. The paper's PID figures are not reproduced.",
-             "Both laws were tuned by the same optimiser, cost and budget (design/tuning.py), run on the same",
+             "Both laws were tuned by the same optimiser, cost and budget (sim/loop/tuning.py), run on the same",
              "plant with the same noise seeds.", "",
              "## Beyond Table 2", "",
              "| scenario | controller | free-motion RMS (um) | impedance-realisation RMS (um) | peak contact force (N) | contact fraction |",

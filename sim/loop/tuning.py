@@ -1,6 +1,6 @@
 """Tuning both laws with the same optimiser, the same cost and the same budget (DESIGN 3.5).
 
-Cost, on the nominal plant (sim/scenarios/tuning.toml, the float reference controller in the
+Cost, on the nominal plant (sim/plant/scenarios/tuning.toml, the float reference controller in the
 loop), after the first 0.5 s:
 
     J = rms(x - xd) / 1 nm  +  EFFORT_WEIGHT * rms(dac(k) - dac(k-1)) / 1 LSB
@@ -21,13 +21,12 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import minimize
 
-from sim.closed_loop import run_closed_loop
-from sim.scenario import load_scenario
-
-from .errors import PzcError
-from .laws import PidFloat, SmcFloat
-from .pipeline import build_design
-from .spec import Spec
+from design.errors import PzcError
+from design.laws import PidFloat, SmcFloat
+from design.spec import Spec
+from sim.loop.closed_loop import run_closed_loop
+from sim.loop.plant_design import design_from_spec
+from sim.plant.scenario import load_scenario
 
 EFFORT_WEIGHT = 0.2
 INVALID_COST = 1e6
@@ -75,7 +74,7 @@ def _spec_with(spec: Spec, knobs, values) -> Spec:
 
 
 def evaluate(spec: Spec, pi_model, law: str, scenario) -> float:
-    design = build_design(spec, pi_model)
+    design = design_from_spec(spec, pi_model)
     controller = SmcFloat(design) if law == "smc" else PidFloat(design)
     return cost(run_closed_loop(scenario, controller, progress=False))
 

@@ -23,9 +23,9 @@ import numpy as np
 from numba import njit
 from scipy.optimize import fsolve
 
-from .hysteresis import deadzone_superposition, play_update, play_response, deadzone
-from .scenario import Scenario, ScenarioError
-from .signal_chain import converters
+from design.pi_operators import deadzone, deadzone_superposition, play_response, play_update
+from sim.plant.scenario import Scenario, ScenarioError
+from sim.plant.signal_chain import converters
 
 # Layout of the packed parameter vector handed to the compiled kernels.
 P_M, P_B, P_K, P_KC, P_BC, P_GAP, P_LOAD, P_FORCE, P_CREEP_W, P_CREEP_PER_K, P_TREF, P_EXPANSION, P_H = range(13)

@@ -6,7 +6,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .figures import UM, _save, plt
+from design.pi_model import PIModel
+from sim.experiments.figures import UM, _save, plt
+from sim.experiments.openloop import record_arrays
+from sim.plant.scenario import load_scenario
 
 LABELS = {"proposed_fixed": "proposed (fixed-point C)", "proposed_float": "proposed (float)",
           "pid_fixed": "PID (fixed-point C)", "pid_float": "PID (float)"}
@@ -81,11 +84,6 @@ def _errors(t2, path):
 
 
 def _hysteresis(design, path):
-    from design.pi_model import PIModel
-
-    from .openloop import record_arrays
-    from .scenario import load_scenario
-
     _, volts, measured = record_arrays(load_scenario("identification"))
     model = PIModel.from_dict(design["pi_model"])
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))

@@ -13,9 +13,9 @@ import math
 import numpy as np
 from numba import njit
 
-from .closed_loop import SIGNALS
-from .plant import Plant, _contact_force, _step
-from .signals import reference, sample_times
+from sim.loop.closed_loop import SIGNALS
+from sim.plant.model import Plant, _contact_force, _step
+from sim.plant.signals import reference, sample_times
 
 
 def _prototype(flavour: str, restype):

@@ -1,7 +1,7 @@
 """Target verification (make verify): the firmware computes the bit-true model's integers on
 every build and target, and runs clean under the sanitizers.
 
-    python -m sim.verify --out build/verify [--random-steps N] [--fuzz-seconds S]
+    python -m sim.verification.verify --out build/verify [--random-steps N] [--fuzz-seconds S]
 
 Two input streams go to vector files: the table2 closed-loop stream and a random and extreme
 stream. The bit-true model's outputs are the expected ones; firmware_c/runner/pzc_runner.c,
@@ -17,14 +17,27 @@ from __future__ import annotations
 
 import argparse
 import json
-import shutil
 import re
+import shutil
 import subprocess
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
+from codegen.generate import generate
+from design.fixed_point import FixedPointError
+from design.pipeline import read_design
+from design.spec import load_spec
+from sim.loop.fast_loop import run_firmware_loop
+from sim.loop.firmware import Firmware, FirmwareController
+from sim.loop.plant_design import design_from_spec
+from sim.loop.tuning import PID_KNOBS, SMC_KNOBS
+from sim.plant.identification import identify_plant_record
+from sim.plant.scenario import load_scenario
+from sim.verification.bittrue import BitTruePid, BitTrueSmc
+from sim.verification.vectors import closed_loop_records, random_extreme_records, write_vectors
+
+ROOT = Path(__file__).resolve().parents[2]
 STRICT = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Wconversion", "-Wsign-conversion", "-Werror"]
 TIMEOUT_S = 900  # a hung simulator fails the target instead of blocking make verify
 # Linux user-mode cross targets: (compiler, flags, how to run a binary). binfmt_misc is not
@@ -55,7 +68,6 @@ GAIN_DRAWS = 2  # ... and gain sets drawn log-uniformly inside the tuner's bound
 
 def expected_outputs(design: dict, records: np.ndarray, law: str = "smc") -> np.ndarray:
     """The runner's output file, as the bit-true model computes it (little-endian int32)."""
-    from .bittrue import BitTruePid, BitTrueSmc
 
     model = (BitTrueSmc if law == "smc" else BitTruePid)(design["fixed_point"])
     rows = []
@@ -148,7 +160,7 @@ def avr_vector_header(records: np.ndarray, start_words=None) -> str:
         return "(-2147483647L - 1L)" if v == -2**31 else f"{v}L"
 
     rows = ",\n".join("    {" + ", ".join(literal(int(v)) for v in rec) + "}" for rec in records)
-    text = ("/* Written by sim/verify.py: input records for pzc_runner_avr.c. */\n"
+    text = ("/* Written by sim/verification/verify.py: input records for pzc_runner_avr.c. */\n"
             f"#define PZC_AVR_STEPS {len(records)}u\n"
             f"static const int32_t pzc_avr_records[PZC_AVR_STEPS][5] PROGMEM = {{\n{rows}\n}};\n")
     if start_words is not None:
@@ -265,7 +277,6 @@ def run_fuzzer(gen: Path, out_dir: Path, seconds: int) -> dict:
 
 def gain_draw(rng) -> dict:
     """A spec override with every SMC and PID gain drawn log-uniformly inside its tuning bounds."""
-    from design.tuning import PID_KNOBS, SMC_KNOBS
 
     sections: dict = {}
     for knob in (*SMC_KNOBS, *PID_KNOBS):
@@ -277,22 +288,18 @@ def fuzz_designs(out_dir: Path, seconds: int, log=print, draws: int = GAIN_DRAWS
     """The fuzzer on the design variants and on `draws` gain sets, `seconds` each. A draw the
     fixed-point design refuses (a range that does not fit, say) is outside the legal ranges:
     it is counted and replaced."""
-    from codegen.generate import generate
-    from design.fixed_point import FixedPointError
-    from design.pipeline import build_design, identify_plant_record
-    from design.spec import load_spec
 
     base = load_spec("default")
     model = identify_plant_record(base)
     designs = {}
     for name, override in DESIGN_VARIANTS.items():
         spec = base.replace(**override)  # a structural change: identify its own PI model
-        designs[name] = build_design(spec, identify_plant_record(spec))
+        designs[name] = design_from_spec(spec, identify_plant_record(spec))
     rng, refused, gains = np.random.default_rng(seed), 0, {}
     while len(gains) < draws and refused < 20 * draws:
         override = gain_draw(rng)
         try:
-            designs[f"gains_{len(gains)}"] = build_design(base.replace(**override), model)
+            designs[f"gains_{len(gains)}"] = design_from_spec(base.replace(**override), model)
             gains[f"gains_{len(gains)}"] = override
         except FixedPointError:
             refused += 1
@@ -319,11 +326,6 @@ def bare_metal_target(name: str, tools: list[str], compiler: str, flags: list[st
 
 
 def verify(design: dict, gen: Path, out_dir: Path, random_steps: int = 200_000, log=print, fuzz_seconds: int = 60) -> dict:
-    from .fast_loop import run_firmware_loop
-    from .firmware import Firmware, FirmwareController
-    from .scenario import load_scenario
-    from .vectors import closed_loop_records, random_extreme_records, write_vectors
-
     out_dir.mkdir(parents=True, exist_ok=True)
     lib = out_dir / "libpzc_verify.so"
     subprocess.run(["gcc", *STRICT, "-O2", "-fPIC", "-shared", f"-I{ROOT / 'firmware_c'}", f"-I{gen}", "-o", str(lib),
@@ -406,9 +408,7 @@ def failed_checks(summary: dict, fuzz_expected: bool = True) -> list[str]:
 
 
 def main(argv=None) -> int:
-    from design.pipeline import read_design
-
-    parser = argparse.ArgumentParser(prog="python -m sim.verify")
+    parser = argparse.ArgumentParser(prog="python -m sim.verification.verify")
     parser.add_argument("--design", default=str(ROOT / "build" / "design.json"))
     parser.add_argument("--firmware", default=str(ROOT / "firmware_c" / "generated"), help="generated sources")
     parser.add_argument("--out", default=str(ROOT / "build" / "verify"))

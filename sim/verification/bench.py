@@ -12,15 +12,29 @@ from __future__ import annotations
 import argparse
 import json
 import platform
+import subprocess
+import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-from .ivp_reference import IvpPlant
-from .plant import Plant
-from .scenario import load_scenario
-from .signals import excitation_voltage, sample_times
+from codegen.generate import generate
+from design.laws import SmcFloat
+from design.pipeline import read_design
+from design.spec import load_spec
+from sim.loop.closed_loop import run_closed_loop
+from sim.loop.fast_loop import run_firmware_loop
+from sim.loop.firmware import Firmware, FirmwareController
+from sim.loop.plant_design import design_from_spec
+from sim.plant.identification import identify_plant_record
+from sim.plant.ivp_reference import IvpPlant
+from sim.plant.model import Plant
+from sim.plant.scenario import load_scenario
+from sim.plant.signals import excitation_voltage, sample_times
+from sim.verification.bittrue import BitTrueController
+from sim.verification.vectors import random_extreme_records, write_vectors
+from sim.verification.verify import build_runner
 
 
 def _rate(steps, fn, repeats=3):
@@ -71,13 +85,7 @@ def bench_plant(ivp_steps: int = 2000) -> dict:
 def bench_closed_loop(design_path: str = "build/design.json", library: str = "build/libpzc.so", sample_s: float = 5.0) -> dict:
     """The 75 s table2 run with the C firmware in the loop (compiled loop), and steps/s of the
     C library, the bit-true model and the float reference measured side by side in one run."""
-    from design.laws import SmcFloat
-    from design.pipeline import read_design
 
-    from .bittrue import BitTrueController
-    from .closed_loop import run_closed_loop
-    from .fast_loop import run_firmware_loop
-    from .firmware import Firmware, FirmwareController
 
     design = read_design(design_path)
     fw = Firmware(library)
@@ -101,7 +109,7 @@ def bench_closed_loop(design_path: str = "build/design.json", library: str = "bu
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m sim.bench")
+    parser = argparse.ArgumentParser(prog="python -m sim.verification.bench")
     parser.add_argument("--out", default="build/bench")
     args = parser.parse_args(argv)
     out = Path(args.out)
@@ -123,7 +131,6 @@ def main(argv=None) -> int:
 
 def _callgrind_per_step(binary, args, function: str, steps: int, workdir) -> float:
     """Instructions per call of `function`, counted by callgrind over `steps` steps."""
-    import subprocess
 
     out = Path(workdir) / f"cg.{function}.{args[0]}.{args[1]}.out"
     subprocess.run(["valgrind", "--tool=callgrind", f"--toggle-collect={function}", f"--callgrind-out-file={out}",
@@ -135,28 +142,21 @@ def _callgrind_per_step(binary, args, function: str, steps: int, workdir) -> flo
 
 
 def _text_bytes(obj) -> int:
-    import subprocess
-
     lines = subprocess.run(["size", str(obj)], check=True, capture_output=True, text=True).stdout.splitlines()
     return int(lines[1].split()[0])
 
 
 def bench_firmware(play_counts=(5, 10, 20, 50, 100), steps: int = 2000, log=print) -> dict:
     """Callgrind instructions per step, fixed and double flavours, against the play count."""
-    import subprocess
-    import tempfile
 
-    from codegen.generate import generate
-    from design.pipeline import build_design, identify_plant_record
-    from design.spec import load_spec
 
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]
     flags = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Wconversion", "-Wsign-conversion", "-Werror", "-O2"]
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for n_play in play_counts:
             spec = load_spec("default").replace(hysteresis_model={"play_operators": n_play})
-            design = build_design(spec, identify_plant_record(spec))
+            design = design_from_spec(spec, identify_plant_record(spec))
             gen = Path(tmp) / f"gen{n_play}"
             generate(design, gen)
             exe = gen / "pzc_bench"
@@ -190,13 +190,8 @@ def bench_worst_case(design_path: str = "build/design.json", gen: str = "firmwar
     """Instructions of each step of pzc_smc_step over the random and extreme stream (the first
     `steps` of make verify's), counted by callgrind: a profile is dumped after every call and
     only the step's own instructions are collected, so each dump holds one step."""
-    import subprocess
-    import tempfile
 
-    from design.pipeline import read_design
 
-    from .verify import build_runner
-    from .vectors import random_extreme_records, write_vectors
 
     records = random_extreme_records(read_design(design_path), steps, seed=seed)
     with tempfile.TemporaryDirectory() as tmp:

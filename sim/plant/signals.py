@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .scenario import Scenario
+from sim.plant.scenario import Scenario
 
 
 def sample_times(scenario: Scenario) -> np.ndarray:

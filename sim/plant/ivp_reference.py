@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .scenario import Scenario
+from sim.plant.scenario import Scenario
 
 
 class IvpPlant:

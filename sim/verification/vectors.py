@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .firmware import to_q
+from sim.loop.firmware import to_q
 
 
 def write_vectors(path: str | Path, records: np.ndarray) -> Path:

@@ -4,22 +4,15 @@ from __future__ import annotations
 import csv
 from pathlib import Path
 
-import numpy as np
-
-from .plant import Plant
-from .records import write_record
-from .scenario import Scenario
-from .signals import excitation_voltage, sample_times
+from design.records import write_record
+from sim.plant.identification import drive, record_arrays
+from sim.plant.model import Plant
+from sim.plant.scenario import Scenario
+from sim.plant.signals import excitation_voltage, sample_times
 
 CSV_COLUMNS = ("time_s", "input_V", "temperature_C", "position_m", "velocity_m_per_s",
                "contact_force_N", "measured_position_m", "measured_force_N")
 MAX_CSV_ROWS = 100_000
-
-
-def drive(plant: Plant, volts_asked) -> dict[str, np.ndarray]:
-    """Run the plant open loop through the DAC and amplifier, as a controller would."""
-    codes = plant.dac.to_code(np.asarray(volts_asked) / plant.amplifier.gain)
-    return plant.run_voltages(plant.amplifier(plant.dac.to_value(codes)))
 
 
 def cases(scenario: Scenario) -> list[tuple[str, Plant]]:
@@ -45,16 +38,10 @@ def run_openloop(scenario: Scenario, out_dir: str | Path, progress=print) -> dic
         progress(f"  {scenario.run.name}: {label}, {scenario.steps} steps")
         results[label] = drive(plant, volts)
         _write_csv(out_dir / f"{_slug(label)}.csv", results[label], scenario)
-    from .figures import openloop_figures  # matplotlib only when drawing
+    from sim.experiments.figures import openloop_figures  # matplotlib only when drawing
     for path in openloop_figures(scenario, results, out_dir):
         progress(f"  wrote {path}")
     return results
-
-
-def record_arrays(scenario: Scenario):
-    """(time, amplifier voltage, measured position) of an open-loop run from rest."""
-    run = drive(Plant(scenario), excitation_voltage(scenario, sample_times(scenario)))
-    return run["time"][:-1], run["volts"][:-1], run["measured_position"][:-1]
 
 
 def record(scenario: Scenario, out_file: str | Path) -> Path:

@@ -5,10 +5,15 @@ import json
 from pathlib import Path
 
 from design.errors import UsageError
-
-from .closed_loop import metrics as loop_metrics, run_closed_loop
-from .scenario import load_scenario
-
+from design.laws import LAWS
+from design.pipeline import read_design
+from sim.experiments.figures import closed_loop_figures
+from sim.loop.closed_loop import metrics as loop_metrics
+from sim.loop.closed_loop import run_closed_loop
+from sim.loop.fast_loop import run_firmware_loop
+from sim.loop.firmware import DEFAULT_LIBRARY, Firmware, FirmwareController
+from sim.plant.scenario import load_scenario
+from sim.verification.bittrue import BitTrueController
 
 FIRMWARE = {"smc-fixed": "smc", "pid-fixed": "pid"}
 CONTROLLER_NAMES = ("smc-fixed", "smc-float", "pid-fixed", "pid-float", "smc-bittrue", "pid-bittrue")
@@ -16,15 +21,10 @@ CONTROLLER_NAMES = ("smc-fixed", "smc-float", "pid-fixed", "pid-float", "smc-bit
 
 def controller_for(design: dict, name: str, library=None):
     """A controller adapter by name: the C firmware, the bit-true model or the float reference."""
-    from design.laws import LAWS
 
     if name in FIRMWARE:
-        from .firmware import DEFAULT_LIBRARY, Firmware, FirmwareController
-
         return FirmwareController(design, FIRMWARE[name], "fixed", Firmware(library or DEFAULT_LIBRARY))
     if name.endswith("-bittrue"):
-        from .bittrue import BitTrueController
-
         return BitTrueController(design, name.split("-")[0])
     if name not in LAWS:
         raise UsageError(f"unknown controller {name!r}: choose one of {', '.join(CONTROLLER_NAMES)}")
@@ -32,11 +32,6 @@ def controller_for(design: dict, name: str, library=None):
 
 
 def run_command(design_path, scenario_path, controller: str, out_dir, progress: bool = True, library=None) -> dict:
-    from design.pipeline import read_design
-
-    from .fast_loop import run_firmware_loop
-    from .figures import closed_loop_figures
-
     design = read_design(design_path)
     scenario = load_scenario(scenario_path)
     ctrl = controller_for(design, controller, library)

@@ -1,8 +1,9 @@
-"""Converters and amplifier: DAC -> amplifier -> stage -> sensors -> ADCs.
+"""Uniform converters (DAC, ADCs) between a physical value (SI) and codes.
 
 Codes are unsigned, offset binary: code c stands for `low + c * lsb` with
 `lsb = (high - low) / 2**bits`, so code 0 is exactly `low` and the top code is one LSB below
 `high`. Conversions round to the nearest code (ties upward) and saturate outside the range.
+The plant's signal chain and the FMU's physical-unit interface both use them.
 """
 from __future__ import annotations
 
@@ -44,28 +45,3 @@ class Converter:
         code = np.clip(np.asarray(code, dtype=np.int64), 0, self.max_code)
         value = self.low + code * self.lsb
         return value if np.ndim(value) else float(value)
-
-
-@dataclass(frozen=True)
-class Amplifier:
-    gain: float
-    low: float
-    high: float
-
-    def volts(self, volts_in: float) -> float:
-        """Scalar output voltage, without numpy."""
-        return min(max(volts_in * self.gain, self.low), self.high)
-
-    def __call__(self, volts_in):
-        out = np.clip(np.asarray(volts_in, dtype=float) * self.gain, self.low, self.high)
-        return out if np.ndim(out) else float(out)
-
-
-def converters(chain):
-    """(dac, amplifier, position_adc, force_adc) from a scenario's [signal_chain], in SI units."""
-    return (
-        Converter(chain.dac_bits, chain.dac_min_V, chain.dac_max_V),
-        Amplifier(chain.amplifier_gain, chain.amplifier_min_V, chain.amplifier_max_V),
-        Converter(chain.position_adc_bits, chain.position_min_um * 1e-6, chain.position_max_um * 1e-6),
-        Converter(chain.force_adc_bits, chain.force_min_N, chain.force_max_N),
-    )

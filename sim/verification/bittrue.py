@@ -520,7 +520,7 @@ class BitTruePid(_BitTrueBase):
 
 
 class BitTrueController:
-    """The bit-true step behind the closed-loop harness's interface (sim/closed_loop.py).
+    """The bit-true step behind the closed-loop harness's interface (sim/loop/closed_loop.py).
 
     step(pos_code, force_code, xd, vd, ad) takes the reference in SI (m, m/s, m/s^2) and
     converts it with to_q in the position, velocity and acceleration formats; u (N), s and

@@ -13,10 +13,11 @@ import sys
 import time
 
 import numpy as np
+from scipy.signal import cont2discrete, dlsim
 
-from .plant import Plant
-from .scenario import Scenario
-from .signals import reference, sample_times
+from sim.plant.model import Plant
+from sim.plant.scenario import Scenario
+from sim.plant.signals import reference, sample_times
 
 SIGNALS = ("time", "xd", "vd", "ad", "position", "velocity", "contact_force", "temperature",
            "pos_code", "force_code", "dac_code", "volts", "u", "s", "p_est")
@@ -87,7 +88,6 @@ def run_closed_loop(scenario: Scenario, controller, progress: bool = True, label
 
 def target_impedance_deflection(run: dict, mb: float, bb: float, kb: float) -> np.ndarray:
     """x~ that the target impedance mb x~'' + bb x~' + kb x~ = -Fe prescribes for the measured Fe."""
-    from scipy.signal import cont2discrete, dlsim
 
     ts = run["time"][1] - run["time"][0]
     a = np.array([[0.0, 1.0], [-kb / mb, -bb / mb]])  # state-space: no badly scaled polynomials

@@ -1,0 +1,34 @@
+"""The design steps that need the reference plant, composed: what `python -m sim design` runs.
+
+design/ takes the spec and data and returns the design; it does not run the plant. Two of the
+default design's inputs come from the plant: the PI model (identified from the plant's own
+record, unless a model is given) and the simulated ranges (a float closed-loop run on table2).
+"""
+from __future__ import annotations
+
+from design.pi_model import PIModel
+from design.pipeline import build_design
+from design.spec import Spec
+from sim.loop.ranges import simulated_ranges
+from sim.plant.identification import identify_plant_record
+
+
+def design_from_spec(spec: Spec, pi_model: PIModel | None = None, fixed_point: bool = True) -> dict:
+    """The design of a spec on the reference plant.
+
+    Parameters
+    ----------
+    spec : Spec
+        The design spec.
+    pi_model : PIModel, optional
+        The hysteresis model; identified from the plant's identification record if None.
+    fixed_point : bool
+        Also choose the fixed-point formats, with ranges simulated on the plant.
+
+    Returns
+    -------
+    dict
+        The design (design.json's content), SI units.
+    """
+    model = identify_plant_record(spec) if pi_model is None else pi_model
+    return build_design(spec, model, fixed_point, simulate=simulated_ranges)

@@ -1,0 +1,37 @@
+"""Simulated ranges: the largest magnitude of each fixed-point class in a float closed-loop run.
+
+The fixed-point design records them beside its worst-case ranges (and stops if one exceeds
+them); `build_design` takes this function as its `simulate` callable, because design/ does not
+run the plant.
+"""
+from __future__ import annotations
+
+from design.laws import PidFloat, SmcFloat
+from sim.loop.closed_loop import run_closed_loop
+from sim.plant.scenario import load_scenario
+
+
+def simulated_ranges(design: dict, seconds: float) -> dict[str, float]:
+    """Largest magnitudes per class seen in a float run of the table2 scenario."""
+    scenario = load_scenario("table2").replace(run={"duration_s": seconds, "sample_time_s": design["sample_time_s"]})
+    seen = {"position": 0.0, "velocity": 0.0, "acceleration": 0.0, "force": 0.0, "sliding": 0.0, "integral": 0.0}
+
+    class Recording(SmcFloat):
+        def step(self, *args):
+            code = super().step(*args)
+            seen["position"] = max(seen["position"], abs(self.x_hat))
+            seen["velocity"] = max(seen["velocity"], abs(self.v_hat))
+            seen["acceleration"] = max(seen["acceleration"], abs(self.a_hat))
+            seen["force"] = max(seen["force"], abs(self.u), abs(self.p_est), abs(self.fe))
+            seen["sliding"] = max(seen["sliding"], abs(self.s))
+            return code
+
+    class RecordingPid(PidFloat):
+        def step(self, *args):
+            code = super().step(*args)
+            seen["integral"] = max(seen["integral"], abs(self.integral))
+            return code
+
+    run_closed_loop(scenario, Recording(design), progress=False)
+    run_closed_loop(scenario, RecordingPid(design), progress=False)
+    return seen

@@ -1,0 +1,47 @@
+"""The plant's own identification record, and the PI model fitted to it.
+
+The default design's hysteresis model comes from here: the identification scenario run open
+loop from rest, recorded through the position sensor, and fitted with the spec's model orders.
+A user with a real stage identifies from a measured record instead (`python -m design identify`).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from design.pi_model import PIModel, identify
+from design.spec import Spec
+from sim.plant.model import Plant
+from sim.plant.scenario import Scenario, load_scenario
+from sim.plant.signals import excitation_voltage, sample_times
+
+
+def drive(plant: Plant, volts_asked) -> dict[str, np.ndarray]:
+    """Run the plant open loop through the DAC and amplifier, as a controller would."""
+    codes = plant.dac.to_code(np.asarray(volts_asked) / plant.amplifier.gain)
+    return plant.run_voltages(plant.amplifier(plant.dac.to_value(codes)))
+
+
+def record_arrays(scenario: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(time in s, amplifier voltage in V, measured position in m) of an open-loop run from rest."""
+    run = drive(Plant(scenario), excitation_voltage(scenario, sample_times(scenario)))
+    return run["time"][:-1], run["volts"][:-1], run["measured_position"][:-1]
+
+
+def identify_plant_record(spec: Spec) -> PIModel:
+    """Record the plant's identification scenario and fit the spec's PI model to it.
+
+    The plant starts at rest, so the whole record is fitted (skip = 0), initial loading included.
+
+    Parameters
+    ----------
+    spec : Spec
+        Gives the model orders (`hysteresis_model.play_operators`, `.deadzone_operators`).
+
+    Returns
+    -------
+    PIModel
+        Voltage (V) to displacement (m).
+    """
+    _, volts, displacement = record_arrays(load_scenario("identification"))
+    hm = spec.hysteresis_model
+    return identify(volts, displacement, hm.play_operators, hm.deadzone_operators, skip=0)

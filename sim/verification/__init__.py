@@ -1,0 +1,1 @@
+"""Verification: the bit-true model, vector files, target builds, fuzzing and benchmarks."""
