@@ -15,8 +15,6 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e '.[dev]'
 	touch $(STAMP)
 
-CC      := gcc
-CSTRICT := -std=c99 -pedantic -Wall -Wextra -Wconversion -Wsign-conversion -Werror
 GEN     := firmware_c/generated
 
 # Design the default stage, regenerate its firmware (committed under firmware_c/generated/, so
@@ -34,9 +32,9 @@ check-firmware: setup
 	$(PY) -m sim design default -o build/design.json
 	$(PY) -m codegen build/design.json --check $(GEN)
 
-library:
+library: setup
 	mkdir -p build
-	$(CC) $(CSTRICT) -O2 -fPIC -shared -Ifirmware_c -I$(GEN) -o build/libpzc.so $(GEN)/pzc_controller.c $(GEN)/pzc_controller_f64.c
+	$(PY) -m codegen.build --shared build/libpzc.so -I $(GEN) $(GEN)/pzc_controller.c $(GEN)/pzc_controller_f64.c
 
 # The main job on the built-in default stage: identify the PI model from the plant's record,
 # design, generate, compile, then Table 2 and the figures with the firmware in the loop.
@@ -46,7 +44,7 @@ run: setup
 	$(PY) -m design identify build/run/identification.csv --skip 0 -o build/run/model.json
 	$(PY) -m sim design default --model build/run/model.json -o build/run/design.json
 	$(PY) -m codegen build/run/design.json -o build/run/firmware
-	$(CC) $(CSTRICT) -O2 -fPIC -shared -Ifirmware_c -Ibuild/run/firmware -o build/run/libpzc.so \
+	$(PY) -m codegen.build --shared build/run/libpzc.so -I build/run/firmware \
 		build/run/firmware/pzc_controller.c build/run/firmware/pzc_controller_f64.c
 	$(PY) -m sim report --design build/run/design.json --library build/run/libpzc.so --out build/report
 

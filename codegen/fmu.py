@@ -6,7 +6,7 @@ The FMU is a source FMU with a linux64 binary:
     sources/pzc_fmu.c                    the FMI wrapper, rendered from templates/pzc_fmu.c.j2
     sources/pzc_controller.{c,h}, pzc_params.h   the generated fixed-point firmware (generate.render)
     sources/pzc_fixed.h                  the hand-written runtime (firmware_c/)
-    binaries/linux64/pzc.so              gcc -std=c99 -O2 -fPIC -shared -Wall -Wextra of the sources
+    binaries/linux64/pzc.so              the sources, built by codegen.build (strict flags, -O2)
 
 The FMI 2.0 headers (fmi2Functions.h, fmi2FunctionTypes.h, fmi2TypesPlatform.h) come at build
 time from the installed FMPy package's c-code folder and are neither kept in this repo nor put
@@ -41,13 +41,13 @@ import json
 import os
 import platform
 import shutil
-import subprocess
 import tempfile
 import uuid
 import zipfile
 from importlib.metadata import version
 from pathlib import Path
 
+from codegen.build import BuildError, CBuild
 from codegen.generate import TEMPLATES, CodegenError, _environment, render
 from design.converters import Converter
 
@@ -55,7 +55,7 @@ MODEL_IDENTIFIER = "pzc"
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 RUNTIME_HEADER = Path(__file__).resolve().parents[1] / "firmware_c" / "pzc_fixed.h"
 SOURCE_FILES = ("pzc_fmu.c", "pzc_controller.c")  # compiled; listed as SourceFiles in modelDescription.xml
-CFLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-Wall", "-Wextra", "-fvisibility=hidden")
+FMU_FLAGS = ("-O2", "-fvisibility=hidden")  # beside codegen.build's strict flags
 # Units of the SI variables (FMI 2.0 BaseUnit exponents).
 UNITS = [
     {"name": "m", "base": {"m": 1}},
@@ -241,12 +241,11 @@ def build_fmu(design: dict, fmu_path: str | Path, compiler: str = "gcc") -> Path
         binary = root / "binaries" / "linux64" / f"{MODEL_IDENTIFIER}.so"
         binary.parent.mkdir(parents=True)
         sources = root / "sources"
-        cmd = [compiler, *CFLAGS, f"-I{sources}", f"-I{headers}", "-o", str(binary),
-               *(str(sources / name) for name in SOURCE_FILES)]
-        done = subprocess.run(cmd, capture_output=True, text=True)
-        if done.returncode != 0 or done.stderr.strip():
-            raise CodegenError(f"compiling the FMU binary ({' '.join(cmd)}) "
-                               f"{'failed' if done.returncode else 'warned'}:\n{done.stderr}")
+        builder = CBuild(compiler, FMU_FLAGS, (sources, headers))
+        try:
+            builder.build([sources / name for name in SOURCE_FILES], binary, "shared")
+        except BuildError as err:
+            raise CodegenError(f"compiling the FMU binary: {err}") from None
         fmu_path.parent.mkdir(parents=True, exist_ok=True)
         partial = fmu_path.with_name(fmu_path.name + ".partial")
         names = sorted(p.relative_to(root).as_posix() for p in root.rglob("*") if p.is_file())

@@ -21,6 +21,7 @@ import json
 import re
 from pathlib import Path
 
+from codegen.build import STANDARD, WARNINGS
 from codegen.fmu import RUNTIME_HEADER, _version, converters
 from codegen.generate import CodegenError, _environment, render, write_files
 
@@ -61,6 +62,7 @@ def context(design: dict) -> dict:
         "code_min": consts["code_min"], "code_max": consts["code_max"],
         "v_code_min": volts(consts["code_min"]), "v_code_max": volts(consts["code_max"]),
         "voltage_min": f"{conv['voltage_min_V']:g}", "voltage_max": f"{conv['voltage_max_V']:g}",
+        "c_standard": STANDARD, "c_warnings": " ".join(WARNINGS),  # codegen.build's strict list
     }
 
 

@@ -8,11 +8,12 @@ that silently did not run.
 """
 import os
 import shutil
-import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+
+from codegen.build import STRICT_FLAGS, CBuild
 
 ROOT = Path(__file__).resolve().parents[1]
 # The project's own measured record (MIT, see data/records/piezo_minor_loops_200Hz.LICENSE).
@@ -20,7 +21,7 @@ MINOR_LOOPS_RECORD = ROOT / "data" / "records" / "piezo_minor_loops_200Hz.csv"
 # A second measured record without a licence: never copied into the repository; found in the
 # `shared/data/` folder beside the checkout when there is one.
 EXTERNAL_RECORD = ROOT.parent / "shared" / "data" / "piezo_loop_10Hz_10kHz.csv"
-STRICT = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Wconversion", "-Wsign-conversion", "-Werror"]
+STRICT = list(STRICT_FLAGS)  # codegen.build's list, for tests that call a compiler with flags of their own
 GENERATED = ROOT / "firmware_c" / "generated"
 
 MISSING_TOOL = "missing tool: "
@@ -129,11 +130,8 @@ def default_design(default_spec, plant_model):
 
 def compile_library(sources, out, compiler="gcc", extra=()):
     """Compile C sources into a shared library with the strict flags; returns the path."""
-    cmd = [compiler, *STRICT, "-O2", "-fPIC", "-shared", f"-I{ROOT / 'firmware_c'}",
-           *(f"-I{Path(s).parent}" for s in sources), *extra, "-o", str(out), *map(str, sources)]
-    done = subprocess.run(cmd, capture_output=True, text=True)
-    assert done.returncode == 0 and not done.stderr, done.stderr
-    return out
+    includes = tuple(dict.fromkeys(Path(s).parent for s in sources))
+    return CBuild(compiler, ("-O2", *extra), includes).build(sources, out, "shared")
 
 
 @pytest.fixture(scope="session")

@@ -449,8 +449,7 @@ def test_modular_term_and_u64_conversion_against_the_model(tmp_path):
                    "uint64_t t_term(int32_t a, int32_t b, uint32_t n) { return pzc_term_u64(a, b, n); }\n"
                    "int64_t t_conv(uint64_t v) { return pzc_u64_to_s64(v); }\n")
     lib = tmp_path / "t.so"
-    subprocess.run(["gcc", "-std=c99", "-pedantic", "-Wall", "-Wextra", "-Wconversion", "-Wsign-conversion", "-Werror",
-                    "-O2", "-fPIC", "-shared", f"-I{HEADER.parent}", "-o", str(lib), str(src)], check=True)
+    subprocess.run(["gcc", *STRICT, "-O2", "-fPIC", "-shared", f"-I{HEADER.parent}", "-o", str(lib), str(src)], check=True)
     c = ctypes.CDLL(str(lib))
     c.t_term.argtypes, c.t_term.restype = [ctypes.c_int32, ctypes.c_int32, ctypes.c_uint32], ctypes.c_uint64
     c.t_conv.argtypes, c.t_conv.restype = [ctypes.c_uint64], ctypes.c_int64

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from codegen.build import CBuild
 from codegen.generate import generate
 from design.laws import SmcFloat
 from design.pipeline import read_design
@@ -148,10 +149,7 @@ def _text_bytes(obj) -> int:
 
 def bench_firmware(play_counts=(5, 10, 20, 50, 100), steps: int = 2000, log=print) -> dict:
     """Callgrind instructions per step, fixed and double flavours, against the play count."""
-
-
     root = Path(__file__).resolve().parents[2]
-    flags = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Wconversion", "-Wsign-conversion", "-Werror", "-O2"]
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for n_play in play_counts:
@@ -160,11 +158,9 @@ def bench_firmware(play_counts=(5, 10, 20, 50, 100), steps: int = 2000, log=prin
             gen = Path(tmp) / f"gen{n_play}"
             generate(design, gen)
             exe = gen / "pzc_bench"
-            inc = [f"-I{root / 'firmware_c'}", f"-I{gen}"]
-            subprocess.run(["gcc", *flags, *inc, "-o", str(exe), str(root / "firmware_c/runner/pzc_bench.c"),
-                            str(gen / "pzc_controller.c"), str(gen / "pzc_controller_f64.c")], check=True)
-            obj = gen / "pzc_controller.o"
-            subprocess.run(["gcc", *flags, *inc, "-c", "-o", str(obj), str(gen / "pzc_controller.c")], check=True)
+            builder = CBuild("gcc", ("-O2",), (gen,))
+            builder.build([root / "firmware_c/runner/pzc_bench.c", gen / "pzc_controller.c", gen / "pzc_controller_f64.c"], exe)
+            obj = builder.build([gen / "pzc_controller.c"], gen / "pzc_controller.o", "object")
             sizes = subprocess.run([str(exe), "smc", "fixed", "1"], check=True, capture_output=True, text=True).stdout.split()
             row = {
                 "play_operators": n_play,

@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from codegen.build import BuildError, CBuild
 from codegen.generate import generate
 from design.fixed_point import FixedPointError
 from design.pipeline import read_design
@@ -38,7 +39,6 @@ from sim.verification.bittrue import BitTruePid, BitTrueSmc
 from sim.verification.vectors import closed_loop_records, random_extreme_records, write_vectors
 
 ROOT = Path(__file__).resolve().parents[2]
-STRICT = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Wconversion", "-Wsign-conversion", "-Werror"]
 TIMEOUT_S = 900  # a hung simulator fails the target instead of blocking make verify
 # Linux user-mode cross targets: (compiler, flags, how to run a binary). binfmt_misc is not
 # mounted here, so qemu is called explicitly.
@@ -80,20 +80,14 @@ def expected_outputs(design: dict, records: np.ndarray, law: str = "smc") -> np.
 
 def build_runner(compiler: str, flags: list[str], gen: Path, out: Path, sources=(ROOT / "firmware_c/runner/pzc_runner.c",),
                  link=(), include=()) -> Path:
-    """Compile a runner with the strict flags; any warning is an error."""
-    inc = [f"-I{d}" for d in (*include, ROOT / "firmware_c", gen)]
-    cmd = [compiler, *STRICT, *flags, *inc, "-o", str(out), *map(str, sources), str(gen / "pzc_controller.c"), *link]
-    done = subprocess.run(cmd, capture_output=True, text=True)
-    if done.returncode != 0 or done.stderr:
-        raise RuntimeError(f"{' '.join(cmd)} failed:\n{done.stderr}")
-    return out
+    """Compile a runner with the strict flags (codegen.build); any warning is a BuildError."""
+    return CBuild(compiler, tuple(flags), (*include, gen), link=tuple(link)).build([*sources, gen / "pzc_controller.c"], out)
 
 
 def sizes(compiler: str, flags: list[str], gen: Path, workdir: Path) -> dict:
     """text, data, bss of the controller object alone (size(1) in Berkeley format)."""
     obj = workdir / "pzc_controller.o"
-    subprocess.run([compiler, *STRICT, *[f for f in flags if not f.startswith("-fsanitize")], "-c",
-                    f"-I{ROOT / 'firmware_c'}", f"-I{gen}", "-o", str(obj), str(gen / "pzc_controller.c")], check=True)
+    CBuild(compiler, tuple(f for f in flags if not f.startswith("-fsanitize")), (gen,)).build([gen / "pzc_controller.c"], obj, "object")
     size_tool = compiler[:-3] + "size" if compiler.endswith("-gcc") else "size"  # the cross binutils' size
     text, data, bss = subprocess.run([size_tool, str(obj)], check=True, capture_output=True, text=True).stdout.splitlines()[1].split()[:3]
     return {"text": int(text), "data": int(data), "bss": int(bss)}
@@ -328,8 +322,7 @@ def bare_metal_target(name: str, tools: list[str], compiler: str, flags: list[st
 def verify(design: dict, gen: Path, out_dir: Path, random_steps: int = 200_000, log=print, fuzz_seconds: int = 60) -> dict:
     out_dir.mkdir(parents=True, exist_ok=True)
     lib = out_dir / "libpzc_verify.so"
-    subprocess.run(["gcc", *STRICT, "-O2", "-fPIC", "-shared", f"-I{ROOT / 'firmware_c'}", f"-I{gen}", "-o", str(lib),
-                    str(gen / "pzc_controller.c"), str(gen / "pzc_controller_f64.c")], check=True)
+    CBuild("gcc", ("-O2",), (gen,)).build([gen / "pzc_controller.c", gen / "pzc_controller_f64.c"], lib, "shared")
     log("  vectors: table2 closed loop and random/extreme inputs")
     run = run_firmware_loop(load_scenario("table2"), FirmwareController(design, "smc", "fixed", Firmware(lib)))
     records = {"table2": closed_loop_records(run, design), "random": random_extreme_records(design, random_steps, seed=6)}
@@ -371,7 +364,7 @@ def verify(design: dict, gen: Path, out_dir: Path, random_steps: int = 200_000, 
         ok, n, why = run_target(runner, streams, out_dir, env={"ASAN_OPTIONS": "detect_leaks=1", "PATH": "/usr/bin:/bin"})
         sanitizer = {"built": True, "clean_and_bit_exact": ok, "vectors": n, **({"problem": why} if why else {})}
         log(f"  sanitizers (gcc {' '.join(san_flags)}): {'clean' if ok else 'FAILED ' + why}")
-    except RuntimeError as err:
+    except BuildError as err:
         sanitizer["problem"] = str(err)[:2000]
     eva = {md: eva_alarms(gen, md) for md in ("x86_64", "x86_16")}
     log(f"  Frama-C EVA alarms: {eva}")

@@ -1,0 +1,97 @@
+"""Compiling generated C: the one strict flag list and the one builder that uses it.
+
+Generation and building are separate steps: `codegen.generate` writes sources and never runs a
+compiler; `CBuild` compiles sources that exist. Every C build of the project goes through here:
+the Makefile (`python -m codegen.build`), the FMU, target verification, the benchmarks and the
+tests; the integration package's CMake and make files are rendered from `STRICT_FLAGS`.
+
+    python -m codegen.build --shared OUT.so [-I DIR]... SOURCE.c...   # what make firmware runs
+    python -m codegen.build --print-flags                             # the strict list
+"""
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+from design.errors import PzcError
+
+# C99, and every warning that catches an implicit conversion, is an error.
+STANDARD = "-std=c99"
+WARNINGS = ("-pedantic", "-Wall", "-Wextra", "-Wconversion", "-Wsign-conversion")
+STRICT_FLAGS = (STANDARD, *WARNINGS, "-Werror")
+RUNTIME_DIR = Path(__file__).resolve().parents[1] / "firmware_c"  # pzc_fixed.h
+
+
+class BuildError(PzcError):
+    """A compile that failed or warned: the command and the compiler's output."""
+
+
+@dataclass(frozen=True)
+class CBuild:
+    """One compiler invocation, strict by default.
+
+    Parameters
+    ----------
+    compiler : str
+        The C compiler (gcc, clang, a cross gcc).
+    flags : tuple of str
+        Flags beyond the strict list: optimisation, target, sanitizers.
+    include_dirs : tuple of path
+        Searched after firmware_c/ (the runtime header).
+    strict : bool
+        Put STRICT_FLAGS first (off only for harnesses that are not ours to keep warning-free,
+        such as libFuzzer's entry point).
+    """
+
+    compiler: str = "gcc"
+    flags: tuple[str, ...] = ()
+    include_dirs: tuple[str | Path, ...] = ()
+    strict: bool = True
+    link: tuple[str, ...] = ()
+
+    def command(self, sources, output: str | Path, kind: str = "executable") -> list[str]:
+        """The compiler's argument list; kind is "executable", "shared" or "object"."""
+        if kind not in ("executable", "shared", "object"):
+            raise BuildError(f"kind must be executable, shared or object, got {kind!r}")
+        mode = {"executable": [], "shared": ["-fPIC", "-shared"], "object": ["-c"]}[kind]
+        includes = [f"-I{d}" for d in (RUNTIME_DIR, *self.include_dirs)]
+        return [self.compiler, *(STRICT_FLAGS if self.strict else ()), *self.flags, *mode, *includes,
+                "-o", str(output), *map(str, sources), *(self.link if kind != "object" else ())]
+
+    def build(self, sources, output: str | Path, kind: str = "executable") -> Path:
+        """Compile; any warning is an error. Returns the output path."""
+        cmd = self.command(sources, output, kind)
+        done = subprocess.run(cmd, capture_output=True, text=True)
+        if done.returncode != 0 or done.stderr.strip():
+            raise BuildError(f"{' '.join(cmd)} {'failed' if done.returncode else 'warned'}:\n{done.stderr}")
+        return Path(output)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m codegen.build", description="compile generated C, strictly")
+    parser.add_argument("sources", nargs="*", help="C sources")
+    parser.add_argument("--shared", metavar="OUT", help="build a shared library")
+    parser.add_argument("-I", dest="include", action="append", default=[], help="include folder (repeatable)")
+    parser.add_argument("--cc", default="gcc", help="compiler (default gcc)")
+    parser.add_argument("-O", dest="opt", default="2", help="optimisation level (default 2)")
+    parser.add_argument("--print-flags", action="store_true", help="print the strict flag list and stop")
+    args = parser.parse_args(argv)
+    if args.print_flags:
+        print(" ".join(STRICT_FLAGS))
+        return 0
+    if not (args.shared and args.sources):
+        parser.error("give --shared OUT and the sources")
+    try:
+        Path(args.shared).parent.mkdir(parents=True, exist_ok=True)
+        print(CBuild(args.cc, (f"-O{args.opt}",), tuple(args.include)).build(args.sources, args.shared, "shared"))
+    except BuildError as err:
+        print(f"codegen.build: error: {err}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
