@@ -2,10 +2,11 @@
  * @file pzc_fixed.h
  * @brief Fixed-point runtime of the piezo-stage controller firmware (C99, header only).
  *
- * Every function is defined for EVERY input value: no signed overflow, no right shift of a
- * negative value, no shift by the operand's width or more, no conversion of an out-of-range
- * value to a signed type. Only fixed-width types are used in arithmetic, so the results are
- * the same bits where `int` is 16 bits (AVR, some DSPs) as on a 64-bit host.
+ * Every function is defined for EVERY input value (one exception: pzc_term_u64() takes shift
+ * counts 0..62 only, see its group): no signed overflow, no right shift of a negative value, no
+ * shift by the operand's width or more, no conversion of an out-of-range value to a signed type.
+ * Only fixed-width types are used in arithmetic, so the results are the same bits where `int`
+ * is 16 bits (AVR, some DSPs) as on a 64-bit host.
  *
  * THE rounding rule (every right shift that drops bits and rounds):
  *     round half up:  y = floor(x / 2^n + 1/2)   (ties go toward +infinity)
@@ -20,19 +21,45 @@
  * pzc_asr_s64() computes floor(x / 2^n) from shifts of non-negative values only, using
  * floor(x / 2^n) = -floor((-x - 1) / 2^n) - 1 for x < 0 (and -x - 1 cannot overflow).
  *
- * Naming: pzc_<operation>_<type>, type s16/u16/s32/s64 = int16_t/uint16_t/int32_t/int64_t;
+ * Naming: `pzc_<operation>_<type>`, type s16/u16/s32/s64 = int16_t/uint16_t/int32_t/int64_t;
  * shift counts are uint32_t.
+ *
+ * The helpers are grouped by family (Doxygen groups, all in @ref pzc_fixed); each group states
+ * its scaling and overflow behaviour.
  */
 #ifndef PZC_FIXED_H
 #define PZC_FIXED_H
 
 #include <stdint.h>
 
-/* INT64_MIN spelled with signed constants only (cppcheck's MISRA addon reads <stdint.h>'s
-   INT64_MIN as needing an unsigned suffix, rule 7.2). */
+/**
+ * @defgroup pzc_fixed Fixed-point runtime
+ * @brief The helpers the generated step calls, by family.
+ *
+ * @par Q formats
+ * A Qm.n value is an integer q standing for q * 2^-n (n fractional bits, m integer bits, sign
+ * not counted). No helper knows a format: the caller keeps track of n, and the notes below say
+ * how each family moves it (unchanged, shifted by the shift count, or added in a product).
+ */
+
+/**
+ * @brief INT64_MIN spelled with signed constants only (cppcheck's MISRA addon reads
+ * `<stdint.h>`'s INT64_MIN as needing an unsigned suffix, rule 7.2).
+ * @ingroup pzc_fixed
+ */
 #define PZC_S64_MIN (-INT64_C(0x7FFFFFFFFFFFFFFF) - INT64_C(1))
 
-/* ---- saturation (the one saturation rule) ------------------------------------------------ */
+/**
+ * @defgroup pzc_fixed_sat Saturation (the one saturation rule)
+ * @ingroup pzc_fixed
+ * @brief Narrow an int64 to int32, int16 or uint16 by clamping to the destination's range.
+ *
+ * @par Scaling and overflow behaviour
+ * The Q format is unchanged: only the range narrows. A value that fits is returned exactly; any
+ * other becomes the nearer end of the range (never wraps). Nothing rounds: a narrowing that
+ * also drops fractional bits rounds first (@ref pzc_fixed_shift), then saturates here.
+ * @{
+ */
 
 /** @brief Saturate to int32: min(max(x, INT32_MIN), INT32_MAX). */
 static inline int32_t pzc_sat_s32(int64_t x)
@@ -76,7 +103,24 @@ static inline uint16_t pzc_sat_u16(int64_t x)
     return y;
 }
 
-/* ---- shifts ------------------------------------------------------------------------------ */
+/** @} */
+
+/**
+ * @defgroup pzc_fixed_shift Shifts (the one rounding rule)
+ * @ingroup pzc_fixed
+ * @brief Right shifts that floor or round half up, and a saturating left shift.
+ *
+ * @par Scaling and overflow behaviour
+ * Shifting a Q.f value right by n gives Q.(f - n); left by n gives Q.(f + n); the real value is
+ * kept up to the rounding or the saturation. pzc_rshift_round_s64() is the one rounding rule,
+ * round half up: the result minus x / 2^n lies in (-1/2, +1/2] (of the result's LSB), ties go
+ * toward +infinity. pzc_asr_s64() floors instead (the result minus x / 2^n lies in (-1, 0]); it
+ * is the building block, not a narrowing of its own. A right shift cannot overflow, for any n
+ * (n >= 64 included); pzc_rshift_round_sat_s32() then saturates the rounded value to int32 (one
+ * rounding, one saturation). The left shift is exact while |x * 2^n| fits int64 and saturates to
+ * [PZC_S64_MIN, INT64_MAX] otherwise.
+ * @{
+ */
 
 /**
  * @brief Arithmetic shift right: floor(x / 2^n), for every n.
@@ -153,7 +197,20 @@ static inline int64_t pzc_lshift_sat_s64(int64_t x, uint32_t n)
     return y;
 }
 
-/* ---- saturated add / subtract ------------------------------------------------------------ */
+/** @} */
+
+/**
+ * @defgroup pzc_fixed_add Saturated add and subtract (32-bit and 64-bit accumulation)
+ * @ingroup pzc_fixed
+ * @brief a + b and a - b that saturate instead of overflowing.
+ *
+ * @par Scaling and overflow behaviour
+ * Both operands and the result share one Q format (align them with @ref pzc_fixed_shift first);
+ * nothing rounds. The int32 forms are exact in int64 and then saturate to int32. The int64 forms
+ * (the accumulators of product sums) detect the overflow before it can happen and return
+ * INT64_MAX or PZC_S64_MIN instead: a sum that saturates stays at the end, never wraps.
+ * @{
+ */
 
 /** @brief a + b saturated to int32 (exact in int64, then the saturation rule). */
 static inline int32_t pzc_add_sat_s32(int32_t a, int32_t b)
@@ -195,7 +252,22 @@ static inline int64_t pzc_sub_sat_s64(int64_t a, int64_t b)
     return y;
 }
 
-/* ---- multiply / multiply-accumulate ------------------------------------------------------ */
+/** @} */
+
+/**
+ * @defgroup pzc_fixed_mul Multiply and multiply-accumulate
+ * @ingroup pzc_fixed
+ * @brief Exact 32 x 32 -> 64-bit products, a Q-format multiply and a saturating MAC.
+ *
+ * @par Scaling and overflow behaviour
+ * The product of Qa.m and Qb.k is exact in int64 with m + k fractional bits: |a * b| <= 2^62,
+ * so it never overflows. pzc_mul_q_s32() shifts it right by m + k - r with the rounding rule and
+ * saturates to int32 (one rounding, one saturation), giving Q.r. pzc_mac_s64() adds the exact
+ * product to a 64-bit accumulator that saturates (@ref pzc_fixed_add); every product summed
+ * must have the same m + k, and the sum is narrowed once at the end with
+ * pzc_rshift_round_sat_s32().
+ * @{
+ */
 
 /** @brief Exact product a * b (|a * b| <= 2^62, always fits int64). */
 static inline int64_t pzc_mul_s32_s32(int32_t a, int32_t b)
@@ -225,7 +297,18 @@ static inline int64_t pzc_mac_s64(int64_t acc, int32_t a, int32_t b)
     return pzc_add_sat_s64(acc, pzc_mul_s32_s32(a, b));
 }
 
-/* ---- min / max / clamp ------------------------------------------------------------------- */
+/** @} */
+
+/**
+ * @defgroup pzc_fixed_minmax Min, max and clamp
+ * @ingroup pzc_fixed
+ * @brief Comparisons of int32 values: the limits of a declared range.
+ *
+ * @par Scaling and overflow behaviour
+ * Operands and result share one Q format; the result is one of the operands, exactly: nothing
+ * rounds, nothing overflows. pzc_clamp_s32() with lo > hi returns hi.
+ * @{
+ */
 
 /** @brief The smaller of a and b. */
 static inline int32_t pzc_min_s32(int32_t a, int32_t b)
@@ -249,7 +332,24 @@ static inline int32_t pzc_clamp_s32(int32_t x, int32_t lo, int32_t hi)
     return pzc_min_s32(pzc_max_s32(x, lo), hi);
 }
 
-/* ---- modular accumulation (for sums proven not to overflow) -------------------------------- */
+/** @} */
+
+/**
+ * @defgroup pzc_fixed_mod Modular 64-bit accumulation (for sums proven not to overflow)
+ * @ingroup pzc_fixed
+ * @brief Product sums computed modulo 2^64 in uint64_t, and the conversion back to int64.
+ *
+ * @par Scaling and overflow behaviour
+ * Each term pzc_term_u64(a, b, n) is the product a * b (Q.(m+k)) rounded half up to Q.(m+k-n),
+ * like pzc_rshift_round_s64(), plus the offset 2^(62-n); the shift count n must be in 0..62
+ * (the generator emits no other; for n >= 64 the shift in it would be undefined). The terms
+ * are added modulo 2^64: unsigned arithmetic wraps by definition, so nothing saturates here.
+ * The result is exact only when the true sum fits int64, which the design proves for every
+ * product sum it emits in this form (|bias| + sum 2^(62 - n_i) < 2^63); then it equals the
+ * saturating sum of @ref pzc_fixed_add, whose saturation would never act. pzc_u64_to_s64()
+ * reads the two's complement bits back without an implementation-defined conversion.
+ * @{
+ */
 
 /**
  * @brief The int64 value whose two's complement bits are v: v for v <= INT64_MAX, else v - 2^64.
@@ -282,5 +382,7 @@ static inline uint64_t pzc_term_u64(int32_t a, int32_t b, uint32_t n)
     const uint64_t half = (n > 0u) ? ((uint64_t)two62 >> (63u - n)) : 0u; /* 2^(n-1) */
     return ((uint64_t)pzc_mul_s32_s32(a, b) + (two62 + half)) >> n;
 }
+
+/** @} */
 
 #endif /* PZC_FIXED_H */

@@ -15,6 +15,10 @@
  * velocity vd in Q1.30 (m/s), acceleration ad in
  * Q9.22 (m/s^2): q = floor(value * 2^f + 1/2), saturated to
  * [-2147483648, 2147483647]. See docs/fixed-point.md for the arithmetic.
+ * Qm.n has n fractional bits and m = W - 1 - n integer bits (sign not counted, W = 32), negative
+ * when a class's range is below 1: Q-11.42 has the LSB 2^-42 m and the range
+ * [-2^-11, 2^-11) m. Each function states the formats of its inputs and outputs
+ * and its rounding, saturation and limits under "Scaling and overflow".
  */
 #ifndef PZC_CONTROLLER_H
 #define PZC_CONTROLLER_H
@@ -35,25 +39,25 @@ extern "C" {
 /** State of the sliding-mode impedance controller. */
 typedef struct {
     int32_t first;     /**< 1 until the first step (then the observer starts at the measurement) */
-    int32_t x;         /**< observer: position estimate (m) */
-    int32_t v;         /**< observer: velocity estimate (m/s) */
-    int32_t d;         /**< observer: lumped disturbance estimate = P_est (N) */
-    int32_t fe;        /**< low-passed contact force (N) */
-    int32_t fe_prev;   /**< contact force held over the last interval (N) */
-    int32_t u_prev;    /**< force asked of the actuator last sample (N) */
-    int32_t S;         /**< sliding variable (m/s) */
-    int32_t u;         /**< force command of the last step (N) */
-    int32_t z[PZC_N_PLAY]; /**< compensator play states (normalised) */
+    int32_t x;         /**< observer: position estimate (m, Q-11.42) */
+    int32_t v;         /**< observer: velocity estimate (m/s, Q1.30) */
+    int32_t d;         /**< observer: lumped disturbance estimate = P_est (N, Q11.20) */
+    int32_t fe;        /**< low-passed contact force (N, Q11.20) */
+    int32_t fe_prev;   /**< contact force held over the last interval (N, Q11.20) */
+    int32_t u_prev;    /**< force asked of the actuator last sample (N, Q11.20) */
+    int32_t S;         /**< sliding variable (m/s, Q2.29) */
+    int32_t u;         /**< force command of the last step (N, Q11.20) */
+    int32_t z[PZC_N_PLAY]; /**< compensator play states (normalised, Q4.27) */
 } pzc_smc_state_t;
 
 /** State of the PID baseline. */
 typedef struct {
     int32_t first;     /**< 1 until the first step */
-    int32_t e_prev;    /**< last position error (m) */
-    int32_t D;         /**< filtered derivative of the error (m/s) */
-    int32_t I;         /**< integral of the error (m s) */
-    int32_t u;         /**< k times the last displacement command (N) */
-    int32_t z[PZC_N_PLAY]; /**< compensator play states (normalised) */
+    int32_t e_prev;    /**< last position error (m, Q-11.42) */
+    int32_t D;         /**< filtered derivative of the error (m/s, Q1.30) */
+    int32_t I;         /**< integral of the error (m s, Q-23.54) */
+    int32_t u;         /**< k times the last displacement command (N, Q11.20) */
+    int32_t z[PZC_N_PLAY]; /**< compensator play states (normalised, Q4.27) */
 } pzc_pid_state_t;
 
 /** @brief sizeof(pzc_smc_state_t), for hosts that allocate the state (e.g. Python ctypes). */
@@ -61,36 +65,109 @@ uint32_t pzc_smc_state_bytes(void);
 /** @brief sizeof(pzc_pid_state_t). */
 uint32_t pzc_pid_state_bytes(void);
 
-/** @brief Initialise a state: at rest, first step pending. Same as reset. */
+/**
+ * @brief Initialise a state: at rest, first step pending. Same as reset.
+ * @param state the state to initialise
+ *
+ * @par Scaling and overflow
+ * Sets every state word to 0, the real value 0 in each word's Q format (listed at
+ * pzc_smc_state_t), and first to 1. No arithmetic: nothing rounds or saturates.
+ * The first step then starts the observer at the measurement, with the disturbance estimate
+ * holding the equilibrium.
+ */
 void pzc_smc_init(pzc_smc_state_t *state);
 /** @brief Reset a state to rest (all words 0, first = 1). */
 void pzc_smc_reset(pzc_smc_state_t *state);
 /**
  * @brief One sample of the SMC law.
+ * @param state      the controller's state, from pzc_smc_init()
  * @param pos_code   position ADC code sampled now
  * @param force_code load-cell ADC code sampled now
- * @param xd, vd, ad reference position, velocity, acceleration at this sample
+ * @param xd         reference position at this sample
+ * @param vd         reference velocity at this sample
+ * @param ad         reference acceleration at this sample
  * @return DAC code to hold until the next sample
+ *
+ * @par Scaling and overflow
+ * - pos_code: uint16 code of the position ADC, 0..65535 over [-1e-05, 4e-05) m, read
+ *   as y in Q-11.42 (m).
+ * - force_code: uint16 code of the load-cell ADC, 0..65535 over [-2, 8) N, read as
+ *   fe_raw in Q11.20 (N).
+ * - xd in Q-11.42 (m), vd in Q1.30 (m/s), ad in Q9.22 (m/s^2), each a 32-bit word.
+ *   The design's worst-case ranges assume xd in [-5e-06, 3e-05] m, |vd| <= 0.002 m/s and
+ *   |ad| <= 1 m/s^2; other values are computed by the same rules.
+ * - Return: the DAC code, clamped to [code_min, code_max] = [26215, 65535], the codes inside
+ *   the amplifier's [-20, 100] V.
+ * - After the step: S (pzc_smc_s()) in m/s, Q2.29; P_est (pzc_smc_p_est()) and u (pzc_smc_u())
+ *   in N, Q11.20.
+ * - Rounding (the one rule, every right shift):
+ *   round half up: floor(x / 2^sh + 1/2) for sh > 0; x * 2^-sh saturated for sh < 0.
+ *   Every product is exact in 64 bits; each term is rounded once, by its own shift, then summed.
+ * - Saturation (the one rule, every narrowing):
+ *   clamp to [-2147483648, 2147483647] after every dot and subtraction; 64-bit sums saturate.
+ *   Every product sum of this design is proven to stay below 2^63 and is summed modulo 2^64
+ *   (pzc_term_u64()), with the same result: the 64-bit saturation cannot act.
+ * - Limits: S is clamped to +-sliding_max = +-1.20316 m/s and S/phi to +-1; the displacement
+ *   command x_app to [x_app_min, x_app_max] = [-3.65831e-06, 2.72916e-05] m. While the force
+ *   command u is outside [u_min, u_max] = [-1.09749, 8.18747] N, S keeps its old value
+ *   if the new one would deepen that saturation (anti-windup).
  */
 uint16_t pzc_smc_step(pzc_smc_state_t *state, uint16_t pos_code, uint16_t force_code,
                           int32_t xd, int32_t vd, int32_t ad);
-/** @brief Sliding variable S after the last step. */
+/** @brief Sliding variable S after the last step (m/s, Q2.29). */
 int32_t pzc_smc_s(const pzc_smc_state_t *state);
-/** @brief Perturbation estimate P_est after the last step. */
+/** @brief Perturbation estimate P_est after the last step (N, Q11.20). */
 int32_t pzc_smc_p_est(const pzc_smc_state_t *state);
-/** @brief Force command u of the last step. */
+/** @brief Force command u of the last step (N, Q11.20). */
 int32_t pzc_smc_u(const pzc_smc_state_t *state);
 
-/** @brief Initialise a PID state (same as reset). */
+/**
+ * @brief Initialise a PID state (same as reset).
+ * @param state the state to initialise
+ *
+ * @par Scaling and overflow
+ * Sets every state word to 0, the real value 0 in each word's Q format (listed at
+ * pzc_pid_state_t), and first to 1. No arithmetic: nothing rounds or saturates.
+ */
 void pzc_pid_init(pzc_pid_state_t *state);
 /** @brief Reset a PID state to rest. */
 void pzc_pid_reset(pzc_pid_state_t *state);
-/** @brief One sample of the PID law (same arguments as pzc_smc_step; force_code is unused). */
+/**
+ * @brief One sample of the PID law (same arguments as pzc_smc_step(); force_code, vd and ad
+ * are unused).
+ * @param state      the controller's state, from pzc_pid_init()
+ * @param pos_code   position ADC code sampled now
+ * @param force_code unused
+ * @param xd         reference position at this sample
+ * @param vd         unused
+ * @param ad         unused
+ * @return DAC code to hold until the next sample
+ *
+ * @par Scaling and overflow
+ * - pos_code: uint16 code of the position ADC, 0..65535 over [-1e-05, 4e-05) m, read
+ *   as y in Q-11.42 (m).
+ * - xd in Q-11.42 (m), a 32-bit word;
+ *   the design's worst-case ranges assume xd in [-5e-06, 3e-05] m.
+ * - Return: the DAC code, clamped to [code_min, code_max] = [26215, 65535], the codes inside
+ *   the amplifier's [-20, 100] V.
+ * - After the step: the integral I (pzc_pid_s()) in m s, Q-23.54; u (pzc_pid_u()) in N, Q11.20.
+ * - Rounding (the one rule, every right shift):
+ *   round half up: floor(x / 2^sh + 1/2) for sh > 0; x * 2^-sh saturated for sh < 0.
+ *   Every product is exact in 64 bits; each term is rounded once, by its own shift, then summed.
+ * - Saturation (the one rule, every narrowing):
+ *   clamp to [-2147483648, 2147483647] after every dot and subtraction; 64-bit sums saturate.
+ *   Every product sum of this design is proven to stay below 2^63 and is summed modulo 2^64
+ *   (pzc_term_u64()), with the same result: the 64-bit saturation cannot act.
+ * - Limits: the integral is clamped to +-integral_max = +-3.19809e-08 m s; the displacement
+ *   command to [x_app_min, x_app_max] = [-3.65831e-06, 2.72916e-05] m. While the command is
+ *   outside that range, the integral keeps its old value if the error drives further into the
+ *   limit (anti-windup).
+ */
 uint16_t pzc_pid_step(pzc_pid_state_t *state, uint16_t pos_code, uint16_t force_code,
                           int32_t xd, int32_t vd, int32_t ad);
-/** @brief The PID's integral after the last step (exposed where the SMC exposes S). */
+/** @brief The PID's integral after the last step (m s, Q-23.54; exposed where the SMC exposes S). */
 int32_t pzc_pid_s(const pzc_pid_state_t *state);
-/** @brief k times the PID's last displacement command (N). */
+/** @brief k times the PID's last displacement command (N, Q11.20). */
 int32_t pzc_pid_u(const pzc_pid_state_t *state);
 
 /**

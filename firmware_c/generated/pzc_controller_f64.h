@@ -58,34 +58,102 @@ uint32_t pzc_f64_smc_state_bytes(void);
 /** @brief sizeof(pzc_f64_pid_state_t). */
 uint32_t pzc_f64_pid_state_bytes(void);
 
-/** @brief Initialise a state: at rest, first step pending. Same as reset. */
+/**
+ * @brief Initialise a state: at rest, first step pending. Same as reset.
+ * @param state the state to initialise
+ *
+ * @par Scaling and overflow
+ * Sets every state value to 0.0 and first to 1. No arithmetic: nothing rounds.
+ * The first step then starts the observer at the measurement, with the disturbance estimate
+ * holding the equilibrium.
+ */
 void pzc_f64_smc_init(pzc_f64_smc_state_t *state);
 /** @brief Reset a state to rest (all words 0, first = 1). */
 void pzc_f64_smc_reset(pzc_f64_smc_state_t *state);
 /**
  * @brief One sample of the SMC law.
+ * @param state      the controller's state, from pzc_f64_smc_init()
  * @param pos_code   position ADC code sampled now
  * @param force_code load-cell ADC code sampled now
- * @param xd, vd, ad reference position, velocity, acceleration at this sample
+ * @param xd         reference position at this sample
+ * @param vd         reference velocity at this sample
+ * @param ad         reference acceleration at this sample
  * @return DAC code to hold until the next sample
+ *
+ * @par Scaling and overflow
+ * - pos_code: uint16 code of the position ADC, 0..65535 over [-1e-05, 4e-05) m.
+ * - force_code: uint16 code of the load-cell ADC, 0..65535 over [-2, 8) N.
+ * - xd (m), vd (m/s), ad (m/s^2) in SI units.
+ *   The design's worst-case ranges assume xd in [-5e-06, 3e-05] m, |vd| <= 0.002 m/s and
+ *   |ad| <= 1 m/s^2; other values are computed by the same rules.
+ * - Return: the DAC code, clamped to [code_min, code_max] = [26215, 65535], the codes inside
+ *   the amplifier's [-20, 100] V, as in the fixed-point flavour, then rounded half up to
+ *   the integer code (floor(code + 1/2)).
+ * - After the step: S (pzc_f64_smc_s()) in m/s; P_est (pzc_f64_smc_p_est()) and u (pzc_f64_smc_u())
+ *   in N.
+ * - Rounding: every double multiplication, addition and subtraction rounds to nearest, ties to
+ *   even (IEEE 754 binary64); converting the codes, the comparisons and min, max and clamp are
+ *   exact. The bits agree across targets where double is evaluated without excess precision
+ *   (FLT_EVAL_METHOD == 0) and a * b + c is not contracted to a fused multiply-add
+ *   (-ffp-contract=off).
+ * - Saturation: none (there is no word); only the clamps below limit a value.
+ * - Limits: S is clamped to +-sliding_max = +-1.20316 m/s and S/phi to +-1; the displacement
+ *   command x_app to [x_app_min, x_app_max] = [-3.65831e-06, 2.72916e-05] m. While the force
+ *   command u is outside [u_min, u_max] = [-1.09749, 8.18747] N, S keeps its old value
+ *   if the new one would deepen that saturation (anti-windup).
  */
 uint16_t pzc_f64_smc_step(pzc_f64_smc_state_t *state, uint16_t pos_code, uint16_t force_code,
                           double xd, double vd, double ad);
-/** @brief Sliding variable S after the last step. */
+/** @brief Sliding variable S after the last step (m/s). */
 double pzc_f64_smc_s(const pzc_f64_smc_state_t *state);
-/** @brief Perturbation estimate P_est after the last step. */
+/** @brief Perturbation estimate P_est after the last step (N). */
 double pzc_f64_smc_p_est(const pzc_f64_smc_state_t *state);
-/** @brief Force command u of the last step. */
+/** @brief Force command u of the last step (N). */
 double pzc_f64_smc_u(const pzc_f64_smc_state_t *state);
 
-/** @brief Initialise a PID state (same as reset). */
+/**
+ * @brief Initialise a PID state (same as reset).
+ * @param state the state to initialise
+ *
+ * @par Scaling and overflow
+ * Sets every state value to 0.0 and first to 1. No arithmetic: nothing rounds.
+ */
 void pzc_f64_pid_init(pzc_f64_pid_state_t *state);
 /** @brief Reset a PID state to rest. */
 void pzc_f64_pid_reset(pzc_f64_pid_state_t *state);
-/** @brief One sample of the PID law (same arguments as pzc_f64_smc_step; force_code is unused). */
+/**
+ * @brief One sample of the PID law (same arguments as pzc_f64_smc_step(); force_code, vd and ad
+ * are unused).
+ * @param state      the controller's state, from pzc_f64_pid_init()
+ * @param pos_code   position ADC code sampled now
+ * @param force_code unused
+ * @param xd         reference position at this sample
+ * @param vd         unused
+ * @param ad         unused
+ * @return DAC code to hold until the next sample
+ *
+ * @par Scaling and overflow
+ * - pos_code: uint16 code of the position ADC, 0..65535 over [-1e-05, 4e-05) m.
+ * - xd (m), in SI units;
+ *   the design's worst-case ranges assume xd in [-5e-06, 3e-05] m.
+ * - Return: the DAC code, clamped to [code_min, code_max] = [26215, 65535], the codes inside
+ *   the amplifier's [-20, 100] V, as in the fixed-point flavour, then rounded half up to
+ *   the integer code (floor(code + 1/2)).
+ * - After the step: the integral I (pzc_f64_pid_s()) in m s; u (pzc_f64_pid_u()) in N.
+ * - Rounding: every double multiplication, addition and subtraction rounds to nearest, ties to
+ *   even (IEEE 754 binary64); converting the codes, the comparisons and min, max and clamp are
+ *   exact. The bits agree across targets where double is evaluated without excess precision
+ *   (FLT_EVAL_METHOD == 0) and a * b + c is not contracted to a fused multiply-add
+ *   (-ffp-contract=off).
+ * - Saturation: none (there is no word); only the clamps below limit a value.
+ * - Limits: the integral is clamped to +-integral_max = +-3.19809e-08 m s; the displacement
+ *   command to [x_app_min, x_app_max] = [-3.65831e-06, 2.72916e-05] m. While the command is
+ *   outside that range, the integral keeps its old value if the error drives further into the
+ *   limit (anti-windup).
+ */
 uint16_t pzc_f64_pid_step(pzc_f64_pid_state_t *state, uint16_t pos_code, uint16_t force_code,
                           double xd, double vd, double ad);
-/** @brief The PID's integral after the last step (exposed where the SMC exposes S). */
+/** @brief The PID's integral after the last step (m s; exposed where the SMC exposes S). */
 double pzc_f64_pid_s(const pzc_f64_pid_state_t *state);
 /** @brief k times the PID's last displacement command (N). */
 double pzc_f64_pid_u(const pzc_f64_pid_state_t *state);
