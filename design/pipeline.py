@@ -12,6 +12,7 @@ from design.laws import displacement_range, impedance_facts
 from design.observer import design_observer, observer_report
 from design.pi_model import PIModel
 from design.spec import Spec
+from design.typed import Design
 
 SCHEMA = "piezo-fw/design/1"
 
@@ -98,7 +99,19 @@ def _float_design(spec: Spec, pi_model: PIModel) -> dict:
 
 
 def design_summary(design: dict) -> dict:
-    """A one-line view of a design, for the command line."""
+    """A one-line view of a design, for the command line.
+
+    Parameters
+    ----------
+    design : dict
+        The design (`build_design`).
+
+    Returns
+    -------
+    dict
+        Gain set, PI fit RMS (% of range), observer bandwidth (Hz), impedance damping ratio,
+        the SMC gains (lambda N s/m, gamma N, phi m/s, force filter Hz) and the PID gains.
+    """
     fit = design["pi_model"].get("fit") or {}
     return {"gain_set": design["smc"]["gain_set"], "pi_fit_rms_pct": fit.get("rms_pct"),
             "observer_bandwidth_Hz": design["observer"]["bandwidth_Hz"],
@@ -108,6 +121,20 @@ def design_summary(design: dict) -> dict:
 
 
 def write_design(design: dict, path: str | Path) -> Path:
+    """Write a design as design.json (indented JSON, keys in the order built).
+
+    Parameters
+    ----------
+    design : dict
+        As `build_design` returns it.
+    path : str or Path
+        The file to write; its folder is made if missing.
+
+    Returns
+    -------
+    Path
+        The file written.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(design, indent=2, sort_keys=False) + "\n")
@@ -115,6 +142,24 @@ def write_design(design: dict, path: str | Path) -> Path:
 
 
 def read_design(path: str | Path) -> dict:
+    """Read a design file, checked field by field as it is loaded (design.typed.Design).
+
+    Parameters
+    ----------
+    path : str or Path
+        A design.json written by `write_design` (SI units throughout).
+
+    Returns
+    -------
+    dict
+        The design, as `build_design` returns it.
+
+    Raises
+    ------
+    DesignError
+        No such file, not JSON, another schema, or a missing, unknown or mistyped field,
+        named as "<path>: <field path>: ...".
+    """
     path = Path(path)
     try:
         design = json.loads(path.read_text())
@@ -124,4 +169,5 @@ def read_design(path: str | Path) -> dict:
         raise DesignError(f"{path}: not valid JSON: {err}") from None
     if not isinstance(design, dict) or design.get("schema") != SCHEMA:
         raise DesignError(f"{path}: schema is {design.get('schema') if isinstance(design, dict) else None!r}, expected {SCHEMA!r}")
+    Design.from_dict(design, where=str(path))
     return design
