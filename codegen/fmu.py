@@ -25,7 +25,7 @@ Semantics (the wrapper's header comment says the same, next to the code):
   (sim.signal_chain.Converter.code_of: floor((v - min) / lsb + 1/2), saturated to the code range,
   with design["converters"]); NaN reads as code 0. With the parameter use_codes = true the Integer
   inputs pos_code and force_code are used instead (saturated to the code range). The references
-  xd_m, vd_m_per_s, ad_m_per_s2 are converted like sim.firmware.to_q: floor(v * 2^f + 1/2)
+  xd_m, vd_m_per_s, ad_m_per_s2 are converted like sim.loop.firmware.to_q: floor(v * 2^f + 1/2)
   saturated to the word; NaN is 0, +-inf saturate. First NaN / first saturation of each input is
   logged once per instance (logStatusWarning).
 - Outputs: dac_code; voltage_V = (dac_min + code * lsb) * gain clamped to the design's voltage

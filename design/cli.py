@@ -129,7 +129,18 @@ def _check_model(args) -> None:
 
 
 def read_model(path: str) -> PIModel:
-    """A PI model JSON file (python -m design identify); CliError names the file."""
+    """A PI model JSON file (python -m design identify); CliError names the file.
+
+    Parameters
+    ----------
+    path : str
+        Model JSON file.
+
+    Returns
+    -------
+    PIModel
+        The validated model.
+    """
     try:
         return PIModel.from_json(Path(path).read_text())
     except OSError as exc:
@@ -139,7 +150,17 @@ def read_model(path: str) -> PIModel:
 
 
 def report_design(design: dict, path: str, prog: str = "design") -> None:
-    """Write design.json, its warnings on stderr and its one-line summary on stdout."""
+    """Write design.json, its warnings on stderr and its one-line summary on stdout.
+
+    Parameters
+    ----------
+    design : dict
+        The design (design.json's content, `design.pipeline.build_design`).
+    path : str
+        design.json to write; missing folders are made.
+    prog : str
+        Program name that prefixes each warning line.
+    """
     write_design(design, path)
     for warning in design["impedance"]["warnings"]:
         print(f"{prog}: warning: {warning}", file=sys.stderr)
@@ -151,6 +172,18 @@ def _design_from_spec(args) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run `python -m design` with the given arguments.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Command-line arguments without the program name; `sys.argv[1:]` if None.
+
+    Returns
+    -------
+    int
+        Exit status: 0, or 2 after a user error (printed on stderr as one line).
+    """
     argv = sys.argv[1:] if argv is None else list(argv)
     # Known subcommands (and help) go to the subcommand parser; anything else is a spec path.
     if argv and argv[0] not in SUBCOMMANDS and argv[0] not in ("-h", "--help"):

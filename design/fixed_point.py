@@ -37,13 +37,42 @@ MAX_SHIFT = 62
 
 
 def word_limits(word_bits: int) -> tuple[int, int]:
+    """Smallest and largest integer of a signed word.
+
+    Parameters
+    ----------
+    word_bits : int
+        Word length W (bits).
+
+    Returns
+    -------
+    tuple of int
+        (-2**(W-1), 2**(W-1) - 1).
+    """
     return -(1 << (word_bits - 1)), (1 << (word_bits - 1)) - 1
 
 
 def format_for(bound: float, word_bits: int, margin: float, name: str) -> int:
     """Fractional bits f so that +-bound*margin fits in a W-bit word: 2^(W-1-f) >= bound*margin,
     and so that +-bound itself is representable: bound <= (2^(W-1) - 1) 2^-f (which only binds
-    at a margin near 1, for a bound of exactly a power of two, e.g. the ratio class's 1.0)."""
+    at a margin near 1, for a bound of exactly a power of two, e.g. the ratio class's 1.0).
+
+    Parameters
+    ----------
+    bound : float
+        Largest magnitude of the class (its SI unit: m, m/s, N, ...).
+    word_bits : int
+        Word length W (bits).
+    margin : float
+        Headroom factor on `bound` (>= 1).
+    name : str
+        What the format is for, named in the FixedPointError.
+
+    Returns
+    -------
+    int
+        Fractional bits f (negative when bound * margin exceeds 2^(W-1)).
+    """
     if not math.isfinite(bound) or bound < 0:
         raise FixedPointError(f"{name}: range {bound!r} is not a finite magnitude")
     exact = max(bound, 1e-300)
@@ -57,6 +86,24 @@ def format_for(bound: float, word_bits: int, margin: float, name: str) -> int:
 
 
 def quantise(value: float, f: int, word_bits: int, name: str) -> int:
+    """A real value as a W-bit integer at 2^-f, rounded half up; FixedPointError if it does not fit.
+
+    Parameters
+    ----------
+    value : float
+        Real value (SI unit of its signal).
+    f : int
+        Fractional bits.
+    word_bits : int
+        Word length W (bits).
+    name : str
+        What the value is, named in the FixedPointError.
+
+    Returns
+    -------
+    int
+        floor(value * 2^f + 1/2), inside the W-bit word.
+    """
     lo, hi = word_limits(word_bits)
     q = math.floor(value * 2.0**f + 0.5)
     if not lo <= q <= hi:
@@ -83,6 +130,18 @@ def first_order_invariant(a: float, drive: tuple[float, float]) -> tuple[float, 
     (symmetric drives: sum_i |b_i| max|s_i| / (1 - |a|) either way). It is tight: the drive held
     at H (a >= 0) or alternating H, L (a < 0) takes y to its upper end, and no interval that
     misses it is invariant. None when |a| >= 1 (no bounded interval is invariant).
+
+    Parameters
+    ----------
+    a : float
+        Coefficient of the recursion (dimensionless).
+    drive : tuple of float
+        (L, H), the range of the drive s (unit of y).
+
+    Returns
+    -------
+    tuple of float or None
+        (low, high) of the invariant interval (unit of y), None when |a| >= 1.
     """
     lo, hi = drive
     if not abs(a) < 1:
@@ -114,14 +173,35 @@ class FixedDesigner:
 
     # -- classes and signals
     def add_class(self, name: str, bound: float, frac_bits: int | None = None) -> None:
-        """A class's range: the worst case, or the simulated range times the margin if larger."""
+        """A class's range: the worst case, or the simulated range times the margin if larger.
+
+        Parameters
+        ----------
+        name : str
+            Class name (position, velocity, force, ...).
+        bound : float
+            Worst-case largest magnitude of the class (its SI unit: m, m/s, m/s^2, N, ...).
+        frac_bits : int, optional
+            Fractional bits to use instead of choosing them (0 for converter codes).
+        """
         bound = float(max(bound, self.simulated.get(name, 0.0) * self.margin))
         self.bounds[name] = bound
         self.formats[name] = format_for(bound, self.word_bits, self.margin, f"class {name}") if frac_bits is None else frac_bits
 
     def class_range(self, signal: str) -> float:
         """Largest magnitude a signal of this class may take: its bound times the margin
-        (converter codes: the bound itself, they are integers in 32 bits)."""
+        (converter codes: the bound itself, they are integers in 32 bits).
+
+        Parameters
+        ----------
+        signal : str
+            Signal name (already declared with `signal`).
+
+        Returns
+        -------
+        float
+            Largest magnitude (SI unit of the class; codes for class `code`).
+        """
         klass = self.signal_class[signal]
         return self.bounds[klass] * (1 if klass == "code" else self.margin)
 
@@ -136,14 +216,32 @@ class FixedDesigner:
         self.intervals[name] = (lo, hi)
 
     def signal(self, name: str, klass: str, interval: tuple[float, float] | None = None) -> None:
-        """Declare a signal's class; its interval is given, or set later by the dot computing it."""
+        """Declare a signal's class; its interval is given, or set later by the dot computing it.
+
+        Parameters
+        ----------
+        name : str
+            Signal name.
+        klass : str
+            Its class (added with `add_class`).
+        interval : tuple of float, optional
+            (low, high) in the class's SI unit; checked against the class range.
+        """
         self.signal_class[name] = klass
         if interval is not None:
             self._set_interval(name, interval)
 
     def sub(self, out: str, a: str, b: str) -> None:
         """out = sub(a, b): the declared interval of out must hold a - b; b may name the signal
-        whose earlier value a state holds (fe for fe_prev, pid_e for pid_e_prev)."""
+        whose earlier value a state holds (fe for fe_prev, pid_e for pid_e_prev).
+
+        Parameters
+        ----------
+        out : str
+            Signal that holds the difference; its interval is set here unless declared.
+        a, b : str
+            Minuend and subtrahend signals (intervals already set).
+        """
         (a_lo, a_hi), (b_lo, b_hi) = self.intervals[a], self.intervals[b]
         diff = (a_lo - b_hi, a_hi - b_lo)
         if out not in self.intervals:
@@ -154,18 +252,48 @@ class FixedDesigner:
 
     def assign(self, state: str, value: str) -> None:
         """A state word takes a signal's value (S = S_new): the signal must stay inside the
-        state's declared interval, which is then invariant."""
+        state's declared interval, which is then invariant.
+
+        Parameters
+        ----------
+        state : str
+            State signal, with a declared interval.
+        value : str
+            Signal whose value the state takes.
+        """
         if not _inside(self.intervals[value], self.intervals[state]):
             raise FixedPointError(f"{state} = {value}: {_fmt(self.intervals[value])} is outside the declared interval "
                                   f"{_fmt(self.intervals[state])} of {state}")
 
     def require(self, name: str, interval: tuple[float, float], what: str) -> None:
-        """The declared interval of name must hold interval (what: the reason, for the message)."""
+        """The declared interval of name must hold interval (what: the reason, for the message).
+
+        Parameters
+        ----------
+        name : str
+            Signal with a declared interval.
+        interval : tuple of float
+            (low, high) it must hold (SI unit of the signal).
+        what : str
+            Why, named in the FixedPointError.
+        """
         if not _inside(interval, self.intervals[name]):
             raise FixedPointError(f"{what}: {_fmt(interval)} is outside the declared interval "
                                   f"{_fmt(self.intervals[name])} of {name}")
 
     def f(self, signal: str) -> int:
+        """Fractional bits of a signal's class.
+
+        Parameters
+        ----------
+        signal : str
+            Signal name (already declared).
+
+        Returns
+        -------
+        int
+            Fractional bits f: the signal's value is q * 2^-f.
+        """
         return self.formats[self.signal_class[signal]]
 
     # -- the primitive
@@ -174,6 +302,22 @@ class FixedDesigner:
 
         Its quantisation must be fine: 1e-6 relative, or an error below one output LSB over the
         signal's whole range (a negligible term may be coarse).
+
+        Parameters
+        ----------
+        value : float
+            Real coefficient (out's SI unit per the signal's).
+        f_signal, f_out : int
+            Fractional bits of the signal and of the output.
+        name : str
+            What the coefficient is, named in the FixedPointError.
+        s_max : float
+            Largest |signal| (its SI unit), for the precision test.
+
+        Returns
+        -------
+        tuple of int
+            (q, f_c, shift): value ~ q * 2^-f_c, shift = f_c + f_signal - f_out.
         """
         lo, hi = word_limits(self.word_bits)
         f_c = math.floor(math.log2(hi / abs(value)))
@@ -200,6 +344,22 @@ class FixedDesigner:
         it. When out is among the terms (a recursion), that is the invariance of the declared
         interval. `bound`: out's interval is proven over every step by other means (the
         observer's l1 bound, see observer_bounds), and replaces the one-step interval.
+
+        Parameters
+        ----------
+        name : str
+            Name of the dot (the key in `dots`).
+        out : str
+            Output signal, already classed.
+        terms : list of (float, str)
+            (real coefficient, input signal) pairs, in the order the sum takes them; exact zeros
+            are dropped.
+        bias : float
+            Constant added (out's SI unit).
+        clamp : tuple of float, optional
+            (low, high) the output is clamped to after the sum (out's SI unit).
+        bound : tuple of float, optional
+            (low, high) interval of out proven over every step by other means (out's SI unit).
         """
         f_out = self.f(out)
         rows, lo, hi = [], bias, bias
@@ -260,6 +420,20 @@ class FixedDesigner:
             self._set_interval(out, (lo, hi), name)
 
     def q(self, signal: str, value: float) -> int:
+        """A real value as an integer in a signal's format (a 32-bit word for codes).
+
+        Parameters
+        ----------
+        signal : str
+            Signal name (already declared).
+        value : float
+            Real value (SI unit of the signal).
+
+        Returns
+        -------
+        int
+            floor(value * 2^f + 1/2); FixedPointError outside the word.
+        """
         word = 32 if self.signal_class[signal] == "code" else self.word_bits
         return quantise(value, self.f(signal), word, signal)
 
@@ -269,6 +443,24 @@ def observer_bounds(obs: dict, y_bound: float, w_bound: float, init_bound: np.nd
 
     s(k) = A_e s(k-1) + (I - L C) Bd w(k-1) + L y(k): sup |s_j| <= sum_t |(A_e^t L)_j| y_bound
     + sum_t |(A_e^t (I - L C) Bd)_j| w_bound + max_t |A_e^t| init_bound (the l1 norms).
+
+    Parameters
+    ----------
+    obs : dict
+        The observer (design.json's `observer`: `Ad`, `Bd`, `L`).
+    y_bound : float
+        Largest |y|, measured position (m).
+    w_bound : float
+        Largest |w| = |u(k-1) - Fe(k-1)| (N).
+    init_bound : numpy.ndarray
+        Largest |x^|, |v^|, |d^| of the first step's state (m, m/s, N).
+    steps : int
+        Impulse-response terms summed (the response must have decayed below 1e-9 by then).
+
+    Returns
+    -------
+    numpy.ndarray
+        Bounds on |x^| (m), |v^| (m/s), |d^| (N) at every step.
     """
     ad, bd, L = np.array(obs["Ad"]), np.array(obs["Bd"]), np.array(obs["L"])
     c = np.array([1.0, 0.0, 0.0])
@@ -289,7 +481,25 @@ def observer_bounds(obs: dict, y_bound: float, w_bound: float, init_bound: np.nd
 
 
 def design_fixed_point(design: dict, spec_fixed, simulated: dict[str, float] | None = None) -> dict:
-    """The `fixed_point` section of design.json for both laws."""
+    """The `fixed_point` section of design.json for both laws.
+
+    Parameters
+    ----------
+    design : dict
+        The float design (`design.pipeline.build_design` without its `fixed_point`), SI units.
+    spec_fixed : design.spec.FixedPoint
+        Word length (`word_bits`) and headroom factor (`range_margin`).
+    simulated : dict of str to float, optional
+        Largest magnitude of each class in a float run (SI unit of the class), e.g. from
+        `sim.loop.ranges.simulated_ranges`.
+
+    Returns
+    -------
+    dict
+        The section: fractional bits per class (`formats`), the dots with their integer
+        coefficients and shifts, integer `constants` (and their real values), the worst-case
+        `intervals` (SI), the recursions' checks and the one-step `quantisation` bound.
+    """
     W, margin = spec_fixed.word_bits, spec_fixed.range_margin
     st, imp, g, obs = design["stage"], design["impedance"], design["smc"], design["observer"]
     conv, rng, comp, pid = design["converters"], design["ranges"], design["compensator"], design["pid"]
@@ -524,6 +734,21 @@ def one_step_bounds(fp: dict, intervals: dict[str, tuple[float, float]], volts_p
     references unquantised, so the bound covers the references' rounding, every coefficient's
     quantisation and every rounding of the step; clamps, dead zones and plays do not enlarge
     an error (they are 1-Lipschitz). Units: SI of each signal.
+
+    Parameters
+    ----------
+    fp : dict
+        The fixed_point section (`formats`, `signal_class`, `dots`).
+    intervals : dict of str to tuple of float
+        Worst-case interval of each signal (SI unit of the signal).
+    volts_per_code : float
+        Piezo voltage of one DAC code, DAC LSB times the amplifier gain (V).
+
+    Returns
+    -------
+    dict
+        Bounds: `u_N` force command (N), `x_app_m` commanded displacement (m), `voltage_V`
+        piezo voltage before the DAC's rounding (V), `code` in DAC codes (its rounding included).
     """
     f = {name: fp["formats"][klass] for name, klass in fp["signal_class"].items()}
     half = {name: 0.5 * 2.0**-f[name] for name in ("xd", "vd", "ad")}

@@ -29,6 +29,18 @@ from design.pi_model import PIModel
 
 
 def sat(value: float) -> float:
+    """`value` clamped to [-1, 1].
+
+    Parameters
+    ----------
+    value : float
+        Any real number (dimensionless: S / phi).
+
+    Returns
+    -------
+    float
+        The clamped value.
+    """
     return -1.0 if value < -1.0 else 1.0 if value > 1.0 else value
 
 
@@ -48,6 +60,7 @@ class Compensator:
         self.reset()
 
     def reset(self) -> None:
+        """Play states to zero: the model's rest (its input offset)."""
         self.z = [0.0] * len(self.r)  # rest at the model's input offset
 
     def __call__(self, target: float) -> tuple[float, bool]:
@@ -77,12 +90,48 @@ class Converters:
         self.gain = conv["amplifier_gain"]
 
     def position(self, code: int) -> float:
+        """Position that a position-ADC code stands for.
+
+        Parameters
+        ----------
+        code : int
+            Position ADC code.
+
+        Returns
+        -------
+        float
+            Position (m).
+        """
         return self.pos_low + code * self.pos_lsb
 
     def force(self, code: int) -> float:
+        """Contact force that a force-ADC code stands for.
+
+        Parameters
+        ----------
+        code : int
+            Force ADC code.
+
+        Returns
+        -------
+        float
+            Force (N).
+        """
         return self.force_low + code * self.force_lsb
 
     def dac_code(self, volts: float) -> int:
+        """Nearest DAC code to a piezo voltage, through the amplifier gain, saturated.
+
+        Parameters
+        ----------
+        volts : float
+            Piezo voltage at the amplifier output (V).
+
+        Returns
+        -------
+        int
+            DAC code in 0 .. 2**bits - 1.
+        """
         code = math.floor((volts / self.gain - self.dac_low) / self.dac_lsb + 0.5)
         return min(max(code, 0), self.dac_top)
 
@@ -125,12 +174,33 @@ class SmcFloat(_Law):
         self.reset()
 
     def reset(self) -> None:
+        """Back to the state before the first sample: observer, compensator, S and the force filter."""
         self.compensator.reset()
         self.observer.reset()
         self.u_prev = self.s = self.u = self.p_est = self.fe = 0.0
         self.first = True
 
     def step(self, pos_code: int, force_code: int, xd: float, vd: float, ad: float) -> int:
+        """One control sample: ADC codes and the reference in, DAC code out.
+
+        Parameters
+        ----------
+        pos_code : int
+            Position ADC code.
+        force_code : int
+            Force ADC code.
+        xd : float
+            Reference position (m).
+        vd : float
+            Reference velocity (m/s).
+        ad : float
+            Reference acceleration (m/s^2).
+
+        Returns
+        -------
+        int
+            DAC code to hold over the next sample. Sets `u` (N), `s` (S, m/s) and `p_est` (N).
+        """
         y, fe_raw = self.conv.position(pos_code), self.conv.force(force_code)
         # Load-cell low-pass: the law feeds Fe straight into u, so its noise would reach the DAC.
         self.fe = fe_raw if self.first else self.force_alpha * self.fe + (1 - self.force_alpha) * fe_raw
@@ -169,12 +239,32 @@ class PidFloat(_Law):
         self.reset()
 
     def reset(self) -> None:
+        """Back to the state before the first sample: integral, derivative filter, compensator."""
         self.compensator.reset()
         self.integral = self.deriv = 0.0
         self.e_prev = None
         self.u = self.s = self.p_est = 0.0
 
     def step(self, pos_code: int, force_code: int, xd: float, vd: float, ad: float) -> int:
+        """One control sample: ADC codes and the reference in, DAC code out.
+
+        Parameters
+        ----------
+        pos_code : int
+            Position ADC code.
+        force_code : int
+            Force ADC code; not used (the interface is the SMC's).
+        xd : float
+            Reference position (m).
+        vd, ad : float
+            Reference velocity (m/s) and acceleration (m/s^2); not used.
+
+        Returns
+        -------
+        int
+            DAC code to hold over the next sample. Sets `u` = k x_cmd (N) and `s`, the error
+            integral (m s).
+        """
         e = xd - self.conv.position(pos_code)
         if self.e_prev is None:
             self.e_prev = e
@@ -194,7 +284,22 @@ LAWS = {"smc-float": SmcFloat, "pid-float": PidFloat}
 
 
 def impedance_facts(mb: float, bb: float, kb: float) -> dict:
-    """Natural frequency and damping ratio of the target impedance, with a warning if lightly damped."""
+    """Natural frequency and damping ratio of the target impedance, with a warning if lightly damped.
+
+    Parameters
+    ----------
+    mb : float
+        Target mass (kg).
+    bb : float
+        Target damping (N s/m).
+    kb : float
+        Target stiffness (N/m).
+
+    Returns
+    -------
+    dict
+        `natural_frequency_Hz` (Hz), `damping_ratio` (dimensionless) and `warnings` (list of str).
+    """
     wn = math.sqrt(kb / mb)
     zeta = bb / (2 * math.sqrt(kb * mb))
     warnings = []
@@ -205,7 +310,20 @@ def impedance_facts(mb: float, bb: float, kb: float) -> dict:
 
 
 def displacement_range(pi_model: dict, v_min: float, v_max: float) -> tuple[float, float]:
-    """Displacements reached at v_min and v_max on the initial loading curves of the model."""
+    """Displacements reached at v_min and v_max on the initial loading curves of the model.
+
+    Parameters
+    ----------
+    pi_model : dict
+        PI model, voltage (V) to displacement (m), as `PIModel.to_dict` writes it.
+    v_min, v_max : float
+        Lowest and highest piezo voltage (V).
+
+    Returns
+    -------
+    tuple of float
+        (lowest, highest) displacement (m).
+    """
 
     model = PIModel.from_dict(pi_model)
     rest = model.input_offset

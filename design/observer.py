@@ -65,7 +65,22 @@ def _check_positive(name: str, value: float) -> float:
 
 
 def stage_model(m: float, b: float, k: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Continuous augmented model (A, B, C) of states [x, v, d], input w = u - Fe, output x."""
+    """Continuous augmented model (A, B, C) of states [x, v, d], input w = u - Fe, output x.
+
+    Parameters
+    ----------
+    m : float
+        Moving mass (kg).
+    b : float
+        Viscous damping (N s/m).
+    k : float
+        Stiffness (N/m).
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        A (3, 3), B (3,), C (3,): states x (m), v (m/s), d (N); input w (N); output x (m).
+    """
     A = np.array([[0.0, 1.0, 0.0],
                   [-k / m, -b / m, 1.0 / m],
                   [0.0, 0.0, 0.0]])
@@ -75,7 +90,22 @@ def stage_model(m: float, b: float, k: float) -> tuple[np.ndarray, np.ndarray, n
 
 
 def discretise_zoh(A: np.ndarray, B: np.ndarray, Ts: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact zero-order-hold discretisation: expm of the augmented [[A, B], [0, 0]] * Ts."""
+    """Exact zero-order-hold discretisation: expm of the augmented [[A, B], [0, 0]] * Ts.
+
+    Parameters
+    ----------
+    A : numpy.ndarray
+        Continuous state matrix (n, n) (SI).
+    B : numpy.ndarray
+        Continuous input vector (n,) (SI).
+    Ts : float
+        Sample time (s).
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        Ad (n, n) and Bd (n,) of the sampled model.
+    """
     n = A.shape[0]
     M = np.zeros((n + 1, n + 1))
     M[:n, :n] = A
@@ -91,6 +121,18 @@ def continuous_poles(omega_o: float, pattern: str = "butterworth") -> np.ndarray
     spread: real poles at omega_o * (0.8, 1, 1.25). A true triple pole is not offered:
     place_poles refuses multiplicity above rank(C) = 1, and a triple pole is a Jordan block
     whose computed eigenvalues scatter by ~eps^(1/3) ~ 6e-6, so placement could not be checked.
+
+    Parameters
+    ----------
+    omega_o : float
+        Observer bandwidth (rad/s).
+    pattern : str
+        Pole pattern: "butterworth" or "spread".
+
+    Returns
+    -------
+    numpy.ndarray
+        Three complex poles (rad/s).
     """
     if pattern == "butterworth":
         pair = omega_o * complex(-0.5, np.sqrt(0.75))
@@ -134,7 +176,14 @@ class ObserverDesign:
         return (np.eye(3) - np.outer(self.L, self.C)) @ self.Ad
 
     def to_dict(self) -> dict:
-        """JSON-ready design artefact (plain lists, SI units)."""
+        """JSON-ready design artefact (plain lists, SI units).
+
+        Returns
+        -------
+        dict
+            Model (m kg, b N s/m, k N/m, Ts s), bandwidth `omega_o` (rad/s), pattern, poles
+            (rad/s, [re, im] pairs) and the matrices Ad, Bd, C, L, Cz, Dz (SI).
+        """
         return {
             "form": "current",
             "states": ["x", "v", "d"],
@@ -150,7 +199,28 @@ class ObserverDesign:
 def design_observer(m: float, b: float, k: float, Ts: float = 1e-4,
                     omega_o: float = 2 * np.pi * 300, pattern: str = "butterworth"
                     ) -> ObserverDesign:
-    """Current-estimator gain by pole placement on the ZOH model, poles z = exp(s Ts)."""
+    """Current-estimator gain by pole placement on the ZOH model, poles z = exp(s Ts).
+
+    Parameters
+    ----------
+    m : float
+        Moving mass (kg).
+    b : float
+        Viscous damping (N s/m), >= 0.
+    k : float
+        Stiffness (N/m).
+    Ts : float
+        Sample time (s).
+    omega_o : float
+        Observer bandwidth (rad/s).
+    pattern : str
+        Pole pattern: "butterworth" or "spread" (`continuous_poles`).
+
+    Returns
+    -------
+    ObserverDesign
+        The discrete model, the gain L and the output maps, SI units.
+    """
     m = _check_positive("m", m)
     k = _check_positive("k", k)
     Ts = _check_positive("Ts", Ts)
@@ -204,6 +274,16 @@ def noise_gains(design: ObserverDesign) -> dict[str, float]:
     With only measurement noise n(k), e(k) = A_e e(k-1) + L n(k); its covariance solves
     S = A_e S A_e^T + L L^T, and the estimates' std are sqrt(diag(Cz S Cz^T)).
     Units per metre of noise: x^ m, v^ m/s, a^ m/s^2, d^ N.
+
+    Parameters
+    ----------
+    design : ObserverDesign
+        The observer.
+
+    Returns
+    -------
+    dict of str to float
+        Keys x, v, a, d: std of x^ (m), v^ (m/s), a^ (m/s^2), d^ (N) per metre RMS of noise.
     """
     t = design.scaling
     Ls = design.L * t
@@ -213,7 +293,19 @@ def noise_gains(design: ObserverDesign) -> dict[str, float]:
 
 
 def observer_report(design: ObserverDesign) -> dict:
-    """Eigenvalues, Lyapunov certificate and noise gains, JSON-ready."""
+    """Eigenvalues, Lyapunov certificate and noise gains, JSON-ready.
+
+    Parameters
+    ----------
+    design : ObserverDesign
+        The observer.
+
+    Returns
+    -------
+    dict
+        Placed eigenvalues and their magnitudes, placement error, continuous equivalent poles
+        (rad/s), the Lyapunov certificate's extreme eigenvalues and residual, and `noise_gains`.
+    """
     eig = np.linalg.eigvals(design.error_matrix)
     # Match each placed pole with its nearest computed eigenvalue.
     placed = np.array([eig[np.argmin(np.abs(eig - p))] for p in design.poles_z])
@@ -266,10 +358,35 @@ class ObserverFloat:
         self.reset()
 
     def reset(self, s0=(0.0, 0.0, 0.0), fe0: float = 0.0) -> None:
+        """Set the estimate and the contact force held over the last interval.
+
+        Parameters
+        ----------
+        s0 : sequence of float
+            Estimate [x (m), v (m/s), d (N)].
+        fe0 : float
+            Contact force Fe(k-1) (N).
+        """
         self.s = [float(v) for v in s0]
         self.fe_prev = float(fe0)
 
     def step(self, y: float, fe: float, u_prev: float) -> list[float]:
+        """One observer sample: predict, correct with y(k), output the estimates.
+
+        Parameters
+        ----------
+        y : float
+            Measured position y(k) (m).
+        fe : float
+            Contact force Fe(k) (N).
+        u_prev : float
+            Actuator force u(k-1) held over the last interval (N).
+
+        Returns
+        -------
+        list of float
+            [x^ (m), v^ (m/s), a^ (m/s^2), d^ (N)].
+        """
         w = u_prev - self.fe_prev
         s_pred = [sum(a * x for a, x in zip(row, self.s)) + b * w for row, b in zip(self._ad, self._bd)]  # ZOH prediction
         innov = y - s_pred[0]                                                  # C = [1, 0, 0]

@@ -46,6 +46,18 @@ def invert_superposition(t, w) -> tuple[np.ndarray, np.ndarray]:
     W_i on the segments starting at t_i; its inverse has breakpoints t'_i = sum_{j<=i} w_j (t_i - t_j)
     (the curve's values there) and slopes 1/W_i, hence w'_0 = 1/w_0, w'_i = -w_i / (W_i W_{i-1}).
     The map is its own inverse.
+
+    Parameters
+    ----------
+    t : array_like
+        Thresholds (normalised units).
+    w : array_like
+        Weights (dimensionless), same length.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        (t', w'): the inverse's thresholds and weights.
     """
     t, w = np.asarray(t, dtype=float), np.asarray(w, dtype=float)
     W = np.cumsum(w)
@@ -64,7 +76,20 @@ def _deadzone_sides(d, s):
 
 
 def invert_deadzone(d, s) -> tuple[np.ndarray, np.ndarray]:
-    """Invert a dead-zone superposition: each side of zero like `invert_superposition`."""
+    """Invert a dead-zone superposition: each side of zero like `invert_superposition`.
+
+    Parameters
+    ----------
+    d : array_like
+        Dead-zone thresholds, ascending, one of them 0 (normalised units).
+    s : array_like
+        Dead-zone weights (dimensionless), same length.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        (d', s'): the inverse's thresholds (ascending) and weights.
+    """
     d, s = np.asarray(d, dtype=float), np.asarray(s, dtype=float)
     (du, su), (dl, sl) = _deadzone_sides(d, s)
     du, su = invert_superposition(du, su)
@@ -77,6 +102,16 @@ def play_state_map(w) -> np.ndarray:
 
     z'_i = W_i z_i + sum_{j>i} w_j z_j holds at every sample when both start at rest; the
     compensator uses it to resynchronise its states after a voltage clamp.
+
+    Parameters
+    ----------
+    w : array_like
+        Forward play weights (dimensionless).
+
+    Returns
+    -------
+    numpy.ndarray
+        M, (n, n), upper triangular.
     """
     w = np.asarray(w, dtype=float)
     M = np.triu(np.broadcast_to(w, (len(w), len(w))), k=1)
@@ -170,15 +205,45 @@ class PIModel:
     # -- evaluation ------------------------------------------------------------------------
 
     def normalise_input(self, x) -> np.ndarray:
+        """Normalised input u = (x - input_offset) / input_scale.
+
+        Parameters
+        ----------
+        x : array_like
+            Input (V, or the record's input unit).
+
+        Returns
+        -------
+        numpy.ndarray
+            u (dimensionless), 0 at rest.
+        """
         return (np.asarray(x, dtype=float) - self.input_offset) / self.input_scale
 
     def forward(self, x) -> np.ndarray:
-        """Output over an input sequence, starting at rest (all play states zero)."""
+        """Output over an input sequence, starting at rest (all play states zero).
+
+        Parameters
+        ----------
+        x : array_like
+            Input sequence (V, or the record's input unit).
+
+        Returns
+        -------
+        numpy.ndarray
+            Output sequence (m, or the record's output unit).
+        """
         u = np.ascontiguousarray(self.normalise_input(x))
         v = play_response(u, self.r, np.zeros(len(self.r))) @ self.w + self.play_offset
         return self.output_offset + self.output_scale * deadzone(v, self.d, self.s)
 
     def inverse_table(self) -> InverseTable:
+        """Thresholds and weights of Gamma^-1 (normalised units), derived from the model.
+
+        Returns
+        -------
+        InverseTable
+            r', w' of the inverse plays and d', s' of the inverse dead zone.
+        """
         r_inv, w_inv = invert_superposition(self.r, self.w)
         d_inv, s_inv = invert_deadzone(self.d, self.s)
         return InverseTable(r_inv, w_inv, d_inv, s_inv)
@@ -190,6 +255,18 @@ class PIModel:
         needed lies outside [v_min, v_max] it is clamped and flagged, and the inverse's play
         states are resynchronised to the clamped voltage (through `play_state_map`), so the
         inversion is exact again as soon as the target is reachable.
+
+        Parameters
+        ----------
+        target : array_like
+            Target output sequence (m, or the record's output unit).
+        v_min, v_max : float, optional
+            Input limits (V, or the input unit); no limit if None.
+
+        Returns
+        -------
+        Compensation
+            `voltage`, the input sequence (V, or the input unit), and `saturated` (bool per sample).
         """
         inv = self.inverse_table()
         ytil = (np.asarray(target, dtype=float) - self.output_offset) / self.output_scale
@@ -211,6 +288,13 @@ class PIModel:
     # -- JSON ------------------------------------------------------------------------------
 
     def to_dict(self) -> dict:
+        """JSON-ready model: its parameters, the derived inverse table and the fit figures.
+
+        Returns
+        -------
+        dict
+            The model file's content (schema piezo-fw/pi-model/1).
+        """
         inv = self.inverse_table()
         return {
             "schema": SCHEMA,
@@ -230,10 +314,29 @@ class PIModel:
         }
 
     def to_json(self) -> str:
+        """The model as JSON text (`to_dict`), with a final newline.
+
+        Returns
+        -------
+        str
+            JSON text.
+        """
         return json.dumps(self.to_dict(), indent=2) + "\n"
 
     @classmethod
     def from_dict(cls, data) -> PIModel:
+        """A model from `to_dict`'s form; ModelError if malformed or its inverse table disagrees.
+
+        Parameters
+        ----------
+        data : dict
+            The model file's content.
+
+        Returns
+        -------
+        PIModel
+            The validated model.
+        """
         if not isinstance(data, dict):
             raise ModelError("a PI model must be a JSON object")
         if data.get("schema") != SCHEMA:
@@ -255,6 +358,18 @@ class PIModel:
 
     @classmethod
     def from_json(cls, text: str) -> PIModel:
+        """A model from JSON text (`from_dict`); ModelError if it is not valid JSON.
+
+        Parameters
+        ----------
+        text : str
+            JSON text of a model file.
+
+        Returns
+        -------
+        PIModel
+            The validated model.
+        """
         try:
             data = json.loads(text)
         except json.JSONDecodeError as exc:
@@ -336,6 +451,18 @@ class FitProblem:
     ridge: float
 
     def objective(self, theta) -> float:
+        """The fit's objective at theta.
+
+        Parameters
+        ----------
+        theta : numpy.ndarray
+            [W_0..W_{n-1}, c, P_1..P_m, Q_1..Q_m] (normalised units).
+
+        Returns
+        -------
+        float
+            mean((A theta - b)^2) + ridge |theta|^2 (normalised output units squared).
+        """
         return float(np.mean((self.A @ theta - self.b) ** 2) + self.ridge * theta @ theta)
 
 
@@ -349,6 +476,16 @@ def warmup_samples(x) -> int:
 
     From then on every play state (thresholds up to half the input range) is independent of the
     unknown state the actuator was in before the record.
+
+    Parameters
+    ----------
+    x : array_like
+        Input sequence.
+
+    Returns
+    -------
+    int
+        Number of samples, up to and including the later of the first maximum and minimum.
     """
     x = np.asarray(x)
     return int(max(np.argmax(x), np.argmin(x))) + 1
@@ -360,13 +497,38 @@ def default_skip(x) -> int:
     A measured record starts in an unknown state, so its warm-up is skipped; if the warm-up
     takes more than WARMUP_LIMIT of the record it holds most of the information about the
     large loops, and the record is instead taken to start at rest (the model's convention).
+
+    Parameters
+    ----------
+    x : array_like
+        Input sequence.
+
+    Returns
+    -------
+    int
+        `warmup_samples(x)`, or 0 if that exceeds WARMUP_LIMIT of the record.
     """
     k = warmup_samples(x)
     return k if k <= WARMUP_LIMIT * len(x) else 0
 
 
 def check_data(x, y, n_unknowns: int = 1) -> tuple[np.ndarray, np.ndarray]:
-    """Raise DataError for a record that cannot be identified; return float arrays."""
+    """Raise DataError for a record that cannot be identified; return float arrays.
+
+    Parameters
+    ----------
+    x : array_like
+        Input sequence (V, or the record's input unit).
+    y : array_like
+        Output sequence, same length (m, or the record's output unit).
+    n_unknowns : int
+        Parameters to be fitted; at least 10 samples are needed for each.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        (x, y) as float arrays.
+    """
     x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
     if x.ndim != 1 or y.ndim != 1 or x.shape != y.shape:
         raise DataError(f"input and output must be 1-D and of equal length, got {x.shape} and {y.shape}")
@@ -389,6 +551,25 @@ def fit_problem(record_input, record_output, n_play: int, n_deadzone: int, skip:
     thresholds +-k/(m+1) on the normalised output ytil, the model H(u) + c = S^-1(ytil) is
     linear in the weights. Returns (problem, (x0, xs, y0, ys), skip): the normalisation
     u = (x - x0)/xs, ytil = (y - y0)/ys and the number of leading samples left out.
+
+    Parameters
+    ----------
+    record_input : array_like
+        Input sequence (V, or the record's input unit).
+    record_output : array_like
+        Output sequence, same length (m, or the record's output unit).
+    n_play : int
+        Play operators (>= 1).
+    n_deadzone : int
+        Dead zones on each side of zero (>= 0).
+    skip : int, optional
+        Leading samples left out; `default_skip` if None.
+
+    Returns
+    -------
+    tuple
+        (FitProblem, (x0, xs, y0, ys), skip): offsets and scales in the record's input and
+        output units, skip an int.
     """
     if int(n_play) != n_play or n_play < 1:
         raise ModelError(f"n_play must be an integer >= 1, got {n_play}")
@@ -423,7 +604,20 @@ def fit_problem(record_input, record_output, n_play: int, n_deadzone: int, skip:
 
 
 def solve(problem: FitProblem, solver: str = "casadi") -> np.ndarray:
-    """Solve the bound-constrained least squares with casadi (QP) or scipy (BVLS)."""
+    """Solve the bound-constrained least squares with casadi (QP) or scipy (BVLS).
+
+    Parameters
+    ----------
+    problem : FitProblem
+        The fit (`fit_problem`).
+    solver : str
+        "casadi" (qrqp) or "scipy" (BVLS).
+
+    Returns
+    -------
+    numpy.ndarray
+        theta, on or above `problem.lower`.
+    """
     if solver == "casadi":
         import casadi
 
@@ -457,7 +651,25 @@ def solve(problem: FitProblem, solver: str = "casadi") -> np.ndarray:
 
 
 def prediction_error(model: PIModel, x, y, skip: int = 0) -> dict:
-    """Forward-prediction errors in % of the record's output range (max - min)."""
+    """Forward-prediction errors in % of the record's output range (max - min).
+
+    Parameters
+    ----------
+    model : PIModel
+        The model, run from rest over `x`.
+    x : array_like
+        Input sequence (V, or the model's input unit).
+    y : array_like
+        Measured output, same length (m, or the model's output unit).
+    skip : int
+        Leading samples left out of `rms_pct` and `max_pct`.
+
+    Returns
+    -------
+    dict
+        `rms_pct`, `max_pct` (% of the output range, after `skip`), `samples`, `skipped`, and
+        `rms_pct_all`, `max_pct_all` over the whole record.
+    """
     err = 100.0 * (model.forward(x) - y) / np.ptp(y)
     part = err[skip:]
     return {
@@ -480,6 +692,26 @@ def identify(record_input, record_output, n_play: int = 10, n_deadzone: int = 3,
     `default_skip`), since the actuator's state before a measured record is unknown.
     The returned model's `fit` holds the forward-prediction errors ("rms_pct", "max_pct" after
     the skipped samples, "..._all" over the whole record from rest) and the fit objective.
+
+    Parameters
+    ----------
+    record_input : array_like
+        Input sequence (V, or the record's input unit).
+    record_output : array_like
+        Output sequence, same length (m, or the record's output unit).
+    n_play : int
+        Play operators (>= 1).
+    n_deadzone : int
+        Dead zones on each side of zero (>= 0).
+    solver : str
+        "casadi" or "scipy" (`solve`).
+    skip : int, optional
+        Leading samples left out of the fit; `default_skip` if None.
+
+    Returns
+    -------
+    PIModel
+        Record input to record output (V to m for the plant's records), with `fit` filled in.
     """
     problem, (x0, xs, y0, ys), skip = fit_problem(record_input, record_output, n_play, n_deadzone, skip)
     theta = solve(problem, solver)

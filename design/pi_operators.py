@@ -14,14 +14,39 @@ from numba import njit
 
 @njit(cache=True)
 def play_update(z: np.ndarray, r: np.ndarray, x: float) -> None:
-    """Advance every play operator state `z` (in place) to the input `x`."""
+    """Advance every play operator state `z` (in place) to the input `x`.
+
+    Parameters
+    ----------
+    z : numpy.ndarray
+        Play states, one per operator (input units), updated in place.
+    r : numpy.ndarray
+        Play thresholds (input units), same length.
+    x : float
+        Input at this sample (V for the plant, normalised for a model).
+    """
     for i in range(z.shape[0]):
         z[i] = max(x - r[i], min(x + r[i], z[i]))
 
 
 @njit(cache=True)
 def deadzone_superposition(y: float, d: np.ndarray, s: np.ndarray) -> float:
-    """sum_j s_j * S_dj(y): one-sided dead zones, d_j > 0 act above zero, d_j < 0 below."""
+    """sum_j s_j * S_dj(y): one-sided dead zones, d_j > 0 act above zero, d_j < 0 below.
+
+    Parameters
+    ----------
+    y : float
+        Input of the dead zones (the play superposition's output).
+    d : numpy.ndarray
+        Thresholds (units of y).
+    s : numpy.ndarray
+        Weights (dimensionless), same length.
+
+    Returns
+    -------
+    float
+        The superposition (units of y).
+    """
     out = 0.0
     for j in range(d.shape[0]):
         if d[j] > 0.0:
@@ -35,7 +60,22 @@ def deadzone_superposition(y: float, d: np.ndarray, s: np.ndarray) -> float:
 
 @njit(cache=True)
 def play_response(x: np.ndarray, r: np.ndarray, z0: np.ndarray) -> np.ndarray:
-    """States z_i(k) of all play operators over an input sequence: shape (len(x), len(r))."""
+    """States z_i(k) of all play operators over an input sequence: shape (len(x), len(r)).
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        Input sequence (V for the plant, normalised for a model).
+    r : numpy.ndarray
+        Play thresholds (units of x).
+    z0 : numpy.ndarray
+        Initial play states (units of x); not modified.
+
+    Returns
+    -------
+    numpy.ndarray
+        States (units of x), shape (len(x), len(r)).
+    """
     z = z0.copy()
     out = np.empty((x.shape[0], r.shape[0]))
     for k in range(x.shape[0]):
@@ -45,7 +85,22 @@ def play_response(x: np.ndarray, r: np.ndarray, z0: np.ndarray) -> np.ndarray:
 
 
 def deadzone(y: np.ndarray, d: np.ndarray, s: np.ndarray) -> np.ndarray:
-    """Vectorised dead-zone superposition of a sequence `y`."""
+    """Vectorised dead-zone superposition of a sequence `y`.
+
+    Parameters
+    ----------
+    y : array_like
+        Input sequence.
+    d : array_like
+        Thresholds (units of y).
+    s : array_like
+        Weights (dimensionless), same length.
+
+    Returns
+    -------
+    numpy.ndarray
+        The superposition at each sample (units of y), shape of `y`.
+    """
     y = np.asarray(y, dtype=float)[..., None]
     d = np.asarray(d, dtype=float)
     parts = np.where(d > 0, np.maximum(y - d, 0.0), np.where(d < 0, np.minimum(y - d, 0.0), y))

@@ -32,6 +32,7 @@ class Record:
 
     @property
     def sample_time(self) -> float:
+        """Median sample interval (s)."""
         return float(np.median(np.diff(self.time)))
 
 
@@ -42,7 +43,23 @@ def read_record(
     time_column: str = TIME_COLUMN,
     min_samples: int = 10,
 ) -> Record:
-    """Read a record; raise RecordError naming the file and column for any bad content."""
+    """Read a record; raise RecordError naming the file and column for any bad content.
+
+    Parameters
+    ----------
+    path : str or Path
+        CSV file: header row, `#` comment lines allowed.
+    input_column, output_column, time_column : str
+        Names of the input, output and time columns; values are taken as they are (the
+        simulator's are V, m and s).
+    min_samples : int
+        Fewest data rows accepted.
+
+    Returns
+    -------
+    Record
+        time, input and output as float arrays, with the column names.
+    """
     path = Path(path)
     if not path.is_file():
         raise RecordError(f"{path}: no such record file")
@@ -76,7 +93,26 @@ def read_record(
 
 
 def write_record(path: str | Path, time, input_v, displacement_m, comment: str = "") -> Path:
-    """Write `time_s,input_V,displacement_m` (SI units), with an optional `#` comment header."""
+    """Write `time_s,input_V,displacement_m` (SI units), with an optional `#` comment header.
+
+    Parameters
+    ----------
+    path : str or Path
+        CSV file to write; missing folders are made.
+    time : array_like
+        Sample times (s).
+    input_v : array_like
+        Input voltage (V).
+    displacement_m : array_like
+        Displacement (m).
+    comment : str
+        Text written as `#` lines above the header; none if empty.
+
+    Returns
+    -------
+    Path
+        The file written.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     with path.open("w", newline="") as handle:

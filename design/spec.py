@@ -44,7 +44,7 @@ class SmcGains:
 
 @dataclass(frozen=True)
 class Tuned:
-    """The tuned set: keeps mb and kb, may retune bb and the gains (written by `design tune`)."""
+    """The tuned set: keeps mb and kb, may retune bb and the gains (written by `python -m sim tune`)."""
     impedance_damping_Ns_per_m: float = _p(5.0, "N s/m", "Retuned target damping bb.", "nonneg")
     lambda_Ns_per_m: float = _p(0.3, "N s/m", "Tuned lambda.", "nonneg")
     gamma_N: float = _p(250.0, "N", "Tuned gamma.", "nonneg")
@@ -133,13 +133,36 @@ class Spec:
     fixed_point: FixedPoint = field(default_factory=FixedPoint)
 
     def replace(self, **sections: dict) -> "Spec":
+        """A copy with some keys changed; the cross-key checks of `load_spec` run again.
+
+        Parameters
+        ----------
+        **sections : dict
+            Section name -> {key: value}, e.g. ``pid={"kp": 1.0}`` (units as in the schema).
+
+        Returns
+        -------
+        Spec
+            The new spec; SpecError if the cross-key checks fail.
+        """
         new = replace_sections(self, **sections)
         _check_consistency(new, "<replace>")
         return new
 
 
 def load_spec(path: str | Path) -> Spec:
-    """Load and validate a spec; a bare name is looked up in design/specs/."""
+    """Load and validate a spec; a bare name is looked up in design/specs/.
+
+    Parameters
+    ----------
+    path : str or Path
+        Spec TOML file, or a bare name such as "default".
+
+    Returns
+    -------
+    Spec
+        The spec; SpecError names the file and key of any bad value.
+    """
     path = Path(path)
     if not path.exists() and not path.suffix and (SPEC_DIR / f"{path}.toml").exists():
         path = SPEC_DIR / f"{path}.toml"
@@ -179,6 +202,13 @@ SPEC_INTRO = [
 
 
 def spec_markdown() -> str:
+    """The spec schema as markdown (docs/spec-schema.md).
+
+    Returns
+    -------
+    str
+        Markdown: one table per section with each key's unit, default and meaning.
+    """
     return schema_markdown(Spec, "Design spec schema", SPEC_INTRO)
 
 

@@ -20,16 +20,63 @@ def param(default, unit: str, doc: str, check: str = "", choices: tuple = ()):
 
     Checks: "pos" > 0, "nonneg" >= 0, "finite" (any finite number), "int_pos" integer >= 1.
     Lists are tuples of numbers, each item checked.
+
+    Parameters
+    ----------
+    default : float, int, str, bool or tuple
+        Default value; its type is the key's type.
+    unit : str
+        Unit shown in the schema and in messages ("" for none).
+    doc : str
+        One-line meaning.
+    check : str
+        "pos", "nonneg", "finite", "int_pos" or "" (none).
+    choices : tuple
+        Allowed values; empty for any.
+
+    Returns
+    -------
+    dataclasses.Field
+        The field, with the rest in its metadata.
     """
     return field(default=default, metadata={"unit": unit, "doc": doc, "check": check, "choices": choices})
 
 
 def sections_of(top_cls) -> dict[str, type]:
+    """Section name -> section class of a top-level dataclass.
+
+    Parameters
+    ----------
+    top_cls : type
+        Dataclass whose fields are the sections (default factories).
+
+    Returns
+    -------
+    dict of str to type
+        The sections in field order.
+    """
     return {f.name: f.default_factory for f in dataclasses.fields(top_cls)}
 
 
 def load_sections(path: Path, top_cls, error_cls, what: str):
-    """Read, merge (`extends`) and validate one file into an instance of `top_cls`."""
+    """Read, merge (`extends`) and validate one file into an instance of `top_cls`.
+
+    Parameters
+    ----------
+    path : Path
+        The TOML file.
+    top_cls : type
+        Top-level dataclass (Spec, Scenario).
+    error_cls : type
+        Exception class raised for a bad file (SpecError, ScenarioError).
+    what : str
+        What the file is ("spec", "scenario"), for the messages.
+
+    Returns
+    -------
+    object
+        An instance of `top_cls`.
+    """
     sections = sections_of(top_cls)
     reader = _Reader(sections, error_cls, what)
     data = reader.read_merged(Path(path), seen=())
@@ -37,12 +84,41 @@ def load_sections(path: Path, top_cls, error_cls, what: str):
 
 
 def replace_sections(obj, **sections: dict):
-    """A copy with some keys changed: replace_sections(s, load={"enabled": False})."""
+    """A copy with some keys changed: replace_sections(s, load={"enabled": False}).
+
+    Parameters
+    ----------
+    obj : object
+        Instance of a top-level dataclass.
+    **sections : dict
+        Section name -> {key: value}.
+
+    Returns
+    -------
+    object
+        The copy (values not checked here).
+    """
     new = {name: dataclasses.replace(getattr(obj, name), **keys) for name, keys in sections.items()}
     return dataclasses.replace(obj, **new)
 
 
 def schema_markdown(top_cls, title: str, intro: list[str]) -> str:
+    """The schema of a top-level dataclass as markdown: a table per section.
+
+    Parameters
+    ----------
+    top_cls : type
+        Top-level dataclass (Spec, Scenario).
+    title : str
+        The document's heading.
+    intro : list of str
+        Lines after the heading.
+
+    Returns
+    -------
+    str
+        Markdown with each key's unit, default and meaning.
+    """
     lines = [f"# {title}", "", *intro, ""]
     for name, cls in sections_of(top_cls).items():
         lines += [f"## [{name}]", "", "| key | unit | default | meaning |", "|---|---|---|---|"]

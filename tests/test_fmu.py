@@ -281,7 +281,7 @@ def adc_rule(value, conv):
 
 
 def q_rule(value, frac, fp):
-    """The documented reference conversion: sim.firmware.to_q; NaN -> 0, +-inf saturate."""
+    """The documented reference conversion: sim.loop.firmware.to_q; NaN -> 0, +-inf saturate."""
     if math.isnan(value):
         return 0
     if math.isinf(value * 2.0**frac + 0.5):  # also a huge finite value: to_q cannot floor inf

@@ -29,7 +29,22 @@ def cases(scenario: Scenario) -> list[tuple[str, Plant]]:
 
 
 def run_openloop(scenario: Scenario, out_dir: str | Path, progress=print) -> dict[str, dict]:
-    """Run every case, write `<case>.csv` and the figures into `out_dir`; returns the runs."""
+    """Run every case, write `<case>.csv` and the figures into `out_dir`; returns the runs.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The open-loop experiment (its `openloop` section gives the cases).
+    out_dir : str or Path
+        Output folder; made if missing.
+    progress : callable
+        Takes each progress line (str); `print` by default.
+
+    Returns
+    -------
+    dict of str to dict
+        Case label -> `sim.plant.identification.drive`'s arrays (SI units).
+    """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     volts = excitation_voltage(scenario, sample_times(scenario))
@@ -45,7 +60,20 @@ def run_openloop(scenario: Scenario, out_dir: str | Path, progress=print) -> dic
 
 
 def record(scenario: Scenario, out_file: str | Path) -> Path:
-    """Identification record `time_s,input_V,displacement_m` from the measured position."""
+    """Identification record `time_s,input_V,displacement_m` from the measured position.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The open-loop run to record (the identification scenario, say).
+    out_file : str or Path
+        CSV file to write.
+
+    Returns
+    -------
+    Path
+        The file written: time (s), amplifier voltage (V), measured position (m).
+    """
     comment = (f"piezo-fw plant record, scenario {scenario.run.name}: {scenario.run.description}\n"
                f"input_V: amplifier output held over each sample; displacement_m: position sensor after its ADC")
     return write_record(out_file, *record_arrays(scenario), comment)

@@ -83,6 +83,28 @@ def sync_float_state(ref, fixed, f: dict) -> None:
 
 
 def build_report(design_path: str, library: str, out_dir: str, workers: int = 2, log=print) -> dict:
+    """Run table2 and fig11 with the four controllers; write table2.json, report.md and the figures.
+
+    Parameters
+    ----------
+    design_path : str
+        design.json.
+    library : str
+        Firmware library (build/libpzc.so) for the fixed-point runs.
+    out_dir : str
+        Output folder; made if missing.
+    workers : int
+        Processes running the closed loops.
+    log : callable
+        Takes each progress line (str); `print` by default.
+
+    Returns
+    -------
+    dict
+        table2.json's content: e_max_um and rms_um per controller (um), the paper's figures,
+        wall times (s), every run's metrics, and fixed against float (relative RMS; the
+        one-step u difference and its bound, N).
+    """
     design = read_design(design_path)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

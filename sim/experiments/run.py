@@ -32,6 +32,29 @@ def controller_for(design: dict, name: str, library=None):
 
 
 def run_command(design_path, scenario_path, controller: str, out_dir, progress: bool = True, library=None) -> dict:
+    """Run one controller of a design on one scenario; write metrics.json and the figures.
+
+    Parameters
+    ----------
+    design_path : str or Path
+        design.json.
+    scenario_path : str or Path
+        Scenario TOML file, or a bare name such as "table2".
+    controller : str
+        One of CONTROLLER_NAMES: smc-fixed, pid-fixed (the C firmware), smc-float, pid-float,
+        smc-bittrue, pid-bittrue.
+    out_dir : str or Path
+        Folder for metrics.json and the figures; made if missing.
+    progress : bool
+        Show a progress bar (the Python harness only; the firmware loop is compiled).
+    library : str or Path, optional
+        Firmware library for the -fixed controllers; build/libpzc.so if None.
+
+    Returns
+    -------
+    dict
+        controller, scenario, steps, and `sim.loop.closed_loop.metrics` (um, N).
+    """
     design = read_design(design_path)
     scenario = load_scenario(scenario_path)
     ctrl = controller_for(design, controller, library)

@@ -53,7 +53,28 @@ class Progress:
 
 
 def run_closed_loop(scenario: Scenario, controller, progress: bool = True, label: str = "") -> dict:
-    """Run the whole scenario in closed loop; returns every signal per sample (SI units)."""
+    """Run the whole scenario in closed loop; returns every signal per sample (SI units).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The plant, the reference and the run's length.
+    controller : object
+        Has `reset()`, `step(pos_code, force_code, xd, vd, ad) -> dac_code` (references in m,
+        m/s, m/s^2) and the attributes `u`, `s`, `p_est`; it is reset first.
+    progress : bool
+        Show a progress bar on stderr once the run has taken 3 s.
+    label : str
+        The bar's label; the scenario's name if empty.
+
+    Returns
+    -------
+    dict of str to numpy.ndarray
+        One entry per sample: time (s), xd (m), vd (m/s), ad (m/s^2), position (m), velocity
+        (m/s), contact_force (N), temperature (degC), pos_code, force_code, dac_code (codes),
+        volts (V), and the controller's u (N), s (its unit: m/s for the SMC's S, m s for the
+        PID's integral) and p_est (N).
+    """
     plant = Plant(scenario)
     controller.reset()
     t = sample_times(scenario)
@@ -98,7 +119,24 @@ def target_impedance_deflection(run: dict, mb: float, bb: float, kb: float) -> n
 
 
 def metrics(run: dict, design: dict, settle_s: float = 0.5) -> dict:
-    """Table 2 figures and more, in micrometres and newtons, after `settle_s`."""
+    """Table 2 figures and more, in micrometres and newtons, after `settle_s`.
+
+    Parameters
+    ----------
+    run : dict
+        A closed-loop run (`run_closed_loop`).
+    design : dict
+        The design it ran (its impedance and voltage limits are used).
+    settle_s : float
+        Samples before this time (s) are left out.
+
+    Returns
+    -------
+    dict
+        e_max_um, rms_um and their free-motion figures (um), the impedance-realisation RMS and
+        max (um), peak_contact_force_N (N), contact_fraction and voltage_saturated_fraction (0..1),
+        and settle_s (s).
+    """
     keep = run["time"] >= settle_s
     err = (run["position"] - run["xd"])[keep]
     contact = (run["contact_force"] > 0)[keep]

@@ -1,6 +1,6 @@
 """The closed loop compiled end to end: numba plant + the C firmware called through ctypes.
 
-Same timing and the same arithmetic as `sim.closed_loop.run_closed_loop` (a test checks the
+Same timing and the same arithmetic as `sim.loop.closed_loop.run_closed_loop` (a test checks the
 two agree to the bit), without Python in the per-sample path: a 75 s run at 10 kHz with the
 firmware in the loop takes seconds. Only for `FirmwareController`s; every other controller
 runs in the Python harness.
@@ -33,7 +33,21 @@ def _code(value, low, lsb, top):
 
 
 def run_firmware_loop(scenario, controller) -> dict:
-    """Run a scenario with a `sim.firmware.FirmwareController` in the loop (compiled)."""
+    """Run a scenario with a `sim.loop.firmware.FirmwareController` in the loop (compiled).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The plant, the reference and the run's length.
+    controller : FirmwareController
+        The firmware adapter (either law, either flavour); it is reset first.
+
+    Returns
+    -------
+    dict of str to numpy.ndarray
+        The same signals as `sim.loop.closed_loop.run_closed_loop` (SI units; u, s and p_est
+        converted from the firmware's words).
+    """
     plant = Plant(scenario)
     controller.reset()
     lib, law, flavour = controller.fw.lib, controller.law, controller.flavour

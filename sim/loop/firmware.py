@@ -46,6 +46,20 @@ class Firmware:
             fn.restype = ctypes.c_uint32
 
     def state(self, law: str, flavour: str = "fixed"):
+        """A zeroed buffer the size of one controller state (`pzc_<law>_state_bytes`).
+
+        Parameters
+        ----------
+        law : str
+            "smc" or "pid".
+        flavour : str
+            "fixed", or anything else for the double-precision `pzc_f64_*` state.
+
+        Returns
+        -------
+        ctypes.Array of ctypes.c_char
+            The buffer; pass it to the law's reset before stepping.
+        """
         prefix = "pzc" if flavour == "fixed" else "pzc_f64"
         size = getattr(self.lib, f"{prefix}_{law}_state_bytes")()
         return ctypes.create_string_buffer(size)
@@ -77,15 +91,43 @@ class FirmwareController:
         self.reset()
 
     def reset(self) -> None:
+        """Reset the firmware state (`pzc_<law>_reset`)."""
         self._reset(self._ptr)
 
     def words(self) -> list[int]:
-        """The fixed-point state words (docs/fixed-point.md order)."""
+        """The fixed-point state words (docs/fixed-point.md order).
+
+        Returns
+        -------
+        list of int
+            The words, from `pzc_<law>_export_words` (the fixed flavour's state layout).
+        """
         buf = (ctypes.c_int32 * 256)()
         n = self._words_fn(self._ptr, buf, 256)
         return list(buf[:n])
 
     def step(self, pos_code: int, force_code: int, xd: float, vd: float, ad: float) -> int:
+        """One firmware step: the SI references converted to Q words (fixed flavour) or passed as is.
+
+        Parameters
+        ----------
+        pos_code : int
+            Position ADC code.
+        force_code : int
+            Force ADC code.
+        xd : float
+            Reference position (m).
+        vd : float
+            Reference velocity (m/s).
+        ad : float
+            Reference acceleration (m/s^2).
+
+        Returns
+        -------
+        int
+            DAC code. Sets `u` (N), `s` (m/s for the SMC's S, m s for the PID's integral) and
+            `p_est` (N; 0 for the PID).
+        """
         if self.flavour == "fixed":
             lo, hi = self._word
             fx, fv, fa = self._f_ref

@@ -12,7 +12,21 @@ from sim.plant.scenario import load_scenario
 
 
 def simulated_ranges(design: dict, seconds: float) -> dict[str, float]:
-    """Largest magnitudes per class seen in a float run of the table2 scenario."""
+    """Largest magnitudes per class seen in a float run of the table2 scenario.
+
+    Parameters
+    ----------
+    design : dict
+        The float design (`design.pipeline.build_design` before its fixed-point part).
+    seconds : float
+        Length of the table2 run (s).
+
+    Returns
+    -------
+    dict of str to float
+        Largest magnitude per class: position (m), velocity (m/s), acceleration (m/s^2), force
+        (N), sliding (m/s) from the SMC run, integral (m s) from the PID run.
+    """
     scenario = load_scenario("table2").replace(run={"duration_s": seconds, "sample_time_s": design["sample_time_s"]})
     seen = {"position": 0.0, "velocity": 0.0, "acceleration": 0.0, "force": 0.0, "sliding": 0.0, "integral": 0.0}
 

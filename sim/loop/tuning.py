@@ -80,7 +80,29 @@ def evaluate(spec: Spec, pi_model, law: str, scenario) -> float:
 
 
 def tune(spec: Spec, pi_model, law: str, max_evaluations: int = 60, scenario=None, log=print) -> dict:
-    """Tune one law ("smc" or "pid"); returns the best values found and the cost history."""
+    """Tune one law ("smc" or "pid"); returns the best values found and the cost history.
+
+    Parameters
+    ----------
+    spec : Spec
+        Starting values and everything not tuned; the tuned gain set is used.
+    pi_model : PIModel or None
+        Hysteresis model; identified from the plant's record if None.
+    law : str
+        "smc" or "pid".
+    max_evaluations : int
+        Budget of cost evaluations (closed-loop runs).
+    scenario : Scenario, optional
+        The run the cost is measured on; the "tuning" scenario if None.
+    log : callable
+        Takes a line (str) per evaluation; `print` by default.
+
+    Returns
+    -------
+    dict
+        law, values ("section.key" -> value, in the spec key's unit), cost and start_cost
+        (dimensionless, see the module note), evaluations and cost_definition.
+    """
     knobs = SMC_KNOBS if law == "smc" else PID_KNOBS
     spec = spec.replace(controller={"gain_set": "tuned"})
     scenario = scenario or load_scenario("tuning")
@@ -119,7 +141,7 @@ def tune(spec: Spec, pi_model, law: str, max_evaluations: int = 60, scenario=Non
 
 def tuned_spec_toml(base_name: str, results: list[dict]) -> str:
     """A spec file extending `base_name` with the tuned values."""
-    lines = ["# Tuned by `python -m design tune` (same cost and budget for both laws).",
+    lines = ["# Tuned by `python -m sim tune` (same cost and budget for both laws).",
              f'extends = "{base_name}"', ""]
     sections: dict[str, list[str]] = {}
     for result in results:

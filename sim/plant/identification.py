@@ -16,13 +16,39 @@ from sim.plant.signals import excitation_voltage, sample_times
 
 
 def drive(plant: Plant, volts_asked) -> dict[str, np.ndarray]:
-    """Run the plant open loop through the DAC and amplifier, as a controller would."""
+    """Run the plant open loop through the DAC and amplifier, as a controller would.
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant, run on from its current state.
+    volts_asked : array_like
+        Piezo voltage asked for at each sample (V); quantised by the DAC, then amplified
+        (saturating).
+
+    Returns
+    -------
+    dict of str to numpy.ndarray
+        `Plant.run_voltages`'s arrays over samples 0..n (SI units).
+    """
     codes = plant.dac.to_code(np.asarray(volts_asked) / plant.amplifier.gain)
     return plant.run_voltages(plant.amplifier(plant.dac.to_value(codes)))
 
 
 def record_arrays(scenario: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(time in s, amplifier voltage in V, measured position in m) of an open-loop run from rest."""
+    """(time in s, amplifier voltage in V, measured position in m) of an open-loop run from rest.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Gives the excitation, the plant and the run's length.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        Time (s), amplifier voltage held from each instant (V) and the position sensor's reading
+        after its ADC (m), one entry per sample.
+    """
     run = drive(Plant(scenario), excitation_voltage(scenario, sample_times(scenario)))
     return run["time"][:-1], run["volts"][:-1], run["measured_position"][:-1]
 

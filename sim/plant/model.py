@@ -340,49 +340,99 @@ class Plant:
 
     @property
     def time(self) -> float:
+        """Time of the current sample instant (s)."""
         return self.k * self.scenario.run.sample_time_s
 
     @property
     def position(self) -> float:
+        """Stage position now (m), noise-free."""
         return float(self.state[0])
 
     @property
     def velocity(self) -> float:
+        """Stage velocity now (m/s)."""
         return float(self.state[1])
 
     @property
     def contact_force(self) -> float:
+        """Load-cell force now (N), noise-free; 0 out of contact."""
         x, v = float(self.state[0]), float(self.state[1])
         if self._load and x > self._gap:  # same law as _contact_force, on Python floats (per-sample path)
             return self._kc * (x - self._gap) + self._bc * v
         return 0.0
 
     def temperature(self, time: float) -> float:
+        """Stage temperature at a time: the constant one if set, else the scenario's profile.
+
+        Parameters
+        ----------
+        time : float
+            Time (s).
+
+        Returns
+        -------
+        float
+            Temperature (degC).
+        """
         if self.constant_temperature is not None:
             return float(self.constant_temperature)
         return float(temperature_profile(self.scenario, time))
 
     def temperature_now(self) -> float:
-        """Temperature at the current sample instant (tabulated for the scenario's run)."""
+        """Temperature at the current sample instant (tabulated for the scenario's run).
+
+        Returns
+        -------
+        float
+            Temperature (degC).
+        """
         return self._temps[self.k] if self.k < len(self._temps) else self.temperature(self.time)
 
     # -- one sample
     def measure(self) -> tuple[int, int]:
-        """(position code, force code) sampled now, with sensor noise."""
+        """(position code, force code) sampled now, with sensor noise.
+
+        Returns
+        -------
+        tuple of int
+            Position ADC code and force ADC code.
+        """
         i = min(self.k, len(self._position_noise) - 1)
         pos = self.position_adc.code_of(float(self.state[0]) + self._position_noise[i])
         force = self.force_adc.code_of(self.contact_force + self._force_noise[i])
         return pos, force
 
     def apply(self, dac_code: int) -> float:
-        """Hold `dac_code` for one sample; returns the amplifier voltage applied."""
+        """Hold `dac_code` for one sample; returns the amplifier voltage applied.
+
+        Parameters
+        ----------
+        dac_code : int
+            DAC code; clamped to the code range.
+
+        Returns
+        -------
+        float
+            Amplifier output voltage held over the sample (V), after its saturation.
+        """
         code = min(max(int(dac_code), 0), self.dac.max_code)
         volts = self.amplifier.volts(self.dac.low + code * self.dac.lsb)
         self.apply_voltage(volts)
         return volts
 
     def apply_voltage(self, volts: float) -> float:
-        """Hold an amplifier output voltage for one sample (bypasses the DAC); returns Hx."""
+        """Hold an amplifier output voltage for one sample (bypasses the DAC); returns Hx.
+
+        Parameters
+        ----------
+        volts : float
+            Amplifier output voltage (V), applied as given (no saturation).
+
+        Returns
+        -------
+        float
+            Hysteresis output Hx at the held voltage (m).
+        """
         hx = _step(self.state, self.play_z, self.creep_z, self.params, *self._tables, self._cw,
                    float(volts), self.temperature_now())
         self.k += 1
@@ -394,6 +444,18 @@ class Plant:
 
         Returns arrays over samples 0..n: time, volts (held from each instant), temperature,
         position, velocity, contact_force, hysteresis output, and the ADC readings in SI units.
+
+        Parameters
+        ----------
+        volts : array_like
+            Amplifier output voltage for each of n samples (V), applied as given.
+
+        Returns
+        -------
+        dict of str to numpy.ndarray
+            n + 1 entries each: time (s), volts (V), temperature (degC), position (m), velocity
+            (m/s), contact_force (N), hysteresis Hx (m; NaN at the first instant),
+            measured_position (m) and measured_force (N).
         """
         volts = np.asarray(volts, dtype=float)
         n = len(volts)

@@ -156,7 +156,18 @@ def defaults_as_dict() -> dict[str, dict[str, Any]]:
 
 
 def load_scenario(path: str | Path) -> Scenario:
-    """Load and validate a scenario file; a bare name is looked up in sim/plant/scenarios/."""
+    """Load and validate a scenario file; a bare name is looked up in sim/plant/scenarios/.
+
+    Parameters
+    ----------
+    path : str or Path
+        Scenario TOML file, or a bare name such as "table2".
+
+    Returns
+    -------
+    Scenario
+        The scenario; ScenarioError names the file and key of any bad value.
+    """
     path = Path(path)
     if not path.exists() and not path.suffix and (SCENARIO_DIR / f"{path}.toml").exists():
         path = SCENARIO_DIR / f"{path}.toml"

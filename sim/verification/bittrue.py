@@ -421,6 +421,26 @@ class BitTrueSmc(_BitTrueBase):
         return [self.first, self.x, self.v, self.d, self.fe, self.fe_prev, self.u_prev, self.S, self.u, *self.z]
 
     def step(self, pos_code: int, force_code: int, xd_q: int, vd_q: int, ad_q: int) -> int:
+        """One SMC step of docs/fixed-point.md on integer words.
+
+        Parameters
+        ----------
+        pos_code : int
+            Position ADC code (uint16).
+        force_code : int
+            Force ADC code (uint16).
+        xd_q : int
+            Reference position, a word at the position class's format (m * 2^f).
+        vd_q : int
+            Reference velocity, at the velocity class's format (m/s * 2^f).
+        ad_q : int
+            Reference acceleration, at the acceleration class's format (m/s^2 * 2^f).
+
+        Returns
+        -------
+        int
+            DAC code. Sets `u` (force class), `S` (sliding class) and the state words.
+        """
         self._check_inputs(pos_code, force_code, xd_q, vd_q, ad_q)
         lo, hi = self.wmin, self.wmax
         y = self._pos_adc(pos_code)
@@ -498,6 +518,24 @@ class BitTruePid(_BitTrueBase):
         return [self.first, self.pid_e_prev, self.pid_D, self.pid_I, self.pid_u, *self.z]
 
     def step(self, pos_code: int, force_code: int, xd_q: int, vd_q: int, ad_q: int) -> int:
+        """One PID step of docs/fixed-point.md on integer words.
+
+        Parameters
+        ----------
+        pos_code : int
+            Position ADC code (uint16).
+        force_code : int
+            Force ADC code (uint16); checked, not used.
+        xd_q : int
+            Reference position, a word at the position class's format (m * 2^f).
+        vd_q, ad_q : int
+            Reference velocity and acceleration words; checked, not used.
+
+        Returns
+        -------
+        int
+            DAC code. Sets `pid_u` (force class), `pid_I` (integral class) and the state words.
+        """
         self._check_inputs(pos_code, force_code, xd_q, vd_q, ad_q)
         lo, hi = self.wmin, self.wmax
         y = self._pos_adc(pos_code)
@@ -549,6 +587,27 @@ class BitTrueController:
         return self.model.words()
 
     def step(self, pos_code: int, force_code: int, xd: float, vd: float, ad: float) -> int:
+        """One step of the bit-true model, with the references in SI.
+
+        Parameters
+        ----------
+        pos_code : int
+            Position ADC code (uint16).
+        force_code : int
+            Force ADC code (uint16).
+        xd : float
+            Reference position (m).
+        vd : float
+            Reference velocity (m/s).
+        ad : float
+            Reference acceleration (m/s^2).
+
+        Returns
+        -------
+        int
+            DAC code. Sets `u` (N), `s` (m/s for the SMC's S, m s for the PID's integral) and
+            `p_est` (N).
+        """
         W, m = self.W, self.model
         code = m.step(int(pos_code), int(force_code), to_q(float(xd), self.f_xd, W),
                       to_q(float(vd), self.f_vd, W), to_q(float(ad), self.f_ad, W))
