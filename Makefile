@@ -15,15 +15,13 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e '.[dev]'
 	touch $(STAMP)
 
-CC      := gcc
-CSTRICT := -std=c99 -pedantic -Wall -Wextra -Wconversion -Wsign-conversion -Werror
 GEN     := firmware_c/generated
 
 # Design the default stage, regenerate its firmware (committed under firmware_c/generated/, so
 # every change shows in review) and compile both flavours into build/libpzc.so.
 firmware: setup
 	mkdir -p build
-	$(PY) -m design default -o build/design.json
+	$(PY) -m sim design default -o build/design.json
 	$(PY) -m codegen build/design.json -o $(GEN)
 	$(MAKE) library
 
@@ -31,12 +29,12 @@ firmware: setup
 # nothing under firmware_c/): verify and bench check the committed files, never fresh copies.
 check-firmware: setup
 	mkdir -p build
-	$(PY) -m design default -o build/design.json
+	$(PY) -m sim design default -o build/design.json
 	$(PY) -m codegen build/design.json --check $(GEN)
 
-library:
+library: setup
 	mkdir -p build
-	$(CC) $(CSTRICT) -O2 -fPIC -shared -Ifirmware_c -I$(GEN) -o build/libpzc.so $(GEN)/pzc_controller.c $(GEN)/pzc_controller_f64.c
+	$(PY) -m codegen.build --shared build/libpzc.so -I $(GEN) $(GEN)/pzc_controller.c $(GEN)/pzc_controller_f64.c
 
 # The main job on the built-in default stage: identify the PI model from the plant's record,
 # design, generate, compile, then Table 2 and the figures with the firmware in the loop.
@@ -44,9 +42,9 @@ run: setup
 	mkdir -p build/run
 	$(PY) -m sim record identification --out build/run/identification.csv
 	$(PY) -m design identify build/run/identification.csv --skip 0 -o build/run/model.json
-	$(PY) -m design default --model build/run/model.json -o build/run/design.json
+	$(PY) -m sim design default --model build/run/model.json -o build/run/design.json
 	$(PY) -m codegen build/run/design.json -o build/run/firmware
-	$(CC) $(CSTRICT) -O2 -fPIC -shared -Ifirmware_c -Ibuild/run/firmware -o build/run/libpzc.so \
+	$(PY) -m codegen.build --shared build/run/libpzc.so -I build/run/firmware \
 		build/run/firmware/pzc_controller.c build/run/firmware/pzc_controller_f64.c
 	$(PY) -m sim report --design build/run/design.json --library build/run/libpzc.so --out build/report
 
@@ -59,22 +57,22 @@ test: setup
 # cppcheck's MISRA addon and libFuzzer -> build/verify/summary.json. Fails on any shortfall.
 verify: check-firmware library
 	bash firmware_c/tools/install-verify-tools.sh
-	$(PY) -m sim.verify --design build/design.json --firmware $(GEN) --out build/verify
+	$(PY) -m sim.verification.verify --design build/design.json --firmware $(GEN) --out build/verify
 
 # The integration package for DSP / dSPACE builds, and the FMI 2.0 co-simulation FMU.
 package: setup
 	rm -rf build/firmware
 	mkdir -p build
-	$(PY) -m design default -o build/design.json
+	$(PY) -m sim design default -o build/design.json
 	$(PY) -m codegen build/design.json --package build/firmware
 
 fmu: setup
 	mkdir -p build
-	$(PY) -m design default -o build/design.json
+	$(PY) -m sim design default -o build/design.json
 	$(PY) -m codegen build/design.json --fmu build/pzc.fmu
 
 bench: check-firmware library
-	$(PY) -m sim.bench --out build/bench
+	$(PY) -m sim.verification.bench --out build/bench
 
 clean:
 	rm -rf build .pytest_cache
@@ -84,4 +82,4 @@ clean:
 # for verify) -> build/fuzz/summary.json; prints executions and execs/s, fails on a finding.
 FUZZ_S ?= 60
 fuzz: check-firmware
-	$(PY) -m sim.fuzz --seconds $(FUZZ_S) --firmware $(GEN) --out build/fuzz
+	$(PY) -m sim.verification.fuzz --seconds $(FUZZ_S) --firmware $(GEN) --out build/fuzz

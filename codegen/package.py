@@ -21,8 +21,9 @@ import json
 import re
 from pathlib import Path
 
-from .fmu import RUNTIME_HEADER, _version, converters
-from .generate import CodegenError, _environment, render, write_files
+from codegen.build import STANDARD, WARNINGS
+from codegen.fmu import RUNTIME_HEADER, _version, converters
+from codegen.generate import CodegenError, _environment, render, write_files
 
 FILE_BLOCK = re.compile(r"<!-- file: (?P<name>[A-Za-z0-9_.]+) -->\n```c\n(?P<body>.*?)```\n", re.S)
 
@@ -61,6 +62,7 @@ def context(design: dict) -> dict:
         "code_min": consts["code_min"], "code_max": consts["code_max"],
         "v_code_min": volts(consts["code_min"]), "v_code_max": volts(consts["code_max"]),
         "voltage_min": f"{conv['voltage_min_V']:g}", "voltage_max": f"{conv['voltage_max_V']:g}",
+        "c_standard": STANDARD, "c_warnings": " ".join(WARNINGS),  # codegen.build's strict list
     }
 
 

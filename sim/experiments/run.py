@@ -1,0 +1,71 @@
+"""`python -m sim run`: one controller of a design, one scenario, metrics and figures."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from design.errors import UsageError
+from design.laws import LAWS
+from design.pipeline import read_design
+from sim.experiments.figures import closed_loop_figures
+from sim.loop.closed_loop import metrics as loop_metrics
+from sim.loop.closed_loop import run_closed_loop
+from sim.loop.fast_loop import run_firmware_loop
+from sim.loop.firmware import DEFAULT_LIBRARY, Firmware, FirmwareController
+from sim.plant.scenario import load_scenario
+from sim.verification.bittrue import BitTrueController
+
+FIRMWARE = {"smc-fixed": "smc", "pid-fixed": "pid"}
+CONTROLLER_NAMES = ("smc-fixed", "smc-float", "pid-fixed", "pid-float", "smc-bittrue", "pid-bittrue")
+
+
+def controller_for(design: dict, name: str, library=None):
+    """A controller adapter by name: the C firmware, the bit-true model or the float reference."""
+
+    if name in FIRMWARE:
+        return FirmwareController(design, FIRMWARE[name], "fixed", Firmware(library or DEFAULT_LIBRARY))
+    if name.endswith("-bittrue"):
+        return BitTrueController(design, name.split("-")[0])
+    if name not in LAWS:
+        raise UsageError(f"unknown controller {name!r}: choose one of {', '.join(CONTROLLER_NAMES)}")
+    return LAWS[name](design)
+
+
+def run_command(design_path, scenario_path, controller: str, out_dir, progress: bool = True, library=None) -> dict:
+    """Run one controller of a design on one scenario; write metrics.json and the figures.
+
+    Parameters
+    ----------
+    design_path : str or Path
+        design.json.
+    scenario_path : str or Path
+        Scenario TOML file, or a bare name such as "table2".
+    controller : str
+        One of CONTROLLER_NAMES: smc-fixed, pid-fixed (the C firmware), smc-float, pid-float,
+        smc-bittrue, pid-bittrue.
+    out_dir : str or Path
+        Folder for metrics.json and the figures; made if missing.
+    progress : bool
+        Show a progress bar (the Python harness only; the firmware loop is compiled).
+    library : str or Path, optional
+        Firmware library for the -fixed controllers; build/libpzc.so if None.
+
+    Returns
+    -------
+    dict
+        controller, scenario, steps, and `sim.loop.closed_loop.metrics` (um, N).
+    """
+    design = read_design(design_path)
+    scenario = load_scenario(scenario_path)
+    ctrl = controller_for(design, controller, library)
+    if controller in FIRMWARE:
+        run = run_firmware_loop(scenario, ctrl)
+    else:
+        run = run_closed_loop(scenario, ctrl, progress=progress, label=f"{scenario.run.name} {controller}")
+    result = {"controller": controller, "scenario": scenario.run.name, "steps": len(run["time"]),
+              **loop_metrics(run, design)}
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "metrics.json").write_text(json.dumps(result, indent=2) + "\n")
+    closed_loop_figures(scenario, run, result, controller, out)
+    return result

@@ -1,0 +1,214 @@
+"""Benchmarks (make bench): results go to JSON files, never into timed unit tests.
+
+plant.json: open-loop plant steps per second on the table2 scenario, for the compiled batch
+run and for the per-sample API a closed-loop harness uses, and, in the same run, the same
+plant stepped by solve_ivp once per sample (on a shorter stretch; the rate is per step).
+closed_loop.json: the controllers in the loop, side by side, and the 75 s table2 run.
+firmware.json: callgrind instructions per step against the play count, and the worst case:
+instructions of every single step over the random and extreme stream, max / median.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from codegen.build import CBuild
+from codegen.generate import generate
+from design.laws import SmcFloat
+from design.pipeline import read_design
+from design.spec import load_spec
+from sim.loop.closed_loop import run_closed_loop
+from sim.loop.fast_loop import run_firmware_loop
+from sim.loop.firmware import Firmware, FirmwareController
+from sim.loop.plant_design import design_from_spec
+from sim.plant.identification import identify_plant_record
+from sim.plant.ivp_reference import IvpPlant
+from sim.plant.model import Plant
+from sim.plant.scenario import load_scenario
+from sim.plant.signals import excitation_voltage, sample_times
+from sim.verification.bittrue import BitTrueController
+from sim.verification.vectors import random_extreme_records, write_vectors
+from sim.verification.verify import build_runner
+
+
+def _rate(steps, fn, repeats=3):
+    best = min(_timed(fn) for _ in range(repeats))
+    return steps / best, best
+
+
+def _timed(fn):
+    start = time.perf_counter()
+    fn()
+    return time.perf_counter() - start
+
+
+def bench_plant(ivp_steps: int = 2000) -> dict:
+    scenario = load_scenario("table2")
+    volts = excitation_voltage(scenario, sample_times(scenario))
+    plant = Plant(scenario)
+    plant.run_voltages(volts[:100])  # compile outside the timing
+
+    def batch():
+        plant.reset()
+        plant.run_voltages(volts)
+
+    n_api = 100_000
+
+    def per_sample():
+        plant.reset()
+        for v in volts[:n_api]:
+            plant.apply_voltage(v)
+
+    batch_rate, batch_s = _rate(len(volts), batch)
+    api_rate, _ = _rate(n_api, per_sample)
+    plant.reset()
+    run = plant.run_voltages(volts[:ivp_steps])
+    ivp = IvpPlant(scenario)
+    ivp_rate, _ = _rate(ivp_steps, lambda: ivp.run(run["position"][0], 0.0, run["hysteresis"][1:], run["temperature"][:-1]), 1)
+    return {
+        "scenario": "table2", "steps": len(volts),
+        "batch_steps_per_s": round(batch_rate), "batch_wall_s_for_75s_run": round(batch_s, 3),
+        "per_sample_api_steps_per_s": round(api_rate),
+        "solve_ivp_steps_per_s": round(ivp_rate, 1), "solve_ivp_steps_measured": ivp_steps,
+        "speedup_batch_vs_solve_ivp": round(batch_rate / ivp_rate),
+        "target_steps_per_s": 150_000,
+        "machine": platform.machine(), "python": platform.python_version(),
+    }
+
+
+def bench_closed_loop(design_path: str = "build/design.json", library: str = "build/libpzc.so", sample_s: float = 5.0) -> dict:
+    """The 75 s table2 run with the C firmware in the loop (compiled loop), and steps/s of the
+    C library, the bit-true model and the float reference measured side by side in one run."""
+
+
+    design = read_design(design_path)
+    fw = Firmware(library)
+    table2 = load_scenario("table2")
+    short = table2.replace(run={"duration_s": sample_s})
+    run_firmware_loop(short.replace(run={"duration_s": 0.01}), FirmwareController(design, "smc", "fixed", fw))  # compile
+    full_s = min(_timed(lambda: run_firmware_loop(table2, FirmwareController(design, "smc", "fixed", fw))) for _ in range(2))
+    rates = {}
+    for name, make in (("c_library_compiled_loop", lambda: None),
+                       ("c_library_python_harness", lambda: FirmwareController(design, "smc", "fixed", fw)),
+                       ("bit_true_model", lambda: BitTrueController(design, "smc")),
+                       ("float_reference", lambda: SmcFloat(design))):
+        if name == "c_library_compiled_loop":
+            wall = _timed(lambda: run_firmware_loop(short, FirmwareController(design, "smc", "fixed", fw)))
+        else:
+            wall = _timed(lambda: run_closed_loop(short, make(), progress=False))
+        rates[name] = round(short.steps / wall)
+    return {"scenario": "table2", "steps": table2.steps, "wall_s_75s_run_c_firmware": round(full_s, 3),
+            "target_wall_s": 10.0, "steps_per_s_side_by_side": rates, "side_by_side_steps": short.steps,
+            "ratios_to_float": {k: round(v / rates["float_reference"], 2) for k, v in rates.items()}}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m sim.verification.bench")
+    parser.add_argument("--out", default="build/bench")
+    args = parser.parse_args(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    result = bench_plant()
+    (out / "plant.json").write_text(json.dumps(result, indent=2) + "\n")
+    print(json.dumps(result, indent=2))
+    loop = bench_closed_loop()
+    (out / "closed_loop.json").write_text(json.dumps(loop, indent=2) + "\n")
+    print(json.dumps(loop, indent=2))
+    firmware = bench_firmware()
+    firmware["worst_case"] = bench_worst_case()
+    print(json.dumps(firmware["worst_case"], indent=2))
+    (out / "firmware.json").write_text(json.dumps(firmware, indent=2) + "\n")
+    print(json.dumps(firmware["default_design"], indent=2))
+    return 0
+
+
+
+def _callgrind_per_step(binary, args, function: str, steps: int, workdir) -> float:
+    """Instructions per call of `function`, counted by callgrind over `steps` steps."""
+
+    out = Path(workdir) / f"cg.{function}.{args[0]}.{args[1]}.out"
+    subprocess.run(["valgrind", "--tool=callgrind", f"--toggle-collect={function}", f"--callgrind-out-file={out}",
+                    str(binary), *args, str(steps)], check=True, capture_output=True)
+    for line in out.read_text().splitlines():
+        if line.startswith("totals:") or line.startswith("summary:"):
+            return int(line.split()[1]) / steps
+    raise RuntimeError(f"no totals in {out}")
+
+
+def _text_bytes(obj) -> int:
+    lines = subprocess.run(["size", str(obj)], check=True, capture_output=True, text=True).stdout.splitlines()
+    return int(lines[1].split()[0])
+
+
+def bench_firmware(play_counts=(5, 10, 20, 50, 100), steps: int = 2000, log=print) -> dict:
+    """Callgrind instructions per step, fixed and double flavours, against the play count."""
+    root = Path(__file__).resolve().parents[2]
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for n_play in play_counts:
+            spec = load_spec("default").replace(hysteresis_model={"play_operators": n_play})
+            design = design_from_spec(spec, identify_plant_record(spec))
+            gen = Path(tmp) / f"gen{n_play}"
+            generate(design, gen)
+            exe = gen / "pzc_bench"
+            builder = CBuild("gcc", ("-O2",), (gen,))
+            builder.build([root / "firmware_c/runner/pzc_bench.c", gen / "pzc_controller.c", gen / "pzc_controller_f64.c"], exe)
+            obj = builder.build([gen / "pzc_controller.c"], gen / "pzc_controller.o", "object")
+            sizes = subprocess.run([str(exe), "smc", "fixed", "1"], check=True, capture_output=True, text=True).stdout.split()
+            row = {
+                "play_operators": n_play,
+                "smc_fixed_instr_per_step": _callgrind_per_step(exe, ["smc", "fixed"], "pzc_smc_step", steps, tmp),
+                "smc_double_instr_per_step": _callgrind_per_step(exe, ["smc", "double"], "pzc_f64_smc_step", steps, tmp),
+                "pid_fixed_instr_per_step": _callgrind_per_step(exe, ["pid", "fixed"], "pzc_pid_step", steps, tmp),
+                "smc_state_bytes_fixed": int(sizes[1]), "smc_state_bytes_double": int(sizes[2]),
+                "text_bytes_fixed_both_laws": _text_bytes(obj),
+            }
+            log(f"  firmware, {n_play} plays: {row['smc_fixed_instr_per_step']:.0f} instr/step (fixed), "
+                f"{row['smc_double_instr_per_step']:.0f} (double)")
+            rows.append(row)
+    plays = np.array([r["play_operators"] for r in rows], dtype=float)
+    slope = {key: float(np.polyfit(plays, [r[key] for r in rows], 1)[0])
+             for key in ("smc_fixed_instr_per_step", "smc_double_instr_per_step")}
+    default = next(r for r in rows if r["play_operators"] == 10)
+    return {"compiler": "gcc -O2", "steps_counted": steps, "rows": rows, "slope_instr_per_play_operator": slope,
+            "default_design": default, "target_instr_per_step": 400}
+
+
+def bench_worst_case(design_path: str = "build/design.json", gen: str = "firmware_c/generated", steps: int = 20_000,
+                     seed: int = 6) -> dict:
+    """Instructions of each step of pzc_smc_step over the random and extreme stream (the first
+    `steps` of make verify's), counted by callgrind: a profile is dumped after every call and
+    only the step's own instructions are collected, so each dump holds one step."""
+
+
+
+    records = random_extreme_records(read_design(design_path), steps, seed=seed)
+    with tempfile.TemporaryDirectory() as tmp:
+        work = Path(tmp)
+        runner = build_runner("gcc", ["-O2"], Path(gen), work / "pzc_runner")
+        vec = write_vectors(work / "random.vec", records)
+        (work / "cg").mkdir()
+        subprocess.run(["valgrind", "--tool=callgrind", "--toggle-collect=pzc_smc_step", "--dump-after=pzc_smc_step",
+                        "--dump-instr=no", f"--callgrind-out-file={work / 'cg' / 'step'}", str(runner), "smc", str(vec),
+                        str(work / "random.out")], check=True, capture_output=True)
+        per_step = []
+        for k in range(1, steps + 1):
+            with open(work / "cg" / f"step.{k}") as dump:
+                per_step.append(next(int(line.split()[1]) for line in dump if line.startswith("summary:")))
+    counts = np.array(per_step)
+    median = float(np.median(counts))
+    return {"compiler": "gcc -O2", "stream": f"random and extreme, seed {seed}", "steps": steps,
+            "min": int(counts.min()), "median": median, "p99": float(np.percentile(counts, 99)), "max": int(counts.max()),
+            "max_over_median": round(float(counts.max()) / median, 4), "target_max_over_median": 1.2,
+            "worst_step": int(np.argmax(counts))}
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
