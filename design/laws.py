@@ -26,6 +26,8 @@ import numpy as np
 
 from design.observer import ObserverFloat
 from design.pi_model import PIModel
+from design.typed import Converters as ConvertersSpec
+from design.typed import Design, as_design
 
 
 def sat(value: float) -> float:
@@ -79,15 +81,17 @@ class Compensator:
 
 
 class Converters:
-    """Code <-> SI conversions the controller uses (from the design's `converters`)."""
+    """Code <-> SI conversions the controller uses (from the design's `converters`, typed or a dict)."""
 
-    def __init__(self, conv: dict):
-        pos, force, dac = conv["position_adc"], conv["force_adc"], conv["dac"]
-        self.pos_low, self.pos_lsb = pos["min"], (pos["max"] - pos["min"]) / 2 ** pos["bits"]
-        self.force_low, self.force_lsb = force["min"], (force["max"] - force["min"]) / 2 ** force["bits"]
-        self.dac_low, self.dac_lsb = dac["min"], (dac["max"] - dac["min"]) / 2 ** dac["bits"]
-        self.dac_top = 2 ** dac["bits"] - 1
-        self.gain = conv["amplifier_gain"]
+    def __init__(self, conv: ConvertersSpec | dict):
+        if not isinstance(conv, ConvertersSpec):
+            conv = ConvertersSpec.from_dict(conv)
+        pos, force, dac = conv.position_adc, conv.force_adc, conv.dac
+        self.pos_low, self.pos_lsb = pos.min, (pos.max - pos.min) / 2 ** pos.bits
+        self.force_low, self.force_lsb = force.min, (force.max - force.min) / 2 ** force.bits
+        self.dac_low, self.dac_lsb = dac.min, (dac.max - dac.min) / 2 ** dac.bits
+        self.dac_top = 2 ** dac.bits - 1
+        self.gain = conv.amplifier_gain
 
     def position(self, code: int) -> float:
         """Position that a position-ADC code stands for.
@@ -137,17 +141,21 @@ class Converters:
 
 
 class _Law:
-    """Common plumbing: converters, compensator, displacement clamp, exposed internals."""
+    """Common plumbing: converters, compensator, displacement clamp, exposed internals.
 
-    def __init__(self, design: dict):
-        self.design = design
-        self.ts = design["sample_time_s"]
-        self.k = design["stage"]["k"]
-        self.conv = Converters(design["converters"])
-        lim = design["compensator"]
-        self.x_min, self.x_max = lim["displacement_min_m"], lim["displacement_max_m"]
-        self.compensator = Compensator(design["pi_model"], design["converters"]["voltage_min_V"],
-                                       design["converters"]["voltage_max_V"])
+    Built from a typed `Design` or from design.json's dict (converted once, here, by
+    `design.typed.as_design`); `self.design` is the typed design.
+    """
+
+    def __init__(self, design: Design | dict):
+        design = self.design = as_design(design)
+        self.ts = design.sample_time_s
+        self.k = design.stage.k
+        self.conv = Converters(design.converters)
+        lim = design.compensator
+        self.x_min, self.x_max = lim.displacement_min_m, lim.displacement_max_m
+        self.compensator = Compensator(design.pi_model, design.converters.voltage_min_V,
+                                       design.converters.voltage_max_V)
         self.u = self.s = self.p_est = 0.0
         self.volts = 0.0
 
@@ -162,15 +170,16 @@ class _Law:
 class SmcFloat(_Law):
     """Impedance sliding-mode control with perturbation estimation (DESIGN 3.4)."""
 
-    def __init__(self, design: dict):
+    def __init__(self, design: Design | dict):
         super().__init__(design)
-        st, imp, g = design["stage"], design["impedance"], design["smc"]
-        self.m, self.b = st["m"], st["b"]
-        self.mb, self.bb, self.kb = imp["mb"], imp["bb"], imp["kb"]
-        self.lam, self.gamma, self.phi = g["lambda"], g["gamma"], g["phi"]
-        self.s_limit = g["sliding_limit"]  # S saturates at its declared range, as in the firmware
-        self.force_alpha = math.exp(-2 * math.pi * g["force_filter_Hz"] * self.ts)
-        self.observer = ObserverFloat(design["observer"])
+        design = self.design
+        st, imp, g = design.stage, design.impedance, design.smc
+        self.m, self.b = st.m, st.b
+        self.mb, self.bb, self.kb = imp.mb, imp.bb, imp.kb
+        self.lam, self.gamma, self.phi = g.lambda_, g.gamma, g.phi
+        self.s_limit = g.sliding_limit  # S saturates at its declared range, as in the firmware
+        self.force_alpha = math.exp(-2 * math.pi * g.force_filter_Hz * self.ts)
+        self.observer = ObserverFloat(design.observer)
         self.reset()
 
     def reset(self) -> None:
@@ -231,11 +240,11 @@ class SmcFloat(_Law):
 class PidFloat(_Law):
     """PID on the position error, through the same inverse-PI feedforward."""
 
-    def __init__(self, design: dict):
+    def __init__(self, design: Design | dict):
         super().__init__(design)
-        p = design["pid"]
-        self.kp, self.ki, self.kd = p["kp"], p["ki_per_s"], p["kd_s"]
-        self.alpha = math.exp(-2 * math.pi * p["derivative_filter_Hz"] * self.ts)
+        p = self.design.pid
+        self.kp, self.ki, self.kd = p.kp, p.ki_per_s, p.kd_s
+        self.alpha = math.exp(-2 * math.pi * p.derivative_filter_Hz * self.ts)
         self.reset()
 
     def reset(self) -> None:

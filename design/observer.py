@@ -38,6 +38,7 @@ from scipy.linalg import expm, solve_discrete_lyapunov
 from scipy.signal import place_poles
 
 from design.errors import DesignError
+from design.typed import Observer as ObserverSection
 
 # Above this, |s|*Ts of a pole is too close to the Nyquist rate (pi rad per sample) for the
 # z = exp(s Ts) mapping to mean the continuous bandwidth it was asked for.
@@ -340,18 +341,23 @@ def observer_report(design: ObserverDesign) -> dict:
 class ObserverFloat:
     """Float reference of one observer step: explicit matrix-vector products on plain arrays.
 
-    Built from an ObserverDesign or from its to_dict() artefact (so it runs off design.json).
+    Built from an ObserverDesign, from design.json's typed `observer` section
+    (`design.typed.Observer`) or from its to_dict() artefact (so it runs off design.json).
     Per sample k call step(y(k), Fe(k), u(k-1)) and get [x^, v^, a^, d^]. The state is the
     estimate s^(k-1) and Fe(k-1), the contact force held with u(k-1) over the last interval.
     """
 
-    def __init__(self, design: "ObserverDesign | dict"):
-        d = design.to_dict() if isinstance(design, ObserverDesign) else design
-        self.Ad = np.array(d["Ad"], dtype=float)   # (3, 3)
-        self.Bd = np.array(d["Bd"], dtype=float)   # (3,)
-        self.L = np.array(d["L"], dtype=float)     # (3,)
-        self.Cz = np.array(d["Cz"], dtype=float)   # (4, 3)
-        self.Dz = np.array(d["Dz"], dtype=float)   # (4,)
+    def __init__(self, design: "ObserverDesign | ObserverSection | dict"):
+        if isinstance(design, ObserverSection):
+            ad, bd, el, cz, dz = design.Ad, design.Bd, design.L, design.Cz, design.Dz
+        else:
+            d = design.to_dict() if isinstance(design, ObserverDesign) else design
+            ad, bd, el, cz, dz = d["Ad"], d["Bd"], d["L"], d["Cz"], d["Dz"]
+        self.Ad = np.array(ad, dtype=float)   # (3, 3)
+        self.Bd = np.array(bd, dtype=float)   # (3,)
+        self.L = np.array(el, dtype=float)    # (3,)
+        self.Cz = np.array(cz, dtype=float)   # (4, 3)
+        self.Dz = np.array(dz, dtype=float)   # (4,)
         # Plain-float copies: a per-sample loop runs faster on Python floats than on 3-vectors.
         self._ad, self._bd, self._l = self.Ad.tolist(), self.Bd.tolist(), self.L.tolist()
         self._cz, self._dz = self.Cz.tolist(), self.Dz.tolist()
