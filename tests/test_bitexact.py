@@ -225,5 +225,5 @@ def test_deadzone_side_is_one_declared_fact(default_design):
     del bare["fixed_point"]["constants_real"]["deadzone_d"]
     with pytest.raises(CodegenError, match="undeclared"):
         render(bare)
-    with pytest.raises(ValueError, match="not declared"):
+    with pytest.raises(ValueError, match=r"constants_real\.deadzone_d"):  # the field named
         BitTrueSmc(bare["fixed_point"])

@@ -33,6 +33,8 @@ import math
 from fractions import Fraction
 
 from design.errors import DesignError
+from design.typed import Design, FixedPoint, as_design, as_fixed_point
+from design.typed import Dot as DotSpec
 
 INT64_MIN, INT64_MAX = -(1 << 63), (1 << 63) - 1
 CODE_MAX = (1 << 16) - 1  # the ADC codes are uint16 (docs/fixed-point.md, Inputs and outputs)
@@ -85,24 +87,38 @@ def clamp(x: int, lo: int, hi: int) -> int:
     return min(max(x, lo), hi)
 
 
-def dot_reference(entry: dict, values: dict[str, int], saturations: list[int] | None = None) -> int:
+def _dot_parts(entry: DotSpec | dict) -> tuple[int, int, tuple | None, tuple[tuple[int, int, str], ...]]:
+    """(bias, out_word_bits, clamp or None, ((coef, shift, signal), ...)) of a dot.
+
+    From a typed `design.typed.Dot` (the document's entries, as the controllers hold them), or
+    from a plain dict of at least those keys (a synthetic dot, a test's entry).
+    """
+    if isinstance(entry, DotSpec):
+        return (int(entry.bias), int(entry.out_word_bits), entry.clamp,
+                tuple((int(t.coef), int(t.shift), str(t.signal)) for t in entry.terms))
+    return (int(entry["bias"]), int(entry["out_word_bits"]), entry.get("clamp"),
+            tuple((int(t["coef"]), int(t["shift"]), str(t["signal"])) for t in entry["terms"]))
+
+
+def dot_reference(entry: DotSpec | dict, values: dict[str, int], saturations: list[int] | None = None) -> int:
     """One dot, literally as the document writes it (slow; the reference for the fast path).
 
-    `saturations`, if given, is a list [shift, sum] of counters, incremented each time a 64-bit
-    saturation acts: a left-shifted product beyond [-2^63, 2^63 - 1] (shift), a partial sum
-    beyond it (sum).
+    `entry` is a typed dot or its dict. `saturations`, if given, is a list [shift, sum] of
+    counters, incremented each time a 64-bit saturation acts: a left-shifted product beyond
+    [-2^63, 2^63 - 1] (shift), a partial sum beyond it (sum).
     """
-    acc = int(entry["bias"])
-    for term in entry["terms"]:
-        product, sh = int(term["coef"]) * values[term["signal"]], int(term["shift"])
+    bias, out_word_bits, clamp_pair, terms = _dot_parts(entry)
+    acc = bias
+    for coef, sh, signal in terms:
+        product = coef * values[signal]
         rounded = shift_round(product, sh)
         if saturations is not None:
             saturations[0] += sh < 0 and rounded != product << -sh
             saturations[1] += sat64(acc + rounded) != acc + rounded
         acc = add64(acc, rounded)
-    out = sat(acc, int(entry["out_word_bits"]))
-    if "clamp" in entry:
-        lo, hi = entry["clamp"]
+    out = sat(acc, out_word_bits)
+    if clamp_pair is not None:
+        lo, hi = clamp_pair
         out = clamp(out, int(lo), int(hi))
     return out
 
@@ -162,13 +178,12 @@ class Dot:
     __slots__ = ("name", "entry", "bias", "rterms", "lterms", "lo", "hi", "fast", "signals",
                  "params", "source", "call", "saturated")
 
-    def __init__(self, name: str, entry: dict, params: tuple[str, ...] | None = None):
+    def __init__(self, name: str, entry: DotSpec | dict, params: tuple[str, ...] | None = None):
         self.name, self.entry = name, entry
-        self.bias = int(entry["bias"])
-        bits = int(entry["out_word_bits"])
+        self.bias, bits, clamp_pair, terms = _dot_parts(entry)
         w_lo, w_hi = word_limits(bits)
-        if "clamp" in entry:
-            c_lo, c_hi = (int(v) for v in entry["clamp"])
+        if clamp_pair is not None:
+            c_lo, c_hi = (int(v) for v in clamp_pair)
             if c_lo > c_hi:
                 raise DesignError(f"dot {name}: clamp [{c_lo}, {c_hi}] is inverted")
             # clamp(sat(x)) is the clamp to [clamp(w_lo), clamp(w_hi)] (monotone composition).
@@ -177,8 +192,7 @@ class Dot:
             self.lo, self.hi = w_lo, w_hi
         rterms, lterms, pieces = [], [], []
         worst = abs(self.bias)
-        for t in entry["terms"]:
-            coef, sh, sig = int(t["coef"]), int(t["shift"]), str(t["signal"])
+        for coef, sh, sig in terms:
             if not -(1 << 31) <= coef < (1 << 31):
                 raise DesignError(f"dot {name}: coefficient {coef} of {sig} is not a 32-bit word "
                                  f"(the document's products are exact in 64 bits only for those)")
@@ -193,7 +207,7 @@ class Dot:
                 worst += big << -sh
                 pieces.append(f"(({coef} * {sig}) << {-sh})")
         self.rterms, self.lterms = tuple(rterms), tuple(lterms)
-        self.signals = tuple(str(t["signal"]) for t in entry["terms"])
+        self.signals = tuple(sig for _, _, sig in terms)
         # No partial sum, and no left-shifted term, can leave the 64-bit range: saturation
         # inside the dot never acts, and the plain sum is the document's result.
         self.fast = worst <= INT64_MAX
@@ -270,26 +284,30 @@ class _BitTrueBase:
 
     LAW_DOTS: dict = {}
 
-    def __init__(self, fixed_point: dict):
-        if "fixed_point" in fixed_point and "dots" not in fixed_point:
+    def __init__(self, fixed_point: FixedPoint | Design | dict):
+        if isinstance(fixed_point, Design):
+            fixed_point = fixed_point.fixed_point  # the whole typed design was passed
+        elif not isinstance(fixed_point, FixedPoint) and "fixed_point" in fixed_point and "dots" not in fixed_point:
             fixed_point = fixed_point["fixed_point"]  # the whole design was passed
-        fp = self.fp = fixed_point
-        self.W = W = int(fp["word_bits"])
+        if fixed_point is None:
+            raise DesignError("fixed_point: missing field (a float-only design has no bit-true model)")
+        fp = self.fp = as_fixed_point(fixed_point)  # a dict is converted (and checked) once, here
+        self.W = W = int(fp.word_bits)
         if not 2 <= W <= 32:
             raise DesignError(f"word_bits = {W}: the document allows at most 32 (and a sign bit)")
         self.wmin, self.wmax = word_limits(W)
-        if (fp.get("word_min"), fp.get("word_max")) not in ((None, None), (self.wmin, self.wmax)):
-            raise DesignError(f"word_min/word_max {fp.get('word_min')}/{fp.get('word_max')} "
+        if (fp.word_min, fp.word_max) != (self.wmin, self.wmax):
+            raise DesignError(f"word_min/word_max {fp.word_min}/{fp.word_max} "
                              f"disagree with word_bits = {W}")
-        self.formats, self.signal_class = fp["formats"], fp["signal_class"]
-        c = fp["constants"]
-        self.play_r = tuple(int(v) for v in c["play_r"])
-        self.deadzone_d = tuple(int(v) for v in c["deadzone_d"])
-        self.code_min, self.code_max = int(c["code_min"]), int(c["code_max"])
-        self.x_app_min, self.x_app_max = int(c["x_app_min"]), int(c["x_app_max"])
+        self.formats, self.signal_class = fp.formats, fp.signal_class
+        c = fp.constants
+        self.play_r = tuple(int(v) for v in c.play_r)
+        self.deadzone_d = tuple(int(v) for v in c.deadzone_d)
+        self.code_min, self.code_max = int(c.code_min), int(c.code_max)
+        self.x_app_min, self.x_app_max = int(c.x_app_min), int(c.x_app_max)
         self.n_plays = len(self.play_r)
         for name in ("x_app_min", "x_app_max"):
-            self._check_word(name, int(c[name]))
+            self._check_word(name, int(getattr(c, name)))
         for i, r in enumerate(self.play_r):
             self._check_word(f"play_r[{i}]", r)
         for j, d in enumerate(self.deadzone_d):
@@ -300,14 +318,14 @@ class _BitTrueBase:
                   "comp_out": ("un", tuple(f"z{i}" for i in range(self.n_plays)))}
         self.dots: dict[str, Dot] = {}
         for name, (out, params) in wanted.items():
-            if name not in fp["dots"]:
+            if name not in fp.dots:
                 raise DesignError(f"fixed_point.dots has no '{name}'")
-            entry = fp["dots"][name]
-            if entry["out"] != out:
-                raise DesignError(f"dot {name} writes '{entry['out']}', the document has it write '{out}'")
+            entry = fp.dots[name]
+            if entry.out != out:
+                raise DesignError(f"dot {name} writes '{entry.out}', the document has it write '{out}'")
             word = 32 if self.signal_class.get(out) == "code" else W
-            if int(entry["out_word_bits"]) != word:
-                raise DesignError(f"dot {name}: out_word_bits {entry['out_word_bits']}, expected {word}")
+            if int(entry.out_word_bits) != word:
+                raise DesignError(f"dot {name}: out_word_bits {entry.out_word_bits}, expected {word}")
             self.dots[name] = Dot(name, entry, params)
         self._expect_clamp("command", self.x_app_min, self.x_app_max)
         self._expect_clamp("dac", self.code_min, self.code_max)
@@ -318,7 +336,7 @@ class _BitTrueBase:
         self._deadzones = tuple(zip(self.deadzone_d, self.deadzone_side))
         self.reset()
 
-    def _deadzone_sides(self, fp: dict) -> tuple[int, ...]:
+    def _deadzone_sides(self, fp: FixedPoint) -> tuple[int, ...]:
         """Each dead-zone feature's branch: +1 max(sub(yn, d), 0), -1 min(sub(yn, d), 0), 0 yn.
 
         Declared by `deadzone_side` (-1, 0, +1 per feature), or else by the sign of the real
@@ -326,13 +344,9 @@ class _BitTrueBase:
         for a small threshold that is still one-sided. A side's threshold may round to 0 but not
         across it.
         """
-        sides = fp.get("deadzone_side")
-        if sides is None:
-            real = fp.get("constants_real", {}).get("deadzone_d")
-            if real is None:
-                raise DesignError("fixed_point has neither deadzone_side nor constants_real.deadzone_d: "
-                                 "the dead-zone branches are not declared")
-            sides = [(float(v) > 0) - (float(v) < 0) for v in real]
+        sides = fp.deadzone_side
+        if sides is None:  # constants_real.deadzone_d is a required field of the typed section
+            sides = [(float(v) > 0) - (float(v) < 0) for v in fp.constants_real.deadzone_d]
         sides = tuple(sides)
         if len(sides) != len(self.deadzone_d) or any(type(v) is not int or v not in (-1, 0, 1) for v in sides):
             raise DesignError(f"dead-zone sides {list(sides)}: expected one of -1, 0, +1 per threshold "
@@ -347,9 +361,9 @@ class _BitTrueBase:
             raise DesignError(f"constant {name} = {value} is outside the {self.W}-bit word")
 
     def _expect_clamp(self, dot: str, lo: int, hi: int) -> None:
-        got = self.fp["dots"][dot].get("clamp")
+        got = self.fp.dots[dot].clamp
         if got is None or [int(v) for v in got] != [lo, hi]:
-            raise DesignError(f"dot {dot}: clamp {got} differs from the constants [{lo}, {hi}] the document names")
+            raise DesignError(f"dot {dot}: clamp {got if got is None else list(got)} differs from the constants [{lo}, {hi}] the document names")
 
     def _check_inputs(self, pos_code, force_code, xd, vd, ad) -> None:
         if not (0 <= pos_code <= CODE_MAX and 0 <= force_code <= CODE_MAX):
@@ -385,13 +399,13 @@ class BitTrueSmc(_BitTrueBase):
 
     LAW_DOTS = _SMC_DOTS
 
-    def __init__(self, fixed_point: dict):
+    def __init__(self, fixed_point: FixedPoint | Design | dict):
         super().__init__(fixed_point)
-        c = self.fp["constants"]
-        self.u_min, self.u_max = int(c["u_min"]), int(c["u_max"])
-        self.sliding_max, self.ratio_one = int(c["sliding_max"]), int(c["ratio_one"])
+        c = self.fp.constants
+        self.u_min, self.u_max = int(c.u_min), int(c.u_max)
+        self.sliding_max, self.ratio_one = int(c.sliding_max), int(c.ratio_one)
         for name in ("u_min", "u_max", "sliding_max", "ratio_one"):
-            self._check_word(name, int(c[name]))
+            self._check_word(name, int(getattr(c, name)))
         self._expect_clamp("sliding", -self.sliding_max, self.sliding_max)
         self._expect_clamp("ratio", -self.ratio_one, self.ratio_one)
         k = self.call
@@ -489,9 +503,9 @@ class BitTruePid(_BitTrueBase):
 
     LAW_DOTS = _PID_DOTS
 
-    def __init__(self, fixed_point: dict):
+    def __init__(self, fixed_point: FixedPoint | Design | dict):
         super().__init__(fixed_point)
-        self.integral_max = int(self.fp["constants"]["integral_max"])
+        self.integral_max = int(self.fp.constants.integral_max)
         self._check_word("integral_max", self.integral_max)
         self._expect_clamp("pid_integral", -self.integral_max, self.integral_max)
         k = self.call
@@ -566,14 +580,14 @@ class BitTrueController:
     'sliding' for the SMC, 'integral' for the PID).
     """
 
-    def __init__(self, design: dict, law: str = "smc"):
+    def __init__(self, design: Design | dict, law: str = "smc"):
         if law not in ("smc", "pid"):
             raise DesignError(f"law must be 'smc' or 'pid', got {law!r}")
-        fp = design["fixed_point"]
+        fp = as_design(design, fixed_point_required=True).fixed_point
         self.law = law
         self.model = BitTrueSmc(fp) if law == "smc" else BitTruePid(fp)
-        fmt = fp["formats"]  # the classes the document names for the inputs and outputs
-        self.W = int(fp["word_bits"])
+        fmt = fp.formats  # the classes the document names for the inputs and outputs
+        self.W = int(fp.word_bits)
         self.f_xd, self.f_vd, self.f_ad = (int(fmt[c]) for c in ("position", "velocity", "acceleration"))
         self.f_u = self.f_p = int(fmt["force"])
         self.f_s = int(fmt["sliding" if law == "smc" else "integral"])
