@@ -8,16 +8,16 @@ leaves no C behind. The output depends only on the design: same design, same byt
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from pathlib import Path
 
 import jinja2
 
-from design.errors import CodegenError, ModelError
-from design.pi_model import PIModel
+from design.errors import CodegenError
+from design.typed import Design, Dot, as_design
 
 TEMPLATES = Path(__file__).parent / "templates"
 FLAVOURS = ("fixed", "double")
-INT64_MAX = 2**63 - 1
 
 
 def c_int(value: int, bits: int = 32) -> str:
@@ -38,56 +38,30 @@ def q_comment(value: float, frac_bits: int, word_bits: int) -> str:
     return f"{value:.9g} in Q{word_bits - 1 - frac_bits}.{frac_bits}"
 
 
-def _require(design: dict, path: str):
-    node = design
-    for key in path.split("."):
-        if not isinstance(node, dict) or key not in node:
-            raise CodegenError(f"design is missing '{path}'")
-        node = node[key]
-    return node
+def _typed(design: Design | Mapping) -> Design:
+    """The typed design of codegen's entry points: a `Design` as it is, a dict converted once.
+
+    Raises DesignError (naming the field) for anything the typed loader refuses, including a
+    design without its `fixed_point` section.
+    """
+    return as_design(design, fixed_point_required=True)
 
 
-def validate(design: dict) -> None:
-    """Refuse designs that cannot give correct C: missing fields, overflowing numbers, bad PI tables."""
-    for path in ("schema", "sample_time_s", "stage.k", "smc.phi", "observer.Ad", "pi_model", "converters.dac.bits",
-                 "fixed_point.word_bits", "fixed_point.dots", "fixed_point.constants", "fixed_point.formats"):
-        _require(design, path)
-    try:
-        PIModel.from_dict(design["pi_model"])
-    except ModelError as err:
-        raise CodegenError(f"pi_model: {err}") from None
-    fp = design["fixed_point"]
-    word = fp["word_bits"]
-    if not isinstance(word, int) or not 8 <= word <= 32:
-        raise CodegenError(f"fixed_point.word_bits must be an integer in 8..32, got {word!r}")
-    lo, hi = -(2 ** (word - 1)), 2 ** (word - 1) - 1
-    for name, dot in fp["dots"].items():
-        for key in ("out", "bias", "terms", "out_word_bits"):
-            if key not in dot:
-                raise CodegenError(f"fixed_point.dots.{name} is missing '{key}'")
-        if not isinstance(dot["bias"], int) or abs(dot["bias"]) > INT64_MAX:
-            raise CodegenError(f"fixed_point.dots.{name}.bias {dot['bias']!r} does not fit int64")
-        for i, term in enumerate(dot["terms"]):
-            where = f"fixed_point.dots.{name}.terms[{i}]"
-            coef, shift = term.get("coef"), term.get("shift")
-            if not isinstance(coef, int) or not lo <= coef <= hi:
-                raise CodegenError(f"{where}.coef {coef!r} does not fit the {word}-bit word")
-            if not isinstance(shift, int) or not -62 <= shift <= 62:
-                raise CodegenError(f"{where}.shift {shift!r} is outside -62..62: the product would overflow int64")
-        if "clamp" in dot and not (isinstance(dot["clamp"], list) and len(dot["clamp"]) == 2 and dot["clamp"][0] <= dot["clamp"][1]):
-            raise CodegenError(f"fixed_point.dots.{name}.clamp must be [lo, hi] with lo <= hi")
-    n_play = len(design["pi_model"]["inverse"]["play"]["r"])
-    deadzone_sides(design)  # raises on an undeclared or inconsistent branch
-    consts = fp["constants"]
-    if len(consts.get("play_r", [])) != n_play:
-        raise CodegenError(f"fixed_point.constants.play_r must have {n_play} entries (one per play operator)")
-    for key, value in consts.items():
-        values = value if isinstance(value, list) else [value]
-        if any(not isinstance(v, int) or abs(v) > 2**31 for v in values):
-            raise CodegenError(f"fixed_point.constants.{key} {value!r} does not fit int32")
+def validate(design: Design | Mapping) -> Design:
+    """Refuse designs that cannot give correct C; return the typed design.
+
+    The typed loader (`design.typed.as_design`) refuses missing or unknown fields, wrong types,
+    numbers outside their word (coefficients, int64 biases, int32 constants, shifts in -62..62),
+    bad clamps, a PI model that is not invertible and tables whose length disagrees with the PI
+    inverse, each as a DesignError naming the field. Codegen's own checks, which the loader does
+    not make, raise CodegenError: the dead-zone branches (`deadzone_sides`).
+    """
+    design = _typed(design)
+    deadzone_sides(design)  # raises on an inconsistent branch
+    return design
 
 
-def deadzone_sides(design: dict) -> list[int]:
+def deadzone_sides(design: Design | Mapping) -> list[int]:
     """The branch of each inverse dead-zone feature (docs/fixed-point.md, Compensator): +1 for
     max(sub(yn, d'_j), 0), -1 for min(sub(yn, d'_j), 0), 0 for yn itself.
 
@@ -96,33 +70,26 @@ def deadzone_sides(design: dict) -> list[int]:
     `fixed_point.constants_real.deadzone_d[j]`. Not the sign of the quantised threshold: a
     small threshold that rounds to 0 is still a one-sided feature (the float model's meaning).
     Checked against the quantised thresholds (a side's threshold may round to 0, never across
-    it) and against the PI inverse table the float compensator reads.
+    it) and against the PI inverse table the float compensator reads. The typed loader has
+    already checked each side is -1, 0 or +1 and that every list has one entry per feature.
     """
-    fp = design["fixed_point"]
-    real_inv = design["pi_model"]["inverse"]["deadzone"]["d"]
-    if "deadzone_side" in fp:
-        where, sides = "fixed_point.deadzone_side", fp["deadzone_side"]
+    design = _typed(design)
+    fp = design.fixed_point
+    real_inv = design.pi_model["inverse"]["deadzone"]["d"]  # pi_model is a plain dict (its own schema)
+    if fp.deadzone_side is not None:
+        where, sides = "fixed_point.deadzone_side", fp.deadzone_side
     else:
-        real = fp.get("constants_real", {}).get("deadzone_d")
-        if not isinstance(real, list) or any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in real):
-            raise CodegenError("design has neither fixed_point.deadzone_side nor a numeric "
-                               "fixed_point.constants_real.deadzone_d: the dead-zone branches are undeclared")
-        where, sides = "fixed_point.constants_real.deadzone_d (sign)", [(v > 0) - (v < 0) for v in real]
-    quantised = fp["constants"].get("deadzone_d", [])
-    if not isinstance(sides, list) or len(sides) != len(real_inv) or len(quantised) != len(real_inv):
-        raise CodegenError(f"{where} and fixed_point.constants.deadzone_d must have {len(real_inv)} entries "
-                           "(one per inverse dead-zone feature)")
-    for j, (side, q, real) in enumerate(zip(sides, quantised, real_inv)):
-        if isinstance(side, bool) or side not in (-1, 0, 1):
-            raise CodegenError(f"{where}[{j}] is {side!r}; a side is -1, 0 or +1")
-        if not isinstance(q, int) or (side == 0 and q != 0) or side * q < 0:
+        where = "fixed_point.constants_real.deadzone_d (sign)"
+        sides = tuple((v > 0) - (v < 0) for v in fp.constants_real.deadzone_d)
+    for j, (side, q, real) in enumerate(zip(sides, fp.constants.deadzone_d, real_inv)):
+        if (side == 0 and q != 0) or side * q < 0:
             raise CodegenError(f"{where}[{j}] = {side:+d} but fixed_point.constants.deadzone_d[{j}] is {q!r}")
         if side != (real > 0) - (real < 0):
             raise CodegenError(f"{where}[{j}] = {side:+d} disagrees with pi_model.inverse.deadzone.d[{j}] = {real!r}")
     return [int(side) for side in sides]
 
 
-def _modular_form(dot: dict) -> dict:
+def _modular_form(dot: Dot) -> dict:
     """Whether a dot may be summed modulo 2^64 (pzc_term_u64) and the start value if so.
 
     Allowed when every shift is in 0..62 and |bias| + sum_i (2^(62 - sh_i) + 1) < 2^63: every
@@ -130,15 +97,15 @@ def _modular_form(dot: dict) -> dict:
     sum cannot overflow int64 for any input; the 64-bit saturation then never acts, and the
     cheaper modular sum gives the same bits.
     """
-    shifts = [t["shift"] for t in dot["terms"]]
+    shifts = [t.shift for t in dot.terms]
     if any(not 0 <= sh <= 62 for sh in shifts):
         return {"modular": False}
     # A term 1.0 * s in the output's own format is s itself: added without a multiply.
-    identity = [t["coef"] == 2 ** t["coef_frac_bits"] and t["shift"] == t["coef_frac_bits"] for t in dot["terms"]]
-    bound = abs(dot["bias"]) + sum(2**31 if ident else 2 ** (62 - sh) + 1 for sh, ident in zip(shifts, identity))
+    identity = [t.coef == 2 ** t.coef_frac_bits and t.shift == t.coef_frac_bits for t in dot.terms]
+    bound = abs(dot.bias) + sum(2**31 if ident else 2 ** (62 - sh) + 1 for sh, ident in zip(shifts, identity))
     if bound >= 2**63:
         return {"modular": False}
-    start = (dot["bias"] - sum(2 ** (62 - sh) for sh, ident in zip(shifts, identity) if not ident)) % 2**64
+    start = (dot.bias - sum(2 ** (62 - sh) for sh, ident in zip(shifts, identity) if not ident)) % 2**64
     return {"modular": True, "start_u64": start, "identity": identity}
 
 
@@ -151,32 +118,56 @@ def _environment() -> jinja2.Environment:
     return env
 
 
-def context(design: dict, flavour: str) -> dict:
-    fp = design["fixed_point"]
-    inv = design["pi_model"]["inverse"]
-    word = fp["word_bits"]
-    dots = {}
-    for name, dot in fp["dots"].items():
-        terms = []
-        for i, t in enumerate(dot["terms"]):
-            terms.append({**t, "macro": f"PZC_{name.upper()}_C{i}", "shift_macro": f"PZC_{name.upper()}_SH{i}",
-                          "comment": q_comment(t["value"], t["coef_frac_bits"], word)})
-        dots[name] = {**dot, "name": name, "terms": terms, "macro": f"PZC_{name.upper()}", **_modular_form(dot)}
+def _dot_entry(name: str, dot: Dot, word: int) -> dict:
+    """A dot as the templates read it: its fields (pairs as lists, as in design.json; an absent
+    optional field absent, for `is defined`), its terms with their macros and comments, and
+    its summation form (`_modular_form`)."""
+    terms = [{"signal": t.signal, "coef": t.coef, "coef_frac_bits": t.coef_frac_bits, "shift": t.shift,
+              "value": t.value, "macro": f"PZC_{name.upper()}_C{i}", "shift_macro": f"PZC_{name.upper()}_SH{i}",
+              "comment": q_comment(t.value, t.coef_frac_bits, word)}
+             for i, t in enumerate(dot.terms)]
+    entry = {"out": dot.out, "out_frac_bits": dot.out_frac_bits, "out_word_bits": dot.out_word_bits,
+             "bias": dot.bias, "bias_value": dot.bias_value, "terms": terms}
+    for key in ("interval", "clamp", "clamp_value"):
+        value = getattr(dot, key)
+        if value is not None:
+            entry[key] = list(value)
+    return {**entry, "name": name, "macro": f"PZC_{name.upper()}", **_modular_form(dot)}
+
+
+def context(design: Design | Mapping, flavour: str) -> dict:
+    """The templates' variables, built from the typed design (a dict is converted once).
+
+    `design`, `fp` and `consts` are the typed `Design`, `FixedPoint` and `Constants` (Jinja
+    reads their attributes; `consts[key]` falls back to the attribute); `dots` are plain dicts
+    (`_dot_entry`).
+    """
+    design = _typed(design)
+    fp = design.fixed_point
+    inv = design.pi_model["inverse"]  # pi_model is a plain dict (its own schema)
+    word = fp.word_bits
+    n_play, n_deadzone = len(fp.constants.play_r), len(fp.constants.deadzone_d)  # = the inverse's (checked)
     return {
-        "design": design, "fp": fp, "dots": dots, "consts": fp["constants"], "flavour": flavour,
-        "word_bits": word, "n_play": len(inv["play"]["r"]), "n_deadzone": len(inv["deadzone"]["d"]),
-        "formats": fp["formats"], "signal_class": fp["signal_class"],
-        "deadzone_side": deadzone_sides(design), "play_r_real": inv["play"]["r"],
-        "dz_args": {f"dz{j}": f"dz{j}" for j in range(len(inv["deadzone"]["d"]))},
-        "z_args": {f"z{i}": f"z[{i}]" for i in range(len(inv["play"]["r"]))},
+        "design": design, "fp": fp, "dots": {name: _dot_entry(name, dot, word) for name, dot in fp.dots.items()},
+        "consts": fp.constants, "flavour": flavour,
+        "word_bits": word, "n_play": n_play, "n_deadzone": n_deadzone,
+        "formats": fp.formats, "signal_class": fp.signal_class,
+        "deadzone_side": deadzone_sides(design), "play_r_real": list(inv["play"]["r"]),
+        "dz_args": {f"dz{j}": f"dz{j}" for j in range(n_deadzone)},
+        "z_args": {f"z{i}": f"z[{i}]" for i in range(n_play)},
     }
 
 
-def render(design: dict, flavour: str = "fixed") -> dict[str, str]:
-    """{file name: text} of one flavour; raises CodegenError before anything is written."""
+def render(design: Design | Mapping, flavour: str = "fixed") -> dict[str, str]:
+    """{file name: text} of one flavour; raises before anything is written.
+
+    `design` is a `Design` or design.json's dict (converted once, `design.typed.as_design`).
+    DesignError for a design the typed loader refuses (naming the field), CodegenError for
+    one codegen refuses (`validate`) or a flavour it does not know.
+    """
     if flavour not in FLAVOURS:
         raise CodegenError(f"flavour must be one of {FLAVOURS}, got {flavour!r}")
-    validate(design)
+    design = validate(design)
     env = _environment()
     ctx = context(design, flavour)
     suffix = "" if flavour == "fixed" else "_f64"
@@ -189,8 +180,12 @@ def render(design: dict, flavour: str = "fixed") -> dict[str, str]:
     return files
 
 
-def generate(design: dict, out_dir: str | Path, flavours=("fixed", "double")) -> list[Path]:
-    """Render every flavour, then write them all (nothing is written if any fails)."""
+def generate(design: Design | Mapping, out_dir: str | Path, flavours=("fixed", "double")) -> list[Path]:
+    """Render every flavour, then write them all (nothing is written if any fails).
+
+    `design` is a `Design` or design.json's dict, converted once here.
+    """
+    design = _typed(design)
     rendered = {}
     for flavour in flavours:
         rendered.update(render(design, flavour))

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from codegen.generate import CodegenError, context, generate, render
+from design.errors import DesignError
 from design.pi_model import PIModel
 from design.spec import load_spec
 from sim.loop.fast_loop import run_firmware_loop
@@ -208,10 +209,13 @@ def test_deadzone_side_is_one_declared_fact(default_design):
     assert render(implicit) == render(explicit)  # the field changes no byte
     assert BitTrueSmc(implicit["fixed_point"]).deadzone_side == tuple(sides) == BitTrueSmc(fp).deadzone_side
     j_pos, j_zero = sides.index(1), sides.index(0)
-    for j, side, why in [(j_pos, -1, "deadzone_d"), (j_pos, 0, "deadzone_d"), (j_pos, 2, "-1, 0 or \\+1")]:
+    # a side other than -1, 0, +1 is refused by the typed loader (DesignError naming the field),
+    # a side its quantised threshold contradicts by codegen (CodegenError)
+    for j, side, error, why in [(j_pos, -1, CodegenError, "deadzone_d"), (j_pos, 0, CodegenError, "deadzone_d"),
+                                (j_pos, 2, DesignError, rf"deadzone_side\[{j_pos}\]: expected an integer in -1\.\.1")]:
         bad = copy.deepcopy(explicit)
         bad["fixed_point"]["deadzone_side"][j] = side
-        with pytest.raises(CodegenError, match=why):
+        with pytest.raises(error, match=why):
             render(bad)
         with pytest.raises(ValueError, match="side"):
             BitTrueSmc(bad["fixed_point"])
@@ -223,7 +227,7 @@ def test_deadzone_side_is_one_declared_fact(default_design):
         render(bad)
     bare = copy.deepcopy(implicit)
     del bare["fixed_point"]["constants_real"]["deadzone_d"]
-    with pytest.raises(CodegenError, match="undeclared"):
+    with pytest.raises(DesignError, match=r"constants_real\.deadzone_d: missing field"):  # the typed loader
         render(bare)
     with pytest.raises(ValueError, match=r"constants_real\.deadzone_d"):  # the field named
         BitTrueSmc(bare["fixed_point"])

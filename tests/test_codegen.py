@@ -8,6 +8,7 @@ import sys
 import pytest
 
 from codegen.generate import CodegenError, generate, render
+from design.errors import DesignError
 from tests.conftest import GENERATED, ROOT, compile_library, require_tools
 
 
@@ -75,17 +76,22 @@ def broken(design, path, value):
     return bad
 
 
-@pytest.mark.parametrize("path,value,message", [
-    ("fixed_point", KeyError, "missing 'fixed_point"),
-    ("observer.Ad", KeyError, "missing 'observer.Ad'"),
-    ("fixed_point.dots.law.terms.0.shift", 70, "outside -62..62"),
-    ("fixed_point.dots.law.terms.0.coef", 2**40, "does not fit the 32-bit word"),
-    ("fixed_point.dots.law.bias", 2**70, "does not fit int64"),
-    ("pi_model.play.w.0", -0.5, "not invertible"),
+# Refused by the typed loader (design.typed, DesignError naming the field) or by codegen's own
+# checks (CodegenError); either way before a single file is written.
+@pytest.mark.parametrize("path,value,error,message", [
+    ("fixed_point", KeyError, DesignError, "fixed_point: missing field"),
+    ("observer.Ad", KeyError, DesignError, "observer.Ad: missing field"),
+    ("fixed_point.dots.law.terms.0.shift", 70, DesignError, "fixed_point.dots.law.terms[0].shift: expected an integer in -62..62"),
+    ("fixed_point.dots.law.terms.0.coef", 2**40, DesignError,
+     "fixed_point.dots.law.terms[0].coef: expected an integer in the 32-bit word"),
+    ("fixed_point.dots.law.bias", 2**70, DesignError,
+     "fixed_point.dots.law.bias: expected an integer in -9223372036854775808..9223372036854775807"),
+    ("pi_model.play.w.0", -0.5, DesignError, "pi_model: not invertible"),
+    ("fixed_point.deadzone_side.4", 1, CodegenError, "disagrees with pi_model.inverse.deadzone.d[4]"),
 ])
-def test_bad_designs_write_no_c(default_design, tmp_path, path, value, message):
+def test_bad_designs_write_no_c(default_design, tmp_path, path, value, error, message):
     out = tmp_path / "out"
-    with pytest.raises(CodegenError) as err:
+    with pytest.raises(error) as err:
         generate(broken(default_design, path, value), out)
     assert message in str(err.value)
     assert not out.exists() or not any(out.iterdir())
