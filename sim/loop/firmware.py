@@ -12,6 +12,7 @@ import math
 from pathlib import Path
 
 from design.errors import UsageError
+from design.typed import Design, as_design
 
 DEFAULT_LIBRARY = Path(__file__).resolve().parents[2] / "build" / "libpzc.so"
 
@@ -66,9 +67,13 @@ class Firmware:
 
 
 class FirmwareController:
-    """Closed-loop adapter: law "smc" or "pid", flavour "fixed" or "double"."""
+    """Closed-loop adapter: law "smc" or "pid", flavour "fixed" or "double".
 
-    def __init__(self, design: dict, law: str, flavour: str = "fixed", library: Firmware | None = None):
+    `design` is a `Design` or design.json's dict (converted once by `design.typed.as_design`;
+    its `fixed_point` section is required).
+    """
+
+    def __init__(self, design: Design | dict, law: str, flavour: str = "fixed", library: Firmware | None = None):
         if law not in ("smc", "pid") or flavour not in ("fixed", "double"):
             raise UsageError(f"law must be smc or pid and flavour fixed or double, got {law!r}, {flavour!r}")
         self.fw = library or Firmware()
@@ -78,9 +83,9 @@ class FirmwareController:
         self._ptr = ctypes.cast(self._state, ctypes.c_void_p)
         self._step = getattr(self.fw.lib, f"{prefix}_{law}_step")
         self._reset = getattr(self.fw.lib, f"{prefix}_{law}_reset")
-        fp = design["fixed_point"]
-        f = fp["formats"]
-        self._word = (fp["word_min"], fp["word_max"])
+        fp = as_design(design, fixed_point_required=True).fixed_point
+        f = fp.formats
+        self._word = (fp.word_min, fp.word_max)
         self._f_ref = (f["position"], f["velocity"], f["acceleration"])
         self._scale_force = 2.0 ** -f["force"]
         self._scale_s = 2.0 ** -(f["sliding"] if law == "smc" else f["integral"])
