@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from design.typed import Design, as_design
 from sim.loop.firmware import to_q
 
 
@@ -37,20 +38,27 @@ def read_outputs(path: str | Path, steps: int) -> tuple[np.ndarray, np.ndarray]:
     return table[:, 0], table[:, 2:]
 
 
-def closed_loop_records(run: dict, design: dict) -> np.ndarray:
-    """The input stream a closed-loop run fed its controller, in firmware units."""
-    fp = design["fixed_point"]
-    f, lo, hi = fp["formats"], fp["word_min"], fp["word_max"]
+def closed_loop_records(run: dict, design: Design | dict) -> np.ndarray:
+    """The input stream a closed-loop run fed its controller, in firmware units.
+
+    `design` is a `Design` or design.json's dict (converted once by `design.typed.as_design`).
+    """
+    fp = as_design(design, fixed_point_required=True).fixed_point
+    f, lo, hi = fp.formats, fp.word_min, fp.word_max
     refs = [[to_q(v, f[c], lo, hi) for v in run[key]] for key, c in (("xd", "position"), ("vd", "velocity"), ("ad", "acceleration"))]
     return np.column_stack([run["pos_code"], run["force_code"], *refs]).astype(np.int64)
 
 
-def random_extreme_records(design: dict, steps: int, seed: int = 0) -> np.ndarray:
+def random_extreme_records(design: Design | dict, steps: int, seed: int = 0) -> np.ndarray:
     """Random and extreme inputs: full code ranges, runs of min and max codes, jumps between
-    them, and references over the declared ranges and out to the word limits."""
+    them, and references over the declared ranges and out to the word limits.
+
+    `design` is a `Design` or design.json's dict (converted once by `design.typed.as_design`).
+    """
     rng = np.random.default_rng(seed)
-    fp = design["fixed_point"]
-    f, lo, hi = fp["formats"], fp["word_min"], fp["word_max"]
+    design = as_design(design, fixed_point_required=True)
+    fp, ranges = design.fixed_point, design.ranges
+    f, lo, hi = fp.formats, fp.word_min, fp.word_max
     rec = np.empty((steps, 5), dtype=np.int64)
     block = 1000
     for start in range(0, steps, block):
@@ -69,11 +77,10 @@ def random_extreme_records(design: dict, steps: int, seed: int = 0) -> np.ndarra
             codes = np.where(rng.random((n, 2)) < 0.5, rng.choice([0, 1, 65534, 65535], size=(n, 2)),
                              rng.integers(0, 65536, size=(n, 2)))
         rec[start:start + n, :2] = codes
-        ranges = design["ranges"]
         if rng.random() < 0.7:  # references inside their declared ranges
-            xd = rng.uniform(ranges["position_min_m"], ranges["position_max_m"], n)
-            vd = rng.uniform(-1, 1, n) * ranges["velocity_max_m_per_s"]
-            ad = rng.uniform(-1, 1, n) * ranges["acceleration_max_m_per_s2"]
+            xd = rng.uniform(ranges.position_min_m, ranges.position_max_m, n)
+            vd = rng.uniform(-1, 1, n) * ranges.velocity_max_m_per_s
+            ad = rng.uniform(-1, 1, n) * ranges.acceleration_max_m_per_s2
             rec[start:start + n, 2] = [to_q(v, f["position"], lo, hi) for v in xd]
             rec[start:start + n, 3] = [to_q(v, f["velocity"], lo, hi) for v in vd]
             rec[start:start + n, 4] = [to_q(v, f["acceleration"], lo, hi) for v in ad]
