@@ -15,6 +15,7 @@ import time
 import numpy as np
 from scipy.signal import cont2discrete, dlsim
 
+from design.typed import Design, as_design
 from sim.plant.model import Plant
 from sim.plant.scenario import Scenario
 from sim.plant.signals import reference, sample_times
@@ -118,15 +119,16 @@ def target_impedance_deflection(run: dict, mb: float, bb: float, kb: float) -> n
     return np.squeeze(y)
 
 
-def metrics(run: dict, design: dict, settle_s: float = 0.5) -> dict:
+def metrics(run: dict, design: Design | dict, settle_s: float = 0.5) -> dict:
     """Table 2 figures and more, in micrometres and newtons, after `settle_s`.
 
     Parameters
     ----------
     run : dict
         A closed-loop run (`run_closed_loop`).
-    design : dict
-        The design it ran (its impedance and voltage limits are used).
+    design : Design or dict
+        The design it ran (its impedance and voltage limits are used); a dict is converted
+        once by `design.typed.as_design`.
     settle_s : float
         Samples before this time (s) are left out.
 
@@ -137,11 +139,12 @@ def metrics(run: dict, design: dict, settle_s: float = 0.5) -> dict:
         max (um), peak_contact_force_N (N), contact_fraction and voltage_saturated_fraction (0..1),
         and settle_s (s).
     """
+    design = as_design(design)
     keep = run["time"] >= settle_s
     err = (run["position"] - run["xd"])[keep]
     contact = (run["contact_force"] > 0)[keep]
-    imp = design["impedance"]
-    deflection = target_impedance_deflection(run, imp["mb"], imp["bb"], imp["kb"])[keep]
+    imp, conv = design.impedance, design.converters
+    deflection = target_impedance_deflection(run, imp.mb, imp.bb, imp.kb)[keep]
     realisation = err - deflection
     um = 1e6
     rms = lambda a: float(np.sqrt(np.mean(a**2))) if a.size else 0.0  # noqa: E731
@@ -155,7 +158,7 @@ def metrics(run: dict, design: dict, settle_s: float = 0.5) -> dict:
         "impedance_realisation_rms_um": rms(realisation[contact]) * um,
         "impedance_realisation_max_um": float(np.max(np.abs(realisation[contact])) * um) if contact.any() else 0.0,
         # within 10 mV (a few DAC codes) of a voltage limit counts as saturated
-        "voltage_saturated_fraction": float(np.mean((run["volts"] <= design["converters"]["voltage_min_V"] + 0.01)
-                                                    | (run["volts"] >= design["converters"]["voltage_max_V"] - 0.01))),
+        "voltage_saturated_fraction": float(np.mean((run["volts"] <= conv.voltage_min_V + 0.01)
+                                                    | (run["volts"] >= conv.voltage_max_V - 0.01))),
         "settle_s": settle_s,
     }
