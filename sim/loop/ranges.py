@@ -7,17 +7,19 @@ run the plant.
 from __future__ import annotations
 
 from design.laws import PidFloat, SmcFloat
+from design.typed import Design, as_design
 from sim.loop.closed_loop import run_closed_loop
 from sim.plant.scenario import load_scenario
 
 
-def simulated_ranges(design: dict, seconds: float) -> dict[str, float]:
+def simulated_ranges(design: Design | dict, seconds: float) -> dict[str, float]:
     """Largest magnitudes per class seen in a float run of the table2 scenario.
 
     Parameters
     ----------
-    design : dict
-        The float design (`design.pipeline.build_design` before its fixed-point part).
+    design : Design or dict
+        The float design (`design.pipeline.build_design` before its fixed-point part); a dict
+        is converted once by `design.typed.as_design` (no `fixed_point` section needed).
     seconds : float
         Length of the table2 run (s).
 
@@ -27,7 +29,8 @@ def simulated_ranges(design: dict, seconds: float) -> dict[str, float]:
         Largest magnitude per class: position (m), velocity (m/s), acceleration (m/s^2), force
         (N), sliding (m/s) from the SMC run, integral (m s) from the PID run.
     """
-    scenario = load_scenario("table2").replace(run={"duration_s": seconds, "sample_time_s": design["sample_time_s"]})
+    design = as_design(design)
+    scenario = load_scenario("table2").replace(run={"duration_s": seconds, "sample_time_s": design.sample_time_s})
     seen = {"position": 0.0, "velocity": 0.0, "acceleration": 0.0, "force": 0.0, "sliding": 0.0, "integral": 0.0}
 
     class Recording(SmcFloat):
