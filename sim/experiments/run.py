@@ -7,6 +7,7 @@ from pathlib import Path
 from design.errors import UsageError
 from design.laws import LAWS
 from design.pipeline import read_design
+from design.typed import Design, as_design
 from sim.experiments.figures import closed_loop_figures
 from sim.loop.closed_loop import metrics as loop_metrics
 from sim.loop.closed_loop import run_closed_loop
@@ -19,9 +20,12 @@ FIRMWARE = {"smc-fixed": "smc", "pid-fixed": "pid"}
 CONTROLLER_NAMES = ("smc-fixed", "smc-float", "pid-fixed", "pid-float", "smc-bittrue", "pid-bittrue")
 
 
-def controller_for(design: dict, name: str, library=None):
-    """A controller adapter by name: the C firmware, the bit-true model or the float reference."""
+def controller_for(design: Design | dict, name: str, library=None):
+    """A controller adapter by name: the C firmware, the bit-true model or the float reference.
 
+    `design` is a `Design` or design.json's dict (converted once by `design.typed.as_design`).
+    """
+    design = as_design(design)
     if name in FIRMWARE:
         return FirmwareController(design, FIRMWARE[name], "fixed", Firmware(library or DEFAULT_LIBRARY))
     if name.endswith("-bittrue"):
@@ -55,7 +59,7 @@ def run_command(design_path, scenario_path, controller: str, out_dir, progress: 
     dict
         controller, scenario, steps, and `sim.loop.closed_loop.metrics` (um, N).
     """
-    design = read_design(design_path)
+    design = as_design(read_design(design_path))
     scenario = load_scenario(scenario_path)
     ctrl = controller_for(design, controller, library)
     if controller in FIRMWARE:
