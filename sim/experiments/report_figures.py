@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from design.pi_model import PIModel
+from design.typed import Design, as_design
 from sim.experiments.figures import UM, _save, plt
 from sim.experiments.openloop import record_arrays
 from sim.plant.scenario import load_scenario
@@ -15,7 +16,8 @@ LABELS = {"proposed_fixed": "proposed (fixed-point C)", "proposed_float": "propo
           "pid_fixed": "PID (fixed-point C)", "pid_float": "PID (float)"}
 
 
-def report_figures(design: dict, signals: dict, out: Path) -> list[Path]:
+def report_figures(design: Design | dict, signals: dict, out: Path) -> list[Path]:
+    design = as_design(design)
     t2 = {key: sig for (scenario, key), sig in signals.items() if scenario == "table2"}
     paths = [_temperature(t2["proposed_fixed"], out / "fig8_temperature.png"),
              _force(t2, out / "fig9_contact_force.png"),
@@ -85,14 +87,14 @@ def _errors(t2, path):
 
 def _hysteresis(design, path):
     _, volts, measured = record_arrays(load_scenario("identification"))
-    model = PIModel.from_dict(design["pi_model"])
+    model = PIModel.from_dict(design.pi_model)
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
     axes[0].plot(volts, measured * UM, lw=0.6, label="plant (identification record)")
     axes[0].plot(volts, model.forward(volts) * UM, lw=0.6, ls="--", label="identified PI model")
     axes[0].set(xlabel="amplifier voltage (V)", ylabel="displacement (um)", title="Hysteresis: plant and model")
     axes[0].legend(fontsize=8)
     err = (model.forward(volts) - measured) * UM
-    axes[1].plot(np.arange(len(err)) * design["sample_time_s"], err, lw=0.4)
+    axes[1].plot(np.arange(len(err)) * design.sample_time_s, err, lw=0.4)
     axes[1].set(xlabel="time (s)", ylabel="model - plant (um)", title="Identification error")
     for ax in axes:
         ax.grid(alpha=0.3)
