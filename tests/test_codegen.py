@@ -108,15 +108,14 @@ def test_cli_reports_a_bad_design(tmp_path, default_design):
     assert not (tmp_path / "c").exists()
 
 
-def test_a_range_that_cannot_fit_stops_the_design():
+def test_a_range_that_cannot_fit_stops_the_design(plant_model):
     from design.fixed_point import FixedPointError
     from design.spec import load_spec
     from sim.loop.plant_design import design_from_spec
-    from sim.plant.identification import identify_plant_record
 
     spec = load_spec("default").replace(fixed_point={"word_bits": 12, "simulation_s": 0.0})
     with pytest.raises(FixedPointError) as err:
-        design_from_spec(spec, identify_plant_record(spec))
+        design_from_spec(spec, plant_model)
     assert "command: u: coefficient 3.33333e-06 is represented to only" in str(err.value)
 
 

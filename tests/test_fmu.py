@@ -45,7 +45,6 @@ from design.spec import load_spec
 from sim.loop.closed_loop import run_closed_loop
 from sim.loop.firmware import Firmware, FirmwareController, to_q
 from sim.loop.plant_design import design_from_spec
-from sim.plant.identification import identify_plant_record
 from sim.plant.model import Plant
 from sim.plant.scenario import load_scenario
 from sim.plant.signals import reference, sample_times
@@ -56,10 +55,10 @@ NAN, INF = float("nan"), float("inf")
 
 
 @pytest.fixture(scope="module")
-def built(tmp_path_factory):
+def built(tmp_path_factory, plant_model):
     """One design (no range simulation: quick), its shared library, its FMU, extracted."""
     spec = load_spec("default").replace(fixed_point={"simulation_s": 0.0})
-    design = design_from_spec(spec, identify_plant_record(spec))
+    design = design_from_spec(spec, plant_model)
     out = tmp_path_factory.mktemp("fmu")
     generate(design, out / "fw")
     library = compile_library([out / "fw" / "pzc_controller.c", out / "fw" / "pzc_controller_f64.c"], out / "libpzc.so")

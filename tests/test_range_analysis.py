@@ -8,12 +8,12 @@ import pytest
 from design.fixed_point import FixedDesigner, FixedPointError, observer_bounds
 from design.spec import load_spec
 from sim.loop.plant_design import design_from_spec
-from sim.plant.identification import identify_plant_record
 
 
-@pytest.fixture(scope="module")
-def model():
-    return identify_plant_record(load_spec("default"))
+@pytest.fixture
+def model(plant_model):
+    """The default orders' model, identified once per worker (tests/conftest.py)."""
+    return plant_model
 
 
 def design_with(model, **fixed_point):
