@@ -1,7 +1,8 @@
 """Command line of the design package.
 
     python -m design identify DATA.csv [--input-column C] [--output-column C] [--time-column C]
-                              [--play N] [--deadzone M] [--skip K] -o model.json
+                              [--play N] [--deadzone M] [--skip K | --initial-state S]
+                              [--validate OTHER.csv] -o model.json
     python -m design check-model model.json DATA.csv [--input-column C] [--output-column C]
     python -m design SPEC --model model.json -o design.json
     python -m design schema
@@ -19,7 +20,10 @@ from dataclasses import replace
 from pathlib import Path
 
 from design.errors import PzcError
-from design.pi_model import DataError, ModelError, PIModel, check_data, default_skip, identify, prediction_error
+from design.errors import DataError, ModelError
+from design.pi_identification import INITIAL_STATES, record_prediction
+from design.pi_model import PIModel
+from design.pi_selection import DEADZONE_CANDIDATES, FOLDS, PLAY_CANDIDATES, identify_by_validation
 from design.pipeline import build_design, design_summary, write_design
 from design.records import INPUT_COLUMN, OUTPUT_COLUMN, TIME_COLUMN, read_record
 from design.spec import load_spec, spec_markdown
@@ -50,13 +54,23 @@ def _subcommand_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m design", description="piezo-fw design tools")
     sub = parser.add_subparsers(dest="command", required=True)
 
-    p = sub.add_parser("identify", help="fit a modified Prandtl-Ishlinskii model to a record")
+    p = sub.add_parser("identify", help="fit a modified Prandtl-Ishlinskii model to a record, its orders "
+                       "chosen by validation")
     p.add_argument("data", help="record CSV")
     _columns(p)
-    p.add_argument("--play", type=_count(1), default=10, help="number of play operators (default 10)")
-    p.add_argument("--deadzone", type=_count(0), default=3, help="dead zones on each side of zero (default 3)")
-    p.add_argument("--skip", type=_count(0), default=None,
-                   help="leading samples left out of the fit (default: the warm-up, if short)")
+    p.add_argument("--play", type=_count(1), default=None,
+                   help=f"number of play operators (default: chosen by validation among {PLAY_CANDIDATES})")
+    p.add_argument("--deadzone", type=_count(0), default=None,
+                   help=f"dead zones on each side of zero (default: chosen among {DEADZONE_CANDIDATES})")
+    p.add_argument("--folds", type=_count(2), default=FOLDS, help=f"validation blocks (default {FOLDS})")
+    state = p.add_mutually_exclusive_group()
+    state.add_argument("--skip", type=_count(0), default=None,
+                       help="leading samples neither fitted nor scored (0: the record starts at rest)")
+    state.add_argument("--initial-state", choices=INITIAL_STATES, default=None,
+                       help="how the record's unknown initial state is handled (default: warm-up if it "
+                       "is short, else estimated)")
+    p.add_argument("--validate", metavar="OTHER.csv", default=None,
+                   help="also report the model's prediction error on this record (same columns)")
     p.add_argument("-o", "--output", required=True, help="model JSON to write")
     p.set_defaults(run=_identify)
 
@@ -83,30 +97,75 @@ def _spec_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _read(args):
-    record = read_record(args.data, args.input_column, args.output_column, args.time_column)
+def _read(args, path=None):
+    record = read_record(path or args.data, args.input_column, args.output_column, args.time_column)
     return record.input, record.output
 
 
-def _data_error(args, exc: DataError) -> CliError:
+def _data_error(args, exc: DataError, path=None) -> CliError:
     column = {"input": args.input_column, "output": args.output_column}.get(exc.column)
-    where = f"{args.data}: column {column!r}" if column else f"{args.data}"
+    where = f"{path or args.data}: column {column!r}" if column else f"{path or args.data}"
     return CliError(f"{where}: {exc}")
 
 
 def _identify(args) -> None:
     x, y = _read(args)
+    other = _read(args, args.validate) if args.validate else None
+    plays = PLAY_CANDIDATES if args.play is None else (args.play,)
+    deadzones = DEADZONE_CANDIDATES if args.deadzone is None else (args.deadzone,)
     try:
-        model = identify(x, y, args.play, args.deadzone, skip=args.skip)
+        model = identify_by_validation(x, y, plays, deadzones, folds=args.folds, skip=args.skip,
+                                       initial_state=args.initial_state,
+                                       progress=lambda line: print(line, file=sys.stderr))
     except DataError as exc:
         raise _data_error(args, exc) from None
     fit = dict(model.fit, record=str(args.data), input_column=args.input_column, output_column=args.output_column)
+    if other is not None:
+        fit["other_record"] = dict(_prediction(model, other, args, args.validate), record=str(args.validate))
     model = replace(model, fit=fit)
     try:
         Path(args.output).write_text(model.to_json())
     except OSError as exc:
         raise CliError(f"{args.output}: cannot write the model: {exc.strerror}") from None
-    print(json.dumps({k: fit[k] for k in ("rms_pct", "max_pct", "samples", "skipped")}))
+    print(candidates_table(fit))
+    summary = {k: fit[k] for k in ("n_play", "n_deadzone", "rms_pct", "max_pct", "validation_rms_pct",
+                                    "validation_max_pct", "samples", "skipped")}
+    if other is not None:
+        summary["other_record"] = {k: fit["other_record"][k] for k in ("record", "rms_pct", "max_pct", "samples", "skipped")}
+    print(json.dumps(summary))
+
+
+def candidates_table(fit: dict) -> str:
+    """The selection's candidates as a text table, the chosen row marked, and the reason.
+
+    Parameters
+    ----------
+    fit : dict
+        A model's `fit` (design.pi_selection.identify_by_validation).
+
+    Returns
+    -------
+    str
+        Lines: plays, dead zones, weights, smoothing, fit and validation RMS and max (% of range).
+    """
+    selection = fit["selection"]
+    if not selection["candidates"]:
+        return f"chosen: {selection['reason']}"
+    chosen = selection["chosen"]
+    lines = ["plays  dead zones  weights  smoothing  fit RMS %  validation RMS %  validation max %"]
+    for row in selection["candidates"]:
+        mark = " <- chosen" if (row["n_play"], row["n_deadzone"]) == (chosen["n_play"], chosen["n_deadzone"]) else ""
+        lines.append(f"{row['n_play']:5d}  {row['n_deadzone']:10d}  {row['weights']:7d}  {row['smoothing']:9.0e}  "
+                     f"{row['fit_rms_pct']:9.3f}  {row['validation_rms_pct']:16.3f}  {row['validation_max_pct']:16.3f}{mark}")
+    lines.append(f"chosen: {selection['reason']}")
+    return "\n".join(lines)
+
+
+def _prediction(model: PIModel, xy, args, path) -> dict:
+    try:
+        return record_prediction(model, *xy)
+    except DataError as exc:
+        raise _data_error(args, exc, path) from None
 
 
 def _check_model(args) -> None:
@@ -118,13 +177,8 @@ def _check_model(args) -> None:
         model = PIModel.from_json(text)
     except ModelError as exc:
         raise CliError(f"{args.model}: {exc}") from None
-    x, y = _read(args)
-    try:
-        check_data(x, y)
-    except DataError as exc:
-        raise _data_error(args, exc) from None
-    # Same rule as the fit: a short transient from the unknown pre-record state is left out.
-    errors = prediction_error(model, x, y, default_skip(x))
+    # Same rule as the fit: the warm-up from the unknown pre-record state is left out if short.
+    errors = _prediction(model, _read(args), args, args.data)
     print(json.dumps({k: errors[k] for k in ("rms_pct", "max_pct", "samples", "skipped")}))
 
 

@@ -1,4 +1,4 @@
-"""Modified Prandtl-Ishlinskii (PI) model: identification and analytic inverse (DESIGN 3.1-3.2).
+"""Modified Prandtl-Ishlinskii (PI) model and its analytic inverse (DESIGN 3.1-3.2).
 
 Model, from input voltage x to output y (any units, e.g. V -> m):
 
@@ -8,8 +8,11 @@ Model, from input voltage x to output y (any units, e.g. V -> m):
     y = output_offset + output_scale * S(H(u) + play_offset)
 
 Initial-state convention: every play state is zero before the first sample, i.e. the actuator
-rests at x = input_offset on its initial loading curve. The inverse starts the same way (its
-play states zero at H = 0), which is what makes forward(inverse(y)) == y exact.
+rests at x = input_offset on its initial loading curve. The inverse, and so the firmware's
+compensator, starts the same way (its play states zero at H = 0), which is what makes
+forward(inverse(y)) == y exact. A record that starts elsewhere in its history is handled by the
+identification (design.pi_identification: a warm-up, or an estimated initial state); the model
+it returns keeps this convention.
 
 Invertibility: w_0 > 0 and every cumulative sum W_i = sum_{j<=i} w_j > 0 (the loading-curve
 slopes); for the dead zone, s_0 > 0 (weight at d = 0) and the cumulative sums outwards from zero
@@ -25,14 +28,10 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from design.errors import DataError, ModelError
+from design.errors import ModelError
 from design.pi_operators import deadzone, play_response, play_update
 
 SCHEMA = "piezo-fw/pi-model/1"
-MIN_SLOPE = 1e-3  # margin for the strict inequalities W_i > 0 in the fit (normalised units)
-WARMUP_LIMIT = 0.05  # see default_skip
-RIDGE = 1e-10  # relative Tikhonov weight of the fit: harmless, but makes the QP strictly convex
-SOLVERS = ("casadi", "scipy")
 
 
 # ----------------------------------------------------------------------------- inversion tables
@@ -219,13 +218,16 @@ class PIModel:
         """
         return (np.asarray(x, dtype=float) - self.input_offset) / self.input_scale
 
-    def forward(self, x) -> np.ndarray:
-        """Output over an input sequence, starting at rest (all play states zero).
+    def forward(self, x, play_state=None) -> np.ndarray:
+        """Output over an input sequence, from rest (all play states zero) unless told otherwise.
 
         Parameters
         ----------
         x : array_like
             Input sequence (V, or the record's input unit).
+        play_state : array_like, optional
+            Play states before the first sample (normalised input units), one per play; zero
+            (rest at x = input_offset, the model's convention) if None.
 
         Returns
         -------
@@ -233,7 +235,10 @@ class PIModel:
             Output sequence (m, or the record's output unit).
         """
         u = np.ascontiguousarray(self.normalise_input(x))
-        v = play_response(u, self.r, np.zeros(len(self.r))) @ self.w + self.play_offset
+        z0 = np.zeros(len(self.r)) if play_state is None else np.asarray(play_state, dtype=float)
+        if z0.shape != self.r.shape:
+            raise ModelError(f"play_state has {z0.size} entries, the model has {self.r.size} plays")
+        v = play_response(u, self.r, z0) @ self.w + self.play_offset
         return self.output_offset + self.output_scale * deadzone(v, self.d, self.s)
 
     def inverse_table(self) -> InverseTable:
@@ -427,304 +432,3 @@ def _compensate(g, r_inv, w_inv, r, M, M_inv, lo, hi):
                     zi[i] += M[i, j] * z[j]
         u_out[k] = u
     return u_out, saturated
-
-
-# ------------------------------------------------------------------------------ identification
-
-
-@dataclass(frozen=True)
-class FitProblem:
-    """min_theta mean((A theta - b)^2) + ridge |theta|^2 subject to theta >= lower.
-
-    theta = [W_0..W_{n-1}, c, P_1..P_m, Q_1..Q_m]: cumulative play weights W (the loading-curve
-    slopes), the play offset c, and the cumulative slopes P, Q of the inverse dead zone above and
-    below zero (its central slope is normalised to 1). In these coordinates the invertibility
-    constraints are simple bounds. The tiny ridge keeps the problem strictly convex when a play
-    never moves in the fitted samples (its feature is then constant, like the offset's).
-    """
-
-    A: np.ndarray
-    b: np.ndarray
-    lower: np.ndarray
-    n_play: int
-    n_deadzone: int
-    ridge: float
-
-    def objective(self, theta) -> float:
-        """The fit's objective at theta.
-
-        Parameters
-        ----------
-        theta : numpy.ndarray
-            [W_0..W_{n-1}, c, P_1..P_m, Q_1..Q_m] (normalised units).
-
-        Returns
-        -------
-        float
-            mean((A theta - b)^2) + ridge |theta|^2 (normalised output units squared).
-        """
-        return float(np.mean((self.A @ theta - self.b) ** 2) + self.ridge * theta @ theta)
-
-
-def _cumulative_features(F: np.ndarray) -> np.ndarray:
-    """Features for cumulative weights: sum_i w_i F_i = sum_i W_i (F_i - F_{i+1})."""
-    return F - np.concatenate([F[:, 1:], np.zeros((F.shape[0], 1))], axis=1)
-
-
-def warmup_samples(x) -> int:
-    """Samples until the input has reached both its record maximum and minimum.
-
-    From then on every play state (thresholds up to half the input range) is independent of the
-    unknown state the actuator was in before the record.
-
-    Parameters
-    ----------
-    x : array_like
-        Input sequence.
-
-    Returns
-    -------
-    int
-        Number of samples, up to and including the later of the first maximum and minimum.
-    """
-    x = np.asarray(x)
-    return int(max(np.argmax(x), np.argmin(x))) + 1
-
-
-def default_skip(x) -> int:
-    """Leading samples to leave out of a fit or check: the warm-up, if it is short.
-
-    A measured record starts in an unknown state, so its warm-up is skipped; if the warm-up
-    takes more than WARMUP_LIMIT of the record it holds most of the information about the
-    large loops, and the record is instead taken to start at rest (the model's convention).
-
-    Parameters
-    ----------
-    x : array_like
-        Input sequence.
-
-    Returns
-    -------
-    int
-        `warmup_samples(x)`, or 0 if that exceeds WARMUP_LIMIT of the record.
-    """
-    k = warmup_samples(x)
-    return k if k <= WARMUP_LIMIT * len(x) else 0
-
-
-def check_data(x, y, n_unknowns: int = 1) -> tuple[np.ndarray, np.ndarray]:
-    """Raise DataError for a record that cannot be identified; return float arrays.
-
-    Parameters
-    ----------
-    x : array_like
-        Input sequence (V, or the record's input unit).
-    y : array_like
-        Output sequence, same length (m, or the record's output unit).
-    n_unknowns : int
-        Parameters to be fitted; at least 10 samples are needed for each.
-
-    Returns
-    -------
-    tuple of numpy.ndarray
-        (x, y) as float arrays.
-    """
-    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
-    if x.ndim != 1 or y.ndim != 1 or x.shape != y.shape:
-        raise DataError(f"input and output must be 1-D and of equal length, got {x.shape} and {y.shape}")
-    needed = max(10, 10 * n_unknowns)
-    if len(x) < needed:
-        raise DataError(f"{len(x)} samples, at least {needed} are needed for {n_unknowns} parameters")
-    for name, a in (("input", x), ("output", y)):
-        bad = int(np.count_nonzero(~np.isfinite(a)))
-        if bad:
-            raise DataError(f"{name} has {bad} NaN or inf value(s)", name)
-        if np.ptp(a) <= 1e-12 * np.max(np.abs(a)):  # relative: outputs may be in metres
-            raise DataError(f"{name} is constant ({a[0]:.6g}): nothing to identify", name)
-    return x, y
-
-
-def fit_problem(record_input, record_output, n_play: int, n_deadzone: int, skip: int | None = None):
-    """Normalise a record and build the convex fit problem (Kuhnen's equation-error form).
-
-    With fixed play thresholds r_i = i/n on the normalised input and fixed inverse-dead-zone
-    thresholds +-k/(m+1) on the normalised output ytil, the model H(u) + c = S^-1(ytil) is
-    linear in the weights. Returns (problem, (x0, xs, y0, ys), skip): the normalisation
-    u = (x - x0)/xs, ytil = (y - y0)/ys and the number of leading samples left out.
-
-    Parameters
-    ----------
-    record_input : array_like
-        Input sequence (V, or the record's input unit).
-    record_output : array_like
-        Output sequence, same length (m, or the record's output unit).
-    n_play : int
-        Play operators (>= 1).
-    n_deadzone : int
-        Dead zones on each side of zero (>= 0).
-    skip : int, optional
-        Leading samples left out; `default_skip` if None.
-
-    Returns
-    -------
-    tuple
-        (FitProblem, (x0, xs, y0, ys), skip): offsets and scales in the record's input and
-        output units, skip an int.
-    """
-    if int(n_play) != n_play or n_play < 1:
-        raise ModelError(f"n_play must be an integer >= 1, got {n_play}")
-    if int(n_deadzone) != n_deadzone or n_deadzone < 0:
-        raise ModelError(f"n_deadzone must be an integer >= 0, got {n_deadzone}")
-    n, m = int(n_play), int(n_deadzone)
-    x, y = check_data(record_input, record_output, n + 1 + 2 * m)
-    # The record is taken to start at rest: the plays are zero at the first input.
-    x0, xs = x[0], np.ptp(x) / 2
-    sign = 1.0 if np.cov(x, y)[0, 1] >= 0 else -1.0  # a falling output gets a negative scale
-    y0, ys = (y.max() + y.min()) / 2, sign * np.ptp(y) / 2
-    u, yt = (x - x0) / xs, (y - y0) / ys
-
-    r = np.arange(n) / n
-    Z = play_response(np.ascontiguousarray(u), r, np.zeros(n))
-    dk = np.arange(1, m + 1) / (m + 1)
-    upper = np.maximum(yt[:, None] - dk, 0.0)  # S^-1 features above zero ...
-    lower = np.minimum(yt[:, None] + dk, 0.0)  # ... and below
-    # Terms with the fixed central slope 1 of S^-1 go to the right-hand side.
-    b = np.clip(yt, -dk[0], dk[0]) if m else yt
-    A = np.hstack([_cumulative_features(Z), np.ones((len(u), 1)),
-                   -_cumulative_features(upper), -_cumulative_features(lower)])
-    lower_bounds = np.concatenate([np.full(n, MIN_SLOPE), [-np.inf], np.full(2 * m, MIN_SLOPE)])
-
-    skip = default_skip(x) if skip is None else int(skip)
-    if not 0 <= skip <= len(x) - 10 * A.shape[1]:
-        raise DataError(f"skip = {skip} leaves too few samples of {len(x)}")
-    A, b = A[skip:], b[skip:]
-    ridge = RIDGE * float(np.mean(A**2))  # relative to the mean diagonal of A^T A / N
-    problem = FitProblem(A, b, lower_bounds, n, m, ridge)
-    return problem, (x0, xs, y0, ys), skip
-
-
-def solve(problem: FitProblem, solver: str = "casadi") -> np.ndarray:
-    """Solve the bound-constrained least squares with casadi (QP) or scipy (BVLS).
-
-    Parameters
-    ----------
-    problem : FitProblem
-        The fit (`fit_problem`).
-    solver : str
-        "casadi" (qrqp) or "scipy" (BVLS).
-
-    Returns
-    -------
-    numpy.ndarray
-        theta, on or above `problem.lower`.
-    """
-    if solver == "casadi":
-        import casadi
-
-        N, dim = problem.A.shape
-        H = problem.A.T @ problem.A / N + problem.ridge * np.eye(dim)
-        g = -problem.A.T @ problem.b / N
-        scale = np.mean(np.diag(H))  # same minimiser; qrqp's singularity test is absolute
-        H, g = H / scale, g / scale
-        qp = {"h": casadi.DM(H).sparsity(), "a": casadi.Sparsity(0, H.shape[0])}
-        opts = {"print_iter": False, "print_header": False, "print_info": False, "error_on_fail": True}
-        qpsol = casadi.conic("pi_fit", "qrqp", qp, opts)
-        ubx = np.full(H.shape[0], np.inf)
-        try:
-            theta = np.array(qpsol(h=H, g=g, lbx=problem.lower, ubx=ubx)["x"]).ravel()
-        except RuntimeError as exc:  # reported as a data problem: the record does not fit the model
-            raise DataError(f"the casadi fit failed ({qpsol.stats()['return_status']}); "
-                            "try fewer play operators or dead zones") from exc
-        return np.maximum(theta, problem.lower)  # active bounds exactly on the bound
-    if solver == "scipy":
-        from scipy.optimize import lsq_linear
-
-        N, dim = problem.A.shape
-        # the same objective as rows: [A / sqrt(N); sqrt(ridge) I] theta ~ [b / sqrt(N); 0]
-        A = np.vstack([problem.A / np.sqrt(N), np.sqrt(problem.ridge) * np.eye(dim)])
-        b = np.concatenate([problem.b / np.sqrt(N), np.zeros(dim)])
-        res = lsq_linear(A, b, bounds=(problem.lower, np.inf), method="bvls", tol=1e-12)
-        if not res.success:
-            raise DataError(f"the scipy fit failed ({res.message}); try fewer play operators or dead zones")
-        return res.x
-    raise ModelError(f"solver must be one of {SOLVERS}, got {solver!r}")
-
-
-def prediction_error(model: PIModel, x, y, skip: int = 0) -> dict:
-    """Forward-prediction errors in % of the record's output range (max - min).
-
-    Parameters
-    ----------
-    model : PIModel
-        The model, run from rest over `x`.
-    x : array_like
-        Input sequence (V, or the model's input unit).
-    y : array_like
-        Measured output, same length (m, or the model's output unit).
-    skip : int
-        Leading samples left out of `rms_pct` and `max_pct`.
-
-    Returns
-    -------
-    dict
-        `rms_pct`, `max_pct` (% of the output range, after `skip`), `samples`, `skipped`, and
-        `rms_pct_all`, `max_pct_all` over the whole record.
-    """
-    err = 100.0 * (model.forward(x) - y) / np.ptp(y)
-    part = err[skip:]
-    return {
-        "rms_pct": float(np.sqrt(np.mean(part**2))),
-        "max_pct": float(np.max(np.abs(part))),
-        "samples": int(len(part)),
-        "skipped": int(skip),
-        "rms_pct_all": float(np.sqrt(np.mean(err**2))),
-        "max_pct_all": float(np.max(np.abs(err))),
-    }
-
-
-def identify(record_input, record_output, n_play: int = 10, n_deadzone: int = 3, *,
-             solver: str = "casadi", skip: int | None = None) -> PIModel:
-    """Fit a modified PI model to a record (all samples, no subsampling: 10^5 take < 1 s).
-
-    `n_play` play operators, `n_deadzone` dead zones on each side of zero (plus the linear term).
-    `skip` leading samples are left out of the fit and of the fit figures; by default the
-    transient until the input has reached its maximum and minimum, if that is short (see
-    `default_skip`), since the actuator's state before a measured record is unknown.
-    The returned model's `fit` holds the forward-prediction errors ("rms_pct", "max_pct" after
-    the skipped samples, "..._all" over the whole record from rest) and the fit objective.
-
-    Parameters
-    ----------
-    record_input : array_like
-        Input sequence (V, or the record's input unit).
-    record_output : array_like
-        Output sequence, same length (m, or the record's output unit).
-    n_play : int
-        Play operators (>= 1).
-    n_deadzone : int
-        Dead zones on each side of zero (>= 0).
-    solver : str
-        "casadi" or "scipy" (`solve`).
-    skip : int, optional
-        Leading samples left out of the fit; `default_skip` if None.
-
-    Returns
-    -------
-    PIModel
-        Record input to record output (V to m for the plant's records), with `fit` filled in.
-    """
-    problem, (x0, xs, y0, ys), skip = fit_problem(record_input, record_output, n_play, n_deadzone, skip)
-    theta = solve(problem, solver)
-    n, m = problem.n_play, problem.n_deadzone
-    W, c = theta[:n], theta[n]
-    w = np.diff(np.concatenate([[0.0], W]))
-    # Inverse dead zone from its cumulative slopes; the model carries the forward one.
-    p = np.diff(np.concatenate([[1.0], theta[n + 1:n + 1 + m]]))
-    q = np.diff(np.concatenate([[1.0], theta[n + 1 + m:]]))
-    dk = np.arange(1, m + 1) / (m + 1)
-    d, s = invert_deadzone(np.concatenate([-dk[::-1], [0.0], dk]), np.concatenate([q[::-1], [1.0], p]))
-    model = PIModel(np.arange(n) / n, w, d, s, c, x0, xs, y0, ys)
-    x, y = np.asarray(record_input, dtype=float), np.asarray(record_output, dtype=float)
-    fit = prediction_error(model, x, y, skip)
-    fit.update(objective=problem.objective(theta), solver=solver, n_play=n, n_deadzone=m)
-    return replace(model, fit=fit)

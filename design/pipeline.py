@@ -109,11 +109,13 @@ def design_summary(design: dict) -> dict:
     Returns
     -------
     dict
-        Gain set, PI fit RMS (% of range), observer bandwidth (Hz), impedance damping ratio,
+        Gain set, PI orders, fit and validation RMS (% of range), observer bandwidth (Hz),
+        impedance damping ratio,
         the SMC gains (lambda N s/m, gamma N, phi m/s, force filter Hz) and the PID gains.
     """
     fit = design["pi_model"].get("fit") or {}
-    return {"gain_set": design["smc"]["gain_set"], "pi_fit_rms_pct": fit.get("rms_pct"),
+    return {"gain_set": design["smc"]["gain_set"], "pi_orders": [fit.get("n_play"), fit.get("n_deadzone")],
+            "pi_fit_rms_pct": fit.get("rms_pct"), "pi_validation_rms_pct": fit.get("validation_rms_pct"),
             "observer_bandwidth_Hz": design["observer"]["bandwidth_Hz"],
             "impedance_damping_ratio": design["impedance"]["damping_ratio"],
             "smc": {k: design["smc"][k] for k in ("lambda", "gamma", "phi", "force_filter_Hz")},

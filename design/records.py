@@ -87,13 +87,63 @@ def read_record(
         bad = ~np.isfinite(data[:, col])
         if bad.any():
             raise RecordError(f"{path}: column {name!r} has {int(bad.sum())} NaN or inf value(s)")
-    if np.any(np.diff(data[:, 0]) <= 0):
-        raise RecordError(f"{path}: column {time_column!r} is not strictly increasing")
+    steps = np.diff(data[:, 0])
+    if np.any(steps <= 0):
+        row = int(np.flatnonzero(steps <= 0)[0]) + 1
+        raise RecordError(f"{path}: column {time_column!r} is not strictly increasing "
+                          f"(data row {row + 2}: {float(data[row, 0])!r} after {float(data[row - 1, 0])!r})")
+    for col, other in ((1, 2), (2, 1)):
+        change = unit_change(data[:, col], data[:, other])
+        if change is not None:
+            first, last, factor = change
+            raise RecordError(f"{path}: column {wanted[col]!r} changes scale by a factor of {factor:.3g} between data "
+                              f"rows {first + 2} and {last + 2} while {wanted[other]!r} does not: a mixture of "
+                              "units (m and um, V and mV)? Convert the column to one unit")
     return Record(data[:, 0], data[:, 1], data[:, 2], input_column, output_column)
+
+
+UNIT_JUMP = 100.0  # a level change this large, alone in one column, is taken for mixed units
+
+
+def unit_change(values, reference) -> tuple[int, int, float] | None:
+    """Where a column switches scale by UNIT_JUMP or more while the other column does not.
+
+    The record is cut into up to 50 segments; a segment's level is its largest magnitude. A
+    column has mixed units where its level changes between neighbouring segments by UNIT_JUMP
+    or more (SI prefixes differ by 1000) while the reference column's level stays within a
+    factor 3: a real change of excitation moves both columns.
+
+    Parameters
+    ----------
+    values : numpy.ndarray
+        The column checked.
+    reference : numpy.ndarray
+        Another column of the same record (the input for the output, and the reverse).
+
+    Returns
+    -------
+    tuple of (int, int, float) or None
+        (first, last) sample of the two segments, and the factor later / earlier; or None.
+    """
+    a, ref = np.abs(np.asarray(values, dtype=float)), np.abs(np.asarray(reference, dtype=float))
+    edges = np.linspace(0, len(a), max(2, min(50, len(a) // 20)) + 1).astype(int)
+    level = np.array([a[i:j].max() for i, j in zip(edges[:-1], edges[1:])])
+    ref_level = np.array([ref[i:j].max() for i, j in zip(edges[:-1], edges[1:])])
+    for k in range(len(level) - 1):
+        if min(level[k], level[k + 1]) <= 0.0 or min(ref_level[k], ref_level[k + 1]) <= 0.0:
+            continue
+        factor = level[k + 1] / level[k]
+        steady = abs(math.log10(ref_level[k + 1] / ref_level[k])) < math.log10(3.0)
+        if steady and abs(math.log10(factor)) >= math.log10(UNIT_JUMP):
+            return int(edges[k]), int(edges[k + 2] - 1), float(factor)
+    return None
 
 
 def write_record(path: str | Path, time, input_v, displacement_m, comment: str = "") -> Path:
     """Write `time_s,input_V,displacement_m` (SI units), with an optional `#` comment header.
+
+    Values are written in the shortest form that reads back to the same double, so a model
+    identified from the file equals one identified from the arrays.
 
     Parameters
     ----------
@@ -123,5 +173,5 @@ def write_record(path: str | Path, time, input_v, displacement_m, comment: str =
         for t, v, x in zip(time, input_v, displacement_m):
             if not (math.isfinite(t) and math.isfinite(v) and math.isfinite(x)):
                 raise RecordError(f"{path}: refusing to write a non-finite sample at t={t}")
-            writer.writerow([f"{t:.6f}", f"{v:.6f}", f"{x:.6e}"])
+            writer.writerow([repr(float(t)), repr(float(v)), repr(float(x))])  # lossless: reads back bit for bit
     return path

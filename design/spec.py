@@ -75,8 +75,11 @@ class Pid:
 
 @dataclass(frozen=True)
 class HysteresisModel:
-    play_operators: int = _p(10, "", "Play operators of the identified PI model.", "int_pos")
-    deadzone_operators: int = _p(4, "", "Dead-zone operators of the identified PI model.", "int_pos")
+    orders: str = _p("validation", "", "How the identified PI model's orders are set: validation (chosen by "
+                     "k-fold validation over blocks of the record) or fixed (the two numbers below).",
+                     choices=("validation", "fixed"))
+    play_operators: int = _p(10, "", "Play operators of the identified PI model (orders = fixed).", "int_pos")
+    deadzone_operators: int = _p(4, "", "Dead zones per side of the identified PI model (orders = fixed).", "nonneg")
 
 
 @dataclass(frozen=True)

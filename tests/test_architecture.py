@@ -15,8 +15,8 @@ LINT_IMPORTS = Path(sys.executable).parent / "lint-imports"
 PACKAGES = ("design", "codegen", "sim")
 # Function-level imports that stay, and why: none of them breaks a cycle.
 LAZY_IMPORTS = {
-    ("design/pi_model.py", "casadi"): "casadi takes about a second to import; only the casadi solver needs it",
-    ("design/pi_model.py", "scipy.optimize"): "the scipy cross-check solver only",
+    ("design/pi_identification.py", "casadi"): "casadi takes about a second to import; only the casadi solver needs it",
+    ("design/pi_identification.py", "scipy.optimize"): "the scipy cross-check solver only",
     ("codegen/fmu.py", "fmpy"): "a dev dependency (its FMI headers); only building an FMU needs it",
     ("sim/experiments/openloop.py", "sim.experiments.figures"): "matplotlib, only when drawing",
 }

@@ -284,7 +284,7 @@ def check_header(text: str, source: str, float_design: dict) -> None:
 def _designs(default_design, spec, pi_model):
     yield "default", default_design
     yield "24_bit_words", design_from_spec(spec.replace(fixed_point={"word_bits": 24, "simulation_s": 0.0}), pi_model)
-    ts200 = spec.replace(hysteresis_model={"play_operators": 1}, sampling={"sample_time_s": 2e-4},
+    ts200 = spec.replace(hysteresis_model={"orders": "fixed", "play_operators": 1}, sampling={"sample_time_s": 2e-4},
                          fixed_point={"simulation_s": 0.0})
     yield "1_play_Ts_200us", design_from_spec(ts200, identify_plant_record(ts200))
     # the constructed design of tests/test_bitexact.py whose sliding dot shifts left and saturates

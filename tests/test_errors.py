@@ -8,7 +8,7 @@ from codegen.generate import CodegenError
 from design import cli as design_cli
 from design.errors import DesignError, PzcError
 from design.fixed_point import FixedPointError
-from design.pi_model import DataError, ModelError
+from design.errors import DataError, ModelError
 from design.pipeline import read_design
 from design.records import RecordError, read_record
 from design.spec import SpecError, load_spec

@@ -11,7 +11,9 @@ import numpy as np
 import pytest
 
 from design import cli
-from design.pi_model import MIN_SLOPE, DataError, PIModel, default_skip, fit_problem, identify, solve
+from design.errors import DataError
+from design.pi_identification import MIN_SLOPE, default_skip, fit_problem, identify, solve
+from design.pi_model import PIModel
 from design.pi_operators import play_response
 from design.records import read_record, write_record
 from tests.conftest import MINOR_LOOPS_RECORD
@@ -234,7 +236,7 @@ def test_cli_bad_records(tmp_path, capsys):
     code, _, err = _run_cli(capsys, "identify", tmp_path / "missing.csv", "-o", tmp_path / "m.json")
     assert code == 2 and "missing.csv" in err and err.count("\n") == 1
     good = write_record(tmp_path / "ok.csv", t, np.sin(t * 50), np.sin(t * 50))
-    code, _, err = _run_cli(capsys, "identify", good, "--skip", 490, "-o", tmp_path / "m.json")
+    code, _, err = _run_cli(capsys, "identify", good, "--play", 10, "--deadzone", 3, "--skip", 490, "-o", tmp_path / "m.json")
     assert code == 2 and "skip" in err and "ok.csv" in err
 
 

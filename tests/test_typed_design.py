@@ -37,7 +37,7 @@ def variant_designs(default_spec, plant_model):
 
     return {
         "no_simulation": design_from_spec(default_spec.replace(fixed_point={"simulation_s": 0.0}), plant_model),
-        "one_play": design_from_spec(default_spec.replace(hysteresis_model={"play_operators": 1})),
+        "one_play": design_from_spec(default_spec.replace(hysteresis_model={"orders": "fixed", "play_operators": 1})),
         "24_bit_words": design_from_spec(default_spec.replace(fixed_point={"word_bits": 24, "simulation_s": 0.0}),
                                          plant_model),
     }

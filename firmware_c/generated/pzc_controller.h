@@ -73,7 +73,10 @@ uint32_t pzc_pid_state_bytes(void);
  * Sets every state word to 0, the real value 0 in each word's Q format (listed at
  * pzc_smc_state_t), and first to 1. No arithmetic: nothing rounds or saturates.
  * The first step then starts the observer at the measurement, with the disturbance estimate
- * holding the equilibrium.
+ * holding the equilibrium. The compensator's play states start at 0, as the identified PI
+ * model's do: the stage is taken to rest at the model's input offset (design/pi_model.py).
+ * After a start elsewhere in its history, the difference this makes is gone once the command
+ * has swept the stroke from end to end.
  */
 void pzc_smc_init(pzc_smc_state_t *state);
 /** @brief Reset a state to rest (all words 0, first = 1). */
@@ -108,8 +111,8 @@ void pzc_smc_reset(pzc_smc_state_t *state);
  *   Every product sum of this design is proven to stay below 2^63 and is summed modulo 2^64
  *   (pzc_term_u64()), with the same result: the 64-bit saturation cannot act.
  * - Limits: S is clamped to +-sliding_max = +-1.20316 m/s and S/phi to +-1; the displacement
- *   command x_app to [x_app_min, x_app_max] = [-3.65831e-06, 2.72916e-05] m. While the force
- *   command u is outside [u_min, u_max] = [-1.09749, 8.18747] N, S keeps its old value
+ *   command x_app to [x_app_min, x_app_max] = [-3.57509e-06, 2.72847e-05] m. While the force
+ *   command u is outside [u_min, u_max] = [-1.07253, 8.1854] N, S keeps its old value
  *   if the new one would deepen that saturation (anti-windup).
  */
 uint16_t pzc_smc_step(pzc_smc_state_t *state, uint16_t pos_code, uint16_t force_code,
@@ -158,8 +161,8 @@ void pzc_pid_reset(pzc_pid_state_t *state);
  *   clamp to [-2147483648, 2147483647] after every dot and subtraction; 64-bit sums saturate.
  *   Every product sum of this design is proven to stay below 2^63 and is summed modulo 2^64
  *   (pzc_term_u64()), with the same result: the 64-bit saturation cannot act.
- * - Limits: the integral is clamped to +-integral_max = +-3.19809e-08 m s; the displacement
- *   command to [x_app_min, x_app_max] = [-3.65831e-06, 2.72916e-05] m. While the command is
+ * - Limits: the integral is clamped to +-integral_max = +-3.18878e-08 m s; the displacement
+ *   command to [x_app_min, x_app_max] = [-3.57509e-06, 2.72847e-05] m. While the command is
  *   outside that range, the integral keeps its old value if the error drives further into the
  *   limit (anti-windup).
  */

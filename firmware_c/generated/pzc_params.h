@@ -137,8 +137,8 @@
 #define PZC_COMMAND_START ((uint64_t)18446744039349813248u) /* bias 0 (0) - sum 2^(62-SH), mod 2^64 */
 #define PZC_COMMAND_C0 ((int32_t)1876499845) /* x u: 3.33333333e-06 in */
 #define PZC_COMMAND_SH0 27u
-#define PZC_COMMAND_LO ((int32_t)-16089436) /* -3.65831428e-06 */
-#define PZC_COMMAND_HI ((int32_t)120029515) /* 2.72915519e-05 */
+#define PZC_COMMAND_LO ((int32_t)-15723406) /* -3.5750887e-06 */
+#define PZC_COMMAND_HI ((int32_t)119999267) /* 2.72846744e-05 */
 
 /* applied: u_prev (force, 20 fractional bits) */
 #define PZC_APPLIED_START ((uint64_t)18446744073441116160u) /* bias 0 (0) - sum 2^(62-SH), mod 2^64 */
@@ -157,8 +157,8 @@
 /* x pid_I: exactly 1.0, added without a multiply */
 #define PZC_PID_INTEGRAL_C1 ((int32_t)1759218604) /* x pid_e: 0.0001 in */
 #define PZC_PID_INTEGRAL_SH1 32u
-#define PZC_PID_INTEGRAL_LO ((int32_t)-576116053) /* -3.19808653e-08 */
-#define PZC_PID_INTEGRAL_HI ((int32_t)576116053) /* 3.19808653e-08 */
+#define PZC_PID_INTEGRAL_LO ((int32_t)-574438829) /* -3.18877607e-08 */
+#define PZC_PID_INTEGRAL_HI ((int32_t)574438829) /* 3.18877607e-08 */
 
 /* pid_out: pid_x_cmd (position, 42 fractional bits) */
 #define PZC_PID_OUT_START ((uint64_t)18446744068860936192u) /* bias 0 (0) - sum 2^(62-SH), mod 2^64 */
@@ -181,46 +181,46 @@
 #define PZC_COMP_IN_SH0 29u
 
 /* comp_deadzone: g (normalised, 27 fractional bits) */
-#define PZC_COMP_DEADZONE_START ((uint64_t)18446744071853055053u) /* bias 156769357 (1.16802273) - sum 2^(62-SH), mod 2^64 */
-#define PZC_COMP_DEADZONE_C0 ((int32_t)-1962343739) /* x dz0: -0.114223439 in */
+#define PZC_COMP_DEADZONE_START ((uint64_t)18446744071919899788u) /* bias 156505228 (1.16605482) - sum 2^(62-SH), mod 2^64 */
+#define PZC_COMP_DEADZONE_C0 ((int32_t)-1264020779) /* x dz0: -0.0735756929 in */
 #define PZC_COMP_DEADZONE_SH0 34u
-#define PZC_COMP_DEADZONE_C1 ((int32_t)1390086250) /* x dz1: 0.0809136691 in */
+#define PZC_COMP_DEADZONE_C1 ((int32_t)1109914166) /* x dz1: 0.0646055074 in */
 #define PZC_COMP_DEADZONE_SH1 34u
-#define PZC_COMP_DEADZONE_C2 ((int32_t)1218032748) /* x dz2: 0.0708988372 in */
+#define PZC_COMP_DEADZONE_C2 ((int32_t)1269191413) /* x dz2: 0.0738766634 in */
 #define PZC_COMP_DEADZONE_SH2 34u
-#define PZC_COMP_DEADZONE_C3 ((int32_t)1231596763) /* x dz3: 0.143376734 in */
+#define PZC_COMP_DEADZONE_C3 ((int32_t)1188406231) /* x dz3: 0.138348694 in */
 #define PZC_COMP_DEADZONE_SH3 33u
 /* x dz4: exactly 1.0, added without a multiply */
-#define PZC_COMP_DEADZONE_C5 ((int32_t)1116537157) /* x dz5: 0.0649910162 in */
+#define PZC_COMP_DEADZONE_C5 ((int32_t)1080839091) /* x dz5: 0.0629131153 in */
 #define PZC_COMP_DEADZONE_SH5 34u
-#define PZC_COMP_DEADZONE_C6 ((int32_t)-1844890054) /* x dz6: -0.107386735 in */
+#define PZC_COMP_DEADZONE_C6 ((int32_t)-1729534190) /* x dz6: -0.10067214 in */
 #define PZC_COMP_DEADZONE_SH6 34u
-#define PZC_COMP_DEADZONE_C7 ((int32_t)1084158480) /* x dz7: 0.0157765823 in */
-#define PZC_COMP_DEADZONE_SH7 36u
-#define PZC_COMP_DEADZONE_C8 ((int32_t)-1087704185) /* x dz8: -0.0158281791 in */
-#define PZC_COMP_DEADZONE_SH8 36u
+#define PZC_COMP_DEADZONE_C7 ((int32_t)1207875774) /* x dz7: 0.00878845293 in */
+#define PZC_COMP_DEADZONE_SH7 37u
+#define PZC_COMP_DEADZONE_C8 ((int32_t)-1596113472) /* x dz8: -0.011613254 in */
+#define PZC_COMP_DEADZONE_SH8 37u
 
 /* comp_out: un (voltage_normalised, 26 fractional bits) */
-#define PZC_COMP_OUT_START ((uint64_t)18446744070018039808u) /* bias 0 (0) - sum 2^(62-SH), mod 2^64 */
-#define PZC_COMP_OUT_C0 ((int32_t)1783679587) /* x z0: 1.66118107 in Q1.30 */
+#define PZC_COMP_OUT_START ((uint64_t)18446744070081478656u) /* bias 0 (0) - sum 2^(62-SH), mod 2^64 */
+#define PZC_COMP_OUT_C0 ((int32_t)1783735978) /* x z0: 1.66123358 in Q1.30 */
 #define PZC_COMP_OUT_SH0 31u
-#define PZC_COMP_OUT_C1 ((int32_t)-1528846022) /* x z1: -0.355962203 in */
+#define PZC_COMP_OUT_C1 ((int32_t)-1522649848) /* x z1: -0.354519544 in */
 #define PZC_COMP_OUT_SH1 33u
-#define PZC_COMP_OUT_C2 ((int32_t)-1215481409) /* x z2: -0.141500659 in */
+#define PZC_COMP_OUT_C2 ((int32_t)-1222393934) /* x z2: -0.142305383 in */
 #define PZC_COMP_OUT_SH2 34u
-#define PZC_COMP_OUT_C3 ((int32_t)-1172523568) /* x z3: -0.0682498543 in */
+#define PZC_COMP_OUT_C3 ((int32_t)-1192342614) /* x z3: -0.0694034746 in */
 #define PZC_COMP_OUT_SH3 35u
-#define PZC_COMP_OUT_C4 ((int32_t)-1703674585) /* x z4: -0.0991669126 in */
+#define PZC_COMP_OUT_C4 ((int32_t)-1671999347) /* x z4: -0.097323171 in */
 #define PZC_COMP_OUT_SH4 35u
-#define PZC_COMP_OUT_C5 ((int32_t)-1830732405) /* x z5: -0.0532813255 in */
+#define PZC_COMP_OUT_C5 ((int32_t)-1844204719) /* x z5: -0.0536734215 in */
 #define PZC_COMP_OUT_SH5 36u
-#define PZC_COMP_OUT_C6 ((int32_t)1605059569) /* x z6: 0.000364948294 in */
-#define PZC_COMP_OUT_SH6 43u
-#define PZC_COMP_OUT_C7 ((int32_t)-1657810041) /* x z7: -0.0964972447 in */
+#define PZC_COMP_OUT_C6 ((int32_t)-1664507988) /* x z6: -0.00302772239 in */
+#define PZC_COMP_OUT_SH6 40u
+#define PZC_COMP_OUT_C7 ((int32_t)-1489975607) /* x z7: -0.0867279949 in */
 #define PZC_COMP_OUT_SH7 35u
-#define PZC_COMP_OUT_C8 ((int32_t)1232039320) /* x z8: 0.071714127 in */
-#define PZC_COMP_OUT_SH8 35u
-#define PZC_COMP_OUT_C9 ((int32_t)-1289069206) /* x z9: -0.0750337032 in */
+#define PZC_COMP_OUT_C8 ((int32_t)2093685996) /* x z8: 0.0609342822 in */
+#define PZC_COMP_OUT_SH8 36u
+#define PZC_COMP_OUT_C9 ((int32_t)-1219433489) /* x z9: -0.070980371 in */
 #define PZC_COMP_OUT_SH9 35u
 
 /* dac: code (code, 0 fractional bits), clamped */
@@ -233,26 +233,26 @@
 /* Limits and tables */
 #define PZC_WORD_MIN (((int32_t)-2147483647) - 1) /* storage word: 32 bits */
 #define PZC_WORD_MAX ((int32_t)2147483647)
-#define PZC_X_APP_MIN ((int32_t)-16089436) /* -3.65831428e-06 */
-#define PZC_X_APP_MAX ((int32_t)120029515) /* 2.72915519e-05 */
-#define PZC_U_MIN ((int32_t)-1150806) /* -1.09749429 */
-#define PZC_U_MAX ((int32_t)8585180) /* 8.18746558 */
+#define PZC_X_APP_MIN ((int32_t)-15723406) /* -3.5750887e-06 */
+#define PZC_X_APP_MAX ((int32_t)119999267) /* 2.72846744e-05 */
+#define PZC_U_MIN ((int32_t)-1124626) /* -1.07252661 */
+#define PZC_U_MAX ((int32_t)8583016) /* 8.18540231 */
 #define PZC_SLIDING_MAX ((int32_t)645941606) /* 1.20316 */
 #define PZC_RATIO_ONE ((int32_t)1073741824) /* 1 */
-#define PZC_INTEGRAL_MAX ((int32_t)576116053) /* 3.19808653e-08 */
+#define PZC_INTEGRAL_MAX ((int32_t)574438829) /* 3.18877607e-08 */
 #define PZC_CODE_MIN ((int32_t)26215) /* 26215 */
 #define PZC_CODE_MAX ((int32_t)65535) /* 65535 */
-#define PZC_PLAY_STATE_MAX ((int32_t)723471868) /* 5.39028546 */
+#define PZC_PLAY_STATE_MAX ((int32_t)699622702) /* 5.21259533 */
 #define PZC_PLAY_R0 ((int32_t)0) /* r'_0 = 0 */
-#define PZC_PLAY_R1 ((int32_t)8079657) /* r'_1 = 0.0601981338 */
-#define PZC_PLAY_R2 ((int32_t)18362816) /* r'_2 = 0.136813637 */
-#define PZC_PLAY_R3 ((int32_t)29896340) /* r'_3 = 0.222745093 */
-#define PZC_PLAY_R4 ((int32_t)42148427) /* r'_4 = 0.31403025 */
-#define PZC_PLAY_R5 ((int32_t)55620025) /* r'_5 = 0.41440148 */
-#define PZC_PLAY_R6 ((int32_t)69852779) /* r'_6 = 0.520443757 */
-#define PZC_PLAY_R7 ((int32_t)84080026) /* r'_7 = 0.626445012 */
-#define PZC_PLAY_R8 ((int32_t)99928374) /* r'_8 = 0.744524406 */
-#define PZC_PLAY_R9 ((int32_t)114539461) /* r'_9 = 0.853385487 */
+#define PZC_PLAY_R1 ((int32_t)8079401) /* r'_1 = 0.0601962307 */
+#define PZC_PLAY_R2 ((int32_t)18350794) /* r'_2 = 0.136724068 */
+#define PZC_PLAY_R3 ((int32_t)29877480) /* r'_3 = 0.22260457 */
+#define PZC_PLAY_R4 ((int32_t)42134748) /* r'_4 = 0.313928339 */
+#define PZC_PLAY_R5 ((int32_t)55587705) /* r'_5 = 0.414160677 */
+#define PZC_PLAY_R6 ((int32_t)69805555) /* r'_6 = 0.520091916 */
+#define PZC_PLAY_R7 ((int32_t)84069153) /* r'_7 = 0.626364003 */
+#define PZC_PLAY_R8 ((int32_t)99780863) /* r'_8 = 0.743425359 */
+#define PZC_PLAY_R9 ((int32_t)114446467) /* r'_9 = 0.852692627 */
 #define PZC_DEADZONE_D0 ((int32_t)-107374182) /* d'_0 = -0.8 */
 #define PZC_DEADZONE_D1 ((int32_t)-80530637) /* d'_1 = -0.6 */
 #define PZC_DEADZONE_D2 ((int32_t)-53687091) /* d'_2 = -0.4 */

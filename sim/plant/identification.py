@@ -8,7 +8,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from design.pi_model import PIModel, identify
+from design.pi_identification import identify
+from design.pi_model import PIModel
+from design.pi_selection import identify_by_validation
 from design.spec import Spec
 from sim.plant.model import Plant
 from sim.plant.scenario import Scenario, load_scenario
@@ -54,14 +56,16 @@ def record_arrays(scenario: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarra
 
 
 def identify_plant_record(spec: Spec) -> PIModel:
-    """Record the plant's identification scenario and fit the spec's PI model to it.
+    """Record the plant's identification scenario and fit a PI model to it.
 
     The plant starts at rest, so the whole record is fitted (skip = 0), initial loading included.
+    The orders are chosen by validation (design.pi_selection), or fixed by the spec.
 
     Parameters
     ----------
     spec : Spec
-        Gives the model orders (`hysteresis_model.play_operators`, `.deadzone_operators`).
+        `hysteresis_model.orders`: "validation", or "fixed" to `.play_operators` and
+        `.deadzone_operators`.
 
     Returns
     -------
@@ -70,4 +74,6 @@ def identify_plant_record(spec: Spec) -> PIModel:
     """
     _, volts, displacement = record_arrays(load_scenario("identification"))
     hm = spec.hysteresis_model
-    return identify(volts, displacement, hm.play_operators, hm.deadzone_operators, skip=0)
+    if hm.orders == "fixed":
+        return identify(volts, displacement, hm.play_operators, hm.deadzone_operators, skip=0)
+    return identify_by_validation(volts, displacement, skip=0)

@@ -60,8 +60,8 @@ AVR_STEPS_PER_IMAGE = 1000
 # Designs besides the default that the fuzzer also runs on: the structural extremes (1 and 50
 # play operators, Ts = 50 and 200 us, a narrower word) ...
 DESIGN_VARIANTS = {
-    "1_play_Ts_200us": {"hysteresis_model": {"play_operators": 1}, "sampling": {"sample_time_s": 2e-4}},
-    "50_plays_Ts_50us": {"hysteresis_model": {"play_operators": 50}, "sampling": {"sample_time_s": 5e-5}},
+    "1_play_Ts_200us": {"hysteresis_model": {"orders": "fixed", "play_operators": 1}, "sampling": {"sample_time_s": 2e-4}},
+    "50_plays_Ts_50us": {"hysteresis_model": {"orders": "fixed", "play_operators": 50}, "sampling": {"sample_time_s": 5e-5}},
     "24_bit_words": {"fixed_point": {"word_bits": 24}},
 }
 GAIN_DRAWS = 2  # ... and gain sets drawn log-uniformly inside the tuner's bounds
