@@ -19,6 +19,7 @@ import numpy as np
 from design.laws import PidFloat, SmcFloat
 from design.pipeline import read_design
 from design.typed import Design, as_design
+from sim.experiments.model_error import feedforward_error, feedforward_text
 from sim.experiments.report_figures import report_figures
 from sim.loop.closed_loop import metrics, run_closed_loop
 from sim.loop.fast_loop import run_firmware_loop
@@ -131,6 +132,8 @@ def build_report(design_path: str, library: str, out_dir: str, workers: int = 2,
                 f"RMS {m['rms_um']:.3f} um  ({wall:.1f} s)")
     log("  fixed-point against float, state synchronised each step ...")
     shadow = shadow_difference(design, library, "table2")
+    log("  the feedforward's model error, at three temperatures ...")
+    feedforward = feedforward_error(design.pi_model)
     table2 = {key: {k: results["table2"][key][k] for k in ("e_max_um", "rms_um")} for key in CONTROLLERS}
     summary = {
         **table2,
@@ -144,11 +147,13 @@ def build_report(design_path: str, library: str, out_dir: str, workers: int = 2,
             "pid_rms_um_relative": results["table2"]["pid_fixed"]["rms_um"] / results["table2"]["pid_float"]["rms_um"] - 1,
             **shadow,
         },
+        "feedforward": feedforward,
     }
     (out / "table2.json").write_text(json.dumps(summary, indent=2) + "\n")
     figures = report_figures(design, signals, out)
     (out / "report.md").write_text(report_markdown(design, summary, figures))
     log(table2_text(summary))
+    log(feedforward_text(feedforward))
     return summary
 
 
@@ -179,6 +184,10 @@ def report_markdown(design: Design | dict, summary: dict, figures: list[Path]) -
              "an integrator handle well, it tracks to a few nm. The paper's PID figures are not reproduced.",
              "Both laws were tuned by the same optimiser, cost and budget (sim/loop/tuning.py), run on the same",
              "plant with the same noise seeds.", "",
+             "## The feedforward's expected error", "", "```", feedforward_text(summary["feedforward"]), "```", "",
+             "The validation error is the identification's k-fold prediction error on blocks it was not",
+             "fitted to; the records at other temperatures were never fitted. The feedback corrects what",
+             "the feedforward misses; these figures say how much it has to.", "",
              "## Beyond Table 2", "",
              "| scenario | controller | free-motion RMS (um) | impedance-realisation RMS (um) | peak contact force (N) | contact fraction |",
              "|---|---|---|---|---|---|"]
@@ -195,7 +204,10 @@ def report_markdown(design: Design | dict, summary: dict, figures: list[Path]) -
               f"{fp.quantisation['voltage_V']:.3g} V, DAC code {fp.quantisation['code']}.", "",
               "## Design summary", "",
               f"- PI model: {fit.get('n_play')} play operators, {fit.get('n_deadzone')} dead zones per side; fit RMS "
-              f"{fit.get('rms_pct', float('nan')):.3f} % of range, max {fit.get('max_pct', float('nan')):.3f} %.",
+              f"{fit.get('rms_pct', float('nan')):.3f} % of range, max {fit.get('max_pct', float('nan')):.3f} %; "
+              f"validation RMS {fit.get('validation_rms_pct', float('nan')):.3f} %, max "
+              f"{fit.get('validation_max_pct', float('nan')):.3f} %. "
+              f"Orders: {(fit.get('selection') or {}).get('reason', 'fixed')}.",
               f"- Inverse table: r' = {np.round(design.pi_model['inverse']['play']['r'], 4).tolist()}, "
               f"w' = {np.round(design.pi_model['inverse']['play']['w'], 4).tolist()}.",
               f"- Observer: bandwidth {obs.bandwidth_Hz:.1f} Hz, eigenvalues "

@@ -6,6 +6,8 @@ plant stepped by solve_ivp once per sample (on a shorter stretch; the rate is pe
 closed_loop.json: the controllers in the loop, side by side, and the 75 s table2 run.
 firmware.json: callgrind instructions per step against the play count, and the worst case:
 instructions of every single step over the random and extreme stream, max / median.
+identification.json: wall time of `identify` with order selection (every candidate validated)
+on the shipped 8,000-sample record and on the plant's 100,000-sample record, best of 3.
 """
 from __future__ import annotations
 
@@ -22,13 +24,15 @@ import numpy as np
 from codegen.build import CBuild
 from codegen.generate import generate
 from design.laws import SmcFloat
+from design.pi_selection import identify_by_validation
+from design.records import read_record
 from design.pipeline import read_design
 from design.spec import load_spec
 from sim.loop.closed_loop import run_closed_loop
 from sim.loop.fast_loop import run_firmware_loop
 from sim.loop.firmware import Firmware, FirmwareController
 from sim.loop.plant_design import design_from_spec
-from sim.plant.identification import identify_plant_record
+from sim.plant.identification import identify_plant_record, record_arrays
 from sim.plant.ivp_reference import IvpPlant
 from sim.plant.model import Plant
 from sim.plant.scenario import load_scenario
@@ -109,12 +113,37 @@ def bench_closed_loop(design_path: str = "build/design.json", library: str = "bu
             "ratios_to_float": {k: round(v / rates["float_reference"], 2) for k, v in rates.items()}}
 
 
+SHIPPED_RECORD = Path(__file__).resolve().parents[2] / "data/records/piezo_minor_loops_200Hz.csv"
+
+
+def bench_identification(repeats: int = 3) -> dict:
+    """Seconds `identify_by_validation` takes, default candidates, on two records (best of `repeats`)."""
+    shipped = read_record(SHIPPED_RECORD, output_column="sensor_V")
+
+    _, volts, position = record_arrays(load_scenario("identification"))
+    rows = []
+    for name, x, y, skip in (("shipped minor-loop record", shipped.input, shipped.output, None),
+                             ("plant identification record", volts, position, 0)):
+        times = []
+        for _ in range(repeats):
+            start = time.perf_counter()
+            model = identify_by_validation(x, y, skip=skip)
+            times.append(time.perf_counter() - start)
+        rows.append({"record": name, "samples": int(len(x)), "seconds_best": min(times), "seconds_all": times,
+                     "candidates": len(model.fit["selection"]["candidates"]),
+                     "chosen": model.fit["selection"]["chosen"]})
+    return {"rows": rows, "target_s_for_8000_samples": 15.0}
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m sim.verification.bench")
     parser.add_argument("--out", default="build/bench")
     args = parser.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    identification = bench_identification()
+    (out / "identification.json").write_text(json.dumps(identification, indent=2) + "\n")
+    print(json.dumps(identification, indent=2))
     result = bench_plant()
     (out / "plant.json").write_text(json.dumps(result, indent=2) + "\n")
     print(json.dumps(result, indent=2))
@@ -153,7 +182,7 @@ def bench_firmware(play_counts=(5, 10, 20, 50, 100), steps: int = 2000, log=prin
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for n_play in play_counts:
-            spec = load_spec("default").replace(hysteresis_model={"play_operators": n_play})
+            spec = load_spec("default").replace(hysteresis_model={"orders": "fixed", "play_operators": n_play})
             design = design_from_spec(spec, identify_plant_record(spec))
             gen = Path(tmp) / f"gen{n_play}"
             generate(design, gen)
