@@ -57,6 +57,10 @@ BAD = [
     ("bad choice", GOOD + "[excitation]\nkind = 'square'\n", "'excitation.kind' must be one of"),
     ("list lengths", GOOD + "[temperature]\ntimes_s = [0.0, 1.0]\nvalues_C = [20.0]\n", "'temperature.values_C' must have one value per entry"),
     ("list of strings", GOOD + "[creep]\ntime_constants_s = ['a']\n", "'creep.time_constants_s' [s] must be a list of numbers"),
+    ("load levels without load", GOOD + "[load]\nenabled = false\n[openloop]\nload_stiffnesses_N_per_m = [1e5]\n",
+     "'openloop.load_stiffnesses_N_per_m' needs load.enabled = true"),
+    ("zero load level", GOOD + "[openloop]\nload_stiffnesses_N_per_m = [0.0]\n",
+     "'openloop.load_stiffnesses_N_per_m' [N/m] must be > 0"),
     ("not toml", "[run\n", "not valid TOML"),
     ("bad extends", 'extends = "nowhere.toml"\n', "no such scenario file"),
 ]

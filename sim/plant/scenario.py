@@ -121,6 +121,8 @@ class Reference:
 class OpenLoop:
     temperatures_C: tuple = _f((), "degC", "Open-loop runs at these constant temperatures (empty: one run on the profile).", "finite")
     compare_load: bool = _f(False, "", "Also run without the load, to compare loops (paper Fig. 5).")
+    load_stiffnesses_N_per_m: tuple = _f((), "N/m", "Open-loop runs at each of these load-cell stiffnesses, the load levels "
+                                         "of Figs. 5-6 (empty: load.stiffness_N_per_m alone).", "pos")
 
 
 @dataclass(frozen=True)
@@ -201,3 +203,5 @@ def _check_consistency(s: Scenario, path) -> None:
          "must have one value per entry of temperature.times_s (at least one)")
     need(all(b > a for a, b in zip(t.times_s, t.times_s[1:])), "temperature.times_s", "must be strictly increasing")
     need(len(s.creep.time_constants_s) >= 1, "creep.time_constants_s", "must list at least one time constant")
+    need(s.load.enabled or not s.openloop.load_stiffnesses_N_per_m, "openloop.load_stiffnesses_N_per_m",
+         "needs load.enabled = true (load levels of a disabled load)")
