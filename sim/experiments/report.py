@@ -20,7 +20,7 @@ from design.laws import PidFloat, SmcFloat
 from design.pipeline import read_design
 from design.typed import Design, as_design
 from sim.experiments.model_error import feedforward_error, feedforward_text
-from sim.experiments.report_figures import report_figures
+from sim.experiments.report_figures import READING, openloop_report_figures, report_figures
 from sim.loop.closed_loop import metrics, run_closed_loop
 from sim.loop.fast_loop import run_firmware_loop
 from sim.loop.firmware import Firmware, FirmwareController
@@ -90,7 +90,8 @@ def sync_float_state(ref, fixed, f: Mapping[str, int]) -> None:
 
 
 def build_report(design_path: str, library: str, out_dir: str, workers: int = 2, log=print) -> dict:
-    """Run table2 and fig11 with the four controllers; write table2.json, report.md and the figures.
+    """Run table2 and fig11 with the four controllers, and the open-loop experiments of Figs. 3-6;
+    write table2.json, report.md and the figures.
 
     Parameters
     ----------
@@ -109,8 +110,9 @@ def build_report(design_path: str, library: str, out_dir: str, workers: int = 2,
     -------
     dict
         table2.json's content: e_max_um and rms_um per controller (um), the paper's figures,
-        wall times (s), every run's metrics, and fixed against float (relative RMS; the
-        one-step u difference and its bound, N).
+        wall times (s), every run's metrics, fixed against float (relative
+        RMS; the one-step u difference and its bound, N), the feedforward's error (um) and the
+        open-loop figures' summary (`openloop`: creep in um and %, loops in um and %, N).
     """
     design = as_design(read_design(design_path), fixed_point_required=True)
     out = Path(out_dir)
@@ -123,6 +125,8 @@ def build_report(design_path: str, library: str, out_dir: str, workers: int = 2,
     log(f"running {len(jobs)} closed loops (75 s at 10 kHz each) on {workers} processes ...")
     with ProcessPoolExecutor(max_workers=workers) as pool:
         futures = [pool.submit(run_one, design, library, s, key) for s, key in jobs]
+        log("  meanwhile, the open-loop experiments of Figs. 3-6 ...")
+        openloop_figures, openloop = openloop_report_figures(out, log=lambda line: None)
         for done, future in enumerate(futures, start=1):
             scenario, key, m, sig, wall = future.result()
             results[scenario][key] = m
@@ -148,9 +152,10 @@ def build_report(design_path: str, library: str, out_dir: str, workers: int = 2,
             **shadow,
         },
         "feedforward": feedforward,
+        "openloop": openloop,
     }
     (out / "table2.json").write_text(json.dumps(summary, indent=2) + "\n")
-    figures = report_figures(design, signals, out)
+    figures = openloop_figures + report_figures(design, signals, out)
     (out / "report.md").write_text(report_markdown(design, summary, figures))
     log(table2_text(summary))
     log(feedforward_text(feedforward))
@@ -158,24 +163,54 @@ def build_report(design_path: str, library: str, out_dir: str, workers: int = 2,
 
 
 def table2_text(summary: dict) -> str:
+    """Table 2 as text: measured e_max and RMS (um) per controller beside the paper's.
+
+    Parameters
+    ----------
+    summary : dict
+        `build_report`'s summary (table2.json's content).
+
+    Returns
+    -------
+    str
+        The table, one row per line.
+    """
     rows = [("PID, fixed-point C", "pid_fixed", "pid"), ("PID, float", "pid_float", "pid"),
             ("Proposed, fixed-point C", "proposed_fixed", "proposed"), ("Proposed, float", "proposed_float", "proposed")]
     lines = ["Table 2 (table2 scenario, 75 s; errors in um)",
-             f"{'controller':26s} {'e_max':>8s} {'RMS':>8s}   {'paper e_max':>11s} {'paper RMS':>9s}"]
+             f"{'controller':30s} {'e_max':>8s} {'RMS':>8s}   {'paper e_max':>11s} {'paper RMS':>9s}"]
     for label, key, paper in rows:
         m, p = summary[key], summary["paper"][paper]
-        lines.append(f"{label:26s} {m['e_max_um']:8.3f} {m['rms_um']:8.3f}   {p['e_max_um']:11.2f} {p['rms_um']:9.2f}")
+        lines.append(f"{label:30s} {m['e_max_um']:8.3f} {m['rms_um']:8.3f}   {p['e_max_um']:11.2f} {p['rms_um']:9.2f}")
     return "\n".join(lines)
 
 
-def report_markdown(design: Design | dict, summary: dict, figures: list[Path]) -> str:
+def report_markdown(design: Design | dict, summary: dict, figures: list[tuple[Path, str]]) -> str:
+    """report.md: Table 2, what the paper leaves open, the feedforward's
+    error, the runs beyond Table 2, fixed against float, the design, and the figures.
+
+    Parameters
+    ----------
+    design : Design or dict
+        The design that ran (fixed point required).
+    summary : dict
+        `build_report`'s summary (table2.json's content).
+    figures : list of (Path, str)
+        Each figure (beside report.md) and its caption (markdown).
+
+    Returns
+    -------
+    str
+        The markdown text.
+    """
     design = as_design(design, fixed_point_required=True)
     fp, obs, imp, smc = design.fixed_point, design.observer, design.impedance, design.smc
     fit = design.pi_model.get("fit") or {}
     beyond = summary["beyond_table2"]
+    settle = beyond["table2"]["proposed_fixed"]["settle_s"]
     lines = ["# piezo-fw report", "", "Generated by `make run` (`python -m sim report`).", "",
              "## Table 2", "", "```", table2_text(summary), "```", "",
-             "Errors are x - xd over the whole run after 0.5 s, on the plant's true position.", "",
+             f"Errors are x - xd over the whole run after {settle:g} s, on the plant's true position.", "",
              "How to read it. The proposed law is an impedance controller: in contact it yields by design,",
              "x - xd = -Fe/kb, so Table 2's e_max and RMS count its designed yield (about 1 um at 0.1 N) as",
              "error. Its own errors are the free-motion RMS and the impedance-realisation error below. The",
@@ -184,6 +219,13 @@ def report_markdown(design: Design | dict, summary: dict, figures: list[Path]) -
              "an integrator handle well, it tracks to a few nm. The paper's PID figures are not reproduced.",
              "Both laws were tuned by the same optimiser, cost and budget (sim/loop/tuning.py), run on the same",
              "plant with the same noise seeds.", "",
+             "## What the paper leaves open", "",
+             "Where the paper gives no value, the scenario files hold this project's reading of it; the figure",
+             "captions below say so too.", "",
+             f"| figure | the paper says | {READING} |", "|---|---|---|"]
+    lines += [f"| {where} | {paper} | {ours} |" for where, paper, ours in paper_readings(settle)]
+    lines += ["", "The plant's own numbers (stroke, loop width, creep, thermal coefficients, noise) are this project's",
+              "model of a stage (the scenario schema, docs/scenario-schema.md), not the paper's measurements.", "",
              "## The feedforward's expected error", "", "```", feedforward_text(summary["feedforward"]), "```", "",
              "The validation error is the identification's k-fold prediction error on blocks it was not",
              "fitted to; the records at other temperatures were never fitted. The feedback corrects what",
@@ -220,5 +262,49 @@ def report_markdown(design: Design | dict, summary: dict, figures: list[Path]) -
               f"load-cell filter {smc.force_filter_Hz:.4g} Hz. PID: {design.pid.to_dict()}.",
               f"- Q formats ({fp.word_bits}-bit words; fractional bits per class): {dict(fp.formats)}.", "",
               "## Figures", ""]
-    lines += [f"![{p.stem}]({p.name})" for p in figures]
-    return "\n".join(lines) + "\n"
+    for path, caption in figures:
+        lines += [f"![{path.stem}]({path.name})", "", f"*{caption}*", ""]
+    return "\n".join(lines)
+
+
+def paper_readings(settle_s: float = 0.5) -> list[tuple[str, str, str]]:
+    """The values the paper leaves open, and this project's reading of each, from the scenarios.
+
+    Parameters
+    ----------
+    settle_s : float
+        Start of Table 2's window (s), as `metrics` used it.
+
+    Returns
+    -------
+    list of (str, str, str)
+        Figure, what the paper says, the value used here (units in the text).
+    """
+    creep, hyst, load, t2, f11 = (load_scenario(n) for n in ("creep", "hysteresis_temperature", "load", "table2", "fig11"))
+    ce, he, le = creep.excitation, hyst.excitation, load.excitation
+    temp, ref, ld = t2.temperature, t2.reference, t2.load
+    kcs = ", ".join(f"{kc / 1e3:g}" for kc in load.openloop.load_stiffnesses_N_per_m)
+    return [
+        ("Fig. 3", "\"a step voltage\", no height", f"a {ce.offset_V:g} -> {ce.offset_V + ce.amplitude_V:g} V step"),
+        ("Fig. 3", "creep \"considerably amplified\" as temperature rises; no temperatures in the text",
+         " and ".join(f"{t:g}" for t in creep.openloop.temperatures_C) + " degC (Fig. 4's pair)"),
+        ("Fig. 3", "monitored \"for about four minutes\"", f"{creep.run.duration_s - ce.step_time_s:g} s after the step"),
+        ("Fig. 4", "\"a sine voltage of 60 of amplitude\": no unit, offset or frequency",
+         f"{he.offset_V - he.amplitude_V:g}-{he.offset_V + he.amplitude_V:g} V at {he.frequency_Hz:g} Hz"),
+        ("Figs. 5-6", "the load changes according to Fig. 6; no values, no mechanism",
+         f"a load cell behind a gap at {load.load.gap_um:g} um, stiffness {kcs} kN/m (the load levels), damping "
+         f"{load.load.damping_Ns_per_m:g} N s/m, and without load"),
+        ("Figs. 5-6", "no excitation given",
+         f"a {le.offset_V - le.amplitude_V:g}-{le.offset_V + le.amplitude_V:g} V sine at {le.frequency_Hz:g} Hz, "
+         f"{'/'.join(f'{v:g}' for v in sorted(set(load.temperature.values_C)))} degC"),
+        ("Fig. 8", " -> ".join(f"{v:g}" for v in temp.values_C) + f" degC in {temp.times_s[-1]:g} s; no time for the peak",
+         "piecewise linear, turning at " + ", ".join(f"{t:g} s" for t in temp.times_s[1:-1])),
+        ("Fig. 9", "\"a space between the piezo stage and the load cell\"",
+         f"gap {ld.gap_um:g} um, stiffness {ld.stiffness_N_per_m / 1e3:g} kN/m, damping {ld.damping_Ns_per_m:g} N s/m"),
+        ("Figs. 10a-b, Table 2", "\"the reference signal\": no amplitude or frequency",
+         f"a {ref.frequency_Hz:g} Hz sine from {ref.offset_um - ref.amplitude_um:g} to {ref.offset_um + ref.amplitude_um:g} um"),
+        ("Fig. 11", "\"a higher frequency reference signal\"", f"{f11.reference.frequency_Hz:g} Hz, otherwise as table2"),
+        ("Table 2", "e_max and RMS \"measured\"; no window, sample rate or definition",
+         f"x - xd on the true position after {settle_s:g} s of the {t2.run.duration_s:g} s run, sampled at "
+         f"{1e-3 / t2.run.sample_time_s:g} kHz"),
+    ]
