@@ -20,6 +20,7 @@ from design.laws import PidFloat, SmcFloat
 from design.pipeline import read_design
 from design.typed import Design, as_design
 from sim.experiments.model_error import feedforward_error, feedforward_text
+from sim.experiments.impedance_yield import designed_yield, yield_residual
 from sim.experiments.report_figures import READING, openloop_report_figures, report_figures
 from sim.loop.closed_loop import metrics, run_closed_loop
 from sim.loop.fast_loop import run_firmware_loop
@@ -110,7 +111,8 @@ def build_report(design_path: str, library: str, out_dir: str, workers: int = 2,
     -------
     dict
         table2.json's content: e_max_um and rms_um per controller (um), the paper's figures,
-        wall times (s), every run's metrics, fixed against float (relative
+        the proposed law's designed yield beside them (`designed_yield`, um, and `yield_residual`
+        per proposed run), wall times (s), every run's metrics, fixed against float (relative
         RMS; the one-step u difference and its bound, N), the feedforward's error (um) and the
         open-loop figures' summary (`openloop`: creep in um and %, loops in um and %, N).
     """
@@ -141,6 +143,7 @@ def build_report(design_path: str, library: str, out_dir: str, workers: int = 2,
     table2 = {key: {k: results["table2"][key][k] for k in ("e_max_um", "rms_um")} for key in CONTROLLERS}
     summary = {
         **table2,
+        **yield_summary(design, results["table2"], {key: signals[("table2", key)] for key in CONTROLLERS}),
         "paper": PAPER,
         "steps": int(len(signals[("table2", "proposed_fixed")]["time"])),
         "wall_s": round(time.perf_counter() - start, 1),
@@ -162,8 +165,36 @@ def build_report(design_path: str, library: str, out_dir: str, workers: int = 2,
     return summary
 
 
+def yield_summary(design: Design | dict, measured: Mapping[str, dict], signals: Mapping[str, dict]) -> dict:
+    """table2.json's designed-yield entries: the prediction beside the proposed rows, and each
+    proposed run against it.
+
+    Parameters
+    ----------
+    design : Design or dict
+        The design that ran.
+    measured : mapping
+        Controller key -> the table2 run's `metrics` (um; settle_s in s); the keys that start
+        with "proposed" are compared.
+    signals : mapping
+        Controller key -> the table2 run's kept signals (time in s, position and xd in m).
+
+    Returns
+    -------
+    dict
+        proposed_yield_predicted (`designed_yield` over the table2 reference, in the measured
+        runs' window: e_max_um, rms_um in um) and proposed_against_yield (per proposed run,
+        `yield_residual`, um).
+    """
+    scenario = load_scenario("table2")
+    proposed = [key for key in measured if key.startswith("proposed")]
+    return {"proposed_yield_predicted": designed_yield(scenario, design, measured[proposed[0]]["settle_s"]),
+            "proposed_against_yield": {key: yield_residual(signals[key], measured[key], scenario, design) for key in proposed}}
+
+
 def table2_text(summary: dict) -> str:
-    """Table 2 as text: measured e_max and RMS (um) per controller beside the paper's.
+    """Table 2 as text: measured e_max and RMS (um) per controller beside the paper's, and under
+    the proposed rows the designed yield's prediction (`designed_yield`), when the summary has it.
 
     Parameters
     ----------
@@ -182,11 +213,17 @@ def table2_text(summary: dict) -> str:
     for label, key, paper in rows:
         m, p = summary[key], summary["paper"][paper]
         lines.append(f"{label:30s} {m['e_max_um']:8.3f} {m['rms_um']:8.3f}   {p['e_max_um']:11.2f} {p['rms_um']:9.2f}")
+    y = summary.get("proposed_yield_predicted")
+    if y:
+        lines.append(f"{'Proposed, designed yield only':30s} {y['e_max_um']:8.3f} {y['rms_um']:8.3f}   "
+                     f"{'(predicted)':>11s}")
+        lines.append(f"  designed yield: {y['formula']}; kc {y['kc_N_per_m']:.4g} N/m, kb {y['kb_N_per_m']:.4g} N/m, "
+                     f"gap {y['gap_um']:g} um")
     return "\n".join(lines)
 
 
 def report_markdown(design: Design | dict, summary: dict, figures: list[tuple[Path, str]]) -> str:
-    """report.md: Table 2, what the paper leaves open, the feedforward's
+    """report.md: Table 2 with the designed yield, what the paper leaves open, the feedforward's
     error, the runs beyond Table 2, fixed against float, the design, and the figures.
 
     Parameters
@@ -207,23 +244,34 @@ def report_markdown(design: Design | dict, summary: dict, figures: list[tuple[Pa
     fp, obs, imp, smc = design.fixed_point, design.observer, design.impedance, design.smc
     fit = design.pi_model.get("fit") or {}
     beyond = summary["beyond_table2"]
-    settle = beyond["table2"]["proposed_fixed"]["settle_s"]
+    y, fixed = summary["proposed_yield_predicted"], summary["proposed_fixed"]
+    against = summary["proposed_against_yield"]["proposed_fixed"]
     lines = ["# piezo-fw report", "", "Generated by `make run` (`python -m sim report`).", "",
              "## Table 2", "", "```", table2_text(summary), "```", "",
-             f"Errors are x - xd over the whole run after {settle:g} s, on the plant's true position.", "",
-             "How to read it. The proposed law is an impedance controller: in contact it yields by design,",
-             "x - xd = -Fe/kb, so Table 2's e_max and RMS count its designed yield (about 1 um at 0.1 N) as",
-             "error. Its own errors are the free-motion RMS and the impedance-realisation error below. The",
-             "PID tracks stiffly through the same inverse-PI feedforward, pushing the load cell about twice",
-             "as hard; on this simulated plant, whose hysteresis, creep and thermal drift the feedforward and",
-             "an integrator handle well, it tracks to a few nm. The paper's PID figures are not reproduced.",
-             "Both laws were tuned by the same optimiser, cost and budget (sim/loop/tuning.py), run on the same",
-             "plant with the same noise seeds.", "",
+             f"Errors are x - xd over the whole run after {y['settle_s']:g} s, on the plant's true position.", "",
+             "How to read it. The proposed law is an impedance controller: in contact it yields by design.",
+             f"Against the load cell (kc {y['kc_N_per_m']:.4g} N/m behind a gap at {y['gap_um']:g} um) the target "
+             f"stiffness kb {y['kb_N_per_m']:.4g} N/m asks for",
+             f"{y['formula']}, and the row \"designed yield only\" is that",
+             "deflection alone along the table2 reference, over the same window with the same definitions: "
+             f"e_max {y['e_max_um']:.3f} um, RMS {y['rms_um']:.3f} um,",
+             f"against {fixed['e_max_um']:.3f} um and {fixed['rms_um']:.3f} um measured with the fixed-point firmware "
+             f"({against['e_max_minus_predicted_um']:+.4f} um and {against['rms_minus_predicted_um']:+.4f} um).",
+             "So the proposed rows measure the designed yield, not a control error: a law that tracked xd exactly in",
+             "contact would not be realising its target impedance. The law's own error against its designed yield,",
+             f"x - xd - yield, has RMS {against['residual_rms_um']:.4f} um and max {against['residual_max_um']:.3f} um "
+             "(it bounds both differences above);",
+             "its free-motion RMS and its impedance-realisation error (the dynamic target, not the quasi-static one)",
+             "are under Beyond Table 2. The PID tracks stiffly through the same inverse-PI feedforward, pushing the",
+             "load cell about twice as hard; on this simulated plant, whose hysteresis, creep and thermal drift the",
+             "feedforward and an integrator handle well, it tracks to a few nm. The paper's PID figures are not",
+             "reproduced. Both laws were tuned by the same optimiser, cost and budget (sim/loop/tuning.py), run on the",
+             "same plant with the same noise seeds.", "",
              "## What the paper leaves open", "",
              "Where the paper gives no value, the scenario files hold this project's reading of it; the figure",
              "captions below say so too.", "",
              f"| figure | the paper says | {READING} |", "|---|---|---|"]
-    lines += [f"| {where} | {paper} | {ours} |" for where, paper, ours in paper_readings(settle)]
+    lines += [f"| {where} | {paper} | {ours} |" for where, paper, ours in paper_readings(y["settle_s"])]
     lines += ["", "The plant's own numbers (stroke, loop width, creep, thermal coefficients, noise) are this project's",
               "model of a stage (the scenario schema, docs/scenario-schema.md), not the paper's measurements.", "",
              "## The feedforward's expected error", "", "```", feedforward_text(summary["feedforward"]), "```", "",

@@ -15,6 +15,7 @@ import numpy as np
 from design.pi_model import PIModel
 from design.typed import Design, as_design
 from sim.experiments.figures import UM, _save, creep_figure, load_force_figure, loops_figure, plt
+from sim.experiments.impedance_yield import yield_trace
 from sim.experiments.openloop import CREEP_SETTLED_S, creep_summary, loop_summary, record_arrays, run_cases
 from sim.plant.scenario import Scenario, load_scenario
 
@@ -60,17 +61,21 @@ def report_figures(design: Design | dict, signals: dict, out: Path) -> list[tupl
          f"{load.stiffness_N_per_m / 1e3:g} kN/m and damping {load.damping_Ns_per_m:g} N s/m ({READING}: the paper "
          "says only that there is a space between the stage and the load cell), on the crests of the reference. "
          "The PID pushes about twice as hard as the proposed law, which yields by design."),
-        (_tracking(t2["proposed_fixed"], "Proposed controller (fixed-point C) at 45 degC", out / "fig10a_proposed.png"),
+        (_tracking(t2["proposed_fixed"], "Proposed controller (fixed-point C) at 45 degC", out / "fig10a_proposed.png",
+                   predicted=yield_trace(table2, design)),
          f"Fig. 10a: the proposed law (fixed-point C firmware) in the loop. {reference} The error on the crests is "
-         "the designed yield against the load cell."),
+         "the designed yield against the load cell; dashed, its quasi-static prediction -kc/(kb + kc) (xd - gap) "
+         "(Table 2)."),
         (_tracking(t2["pid_fixed"], "PID (fixed-point C) at 45 degC", out / "fig10b_pid.png"),
          f"Fig. 10b: the PID (fixed-point C firmware) in the loop. {reference}"),
         (_tracking(signals[("fig11", "proposed_fixed")],
                    f"Proposed controller, {fig11.reference.frequency_Hz:g} Hz reference (fig11)",
-                   out / "fig11_high_frequency.png", periods=4),
+                   out / "fig11_high_frequency.png", periods=4, predicted=yield_trace(fig11, design)),
          f"Fig. 11: the proposed law tracking a {fig11.reference.frequency_Hz:g} Hz reference ({READING}: the paper "
          "says only \"a higher frequency reference\"), otherwise the table2 run; four periods about the hottest "
-         "instant."),
+         "instant. Dashed, the quasi-static designed yield: at this frequency the target impedance's own dynamics "
+         f"(mb, bb) and the law's {design.smc.force_filter_Hz:.0f} Hz load-cell filter delay and round the yield, and "
+         "the free-motion error is larger."),
         (_errors(t2, out / "error_traces.png"),
          "Tracking error x - xd of the four controllers over the table2 run (true position)."),
         (_hysteresis(design, out / "hysteresis_identified.png"),
@@ -196,7 +201,7 @@ def _force(t2, path):
     return _save(fig, path)
 
 
-def _tracking(sig, title, path, periods=2):
+def _tracking(sig, title, path, periods=2, predicted=None):
     t = sig["time"]
     centre = t[int(np.argmax(sig["temperature"]))] if np.ptp(sig["temperature"]) > 0 else t[len(t) // 2]
     freq = 1.0 / max(1e-9, _period(sig))
@@ -206,7 +211,13 @@ def _tracking(sig, title, path, periods=2):
     axes[0].plot(t[window], sig["position"][window] * UM, lw=0.7, label="position")
     axes[0].legend(fontsize=8)
     axes[0].set_ylabel("position (um)")
-    axes[1].plot(t[window], (sig["position"] - sig["xd"])[window] * UM, lw=0.6, color="C3")
+    axes[1].plot(t[window], (sig["position"] - sig["xd"])[window] * UM, lw=0.6, color="C3", label="x - xd")
+    if predicted is not None:
+        axes[1].plot(t[window], predicted[window] * UM, lw=0.9, ls="--", color="0.2",
+                     label="designed yield, quasi-static (predicted)")
+        low = min(np.min((sig["position"] - sig["xd"])[window]), np.min(predicted[window])) * UM
+        axes[1].set_ylim(1.45 * low, None)  # room for the legend below the troughs
+        axes[1].legend(fontsize=8, loc="lower center", ncol=2)
     axes[1].set(xlabel="time (s)", ylabel="error (um)")
     axes[0].set_title(title)
     for ax in axes:
