@@ -50,3 +50,7 @@ class CodegenError(PzcError):
 
 class UsageError(PzcError):
     """A name or option that a command does not know (a controller, a law): lists the choices."""
+
+
+class CampaignError(PzcError):
+    """A Monte Carlo campaign file, or a campaign's output folder, that cannot be used: names the file and the key."""

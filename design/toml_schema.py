@@ -8,6 +8,7 @@ non-physical value raises the caller's error class, naming the file and the key.
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import tomllib
 from dataclasses import field
@@ -128,6 +129,72 @@ def schema_markdown(top_cls, title: str, intro: list[str]) -> str:
             lines.append(f"| `{fld.name}` | {fld.metadata['unit']} | `{shown!r}` | {fld.metadata['doc']} |")
         lines.append("")
     return "\n".join(lines)
+
+
+def check_value(cls, name: str, value, error_cls, path, key: str):
+    """Check one value as a file's value of `cls.name` is checked (type, list items, choices, limits).
+
+    Parameters
+    ----------
+    cls : type
+        Section dataclass (a scenario's Stage, say).
+    name : str
+        Field of `cls`; a KeyError if it has none.
+    value : object
+        The value, as TOML gives it (an int for a float key is converted).
+    error_cls : type
+        Exception class raised for a bad value.
+    path : str or Path
+        The file named in the message.
+    key : str
+        The key named in the message.
+
+    Returns
+    -------
+    object
+        The value as a loaded file holds it (float for a float key, tuple of floats for a list).
+    """
+    fld = {f.name: f for f in dataclasses.fields(cls)}[name]
+    return _Reader({}, error_cls, "").check_value(path, key, fld, value)
+
+
+def sections_toml(obj, header: str = "") -> str:
+    """A top-level dataclass as a TOML file that states every key (loads back to an equal object).
+
+    Parameters
+    ----------
+    obj : object
+        Instance of a top-level dataclass of sections (Spec, Scenario).
+    header : str
+        Comment lines put first ("# " is added to each line).
+
+    Returns
+    -------
+    str
+        The TOML text: a table per section, every key in field order; floats as their shortest
+        round-tripping repr, so each value loads back bit for bit.
+    """
+    lines = [f"# {line}".rstrip() for line in header.splitlines()]
+    for name in sections_of(type(obj)):
+        section = getattr(obj, name)
+        lines += ["", f"[{name}]"]
+        for fld in dataclasses.fields(section):
+            lines.append(f"{fld.name} = {_toml_value(getattr(section, fld.name))}")
+    return "\n".join(lines).lstrip("\n") + "\n"
+
+
+def _toml_value(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        return repr(value) if math.isfinite(value) else ("nan" if math.isnan(value) else ("inf" if value > 0 else "-inf"))
+    if isinstance(value, str):
+        return json.dumps(value)  # a TOML basic string: JSON's escapes are TOML's
+    if isinstance(value, (tuple, list)):
+        return "[" + ", ".join(_toml_value(item) for item in value) + "]"
+    raise TypeError(f"no TOML form for {value!r}")
 
 
 class _Reader:
