@@ -13,7 +13,8 @@ import sys
 import time
 
 import numpy as np
-from scipy.signal import cont2discrete, dlsim
+from numba import njit
+from scipy.signal import cont2discrete
 
 from design.typed import Design, as_design
 from sim.plant.model import Plant
@@ -114,9 +115,20 @@ def target_impedance_deflection(run: dict, mb: float, bb: float, kb: float) -> n
     ts = run["time"][1] - run["time"][0]
     a = np.array([[0.0, 1.0], [-kb / mb, -bb / mb]])  # state-space: no badly scaled polynomials
     b = np.array([[0.0], [-1.0 / mb]])
-    ad, bd, cd, dd, _ = cont2discrete((a, b, np.array([[1.0, 0.0]]), np.zeros((1, 1))), ts, method="zoh")
-    _, y, _ = dlsim((ad, bd, cd, dd, ts), run["contact_force"])
-    return np.squeeze(y)
+    ad, bd, _, _, _ = cont2discrete((a, b, np.array([[1.0, 0.0]]), np.zeros((1, 1))), ts, method="zoh")
+    return _zoh_position(ad, bd[:, 0], np.asarray(run["contact_force"], dtype=float))
+
+
+@njit(cache=True)
+def _zoh_position(ad, bd, force):
+    """scipy's dlsim recursion x[k+1] = Ad x[k] + Bd Fe[k], y[k] = x[k][0], x[0] = 0, compiled
+    (dlsim's Python loop took about 10 s of a 75 s run's metrics)."""
+    y = np.empty(force.shape[0])
+    x0 = x1 = 0.0
+    for k in range(force.shape[0]):
+        y[k] = x0
+        x0, x1 = ad[0, 0] * x0 + ad[0, 1] * x1 + bd[0] * force[k], ad[1, 0] * x0 + ad[1, 1] * x1 + bd[1] * force[k]
+    return y
 
 
 def metrics(run: dict, design: Design | dict, settle_s: float = 0.5) -> dict:
