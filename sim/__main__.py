@@ -1,4 +1,4 @@
-"""Command line of the plant side: python -m sim {openloop,record,design,tune,run,report,schema} ...
+"""Command line of the plant side: python -m sim {openloop,record,design,tune,run,report,campaign,schema} ...
 
 `design` and `tune` are the design steps that need the reference plant: the PI model identified
 from the plant's own record (unless --model gives one), the simulated ranges, the tuning runs.
@@ -14,6 +14,7 @@ from pathlib import Path
 from design.cli import CliError, read_model, report_design
 from design.errors import PzcError
 from design.spec import SPEC_DIR, load_spec
+from sim.experiments.campaign import run_campaign
 from sim.experiments.openloop import record, run_openloop
 from sim.experiments.report import build_report
 from sim.experiments.run import run_command
@@ -79,6 +80,22 @@ def main(argv=None) -> int:
     p.add_argument("--library", required=True, help="firmware shared library (make firmware)")
     p.add_argument("--out", required=True)
     p.add_argument("--workers", type=int, default=2)
+    p = sub.add_parser("campaign", help="Monte Carlo robustness campaign over plant uncertainty, on Dask distributed")
+    p.add_argument("campaign", help="campaign TOML file (or a name in sim/campaigns/, e.g. robustness)")
+    p.add_argument("--design", required=True, help="design JSON of the controllers")
+    p.add_argument("--library", help="firmware shared library for the *-fixed and *-double controllers")
+    p.add_argument("--controllers", default="smc-fixed,pid-fixed",
+                   help="comma-separated law-flavour names (smc-fixed, pid-fixed, smc-float, pid-float, smc-double, "
+                        "pid-double), or NAME=law-flavour@DESIGN.json,LIBRARY.so (default smc-fixed,pid-fixed)")
+    p.add_argument("--out", required=True, help="output folder (rerun with the same folder to resume)")
+    p.add_argument("--draws", type=_count(1), help="number of draws (default: the file's)")
+    p.add_argument("--duration", type=float, help="run length in s (default: the base scenario's)")
+    p.add_argument("--scheduler", help="tcp://HOST:PORT of a Dask scheduler (default DASK_SCHEDULER_ADDRESS, "
+                                       "else an embedded LocalCluster)")
+    p.add_argument("--workers", type=_count(1), help="worker processes of the embedded cluster (default: one per core); "
+                                                     "with --scheduler, workers to wait for")
+    p.add_argument("--retry-failed", action="store_true", help="run the stored failed runs again")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
     sub.add_parser("schema", help="print the scenario schema (markdown)")
     args = parser.parse_args(argv)
     try:
@@ -90,6 +107,11 @@ def main(argv=None) -> int:
             metrics = run_command(args.design, args.scenario, args.controller, args.out, progress=not args.quiet,
                                   library=args.library)
             print(json.dumps(metrics, indent=2))
+        elif args.command == "campaign":
+            run_campaign(args.campaign, args.design, args.library, args.controllers, args.out, draws=args.draws,
+                         duration_s=args.duration, scheduler=args.scheduler, workers=args.workers,
+                         progress=not args.quiet, retry_failed=args.retry_failed,
+                         log=lambda line: print(line, file=sys.stderr))
         elif args.command == "report":
             build_report(args.design, args.library, args.out, args.workers)
         elif args.command == "record":
@@ -102,6 +124,11 @@ def main(argv=None) -> int:
     except (CliError, PzcError, FileNotFoundError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        if args.command != "campaign":
+            raise
+        print(f"interrupted: the finished runs are in {args.out}/rows.jsonl; the same command resumes", file=sys.stderr)
+        return 130
     return 0
 
 

@@ -34,6 +34,13 @@ SIM_ENTRY_POINTS = {
     "sim/loop/ranges.py": ("simulated_ranges",),
     "sim/verification/bittrue.py": ("BitTrueSmc.step", "BitTruePid.step", "BitTrueController.step"),
     "sim/loop/firmware.py": ("Firmware", "FirmwareController"),
+    "sim/loop/firmware_replay.py": ("clamped_steps", "state_word_limits"),
+    "sim/experiments/campaign_file.py": ("load_campaign", "parse_distribution", "parse_vary", "draw_values", "key_seed",
+                                         "draw_scenario", "draw_toml", "write_draw", "Vary.draw"),
+    "sim/experiments/campaign_run.py": ("install", "FirmwarePlugin", "run_row", "measure", "divergence_reason"),
+    "sim/experiments/campaign.py": ("parse_controllers", "run_campaign", "dask_client", "read_journal", "write_results",
+                                    "summarize", "summary_text"),
+    "sim/experiments/campaign_figures.py": ("campaign_figures",),
 }
 
 FUNCTIONS = (ast.FunctionDef, ast.AsyncFunctionDef)
