@@ -73,6 +73,7 @@ fmu: setup
 
 bench: check-firmware library
 	$(PY) -m sim.verification.bench --out build/bench
+	$(PY) -m sim.experiments.campaign_bench --design build/design.json --library build/libpzc.so --out build/bench
 
 clean:
 	rm -rf build .pytest_cache

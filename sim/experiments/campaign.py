@@ -57,7 +57,6 @@ from sim.loop.firmware import Firmware
 RESULTS, SUMMARY, JOURNAL, META, DRAWS, FIGURES = "results.parquet", "summary.json", "rows.jsonl", "campaign.json", "draws", "figures"
 SETTLE_S = 0.5  # sim.loop.closed_loop.metrics leaves the first 0.5 s out
 WORST_METRIC = "e_max_um"
-CLIENT_ONLY = ("wall_s", "worker", "clamped_words")  # in the journal, not in results.parquet (not reproducible or not a metric)
 NAME = re.compile(r"^[A-Za-z0-9_.+-]+$")
 
 
@@ -263,7 +262,7 @@ def _run_pending(client, pending, scenarios, campaign: Campaign, payload, progre
             except Exception as err:  # noqa: BLE001 -- the task was lost (KilledWorker, cancelled): a failed row
                 row = {"draw": draw, "controller": spec.name, "status": "failed",
                        "error": f"{type(err).__name__}: {' '.join(str(err).split())[:500]}", "diverged": None,
-                       "divergence": "", "steps": None, "clamped_words": "", "wall_s": None, "worker": None,
+                       "divergence": "", "steps": None, "clamped_words": "", "wall_s": None, "cpu_s": None, "worker": None,
                        **dict.fromkeys(METRICS)}
             future.release()
             if row["status"] == "failed":

@@ -194,9 +194,10 @@ def run_row(draw: int, spec: ControllerSpec, scenario, limit_um: float) -> dict:
         draw, controller, status ("ok" or "failed"), error (None, or the exception's type and
         message), diverged (bool; None if failed), divergence (why, or ""), steps, every metric
         of `METRICS` (None where it does not apply, or if the run failed; NaN only if computed so), and
-        clamped_words, wall_s (s) and worker (host:pid), which the client keeps out of the results table.
+        clamped_words, wall_s and cpu_s (s; CPU time of the thread that ran it) and worker (host:pid), which the
+        client keeps out of the results table.
     """
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.thread_time()
     row = {"draw": int(draw), "controller": spec.name}
     try:
         row.update(status="ok", error=None, **measure(spec, scenario, limit_um))
@@ -205,6 +206,7 @@ def run_row(draw: int, spec: ControllerSpec, scenario, limit_um: float) -> dict:
         row.update(status="failed", error=f"{type(err).__name__}: {message}", diverged=None, divergence="",
                    steps=None, clamped_words="", **dict.fromkeys(METRICS))
     row["wall_s"] = time.perf_counter() - start
+    row["cpu_s"] = time.thread_time() - cpu
     row["worker"] = f"{os.uname().nodename}:{os.getpid()}"
     return row
 

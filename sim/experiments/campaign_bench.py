@@ -1,0 +1,236 @@
+"""Campaign benchmark (make bench): build/bench/campaign.json. Not a test.
+
+    python -m sim.experiments.campaign_bench --design build/design.json --library build/libpzc.so \\
+        --out build/bench [--draws 8] [--duration 75]
+
+Three measurements on the same draws of sim/campaigns/robustness.toml with three controllers
+(smc-fixed, pid-fixed and a second PID entry, `pid2=pid-fixed@DESIGN,LIBRARY`: the same
+firmware standing for a second PID gain set, at the same cost per step), all with the
+fixed-point firmware in the compiled loop, on 2 worker processes:
+
+1. `python -m sim campaign` itself (`run_campaign`, an embedded LocalCluster) on those draws, from
+   an empty output folder: its whole wall time, cluster start, numba compilation and figures included.
+2. Side by side, the same runs as bare tasks (`campaign_run.run_row`): on a Dask LocalCluster
+   and on a `concurrent.futures.ProcessPoolExecutor`, both alive at once with their two
+   processes started and their loops compiled before the clock starts, in alternating rounds
+   (an idle executor takes no CPU); the aggregate closed-loop steps/s of each (best round), and
+   Dask's overhead against the pool.
+3. The wall time of a 256 draws x 3 controllers x 75 s campaign, estimated from (1) and (2): the
+   measured short campaign's wall time, plus the remaining runs at the warm Dask rate of (2).
+
+The machine is shared (other jobs may run on its cores); the load average before and after is
+recorded beside the figures.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import multiprocessing
+import os
+import shutil
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+import psutil  # comes with distributed: CPU time of the executors' processes
+from distributed import Client, LocalCluster, as_completed
+
+from sim.experiments.campaign import parse_controllers, run_campaign
+from sim.experiments.campaign_file import draw_scenario, load_campaign
+from sim.experiments.campaign_run import FirmwarePlugin, install, run_row
+
+WORKERS = 2
+TARGET = {"draws": 256, "controllers": 3, "duration_s": 75.0}
+
+
+def bench_campaign(design: str, library: str, out: str | Path, draws: int = 4, duration_s: float = 75.0,
+                   rounds: int = 2, log=print) -> dict:
+    """Run the three measurements; write campaign.json.
+
+    Parameters
+    ----------
+    design : str
+        design.json.
+    library : str
+        The firmware library (build/libpzc.so).
+    out : str or Path
+        Folder for campaign.json (and the measured campaign's folder, campaign_run/).
+    draws : int
+        Draws of the measured campaign and of the side-by-side runs.
+    duration_s : float
+        Run length (s).
+    rounds : int
+        Side-by-side rounds of each executor, alternating; the best of each is compared.
+    log : callable
+        Takes each progress line (str).
+
+    Returns
+    -------
+    dict
+        campaign.json's content: steps/s (aggregate, both executors), wall times (s), Dask's
+        overhead (relative and per task, ms), the estimate for 256 x 3 x 75 s and its basis.
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    controllers = f"smc-fixed,pid-fixed,pid2=pid-fixed@{design},{library}"
+    load_before = os.getloadavg()
+    campaign_dir = out / "campaign_run"
+    shutil.rmtree(campaign_dir, ignore_errors=True)
+    log(f"1/3 python -m sim campaign robustness: {draws} draws x 3 controllers x {duration_s:g} s on {WORKERS} workers ...")
+    start = time.perf_counter()
+    summary = run_campaign("robustness", design, library, controllers, campaign_dir, draws=draws, duration_s=duration_s,
+                           workers=WORKERS, progress=False, log=lambda line: None)
+    campaign_wall = time.perf_counter() - start
+
+    campaign = load_campaign("robustness")
+    specs, payload = parse_controllers(controllers, design, library)
+    tasks = [(i, s, draw_scenario(campaign, i, duration_s), campaign.divergence_limit_um) for i in range(draws) for s in specs]
+    warm = tuple(specs[:2])  # one spec per law compiles every loop of the one library
+    log(f"2/3 the same {len(tasks)} runs as bare tasks, on Dask and on a process pool ...")
+    dask, pool = _side_by_side(tasks, payload, warm, rounds)
+    same = _strip(dask.pop("rows")) == _strip(pool.pop("rows"))
+    runs = len(tasks)
+    steps = sum(task[2].steps for task in tasks)
+    for result in (dask, pool):
+        result["steps_per_s"] = round(steps / result["tasks_wall_s"])
+        result["runs_per_s"] = round(runs / result["tasks_wall_s"], 3)
+    target_runs = TARGET["draws"] * TARGET["controllers"]
+    fixed = campaign_wall - dask["tasks_wall_s"]  # cluster start, compilation, draw files, summary, figures
+    per_run = dask["tasks_wall_s"] / runs * (TARGET["duration_s"] / duration_s)  # warm, linear in steps
+    estimate = fixed + target_runs * per_run
+    result = {
+        "what": "Monte Carlo campaign on Dask distributed: fixed-point firmware in the compiled loop, 2 worker processes",
+        "machine": {"cpus": os.cpu_count(), "load_average_before": [round(x, 2) for x in load_before],
+                    "load_average_after": [round(x, 2) for x in os.getloadavg()]},
+        "draws": draws, "controllers": [s.name for s in specs], "duration_s": duration_s, "runs": runs, "steps": steps,
+        "workers": WORKERS,
+        "campaign_command": {"wall_s": round(campaign_wall, 2), "runs": runs,
+                             "failed": sum(c["failed"] for c in summary["per_controller"].values()),
+                             "aggregate_steps_per_s": round(steps / campaign_wall),
+                             "note": "whole command from an empty folder: cluster start, compilation, journal, figures"},
+        "dask": dask,
+        "process_pool": pool,
+        "rows_identical_dask_and_pool": same,
+        "dask_overhead": {
+            "wall_relative": round(dask["tasks_wall_s"] / pool["tasks_wall_s"] - 1, 4),
+            "wall_ms_per_task": round((dask["tasks_wall_s"] - pool["tasks_wall_s"]) / runs * 1e3, 2),
+            "cpu_relative": round(min(dask["cpu_s"]) / min(pool["cpu_s"]) - 1, 4),
+            "cpu_ms_per_task_beyond_the_runs": {"dask": min(dask["overhead_cpu_ms_per_task"]),
+                                                "process_pool": min(pool["overhead_cpu_ms_per_task"])},
+            "startup_s": round(dask["startup_s"] - pool["startup_s"], 2),
+            "note": ("wall: best round of each; cpu: every process of the executor (scheduler, client, nannies, "
+                     "workers / the pool's feeder and processes), best round; beyond the runs: that CPU time minus "
+                     "the runs' own (time.thread_time of the thread that ran each), per task")},
+        "estimate_256_draws_x_3_controllers_x_75_s": {
+            "wall_s": round(estimate), "wall_min": round(estimate / 60, 1),
+            "fixed_s": round(fixed, 2), "wall_s_per_run": round(per_run, 4),
+            "basis": (f"measured on the {draws}-draw x 3-controller campaign at {duration_s:g} s: its fixed costs "
+                      f"(the command's wall time in 1 minus the warm Dask wall time of the same runs in 2: "
+                      f"{fixed:.1f} s of cluster start, compilation, draw files, summary and figures), plus "
+                      f"{target_runs} runs at the warm Dask rate of 2 ({per_run:.3f} s of wall time per run on "
+                      f"{WORKERS} workers" + ("" if duration_s == TARGET["duration_s"] else ", scaled to 75 s by steps")
+                      + ")")},
+    }
+    (out / "campaign.json").write_text(json.dumps(result, indent=2) + "\n")
+    log(f"3/3 {steps / dask['tasks_wall_s']:,.0f} closed-loop steps/s on {WORKERS} workers (Dask), "
+        f"{steps / pool['tasks_wall_s']:,.0f} (process pool): Dask overhead {result['dask_overhead']['wall_relative']:+.1%} "
+        f"wall, {result['dask_overhead']['cpu_relative']:+.1%} CPU; "
+        f"256 x 3 x 75 s estimated at {estimate / 60:.1f} min -> {out / 'campaign.json'}")
+    return result
+
+
+def _side_by_side(tasks, payload, warm, rounds: int) -> tuple[dict, dict]:
+    """The runs as bare tasks on a Dask LocalCluster and on a process pool, both started and warmed
+    first, then in alternating rounds (Dask, pool, Dask, pool, ...), so that load from other jobs
+    that comes and goes falls on both alike. Per round: the wall time, the CPU time of every process
+    of the executor (this process, with Dask's scheduler and client or the pool's feeder, and its
+    worker processes) and the CPU time of the runs themselves; CPU time hardly depends on other jobs."""
+    results = {"dask": {"rounds_s": [], "cpu_s": [], "task_cpu_s": []},
+               "process_pool": {"rounds_s": [], "cpu_s": [], "task_cpu_s": []}}
+    start = time.perf_counter()
+    context = multiprocessing.get_context("spawn")  # as Dask starts its workers
+    with LocalCluster(n_workers=WORKERS, threads_per_worker=1, processes=True, dashboard_address=":0",
+                      silence_logs=logging.CRITICAL) as cluster, Client(cluster) as client, \
+            ProcessPoolExecutor(WORKERS, mp_context=context, initializer=install, initargs=(payload, warm)) as pool:
+        client.register_plugin(FirmwarePlugin(payload, warm), name="pzc-campaign-bench")  # returns once set up
+        results["dask"]["startup_s"] = round(time.perf_counter() - start, 2)
+        start = time.perf_counter()
+        seen = set()
+        while len(seen) < WORKERS:  # both pool processes started and warmed
+            seen.update(f.result() for f in [pool.submit(_pid_after, 0.2) for _ in range(WORKERS)])
+        results["process_pool"]["startup_s"] = round(time.perf_counter() - start, 2)
+        me = psutil.Process()
+        pool_pids = set(seen)
+        for _ in range(rounds):
+            for name, result in results.items():
+                procs = [me] + [c for c in me.children(recursive=True) if (c.pid in pool_pids) == (name == "process_pool")]
+                before, start = _cpu(procs), time.perf_counter()
+                if name == "dask":
+                    futures = [client.submit(run_row, *task, pure=False) for task in tasks]
+                    rows = [future.result() for future in as_completed(futures)]
+                    del futures
+                else:
+                    rows = list(pool.map(run_row, *zip(*tasks)))
+                wall, cpu = time.perf_counter() - start, _cpu(procs) - before
+                result["rows"] = rows
+                result["rounds_s"].append(round(wall, 3))
+                result["cpu_s"].append(round(cpu, 3))
+                result["task_cpu_s"].append(round(sum(r["cpu_s"] for r in rows), 3))
+    for result in results.values():
+        best = int(np.argmin(result["rounds_s"]))
+        result["tasks_wall_s"] = result["rounds_s"][best]
+        result["overhead_cpu_ms_per_task"] = [round((c - t) / len(tasks) * 1e3, 2) for c, t in
+                                             zip(result["cpu_s"], result["task_cpu_s"])]
+    return results["dask"], results["process_pool"]
+
+
+def _cpu(procs) -> float:
+    total = 0.0
+    for proc in procs:
+        try:
+            times = proc.cpu_times()
+            total += times.user + times.system
+        except psutil.NoSuchProcess:
+            pass
+    return total
+
+
+def _pid_after(seconds: float) -> int:
+    time.sleep(seconds)
+    return os.getpid()
+
+
+def _strip(rows):
+    return sorted((tuple((k, v) for k, v in row.items() if k not in ("wall_s", "cpu_s", "worker")) for row in rows),
+                  key=lambda r: (r[0][1], r[1][1]))
+
+
+def main(argv=None) -> int:
+    """Run the benchmark from the command line.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Arguments (default: sys.argv[1:]).
+
+    Returns
+    -------
+    int
+        0.
+    """
+    parser = argparse.ArgumentParser(prog="python -m sim.experiments.campaign_bench")
+    parser.add_argument("--design", default="build/design.json")
+    parser.add_argument("--library", default="build/libpzc.so")
+    parser.add_argument("--out", default="build/bench")
+    parser.add_argument("--draws", type=int, default=4)
+    parser.add_argument("--duration", type=float, default=75.0)
+    parser.add_argument("--rounds", type=int, default=2)
+    args = parser.parse_args(argv)
+    bench_campaign(args.design, args.library, args.out, args.draws, args.duration, args.rounds)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
