@@ -59,6 +59,10 @@ BAD = [
     ("list of strings", GOOD + "[creep]\ntime_constants_s = ['a']\n", "'creep.time_constants_s' [s] must be a list of numbers"),
     ("not toml", "[run\n", "not valid TOML"),
     ("bad extends", 'extends = "nowhere.toml"\n', "no such scenario file"),
+    ("corner over a half period", GOOD + "[reference]\nkind = 'triangle'\ncorner_fraction = 1.5\n", "'reference.corner_fraction' must be at most 1"),
+    ("multisine lengths", GOOD + "[reference]\nmultisine_frequencies_Hz = [1.0, 2.0]\nmultisine_weights = [1.0]\n", "'reference.multisine_weights' must have one weight per entry"),
+    ("multisine all zero", GOOD + "[reference]\nkind = 'multisine'\nmultisine_weights = [0.0, 0.0, 0.0]\n", "'reference.multisine_weights' must have a positive weight"),
+    ("negative ramp rate", GOOD + "[reference]\nramp_rate_um_per_s = -1.0\n", "'reference.ramp_rate_um_per_s' [um/s] must be > 0"),
 ]
 
 

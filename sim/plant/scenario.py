@@ -109,12 +109,20 @@ class Excitation:
 
 @dataclass(frozen=True)
 class Reference:
-    kind: str = _f("sine", "", "Closed-loop position reference: sine (starts at its minimum) or step.", choices=("sine", "step"))
-    offset_um: float = _f(10.0, "um", "Centre of the sine (10 um: 2 to 18 um), or level before the step.", "finite")
-    amplitude_um: float = _f(8.0, "um", "Sine amplitude, or step height.", "nonneg")
-    frequency_Hz: float = _f(1.0, "Hz", "Sine frequency.", "pos")
-    step_time_s: float = _f(0.5, "s", "step: time of the step.", "nonneg")
+    kind: str = _f("sine", "", "Closed-loop position reference: sine (starts at its minimum), step, triangle (rounded corners, "
+                   "starts at its minimum), multisine (starts at rest at its minimum) or ramp (then hold).",
+                   choices=("sine", "step", "triangle", "multisine", "ramp"))
+    offset_um: float = _f(10.0, "um", "Centre of the sine, triangle or multisine (10 um: 2 to 18 um), or level before the step or ramp.", "finite")
+    amplitude_um: float = _f(8.0, "um", "Peak excursion from offset_um of the sine, triangle or multisine; step height; ramp rise.", "nonneg")
+    frequency_Hz: float = _f(1.0, "Hz", "Sine and triangle frequency.", "pos")
+    step_time_s: float = _f(0.5, "s", "step: time of the step; ramp: time the ramp starts.", "nonneg")
     step_duration_s: float = _f(1e9, "s", "step: how long the step lasts before the reference returns to offset_um.", "pos")
+    corner_fraction: float = _f(0.1, "", "triangle: each corner is rounded over this fraction of a half period (raised-cosine "
+                                "velocity, so acceleration is continuous); 0 sharp corners, 1 a sine. At most 1.", "nonneg")
+    multisine_frequencies_Hz: tuple = _f((1.0, 3.0, 7.0), "Hz", "multisine: component frequencies.", "pos")
+    multisine_weights: tuple = _f((1.0, 0.5, 0.25), "", "multisine: component weights, one per frequency; normalised by their "
+                                  "sum, so the excursion from offset_um is at most amplitude_um (reached at t = 0).", "nonneg")
+    ramp_rate_um_per_s: float = _f(10.0, "um/s", "ramp: rate from offset_um up by amplitude_um, then hold.", "pos")
 
 
 @dataclass(frozen=True)
@@ -201,3 +209,9 @@ def _check_consistency(s: Scenario, path) -> None:
          "must have one value per entry of temperature.times_s (at least one)")
     need(all(b > a for a, b in zip(t.times_s, t.times_s[1:])), "temperature.times_s", "must be strictly increasing")
     need(len(s.creep.time_constants_s) >= 1, "creep.time_constants_s", "must list at least one time constant")
+    r = s.reference
+    need(r.corner_fraction <= 1.0, "reference.corner_fraction", f"must be at most 1 (a whole half period), got {r.corner_fraction}")
+    need(len(r.multisine_frequencies_Hz) == len(r.multisine_weights), "reference.multisine_weights",
+         "must have one weight per entry of reference.multisine_frequencies_Hz")
+    need(r.kind != "multisine" or sum(r.multisine_weights) > 0, "reference.multisine_weights",
+         "must have a positive weight when reference.kind is multisine")

@@ -24,7 +24,23 @@ def excitation_voltage(scenario: Scenario, time) -> np.ndarray:
 def reference(scenario: Scenario, time) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Desired position (m), velocity (m/s) and acceleration (m/s^2) at `time` (s).
 
-    The sine starts at its minimum with zero velocity, so the loop starts at rest.
+    Velocity and acceleration are the exact derivatives of the position, except where the
+    reference itself has a kink (the step, the ramp's start and end, a triangle with
+    corner_fraction 0), where the acceleration's Dirac is left out. The sine, the triangle
+    and the multisine start at their minimum, with zero velocity (the triangle's only when its
+    corners are rounded), so the loop starts at rest.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Its [reference] section.
+    time : array_like
+        Times (s).
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        Position (m), velocity (m/s) and acceleration (m/s^2), each of the shape of `time`.
     """
     r = scenario.reference
     time = np.asarray(time, dtype=float)
@@ -33,6 +49,63 @@ def reference(scenario: Scenario, time) -> tuple[np.ndarray, np.ndarray, np.ndar
         on = (time >= r.step_time_s) & (time < r.step_time_s + r.step_duration_s)
         pos = np.where(on, offset + amp, offset)
         return pos, np.zeros_like(time), np.zeros_like(time)
+    if r.kind == "ramp":
+        return _ramp(time - r.step_time_s, offset, amp, r.ramp_rate_um_per_s * 1e-6)
+    if r.kind == "triangle":
+        return _triangle(time, offset, amp, r.frequency_Hz, r.corner_fraction)
+    if r.kind == "multisine":
+        return _multisine(time, offset, amp, r.multisine_frequencies_Hz, r.multisine_weights)
     w = 2 * np.pi * r.frequency_Hz
     c, s = np.cos(w * time), np.sin(w * time)
     return offset - amp * c, amp * w * s, amp * w * w * c
+
+
+def _ramp(since, offset, rise, rate):
+    """offset until `since` = 0, then up at `rate` by `rise`, then hold."""
+    moving = (since >= 0.0) & (since * rate < rise)
+    pos = offset + np.clip(since * rate, 0.0, rise)
+    return pos, np.where(moving, rate, 0.0), np.zeros_like(since)
+
+
+def _triangle(time, offset, amp, frequency, corner):
+    """Triangle between offset -/+ amp, starting at its minimum; each corner takes `corner` of a
+    half period, over which the velocity turns as a half cosine (acceleration continuous)."""
+    half = 0.5 / frequency
+    tc = corner * half
+    # Peak speed: the half-period rise is 2 amp = speed * (half - tc) + 2 speed tc / pi.
+    speed = 2.0 * amp / (half - tc * (1.0 - 2.0 / np.pi))
+    u = np.mod(time, 2.0 * half)
+    falling = u >= half
+    u = np.where(falling, u - half, u)  # time since the last corner's centre, in [0, half)
+    low = offset - amp
+    pos, vel, acc = np.empty_like(u), np.empty_like(u), np.zeros_like(u)
+    straight = np.ones(u.shape, dtype=bool)
+    if tc > 0.0:
+        k = np.pi / tc
+        first = u < tc / 2                 # leaving the lower corner
+        last = u >= half - tc / 2          # entering the upper corner
+        straight = ~(first | last)
+        ua, ub = u[first], half - u[last]
+        pos[first] = low + speed / k * (1.0 - np.cos(k * ua))
+        vel[first], acc[first] = speed * np.sin(k * ua), speed * k * np.cos(k * ua)
+        pos[last] = offset + amp - speed / k * (1.0 - np.cos(k * ub))
+        vel[last], acc[last] = speed * np.sin(k * ub), -speed * k * np.cos(k * ub)
+    us = u[straight]
+    pos[straight] = low + speed * tc / np.pi + speed * (us - tc / 2)
+    vel[straight] = speed
+    # The falling half mirrors the rising one about the centre line.
+    pos = np.where(falling, 2.0 * offset - pos, pos)
+    return pos, np.where(falling, -vel, vel), np.where(falling, -acc, acc)
+
+
+def _multisine(time, offset, amp, frequencies, weights):
+    """offset - amp * sum_i w_i cos(2 pi f_i t) / sum_i w_i: at rest at its minimum at t = 0."""
+    total = float(sum(weights))
+    pos, vel, acc = np.full_like(time, offset), np.zeros_like(time), np.zeros_like(time)
+    for f, wt in zip(frequencies, weights):
+        a, w = amp * wt / total, 2 * np.pi * f
+        c, s = np.cos(w * time), np.sin(w * time)
+        pos -= a * c
+        vel += a * w * s
+        acc += a * w * w * c
+    return pos, vel, acc
