@@ -21,75 +21,30 @@ import math
 
 import numpy as np
 from numba import njit
-from scipy.optimize import fsolve
 
-from design.pi_operators import deadzone, deadzone_superposition, play_response, play_update
+from design.pi_operators import deadzone_superposition, play_update
+from sim.plant.hysteresis import HysteresisTruth
+from sim.plant.layout import (
+    MAX_SWITCHES,
+    N_PARAMS,
+    P_B,
+    P_BC,
+    P_CREEP_PER_K,
+    P_CREEP_W,
+    P_EXPANSION,
+    P_FORCE,
+    P_GAP,
+    P_H,
+    P_K,
+    P_KC,
+    P_LOAD,
+    P_M,
+    P_TREF,
+    _contact_force,
+    _thermal_terms,
+)
 from sim.plant.scenario import Scenario, ScenarioError
 from sim.plant.signal_chain import converters
-
-# Layout of the packed parameter vector handed to the compiled kernels.
-P_M, P_B, P_K, P_KC, P_BC, P_GAP, P_LOAD, P_FORCE, P_CREEP_W, P_CREEP_PER_K, P_TREF, P_EXPANSION, P_H = range(13)
-N_PARAMS = 13
-MAX_SWITCHES = 16
-
-
-# ----------------------------------------------------------------------------- hysteresis
-class HysteresisTruth:
-    """Plant hysteresis Hx(v, T): play weights a(T) (linear) and b(T)*shape_i, then dead zones."""
-
-    def __init__(self, hyst, thermal, temperatures_C):
-        self.hyst, self.thermal = hyst, thermal
-        n = hyst.play_operators
-        half = hyst.stroke_voltage_V / 2
-        self.thresholds = np.arange(n) * half / n
-        self.shape = np.exp(-hyst.play_weight_decay * self.thresholds / half)
-        self.shape[0] = 0.0  # operator 0 (r = 0) carries the linear weight a(T)
-        stroke = hyst.stroke_um * 1e-6
-        self.dz_thresholds = np.array([0.0] + [p / 100 * stroke for p in hyst.deadzone_thresholds_pct])
-        self.dz_weights = np.array([1.0] + list(hyst.deadzone_weights))
-        # Weights on a temperature grid covering every temperature the run can see.
-        low, high = min(temperatures_C) - 10.0, max(temperatures_C) + 10.0
-        self.t_grid = np.linspace(low, high, int(math.ceil((high - low) / 2.5)) + 1)
-        ab = [self._calibrate(t) for t in self.t_grid]
-        self.a_table = np.array([a for a, _ in ab])
-        self.b_table = np.array([b for _, b in ab])
-
-    def target(self, temperature_C):
-        """(stroke m, width m) the scenario asks for at this temperature."""
-        dt = temperature_C - self.hyst.reference_temperature_C
-        stroke = self.hyst.stroke_um * 1e-6 * (1 + self.thermal.stroke_per_K * dt)
-        width_frac = self.hyst.loop_width_pct / 100 * (1 + self.thermal.width_per_K * dt)
-        if stroke <= 0 or not 0 < width_frac < 0.5:
-            raise ScenarioError(f"temperature {temperature_C} degC gives a non-physical loop "
-                             f"(stroke {stroke:.3g} m, width {width_frac:.3g} of stroke): check [thermal]")
-        return stroke, width_frac * stroke
-
-    def major_loop(self, a, b, points=400):
-        """(v, ascending H, descending H) of the periodic 0..stroke_voltage_V loop."""
-        vmax = self.hyst.stroke_voltage_V
-        up = np.linspace(0.0, vmax, points + 1)
-        sweep = np.concatenate([up, up[::-1][1:], up[1:], up[::-1][1:]])  # second cycle is periodic
-        z = play_response(sweep, self.thresholds, np.zeros_like(self.thresholds))
-        weights = b * self.shape
-        weights[0] = a
-        h = deadzone(z @ weights, self.dz_thresholds, self.dz_weights)
-        second = h[2 * points:]
-        return up, second[: points + 1], second[points:][::-1]
-
-    def _calibrate(self, temperature_C):
-        stroke, width = self.target(temperature_C)
-        vmax = self.hyst.stroke_voltage_V
-
-        def residual(log_ab):
-            _, asc, desc = self.major_loop(*np.exp(log_ab))
-            return [(desc.max() - asc.min()) / stroke - 1.0, (desc - asc).max() / width - 1.0]
-
-        guess = np.log([stroke / vmax, stroke / vmax * 0.3])
-        solution, info, ok, msg = fsolve(residual, guess, full_output=True, xtol=1e-12)
-        if ok != 1 or max(abs(r) for r in residual(solution)) > 1e-8:
-            raise ScenarioError(f"cannot calibrate the hysteresis to stroke {stroke:.3g} m and width "
-                             f"{width:.3g} m at {temperature_C} degC: {msg}")
-        return tuple(np.exp(solution))
 
 
 # ----------------------------------------------------------------------------- mechanics
@@ -240,23 +195,6 @@ def _hysteresis(play_z, play_r, shape, dz_d, dz_s, t_grid, a_tab, b_tab, volts, 
     for i in range(1, play_z.shape[0]):
         y += b * shape[i] * play_z[i]
     return deadzone_superposition(y, dz_d, dz_s)
-
-
-@njit(cache=True)
-def _thermal_terms(prm, tau, temp, cw):
-    """Creep weights (into cw) and thermal expansion at temperature `temp`."""
-    dt = temp - prm[P_TREF]
-    scale = max(0.0, 1.0 + prm[P_CREEP_PER_K] * dt)
-    for j in range(tau.shape[0]):
-        cw[j] = prm[P_CREEP_W] * scale
-    return prm[P_EXPANSION] * dt
-
-
-@njit(cache=True)
-def _contact_force(prm, x, v):
-    if prm[P_LOAD] > 0.0 and x > prm[P_GAP]:
-        return prm[P_KC] * (x - prm[P_GAP]) + prm[P_BC] * v
-    return 0.0
 
 
 @njit(cache=True)
