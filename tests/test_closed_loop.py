@@ -66,6 +66,26 @@ def test_compiled_loop_is_bit_identical_to_the_python_harness(default_design, fi
         assert np.array_equal(fast[key], slow[key]), key
 
 
+# Every effect of issue 14 at once (the Bouc-Wen truth in the second case), with a 5 Hz
+# triangle so that the 0.3 s run makes and breaks contact.
+ALL_EFFECTS = {
+    "signal_chain": {"dac_delay_samples": 0.4, "amplifier_bandwidth_Hz": 3000.0, "amplifier_current_limit_mA": 300.0,
+                     "position_sensor_bandwidth_Hz": 5000.0, "position_drift_nm_per_K": 2.0},
+    "second_mode": {"modal_gain": 0.01}, "disturbance": {"kind": "noise", "amplitude_N": 0.05},
+    "load": {"motion": "sine", "motion_amplitude_um": 0.5, "motion_frequency_Hz": 3.0},
+    "reference": {"kind": "triangle", "frequency_Hz": 5.0}}
+
+
+@pytest.mark.parametrize("family", ["pi", "bouc_wen"])
+def test_compiled_loop_is_bit_identical_to_the_python_harness_with_every_effect_on(default_design, firmware, family):
+    s = SHORT.replace(hysteresis={"family": family}, **ALL_EFFECTS)
+    fast = run_firmware_loop(s, FirmwareController(default_design, "smc", "fixed", firmware))
+    slow = run_closed_loop(s, FirmwareController(default_design, "smc", "fixed", firmware), progress=False)
+    assert np.count_nonzero(np.diff((slow["contact_force"] > 0).astype(int))) >= 2 and len(set(slow["dac_code"].tolist())) > 100
+    for key in slow:
+        assert np.array_equal(fast[key], slow[key]), key
+
+
 @pytest.mark.parametrize("law", ["smc", "pid"])
 def test_saturation_recovers_with_anti_windup(default_design, firmware, law):
     s = load_scenario("saturation")

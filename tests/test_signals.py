@@ -35,7 +35,7 @@ def test_velocity_and_acceleration_are_the_derivatives(kind, keys):
     h = 1e-6
     t = np.sort(np.random.default_rng(0).uniform(0.0, 3.0, 2000))
     t = t[np.all(np.abs(t[:, None] - np.array(kinks(s.reference) or [-1.0])[None, :]) > 3 * h, axis=1)]
-    x, v, a = reference(s, t)
+    _, v, a = reference(s, t)
     xp, vp, _ = reference(s, t + h)
     xm, vm, _ = reference(s, t - h)
     v_scale = max(np.max(np.abs(v)), 1e-9)
@@ -57,7 +57,7 @@ def test_periodic_references_span_offset_plus_minus_amplitude_from_rest(kind):
 def test_triangle_is_straight_between_its_corners_and_a_sine_when_all_corner():
     s = Scenario().replace(reference={"kind": "triangle", "corner_fraction": 0.2, "frequency_Hz": 2.0})
     t = np.linspace(0.0, 0.5, 50_001)
-    x, v, a = reference(s, t)
+    _, v, a = reference(s, t)
     straight = (t > 0.2 * 0.25 / 2 + 1e-6) & (t < 0.25 - 0.2 * 0.25 / 2 - 1e-6)
     assert np.ptp(v[straight]) == 0.0 and np.all(a[straight] == 0.0)
     assert np.allclose(v[t > 0.25 + 0.025 + 1e-6][: 100], -v[straight][0])  # falls at the same speed

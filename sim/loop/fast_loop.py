@@ -14,6 +14,7 @@ import numpy as np
 from numba import njit
 
 from sim.loop.closed_loop import SIGNALS
+from sim.plant.effects import _outputs_fx, _step_fx
 from sim.plant.model import Plant, _contact_force, _step
 from sim.plant.signals import reference, sample_times
 
@@ -74,7 +75,8 @@ def run_firmware_loop(scenario, controller) -> dict:
     temps = np.array(plant._temps[:n])
     loop(ctypes.cast(controller._state, ctypes.c_void_p).value, plant.state, plant.play_z, plant.creep_z, plant.params,
          *plant._tables, plant._cw, temps, plant._position_noise, plant._force_noise, conv,
-         xd, vd, ad, np.array(fp[1], dtype=np.int64), np.array(fp[0], dtype=np.int64), scales, out, codes)
+         xd, vd, ad, np.array(fp[1], dtype=np.int64), np.array(fp[0], dtype=np.int64), scales, out, codes,
+         plant.effects, plant.aux, plant.fx, plant._bw_tables, plant._modal, plant._buffers, plant._forces[:n], plant._gaps[:n])
     plant.k += n
     rec = {"time": t, "xd": xd, "vd": vd, "ad": ad}
     for i, name in enumerate(("position", "velocity", "contact_force", "temperature", "volts", "u", "s", "p_est")):
@@ -96,13 +98,19 @@ def _compile(step, get_u, get_s, get_p, has_p_est: bool, fixed: bool):
 
     @njit
     def loop(state_addr, st, play_z, creep_z, prm, play_r, shape, dz_d, dz_s, tau, t_grid, a_tab, b_tab, cw,
-             temps, pos_noise, force_noise, conv, xd, vd, ad, f_ref, word, scales, out, codes):
+             temps, pos_noise, force_noise, conv, xd, vd, ad, f_ref, word, scales, out, codes,
+             effects, aux, fx, bw_tables, modal, buffers, forces, gaps):
         n = xd.shape[0]
+        tables = (play_r, shape, dz_d, dz_s, tau, t_grid, a_tab, b_tab)
         for k in range(n):
-            x, v = st[0], st[1]
-            fe = _contact_force(prm, x, v)
+            if effects:  # Plant.measure's path with the effects: end effector, sensor lag and drift
+                x, v, fe, sensed = _outputs_fx(st, aux, prm, fx, temps[k], gaps[k])
+            else:
+                x, v = st[0], st[1]
+                fe = _contact_force(prm, x, v)
+                sensed = x
             out[k, 0], out[k, 1], out[k, 2], out[k, 3] = x, v, fe, temps[k]
-            pos_code = _code(x + pos_noise[k], conv[0], conv[1], conv[2])
+            pos_code = _code(sensed + pos_noise[k], conv[0], conv[1], conv[2])
             force_code = _code(fe + force_noise[k], conv[3], conv[4], conv[5])
             if fixed:
                 lo, hi = word[0], word[1]
@@ -122,7 +130,11 @@ def _compile(step, get_u, get_s, get_p, has_p_est: bool, fixed: bool):
             volts = min(max((conv[6] + code * conv[7]) * conv[9], conv[10]), conv[11])
             out[k, 4] = volts
             codes[k, 0], codes[k, 1], codes[k, 2] = pos_code, force_code, dac
-            _step(st, play_z, creep_z, prm, play_r, shape, dz_d, dz_s, tau, t_grid, a_tab, b_tab, cw, volts, temps[k])
+            if effects:
+                _step_fx(st, play_z, creep_z, aux, prm, fx, tables, bw_tables, modal, buffers, cw, volts, temps[k], forces[k],
+                         gaps[k])
+            else:
+                _step(st, play_z, creep_z, prm, play_r, shape, dz_d, dz_s, tau, t_grid, a_tab, b_tab, cw, volts, temps[k])
 
     _CACHE[key] = (loop, step, get_u, get_s, get_p)  # keep the ctypes objects alive
     return loop

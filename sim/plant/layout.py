@@ -1,5 +1,9 @@
-"""Packed layout of the parameter array the compiled plant kernels share (P_*), and two
-per-sample laws of the nominal plant (thermal terms, contact force)."""
+"""Packed layouts of the arrays the compiled plant kernels share, and the two per-sample laws
+both kernels use (thermal terms, contact force of the nominal plant).
+
+`prm` (P_*) holds the nominal plant's numbers; `fx` (FX_*) those of the effects of
+`sim.plant.effects`; `aux` (AX_*) the effects' states beside the stage's (x, v).
+"""
 from __future__ import annotations
 
 from numba import njit
@@ -8,6 +12,18 @@ from numba import njit
 P_M, P_B, P_K, P_KC, P_BC, P_GAP, P_LOAD, P_FORCE, P_CREEP_W, P_CREEP_PER_K, P_TREF, P_EXPANSION, P_H = range(13)
 N_PARAMS = 13
 MAX_SWITCHES = 16
+
+# The effects' packed parameters (SI units; rad/s for the bandwidths).
+(FX_ON, FX_DELAY, FX_AMP_W, FX_SLEW, FX_SENSOR_W, FX_DRIFT, FX_MODE_W, FX_MODE_ZETA, FX_MODE_GAIN, FX_FAMILY,
+ FX_SCAN, FX_BW_DV, FX_BW_BETA, FX_BW_GAMMA, FX_IQ, FX_IS, FX_DIM) = range(17)
+N_FX = 17
+FAMILY_PI, FAMILY_BOUC_WEN = 0.0, 1.0
+
+# The effects' states: second mode q, q' (m, m/s), sensor output (m), piezo voltage (V), the
+# two previous DAC commands (V), the Bouc-Wen state h (m), the contact mode (0 free, 1 in contact)
+# and the hysteresis output at the end of the last sample (m).
+AX_Q, AX_QD, AX_SENSOR, AX_VP, AX_U1, AX_U2, AX_BW_H, AX_CONTACT, AX_HX = range(9)
+N_AUX = 9
 
 
 @njit(cache=True)

@@ -14,6 +14,11 @@ both come from sampled signals). Over a sample the model is then linear, with a 
 constant-plus-exponentials force, so each sample is integrated exactly in closed form. When
 the stage makes or breaks contact, the crossing time is found by a safeguarded Newton search
 on the closed-form solution and the step continues in the other mode (sub-steps).
+
+The kernels here are the nominal plant. A scenario that sets any of the effects of issue 14
+(DAC delay, amplifier lag and slew limit, sensor lag and drift, a second structural mode, a
+disturbance force, a moving load cell, the Bouc-Wen truth) is stepped by `sim.plant.effects`
+instead; with every effect key at its default this module runs alone, as before.
 """
 from __future__ import annotations
 
@@ -23,9 +28,18 @@ import numpy as np
 from numba import njit
 
 from design.pi_operators import deadzone_superposition, play_update
+from sim.plant.bouc_wen import BoucWenTruth
+from sim.plant.effects import _outputs_fx, _run_fx, _step_fx, effect_parameters, modal_tables, work_buffers
 from sim.plant.hysteresis import HysteresisTruth
 from sim.plant.layout import (
+    AX_Q,
+    AX_SENSOR,
+    AX_VP,
+    FAMILY_BOUC_WEN,
+    FAMILY_PI,
+    FX_MODE_GAIN,
     MAX_SWITCHES,
+    N_AUX,
     N_PARAMS,
     P_B,
     P_BC,
@@ -45,7 +59,11 @@ from sim.plant.layout import (
 )
 from sim.plant.scenario import Scenario, ScenarioError
 from sim.plant.signal_chain import converters
+from sim.plant.signals import disturbance_force, load_position
 
+# Tables of the effects kernel when no effect is on (the kernel is then never called).
+_NO_MODAL = (np.zeros((2, 2), complex), np.zeros((2, 2, 2), complex), np.zeros((2, 2, 2), complex),
+             np.zeros((2, 2), complex), np.zeros((2, 2), complex), np.zeros((2, 2)), -1, -1, 1e300)
 
 # ----------------------------------------------------------------------------- mechanics
 @njit(cache=True)
@@ -225,23 +243,58 @@ def temperature_profile(scenario: Scenario, time):
     return np.interp(time, t.times_s, t.values_C)
 
 
+def effects_on(scenario: Scenario) -> bool:
+    """Whether any effect beyond the nominal plant is set (then `sim.plant.effects` steps it).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario.
+
+    Returns
+    -------
+    bool
+        False when every effect key has its default: the nominal kernel runs, as before.
+    """
+    sc = scenario.signal_chain
+    return (sc.dac_delay_samples > 0 or sc.amplifier_bandwidth_Hz > 0 or sc.amplifier_current_limit_mA > 0
+            or sc.position_sensor_bandwidth_Hz > 0 or sc.position_drift_nm_per_K != 0
+            or scenario.second_mode.modal_gain > 0 or scenario.disturbance.kind != "none"
+            or scenario.load.motion != "fixed" or scenario.hysteresis.family != "pi")
+
+
 class Plant:
     """The stage with its signal chain. Units are SI inside; the controller sees only codes.
 
     Use `measure()` for the ADC codes at the current sample instant and `apply(dac_code)` to
     hold a DAC code over one sample; `run_voltages()` drives it open loop at the amplifier
     output. `constant_temperature` overrides the scenario's profile (open-loop experiments).
+    With every effect key at its default the nominal kernel above steps the plant; otherwise
+    `sim.plant.effects` does (`effects` tells which). `position` is then the end effector's
+    (stage plus second mode), and the sensor reads it through its lag and drift.
     """
 
     def __init__(self, scenario: Scenario, constant_temperature: float | None = None):
         self.scenario = scenario
         self.constant_temperature = constant_temperature
+        self.effects = effects_on(scenario)
         self.dac, self.amplifier, self.position_adc, self.force_adc = converters(scenario.signal_chain)
         temps = list(scenario.temperature.values_C) + list(scenario.openloop.temperatures_C)
         if constant_temperature is not None:
             temps.append(constant_temperature)
-        self.hysteresis = HysteresisTruth(scenario.hysteresis, scenario.thermal, temps)
         st, ld, cr, th = scenario.stage, scenario.load, scenario.creep, scenario.thermal
+        self.tau = np.array(cr.time_constants_s, dtype=float)
+        if scenario.hysteresis.family == "bouc_wen":
+            self.hysteresis = h = BoucWenTruth(scenario.hysteresis, scenario.thermal, temps)
+            none = np.zeros(1)  # the PI tables the kernels take, unused
+            self._tables = (none, none, none, np.ones(1), self.tau, h.t_grid, np.zeros_like(h.t_grid), np.zeros_like(h.t_grid))
+            self._bw_tables = (h.t_grid, h.d_table, h.alpha_table)
+            truth = (FAMILY_BOUC_WEN, h.node_dv, h.beta, h.gamma)
+        else:
+            self.hysteresis = h = HysteresisTruth(scenario.hysteresis, scenario.thermal, temps)
+            self._tables = (h.thresholds, h.shape, h.dz_thresholds, h.dz_weights, self.tau, h.t_grid, h.a_table, h.b_table)
+            self._bw_tables = (h.t_grid, np.zeros_like(h.t_grid), np.zeros_like(h.t_grid))
+            truth = (FAMILY_PI, 0.0, 0.0, 0.0)
         prm = np.zeros(N_PARAMS)
         prm[[P_M, P_B, P_K, P_FORCE]] = st.mass_kg, st.damping_Ns_per_m, st.stiffness_N_per_m, st.disturbance_force_N
         prm[[P_KC, P_BC, P_GAP, P_LOAD]] = ld.stiffness_N_per_m, ld.damping_Ns_per_m, ld.gap_um * 1e-6, float(ld.enabled)
@@ -253,22 +306,32 @@ class Plant:
         run_times = np.arange(scenario.steps + 1) * scenario.run.sample_time_s
         self._temps = (np.full(len(run_times), float(constant_temperature)) if constant_temperature is not None
                        else temperature_profile(scenario, run_times)).tolist()
-        self.tau = np.array(cr.time_constants_s, dtype=float)
-        h = self.hysteresis
-        self._tables = (h.thresholds, h.shape, h.dz_thresholds, h.dz_weights, self.tau, h.t_grid, h.a_table, h.b_table)
+        # Effects: the linear part diagonalised, their parameters, and the held inputs per sample.
+        gain = scenario.second_mode.modal_gain if self.effects else 0.0
+        self._modal = modal_tables(scenario, gain) if self.effects else _NO_MODAL
+        self.fx = effect_parameters(scenario, *truth, self._modal)
+        self._modal = self._modal[:6]
+        self._buffers = work_buffers(self.fx, len(self._tables[0]), len(self._tables[2]), len(self.tau))
+        self._forces = disturbance_force(scenario, np.arange(scenario.steps + 1))
+        self._gaps = load_position(scenario, run_times)
         self.reset()
 
     # -- state
     def reset(self) -> None:
         """Rest at 0 V with the play operators relaxed; the stage sits at its static position."""
         self.k = 0
-        self.play_z = np.zeros_like(self.hysteresis.thresholds)
+        self.play_z = np.zeros_like(self._tables[0])
         self.creep_z = np.zeros_like(self.tau)
         self._cw = np.zeros_like(self.tau)
         expansion = _thermal_terms(self.params, self.tau, self.temperature(0.0), self._cw)
         x0 = expansion + self.params[P_FORCE] / self.params[P_K]
         self.state = np.array([x0, 0.0])
-        if _contact_force(self.params, x0, 0.0) != 0.0:
+        # The second mode at rest deflects by g times the actuator's displacement (its expansion).
+        self.aux = np.zeros(N_AUX)
+        self.aux[AX_Q] = self.fx[FX_MODE_GAIN] * expansion if self.effects else 0.0
+        self.aux[AX_SENSOR] = x0 + self.aux[AX_Q]
+        gap0 = float(self._gaps[0])
+        if self._load and x0 + self.aux[AX_Q] > gap0:
             raise ScenarioError("the stage starts inside the load-cell gap: set load.gap_um above the rest position")
         rng = np.random.default_rng(self.scenario.run.seed)
         n = self.scenario.steps + 1
@@ -281,23 +344,45 @@ class Plant:
         """Time of the current sample instant (s)."""
         return self.k * self.scenario.run.sample_time_s
 
+    def _held(self, k: int) -> tuple[float, float]:
+        """(disturbance force N, load-cell position m) held over sample k."""
+        if k < len(self._gaps):
+            return float(self._forces[k]), float(self._gaps[k])
+        return (float(disturbance_force(self.scenario, [k])[0]),
+                float(load_position(self.scenario, k * self.scenario.run.sample_time_s)))
+
+    def _outputs(self) -> tuple[float, float, float, float]:
+        """(position m, velocity m/s, contact force N, sensor output m) now, with the effects."""
+        return _outputs_fx(self.state, self.aux, self.params, self.fx, self.temperature_now(), self._held(self.k)[1])
+
     @property
     def position(self) -> float:
-        """Stage position now (m), noise-free."""
+        """End-effector position now (m), noise-free: the stage's, plus the second mode's q."""
+        if self.effects:
+            return self._outputs()[0]
         return float(self.state[0])
 
     @property
     def velocity(self) -> float:
-        """Stage velocity now (m/s)."""
+        """End-effector velocity now (m/s)."""
+        if self.effects:
+            return self._outputs()[1]
         return float(self.state[1])
 
     @property
     def contact_force(self) -> float:
         """Load-cell force now (N), noise-free; 0 out of contact."""
+        if self.effects:
+            return self._outputs()[2]
         x, v = float(self.state[0]), float(self.state[1])
         if self._load and x > self._gap:  # same law as _contact_force, on Python floats (per-sample path)
             return self._kc * (x - self._gap) + self._bc * v
         return 0.0
+
+    @property
+    def piezo_voltage(self) -> float:
+        """Voltage on the piezo now (V): the amplifier's lagging, slewing output (effects path only; NaN otherwise)."""
+        return float(self.aux[AX_VP]) if self.effects else math.nan
 
     def temperature(self, time: float) -> float:
         """Stage temperature at a time: the constant one if set, else the scenario's profile.
@@ -336,6 +421,10 @@ class Plant:
             Position ADC code and force ADC code.
         """
         i = min(self.k, len(self._position_noise) - 1)
+        if self.effects:
+            _, _, fe, sensed = self._outputs()
+            return (self.position_adc.code_of(sensed + self._position_noise[i]),
+                    self.force_adc.code_of(fe + self._force_noise[i]))
         pos = self.position_adc.code_of(float(self.state[0]) + self._position_noise[i])
         force = self.force_adc.code_of(self.contact_force + self._force_noise[i])
         return pos, force
@@ -351,7 +440,8 @@ class Plant:
         Returns
         -------
         float
-            Amplifier output voltage held over the sample (V), after its saturation.
+            Amplifier output voltage asked for over the sample (V), after its saturation (the
+            piezo voltage lags it when [signal_chain] sets a delay, bandwidth or current limit).
         """
         code = min(max(int(dac_code), 0), self.dac.max_code)
         volts = self.amplifier.volts(self.dac.low + code * self.dac.lsb)
@@ -364,15 +454,21 @@ class Plant:
         Parameters
         ----------
         volts : float
-            Amplifier output voltage (V), applied as given (no saturation).
+            Amplifier output voltage (V), applied as given (no saturation); with the effects,
+            what the amplifier is asked for at this instant (delayed, lagged, slew-limited).
 
         Returns
         -------
         float
-            Hysteresis output Hx at the held voltage (m).
+            Hysteresis output Hx (m): at the held voltage; with the effects, at the sample's end.
         """
-        hx = _step(self.state, self.play_z, self.creep_z, self.params, *self._tables, self._cw,
-                   float(volts), self.temperature_now())
+        if self.effects:
+            force, gap = self._held(self.k)
+            hx = _step_fx(self.state, self.play_z, self.creep_z, self.aux, self.params, self.fx, self._tables,
+                          self._bw_tables, self._modal, self._buffers, self._cw, float(volts), self.temperature_now(), force, gap)
+        else:
+            hx = _step(self.state, self.play_z, self.creep_z, self.params, *self._tables, self._cw,
+                       float(volts), self.temperature_now())
         self.k += 1
         return hx
 
@@ -391,8 +487,10 @@ class Plant:
         Returns
         -------
         dict of str to numpy.ndarray
-            n + 1 entries each: time (s), volts (V), temperature (degC), position (m), velocity
-            (m/s), contact_force (N), hysteresis Hx (m; NaN at the first instant),
+            n + 1 entries each: time (s), volts (V, asked for from each instant), temperature
+            (degC), position (m), velocity (m/s), contact_force (N), hysteresis Hx (m, of the
+            sample ending at each instant; NaN at the first), piezo_voltage (V, at each instant;
+            NaN at the first), sensor_position (m, the sensor's analog output before noise),
             measured_position (m) and measured_force (N).
         """
         volts = np.asarray(volts, dtype=float)
@@ -401,19 +499,34 @@ class Plant:
         time = (self.k + np.arange(n + 1)) * ts
         temps = temperature_profile(self.scenario, time) if self.constant_temperature is None \
             else np.full(n + 1, float(self.constant_temperature))
-        out = np.empty((n, 4))
-        first = (self.position, self.velocity, self.contact_force)
         start = self.k
-        _run(self.state, self.play_z, self.creep_z, self.params, *self._tables, self._cw, volts, temps[:n], out)
+        if self.effects:
+            index = np.arange(start, start + n + 1)
+            forces = np.where(index < len(self._forces), self._forces[np.minimum(index, len(self._forces) - 1)],
+                              disturbance_force(self.scenario, index))
+            gaps = np.where(index < len(self._gaps), self._gaps[np.minimum(index, len(self._gaps) - 1)],
+                            load_position(self.scenario, time))
+            first = _outputs_fx(self.state, self.aux, self.params, self.fx, temps[0], gaps[0])
+            out = np.empty((n, 6))
+            _run_fx(self.state, self.play_z, self.creep_z, self.aux, self.params, self.fx, self._tables, self._bw_tables,
+                    self._modal, self._buffers, self._cw, volts, temps, forces, gaps, out)
+            sensed = np.concatenate([[first[3]], out[:, 4]])
+            piezo = np.concatenate([[np.nan], out[:, 5]])
+        else:
+            out = np.empty((n, 4))
+            first = (self.position, self.velocity, self.contact_force)
+            _run(self.state, self.play_z, self.creep_z, self.params, *self._tables, self._cw, volts, temps[:n], out)
         self.k += n
         position = np.concatenate([[first[0]], out[:, 0]])
         force = np.concatenate([[first[2]], out[:, 2]])
+        if not self.effects:
+            sensed, piezo = position, np.concatenate([[np.nan], volts])
         noise_index = np.minimum(np.arange(start, start + n + 1), len(self._position_noise) - 1)
-        measured_pos = self.position_adc.to_value(self.position_adc.to_code(position + self._position_noise[noise_index]))
+        measured_pos = self.position_adc.to_value(self.position_adc.to_code(sensed + self._position_noise[noise_index]))
         measured_force = self.force_adc.to_value(self.force_adc.to_code(force + self._force_noise[noise_index]))
         return {
             "time": time, "volts": np.concatenate([volts, [volts[-1] if n else 0.0]]), "temperature": temps,
             "position": position, "velocity": np.concatenate([[first[1]], out[:, 1]]), "contact_force": force,
-            "hysteresis": np.concatenate([[np.nan], out[:, 3]]),
+            "hysteresis": np.concatenate([[np.nan], out[:, 3]]), "piezo_voltage": piezo, "sensor_position": sensed,
             "measured_position": measured_pos, "measured_force": measured_force,
         }

@@ -10,6 +10,7 @@ with a ScenarioError that names the file and the key.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -49,6 +50,9 @@ class Hysteresis:
     play_weight_decay: float = _f(2.5, "", "Hysteretic weights fall as exp(-decay * r_i / r_max).", "nonneg")
     deadzone_thresholds_pct: tuple = _f((35.0, 65.0), "% of stroke", "Dead-zone thresholds of the output superposition (negative: below zero).", "finite")
     deadzone_weights: tuple = _f((0.12, 0.12), "", "Extra slope added beyond each dead-zone threshold (makes the loop asymmetric).", "nonneg")
+    family: str = _f("pi", "", "Hysteresis truth: pi (the modified Prandtl-Ishlinskii above) or bouc_wen (rate-independent "
+                     "Bouc-Wen, sim/plant/bouc_wen.py, calibrated to the same stroke and width; the play and dead-zone keys "
+                     "then do not apply).", choices=("pi", "bouc_wen"))
 
 
 @dataclass(frozen=True)
@@ -71,6 +75,11 @@ class Load:
     gap_um: float = _f(16.0, "um", "Stage position at which contact with the load cell starts.", "finite")
     stiffness_N_per_m: float = _f(1e5, "N/m", "Contact stiffness.", "nonneg")
     damping_Ns_per_m: float = _f(20.0, "N s/m", "Contact damping (Kelvin-Voigt).", "nonneg")
+    motion: str = _f("fixed", "", "The load cell's position (the gap): fixed at gap_um, or gap_um plus a sine or a ramp, "
+                     "held per sample (the contact damper acts on the stage's velocity).", choices=("fixed", "sine", "ramp"))
+    motion_amplitude_um: float = _f(1.0, "um", "sine: amplitude of the load cell's motion (it starts at gap_um, moving up).", "nonneg")
+    motion_frequency_Hz: float = _f(1.0, "Hz", "sine: frequency of the load cell's motion.", "pos")
+    motion_rate_um_per_s: float = _f(1.0, "um/s", "ramp: speed of the load cell from gap_um (negative: towards the stage).", "finite")
 
 
 @dataclass(frozen=True)
@@ -89,6 +98,36 @@ class SignalChain:
     force_adc_bits: int = _f(16, "bit", "Force ADC resolution.", "int_pos")
     force_min_N: float = _f(-2.0, "N", "Force at ADC code 0.", "finite")
     force_max_N: float = _f(8.0, "N", "Force ADC full scale (code 2^bits, not reached).", "finite")
+    dac_delay_samples: float = _f(0.0, "samples", "The DAC takes each new code this long after the sampling instant "
+                                  "(compute time); the previous code is held until then. At most 2.", "nonneg")
+    amplifier_bandwidth_Hz: float = _f(0.0, "Hz", "First-order lag of the piezo voltage behind the amplifier's "
+                                       "(saturated) output; 0: ideal.", "nonneg")
+    amplifier_current_limit_mA: float = _f(0.0, "mA", "Amplifier output current limit: the piezo voltage slews at most "
+                                           "at I/C; 0: no limit.", "nonneg")
+    piezo_capacitance_uF: float = _f(10.0, "uF", "Piezo stack capacitance C of the slew limit I/C.", "pos")
+    position_sensor_bandwidth_Hz: float = _f(0.0, "Hz", "First-order lag of the position sensor (before its noise "
+                                             "and ADC); 0: ideal.", "nonneg")
+    position_drift_nm_per_K: float = _f(0.0, "nm/K", "Position sensor offset per kelvin from "
+                                        "hysteresis.reference_temperature_C.", "finite")
+
+
+@dataclass(frozen=True)
+class SecondMode:
+    frequency_Hz: float = _f(2500.0, "Hz", "Natural frequency of an unmodelled structural mode "
+                             "q'' + 2 zeta w q' + w^2 q = modal_gain w^2 (actuator displacement).", "pos")
+    damping_ratio: float = _f(0.02, "", "Its damping ratio zeta (below 1).", "pos")
+    modal_gain: float = _f(0.0, "", "Its static gain; q adds to the position the sensor and the load cell see. 0: no mode.", "nonneg")
+
+
+@dataclass(frozen=True)
+class Disturbance:
+    kind: str = _f("none", "", "Time-varying force P(t) added to stage.disturbance_force_N, held per sample: none, step, "
+                   "sine or noise (Gaussian, first-order band-limited, seeded from run.seed).",
+                   choices=("none", "step", "sine", "noise"))
+    amplitude_N: float = _f(0.5, "N", "step: height; sine: amplitude; noise: RMS.", "finite")
+    step_time_s: float = _f(0.5, "s", "step: time of the step.", "nonneg")
+    frequency_Hz: float = _f(10.0, "Hz", "sine: frequency (it starts at zero, rising).", "pos")
+    noise_bandwidth_Hz: float = _f(100.0, "Hz", "noise: corner frequency of its first-order spectrum.", "pos")
 
 
 @dataclass(frozen=True)
@@ -140,6 +179,8 @@ class Scenario:
     creep: Creep = field(default_factory=Creep)
     load: Load = field(default_factory=Load)
     signal_chain: SignalChain = field(default_factory=SignalChain)
+    second_mode: SecondMode = field(default_factory=SecondMode)
+    disturbance: Disturbance = field(default_factory=Disturbance)
     temperature: Temperature = field(default_factory=Temperature)
     excitation: Excitation = field(default_factory=Excitation)
     reference: Reference = field(default_factory=Reference)
@@ -200,6 +241,13 @@ def _check_consistency(s: Scenario, path) -> None:
         need(getattr(sc, bits) <= 24, f"signal_chain.{bits}", "must be at most 24 (codes are held in 32-bit words)")
     need(s.run.sample_time_s <= s.run.duration_s, "run.sample_time_s", "must not exceed run.duration_s")
     need(s.run.sample_time_s >= 1e-7, "run.sample_time_s", "must be at least 1e-7 s")
+    need(sc.dac_delay_samples <= 2.0, "signal_chain.dac_delay_samples",
+         f"must be at most 2 samples, got {sc.dac_delay_samples}")
+    tau_amp = 1.0 / (2 * math.pi * sc.amplifier_bandwidth_Hz) if sc.amplifier_bandwidth_Hz > 0 else 0.0
+    need(all(abs(tau_amp - t) > 1e-6 * t for t in s.creep.time_constants_s), "signal_chain.amplifier_bandwidth_Hz",
+         "puts the amplifier's time constant on a creep time constant: move it by more than 1e-6")
+    need(s.second_mode.damping_ratio < 1.0, "second_mode.damping_ratio",
+         f"must be below 1 (a structural mode is underdamped), got {s.second_mode.damping_ratio}")
     h = s.hysteresis
     need(len(h.deadzone_thresholds_pct) == len(h.deadzone_weights), "hysteresis.deadzone_weights",
          "must have one weight per entry of hysteresis.deadzone_thresholds_pct")

@@ -2,8 +2,11 @@
 from __future__ import annotations
 
 import numpy as np
+from scipy.signal import lfilter
 
 from sim.plant.scenario import Scenario
+
+DISTURBANCE_STREAM = 14  # the noise force's own random stream: the sensor noise stays what it was
 
 
 def sample_times(scenario: Scenario) -> np.ndarray:
@@ -19,6 +22,68 @@ def excitation_voltage(scenario: Scenario, time) -> np.ndarray:
         return np.where(time >= e.step_time_s, e.offset_V + e.amplitude_V, e.offset_V)
     envelope = np.exp(-e.decay_per_s * time) if e.kind == "decaying_sine" else 1.0
     return e.offset_V - e.amplitude_V * envelope * np.cos(2 * np.pi * e.frequency_Hz * time)
+
+
+def disturbance_force(scenario: Scenario, index) -> np.ndarray:
+    """The time-varying disturbance force P held over each sample, by sample index.
+
+    step and sine are P(k Ts). noise is Gaussian with RMS amplitude_N and a first-order
+    spectrum of corner noise_bandwidth_Hz: the exact sampling of that process (an AR(1)
+    sequence started in its stationary distribution), from its own random stream seeded by
+    run.seed, one value per sample of the run; past the run it holds its last value.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Its [disturbance] section, run.seed and the sample time.
+    index : array_like of int
+        Sample indices k (>= 0).
+
+    Returns
+    -------
+    numpy.ndarray
+        Force (N), one per index.
+    """
+    d = scenario.disturbance
+    index = np.asarray(index, dtype=np.int64)
+    time = index * scenario.run.sample_time_s
+    if d.kind == "step":
+        return np.where(time >= d.step_time_s, d.amplitude_N, 0.0)
+    if d.kind == "sine":
+        return d.amplitude_N * np.sin(2 * np.pi * d.frequency_Hz * time)
+    if d.kind == "noise":
+        n = scenario.steps + 1
+        eps = np.random.default_rng([scenario.run.seed, DISTURBANCE_STREAM]).standard_normal(n)
+        a = np.exp(-2 * np.pi * d.noise_bandwidth_Hz * scenario.run.sample_time_s)
+        first = d.amplitude_N * eps[0]
+        rest = lfilter([d.amplitude_N * np.sqrt(1.0 - a * a)], [1.0, -a], eps[1:], zi=[a * first])[0]
+        return np.concatenate([[first], rest])[np.minimum(index, n - 1)]
+    return np.zeros(index.shape)
+
+
+def load_position(scenario: Scenario, time) -> np.ndarray:
+    """Position of the load cell (where contact starts) at `time`, from [load] motion.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Its [load] section.
+    time : array_like
+        Times (s).
+
+    Returns
+    -------
+    numpy.ndarray
+        Gap (m): gap_um, plus motion_amplitude_um sin(2 pi f t) or motion_rate_um_per_s t.
+    """
+    ld = scenario.load
+    time = np.asarray(time, dtype=float)
+    gap = np.full(time.shape, ld.gap_um * 1e-6)
+    if ld.motion == "sine":
+        return gap + ld.motion_amplitude_um * 1e-6 * np.sin(2 * np.pi * ld.motion_frequency_Hz * time)
+    if ld.motion == "ramp":
+        return gap + ld.motion_rate_um_per_s * 1e-6 * time
+    return gap
 
 
 def reference(scenario: Scenario, time) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
