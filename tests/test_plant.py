@@ -115,7 +115,7 @@ def test_loop_inclination_falls_under_load():
     s = load_scenario("load").replace(creep={"weight_per_decade": 0.0})
     volts = excitation_voltage(s, sample_times(s))
     loaded = Plant(s).run_voltages(volts)
-    free = Plant(s.replace(load={"enabled": False})).run_voltages(volts)
+    free = Plant(s.replace(load={"enabled": False}, openloop={"load_stiffnesses_N_per_m": ()})).run_voltages(volts)
     second = slice(len(volts) // 3, None)
     slope = lambda run: np.polyfit(run["volts"][second], run["position"][second], 1)[0]  # noqa: E731
     assert slope(loaded) < 0.9 * slope(free)
