@@ -80,6 +80,7 @@ def main(argv=None) -> int:
     p.add_argument("--library", required=True, help="firmware shared library (make firmware)")
     p.add_argument("--out", required=True)
     p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--campaign", help="a campaign's output folder: its summary becomes the robustness section")
     p = sub.add_parser("campaign", help="Monte Carlo robustness campaign over plant uncertainty, on Dask distributed")
     p.add_argument("campaign", help="campaign TOML file (or a name in sim/campaigns/, e.g. robustness)")
     p.add_argument("--design", required=True, help="design JSON of the controllers")
@@ -113,7 +114,7 @@ def main(argv=None) -> int:
                          progress=not args.quiet, retry_failed=args.retry_failed,
                          log=lambda line: print(line, file=sys.stderr))
         elif args.command == "report":
-            build_report(args.design, args.library, args.out, args.workers)
+            build_report(args.design, args.library, args.out, args.workers, campaign_dir=args.campaign)
         elif args.command == "record":
             print(record(load_scenario(args.scenario), args.out))
         elif args.command == "design":

@@ -8,7 +8,6 @@ import signal
 import subprocess
 import sys
 import time
-import tomllib
 import zlib
 from pathlib import Path
 
@@ -219,28 +218,16 @@ def test_the_default_campaign_varies_what_the_issue_asks():
                       "stage.stiffness_N_per_m": ("uniform", 0.8, 1.2, True),
                       "hysteresis.stroke_um": ("uniform", 0.8, 1.2, True),
                       "hysteresis.loop_width_pct": ("uniform", 0.7, 1.3, True),
-                      "load.stiffness_N_per_m": ("log_uniform", 0.3, 3.0, True)}
+                      "load.stiffness_N_per_m": ("log_uniform", 0.3, 3.0, True),
+                      "signal_chain.dac_delay_samples": ("uniform", 0.0, 1.0, False),
+                      "signal_chain.amplifier_bandwidth_Hz": ("log_uniform", 1000.0, 10000.0, False),
+                      "second_mode.frequency_Hz": ("uniform", 1500.0, 4000.0, False),
+                      "second_mode.damping_ratio": ("uniform", 0.01, 0.05, False),
+                      "second_mode.modal_gain": ("uniform", 0.0, 0.05, False)}
     profiles = c.vary["temperature.values_C"].values
     assert len(profiles) > 3 and all(25.0 <= t <= 60.0 for p in profiles for t in p)
     assert (25.0, 60.0, 60.0) in profiles and "temperature.times_s" not in c.vary
-
-
-def test_the_keys_to_switch_on_at_merge_are_commented_out_and_well_formed():
-    """Uncommented, the block is the six tables the issue names, each a valid distribution."""
-    text = (CAMPAIGN_DIR / "robustness.toml").read_text()
-    block = text[text.index('# [vary."signal_chain.dac_delay_samples"]'):]
-    assert all(line.startswith("#") for line in block.splitlines() if line.strip())
-    tables = tomllib.loads("\n".join(line.removeprefix("#").removeprefix(" ") for line in block.splitlines()))["vary"]
-    expected = {"signal_chain.dac_delay_samples": ("uniform", 0, 1), "signal_chain.amplifier_bandwidth_Hz": ("log_uniform", 1000, 10000),
-                "second_mode.frequency_Hz": ("uniform", 1500, 4000), "second_mode.damping_ratio": ("uniform", 0.01, 0.05),
-                "second_mode.modal_gain": ("uniform", 0.0, 0.05)}
-    assert set(tables) == {*expected, "hysteresis.family"}
-    for key, table in tables.items():
-        vary = parse_distribution("robustness.toml", key, table)
-        if key == "hysteresis.family":
-            assert vary.distribution == "choice" and vary.values == ("pi", "bouc_wen")
-        else:
-            assert (vary.distribution, vary.low, vary.high) == expected[key]
+    assert c.vary["hysteresis.family"].values == ("pi", "bouc_wen")
 
 
 # ---- draws ------------------------------------------------------------------------------------

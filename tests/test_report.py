@@ -5,6 +5,7 @@ import tomllib
 
 import pytest
 
+from sim.experiments import robustness_section
 from sim.experiments.impedance_yield import YIELD_FORMULA, designed_yield
 from sim.experiments.openloop import cases
 from sim.experiments.report import PAPER, paper_readings, table2_text, yield_summary
@@ -126,3 +127,23 @@ def test_the_values_the_paper_leaves_open_are_labelled():
     ours = {figure: " ".join(o for f, _, o in readings if f == figure) for figure in where}
     assert "0 -> 60 V" in ours["Fig. 3"] and "10 Hz" in ours["Fig. 11"] and "50, 100, 200 kN/m" in ours["Figs. 5-6"]
     assert "after 0.5 s" in ours["Table 2"] and "10 kHz" in ours["Table 2"]
+
+
+def _campaign_summary(smc_diverged: int, pid_diverged: int) -> dict:
+    stats = {"p50": 0.01, "p95": 0.02, "p99": 0.03, "max": 0.04, "max_draw": 3, "non_finite": 0}
+    ctrl = {"ok": 64, "failed": 0, "metrics": {m: dict(stats) for m, _ in robustness_section.SHOWN}}
+    return {"campaign": {"file": "robustness.toml", "base": "table2", "seed": 1, "draws": 64, "duration_s": 20.0,
+                         "divergence_limit_um": 10.0, "varied": {"stage.mass_kg": "uniform x0.7..x1.3"}},
+            "per_controller": {"smc-fixed": dict(ctrl, diverged=smc_diverged),
+                               "pid-fixed": dict(ctrl, diverged=pid_diverged)},
+            "figures": ["figures/cdf_e_max_um.png", "figures/e_max_um_vs_parameters.png"]}
+
+
+@pytest.mark.parametrize("smc, pid, verdict", [(0, 38, "claim holds"), (0, 0, "not borne out"), (2, 38, "does not hold")])
+def test_the_robustness_statement_follows_the_divergence_counts(smc, pid, verdict, tmp_path):
+    summary = _campaign_summary(smc, pid)
+    text = robustness_section.claim_statement(summary)
+    assert verdict in text and f"{smc} of 64" in text and f"{pid} of 64" in text
+    lines = robustness_section.robustness_markdown(summary, tmp_path / "campaign", tmp_path)
+    assert any(line.startswith("| smc-fixed | e_max |") for line in lines)
+    assert [line for line in lines if line.startswith("![")] == ["![cdf_e_max_um](campaign/figures/cdf_e_max_um.png)"]

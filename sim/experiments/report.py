@@ -19,9 +19,10 @@ import numpy as np
 from design.laws import PidFloat, SmcFloat
 from design.pipeline import read_design
 from design.typed import Design, as_design
-from sim.experiments.model_error import feedforward_error, feedforward_text
 from sim.experiments.impedance_yield import designed_yield, yield_residual
+from sim.experiments.model_error import feedforward_error, feedforward_text
 from sim.experiments.report_figures import READING, openloop_report_figures, report_figures
+from sim.experiments.robustness_section import claim_statement, read_summary, robustness_markdown
 from sim.loop.closed_loop import metrics, run_closed_loop
 from sim.loop.fast_loop import run_firmware_loop
 from sim.loop.firmware import Firmware, FirmwareController
@@ -90,7 +91,8 @@ def sync_float_state(ref, fixed, f: Mapping[str, int]) -> None:
     ref.compensator.z = [q(z, "normalised") for z in words[9:]]
 
 
-def build_report(design_path: str, library: str, out_dir: str, workers: int = 2, log=print) -> dict:
+def build_report(design_path: str, library: str, out_dir: str, workers: int = 2, log=print,
+                 campaign_dir: str | None = None) -> dict:
     """Run table2 and fig11 with the four controllers, and the open-loop experiments of Figs. 3-6;
     write table2.json, report.md and the figures.
 
@@ -106,6 +108,9 @@ def build_report(design_path: str, library: str, out_dir: str, workers: int = 2,
         Processes running the closed loops.
     log : callable
         Takes each progress line (str); `print` by default.
+    campaign_dir : str, optional
+        A campaign's output folder (python -m sim campaign); its summary becomes the report's
+        robustness section.
 
     Returns
     -------
@@ -159,9 +164,17 @@ def build_report(design_path: str, library: str, out_dir: str, workers: int = 2,
     }
     (out / "table2.json").write_text(json.dumps(summary, indent=2) + "\n")
     figures = openloop_figures + report_figures(design, signals, out)
-    (out / "report.md").write_text(report_markdown(design, summary, figures))
+    markdown = report_markdown(design, summary, figures)
+    if campaign_dir is not None:
+        campaign = read_summary(campaign_dir)
+        summary["robustness"] = {"campaign_dir": str(campaign_dir), "statement": claim_statement(campaign)}
+        markdown += "\n" + "\n".join(robustness_markdown(campaign, campaign_dir, out)) + "\n"
+        (out / "table2.json").write_text(json.dumps(summary, indent=2) + "\n")
+    (out / "report.md").write_text(markdown)
     log(table2_text(summary))
     log(feedforward_text(feedforward))
+    if campaign_dir is not None:
+        log(summary["robustness"]["statement"])
     return summary
 
 
