@@ -46,7 +46,11 @@ run: setup
 	$(PY) -m codegen build/run/design.json -o build/run/firmware
 	$(PY) -m codegen.build --shared build/run/libpzc.so -I build/run/firmware \
 		build/run/firmware/pzc_controller.c build/run/firmware/pzc_controller_f64.c
-	$(PY) -m sim report --design build/run/design.json --library build/run/libpzc.so --out build/report
+	rm -rf build/report/robustness
+	$(PY) -m sim campaign robustness --design build/run/design.json --library build/run/libpzc.so \
+		--controllers smc-fixed,pid-fixed --draws 64 --duration 10 --out build/report/robustness
+	$(PY) -m sim report --design build/run/design.json --library build/run/libpzc.so --out build/report \
+		--campaign build/report/robustness
 
 test: setup
 	$(PY) -m pytest -q -n 2
