@@ -19,7 +19,7 @@ SCHEMA = "piezo-fw/design/1"
 
 def build_design(spec: Spec, pi_model: PIModel, fixed_point: bool = True,
                  simulate: Callable[[dict, float], dict[str, float]] | None = None) -> dict:
-    """The design for the spec's gain set (table1 or tuned), with its fixed-point numbers.
+    """The design for the spec's gain sets (SMC: table1 or tuned; PID: robust or nominal), with its fixed-point numbers.
 
     Parameters
     ----------
@@ -61,6 +61,7 @@ def _float_design(spec: Spec, pi_model: PIModel) -> dict:
         bb, bandwidth = t.impedance_damping_Ns_per_m, t.observer_bandwidth_Hz
         gains = {"lambda": t.lambda_Ns_per_m, "gamma": t.gamma_N, "phi": t.phi_m_per_s,
                  "force_filter_Hz": t.force_filter_Hz}
+    pid = spec.pid_gains
     ts = spec.sampling.sample_time_s
     obs = design_observer(st.mass_kg, st.damping_Ns_per_m, st.stiffness_N_per_m, ts,
                           2 * math.pi * bandwidth, spec.observer.pattern)
@@ -81,8 +82,8 @@ def _float_design(spec: Spec, pi_model: PIModel) -> dict:
                 "sliding_limit": spec.fixed_point.sliding_limit_phi * gains["phi"]},
         "observer": {**obs.to_dict(), "bandwidth_Hz": bandwidth, "report": report,
                      "noise_std_at_sensor_noise": {k: v * noise for k, v in report["noise_gain_per_m"].items()}},
-        "pid": {"kp": spec.pid.kp, "ki_per_s": spec.pid.ki_per_s, "kd_s": spec.pid.kd_s,
-                "derivative_filter_Hz": spec.pid.derivative_filter_Hz},
+        "pid": {"gain_set": spec.controller.pid_gain_set, "kp": pid.kp, "ki_per_s": pid.ki_per_s, "kd_s": pid.kd_s,
+                "derivative_filter_Hz": pid.derivative_filter_Hz},
         "pi_model": model,
         "compensator": {"displacement_min_m": x_lo, "displacement_max_m": x_hi},
         "converters": {

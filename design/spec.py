@@ -14,6 +14,7 @@ from design.toml_schema import load_sections, replace_sections, schema_markdown,
 from design.toml_schema import param as _p
 
 SPEC_DIR = Path(__file__).parent / "specs"
+PID_GAIN_SETS = ("robust", "nominal")
 
 
 @dataclass(frozen=True)
@@ -56,6 +57,9 @@ class Tuned:
 @dataclass(frozen=True)
 class Controller:
     gain_set: str = _p("tuned", "", "Which SMC gains the design uses: table1 or tuned.", choices=("table1", "tuned"))
+    pid_gain_set: str = _p("robust", "", "Which PID gains the design uses: robust ([pid], tuned on the ensemble "
+                           "with the margin constraint) or nominal ([pid_nominal], tuned on the nominal plant alone).",
+                           choices=PID_GAIN_SETS)
 
 
 @dataclass(frozen=True)
@@ -71,6 +75,15 @@ class Pid:
     ki_per_s: float = _p(400.0, "1/s", "Integral gain.", "nonneg")
     kd_s: float = _p(0.0, "s", "Derivative gain.", "nonneg")
     derivative_filter_Hz: float = _p(1000.0, "Hz", "Corner of the first-order derivative filter.", "pos")
+
+
+@dataclass(frozen=True)
+class PidNominal:
+    """The PID tuned on the nominal plant alone (before ensemble tuning), kept for comparison."""
+    kp: float = _p(1.45623, "", "Proportional gain (pid_gain_set = nominal).", "nonneg")
+    ki_per_s: float = _p(967.762, "1/s", "Integral gain (pid_gain_set = nominal).", "nonneg")
+    kd_s: float = _p(1.53241e-06, "s", "Derivative gain (pid_gain_set = nominal).", "nonneg")
+    derivative_filter_Hz: float = _p(506.047, "Hz", "Derivative-filter corner (pid_gain_set = nominal).", "pos")
 
 
 @dataclass(frozen=True)
@@ -129,6 +142,7 @@ class Spec:
     controller: Controller = field(default_factory=Controller)
     observer: Observer = field(default_factory=Observer)
     pid: Pid = field(default_factory=Pid)
+    pid_nominal: PidNominal = field(default_factory=PidNominal)
     hysteresis_model: HysteresisModel = field(default_factory=HysteresisModel)
     actuator: Actuator = field(default_factory=Actuator)
     sensors: Sensors = field(default_factory=Sensors)
@@ -151,6 +165,11 @@ class Spec:
         new = replace_sections(self, **sections)
         _check_consistency(new, "<replace>")
         return new
+
+    @property
+    def pid_gains(self) -> Pid | PidNominal:
+        """The PID gain set that `controller.pid_gain_set` selects: [pid] (robust) or [pid_nominal]."""
+        return self.pid_nominal if self.controller.pid_gain_set == "nominal" else self.pid
 
 
 def load_spec(path: str | Path) -> Spec:
@@ -191,7 +210,9 @@ def _check_consistency(s: Spec, path) -> None:
     need(s.fixed_point.range_margin >= 1.0, "fixed_point.range_margin", "must be at least 1")
     nyquist = 0.5 / s.sampling.sample_time_s
     for key, hz in (("observer.bandwidth_Hz", s.observer.bandwidth_Hz), ("tuned.observer_bandwidth_Hz", s.tuned.observer_bandwidth_Hz),
-                    ("pid.derivative_filter_Hz", s.pid.derivative_filter_Hz), ("observer.force_filter_Hz", s.observer.force_filter_Hz),
+                    ("pid.derivative_filter_Hz", s.pid.derivative_filter_Hz),
+                    ("pid_nominal.derivative_filter_Hz", s.pid_nominal.derivative_filter_Hz),
+                    ("observer.force_filter_Hz", s.observer.force_filter_Hz),
                     ("tuned.force_filter_Hz", s.tuned.force_filter_Hz)):
         need(hz < 0.4 * nyquist, key, f"must be below 0.4 x Nyquist = {0.4 * nyquist:g} Hz for Ts = {s.sampling.sample_time_s} s")
 

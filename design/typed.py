@@ -47,6 +47,7 @@ from design.pi_model import PIModel
 # it is repeated here so that pipeline may import this module without an import cycle).
 SCHEMA = "piezo-fw/design/1"
 GAIN_SETS = ("table1", "tuned")
+PID_GAIN_SETS = ("robust", "nominal")  # design.spec.PID_GAIN_SETS (a test keeps them equal)
 OBSERVER_PATTERNS = ("butterworth", "spread")  # design.observer.PATTERNS (a test keeps them equal)
 OBSERVER_STATES = ("x", "v", "d")
 OBSERVER_OUTPUTS = ("x", "v", "a", "d")
@@ -479,6 +480,9 @@ class Pid(_Section):
 
     Attributes
     ----------
+    gain_set : str or None
+        "robust" or "nominal" (design.spec.PID_GAIN_SETS); optional (designs written before the
+        nominal set was kept have none, and their gains are the nominal ones).
     kp : float
         Proportional gain, m/m (>= 0).
     ki_per_s : float
@@ -489,6 +493,7 @@ class Pid(_Section):
         Corner of the derivative filter, Hz (> 0).
     """
     WHERE: ClassVar[str] = "pid"
+    gain_set: str | None = _field(_string(PID_GAIN_SETS), optional=True)
     kp: float = _field(_number("nonneg"))
     ki_per_s: float = _field(_number("nonneg", "1/s"), "1/s")
     kd_s: float = _field(_number("nonneg", "s"), "s")

@@ -1,4 +1,4 @@
-"""Command line of the plant side: python -m sim {openloop,record,design,tune,run,report,schema} ...
+"""Command line of the plant side: python -m sim {openloop,record,design,tune,robustness,run,report,schema} ...
 
 `design` and `tune` are the design steps that need the reference plant: the PI model identified
 from the plant's own record (unless --model gives one), the simulated ranges, the tuning runs.
@@ -18,7 +18,8 @@ from sim.experiments.openloop import record, run_openloop
 from sim.experiments.report import build_report
 from sim.experiments.run import run_command
 from sim.loop.plant_design import design_from_spec
-from sim.loop.tuning import tune, tuned_spec_toml
+from sim.loop.robustness import report_markdown, robustness_report
+from sim.loop.tuning import tune_both, tuned_spec_toml
 from sim.plant.identification import identify_plant_record
 from sim.plant.scenario import load_scenario
 from sim.plant.schema_doc import schema_markdown
@@ -40,13 +41,31 @@ def _model(args, spec):
 def _tune(args) -> None:
     spec = load_spec(args.spec)
     model = _model(args, spec)
-    results = [tune(spec, model, law, args.evaluations, log=lambda line: print(line, file=sys.stderr))
-               for law in ("smc", "pid")]
+    laws = ("smc", "pid") if args.law == "both" else (args.law,)
+    results = tune_both(spec, model, args.evaluations, ensemble=args.ensemble,
+                        log=lambda line: print(line, file=sys.stderr, flush=True), laws=laws)
     base = Path(args.spec).resolve() if Path(args.spec).exists() else (SPEC_DIR / f"{args.spec}.toml")
     out = Path(args.output)
     relative = os.path.relpath(base, out.resolve().parent)
     out.write_text(tuned_spec_toml(relative, results))
-    print(json.dumps({r["law"]: {"cost": r["cost"], "start_cost": r["start_cost"], **r["values"]} for r in results}, indent=2))
+    print(json.dumps({r["law"]: {k: r[k] for k in ("cost", "worst", "start_cost", "budget", "evaluations", "runs",
+                                                   "refused", "at_bounds", "members", "values", "margins", "member_margins") if k in r}
+                      for r in results}, indent=2))
+
+
+def _robustness(args) -> None:
+    reports = {}
+    for item in args.specs:
+        label, _, name = item.rpartition("=")
+        spec = load_spec(name)
+        reports[label or Path(name).stem] = robustness_report(spec, _model(args, spec))
+    text = report_markdown(reports)
+    if args.out:
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "robustness.json").write_text(json.dumps(reports, indent=2) + "\n")
+        (out / "robustness.md").write_text(text)
+    print(text, end="")
 
 
 def main(argv=None) -> int:
@@ -62,11 +81,21 @@ def main(argv=None) -> int:
     p.add_argument("spec", help="design spec (TOML), or a name in design/specs/")
     p.add_argument("--model", help="PI model JSON (default: identify from the plant's identification record)")
     p.add_argument("-o", "--output", required=True, help="design JSON to write")
-    p = sub.add_parser("tune", help="tune the SMC and PID gains with the same cost and budget")
+    p = sub.add_parser("tune", help="tune the SMC and PID gains with the same cost and budget (PID: margins >= 45 deg, 6 dB)")
     p.add_argument("spec", help="design spec (TOML) to start from")
     p.add_argument("--model", help="PI model JSON (default: identify from the plant's identification record)")
     p.add_argument("--evaluations", type=_count(1), default=120, help="cost evaluations per law (default 120)")
+    p.add_argument("--ensemble", action=argparse.BooleanOptionalAction, default=True,
+                   help="average the cost over the nominal plant and the 8 perturbed plants of "
+                        "sim/loop/ensemble.py (default); --no-ensemble: the nominal plant alone")
+    p.add_argument("--law", choices=("both", "smc", "pid"), default="both",
+                   help="tune both laws (default), or one with the same budget (to redo one law's run)")
     p.add_argument("-o", "--output", required=True, help="spec TOML to write (extends the input spec)")
+    p = sub.add_parser("robustness", help="both laws of one or more specs on the nominal plant, the tuning ensemble "
+                                          "and the held-out plants: tracking, PID margins, SMC sliding and Theorem 1")
+    p.add_argument("specs", nargs="+", help="specs to compare, each SPEC or LABEL=SPEC (e.g. old=nominal new=default)")
+    p.add_argument("--model", help="PI model JSON (default: identify from the plant's identification record)")
+    p.add_argument("--out", help="folder for robustness.json and robustness.md (default: print only)")
     p = sub.add_parser("run", help="closed loop: a controller from a design against the plant")
     p.add_argument("--design", required=True, help="design JSON (python -m sim design SPEC -o FILE)")
     p.add_argument("--scenario", required=True, help="scenario TOML file (or a name in sim/plant/scenarios/)")
@@ -99,6 +128,8 @@ def main(argv=None) -> int:
             report_design(design_from_spec(spec, _model(args, spec)), args.output, prog="sim")
         elif args.command == "tune":
             _tune(args)
+        elif args.command == "robustness":
+            _robustness(args)
     except (CliError, PzcError, FileNotFoundError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

@@ -1,0 +1,178 @@
+"""Robust tuning: the PID's margins against a closed form, the ensemble cost, the equal budget,
+the seeded ensemble, and the gain sets (robust by default, today's PID kept as pid-nominal)."""
+import math
+
+import control
+import numpy as np
+import pytest
+
+from design.margins import (
+    MIN_GAIN_MARGIN_DB,
+    MIN_PHASE_MARGIN_DEG,
+    LinearStage,
+    PidGains,
+    loop_margins,
+    pid_margins,
+    pid_tf,
+    sweep_margins,
+)
+from design.pi_model import PIModel
+from design.pipeline import build_design
+from design.spec import PID_GAIN_SETS, load_spec
+from design.typed import PID_GAIN_SETS as TYPED_PID_GAIN_SETS
+from sim.loop import tuning
+from sim.loop.ensemble import TUNING_ENSEMBLE, draw_ensemble, ensemble_scenarios, linear_stages
+from sim.loop.tuning import ensemble_cost, nominal_pid_margins, tune_both
+from sim.plant.scenario import load_scenario
+
+TS = 1e-4
+NOMINAL = LinearStage(2.17, 1078.0, 3e5)
+# The PID tuned on the nominal plant alone (default.toml before ensemble tuning).
+TODAYS_PID = {"kp": 1.45623, "ki_per_s": 967.762, "kd_s": 1.53241e-06, "derivative_filter_Hz": 506.047}
+
+
+def _integrator_closed_form(k, delay):
+    """L(z) = K Ts / (z - 1) z^-d: |L| = K Ts / (2 sin(wTs/2)), arg L = -pi/2 - (d + 1/2) w Ts."""
+    wc = 2 * math.asin(k * TS / 2) / TS
+    pm = 90.0 - math.degrees((delay + 0.5) * wc * TS)
+    w180 = math.pi / ((2 * delay + 1) * TS)
+    gm = 20 * math.log10(2 * math.sin(w180 * TS / 2) / (k * TS))
+    return pm, gm, wc / (2 * math.pi), w180 / (2 * math.pi)
+
+
+@pytest.mark.parametrize("k, delay", [(2 * math.pi * 500, 1), (2 * math.pi * 500, 2), (2 * math.pi * 100, 1),
+                                      (2 * math.pi * 50, 3)])
+def test_margins_of_a_delayed_integrator_match_the_closed_form(k, delay):
+    pm, gm, f_c, f_180 = _integrator_closed_form(k, delay)
+    loop = control.tf([k * TS], [1.0, -1.0], TS) * control.tf([1.0], [1.0] + [0.0] * delay, TS)
+    by_control = loop_margins(loop)
+    by_sweep = sweep_margins(lambda w: k * TS / (np.exp(1j * w * TS) - 1) * np.exp(-1j * w * TS * delay), TS)
+    for m in (by_control, by_sweep):
+        assert m.phase_margin_deg == pytest.approx(pm, abs=1e-6)
+        assert m.gain_margin_dB == pytest.approx(gm, abs=1e-6)
+        assert m.gain_crossover_Hz == pytest.approx(f_c, rel=1e-6)
+        assert m.phase_crossover_Hz == pytest.approx(f_180, rel=1e-6)
+    assert by_control.closed_loop_stable
+
+
+def test_an_unstable_loop_is_seen_as_unstable():
+    k = 2 * math.pi * 2500  # the delayed integrator's gain margin is below 0 dB here
+    loop = control.tf([k * TS], [1.0, -1.0], TS) * control.tf([1.0], [1.0, 0.0], TS)
+    m = loop_margins(loop)
+    assert m.gain_margin_dB < 0 and not m.closed_loop_stable
+
+
+def test_todays_pid_has_the_fragile_margins_and_both_routes_agree():
+    gains = PidGains(**TODAYS_PID)
+    margins = {d: pid_margins(gains, NOMINAL, TS, d) for d in (0, 1)}
+    assert all(m["agree"] for m in margins.values())
+    assert margins[0]["control"]["phase_margin_deg"] == pytest.approx(7.9, abs=0.1)
+    assert margins[0]["control"]["gain_margin_dB"] == pytest.approx(5.0, abs=0.1)
+    # one more sample of computation delay only takes margin away
+    assert margins[1]["control"]["phase_margin_deg"] < margins[0]["control"]["phase_margin_deg"]
+
+
+def test_the_pid_loop_is_the_laws_difference_equations():
+    """Route 1's transfer function and the PID's own step (design/laws.py form) give the same
+    response to an error impulse."""
+    g = PidGains(**TODAYS_PID)
+    e = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    y = control.forced_response(pid_tf(g, TS), T=np.arange(len(e)) * TS, U=e).outputs
+    a = math.exp(-2 * math.pi * g.derivative_filter_Hz * TS)
+    integral = deriv = 0.0
+    e_prev = 0.0
+    out = []
+    for ek in e:
+        deriv = a * deriv + (1 - a) * (ek - e_prev) / TS
+        e_prev = ek
+        integral += TS * ek
+        out.append(g.kp * ek + g.ki_per_s * integral + g.kd_s * deriv)
+    assert np.allclose(np.ravel(y), out, rtol=1e-9, atol=1e-12)
+
+
+def test_the_default_pid_meets_the_margins_on_the_nominal_loop():
+    spec = load_spec("default")
+    assert spec.controller.pid_gain_set == "robust"
+    for delay, m in nominal_pid_margins(spec).items():
+        assert m.closed_loop_stable, delay
+        assert m.phase_margin_deg >= MIN_PHASE_MARGIN_DEG and m.gain_margin_dB >= MIN_GAIN_MARGIN_DB, (delay, m)
+    assert tuning.margin_shortfall(nominal_pid_margins(spec)) == 0.0
+
+
+def test_the_default_pid_keeps_its_margins_on_every_ensemble_plant():
+    spec = load_spec("default")
+    stages = [stage for _, sc in ensemble_scenarios() for stage in linear_stages(sc).values()]
+    assert len(stages) == 17  # the nominal plant in free motion, each member free and in contact
+    for m in tuning.member_pid_margins(spec, stages):
+        assert m.closed_loop_stable
+        assert m.phase_margin_deg >= tuning.MEMBER_MIN_PHASE_MARGIN_DEG and m.gain_margin_dB >= tuning.MEMBER_MIN_GAIN_MARGIN_DB
+    assert tuning.pid_shortfall(spec, stages) == (0.0, 0.0)
+    # today's PID: the nominal loop misses the requirement, and most plants' loops are unstable
+    nominal, plants = tuning.pid_shortfall(spec.replace(controller={"pid_gain_set": "nominal"}), stages)
+    assert nominal > 0 and plants > 1
+
+
+def test_the_ensemble_is_the_seeded_draw_and_reviewable():
+    assert list(TUNING_ENSEMBLE) == draw_ensemble()
+    scenarios = ensemble_scenarios()
+    assert [n for n, _ in scenarios] == ["nominal"] + [f"member {i}" for i in range(1, 9)]
+    nominal = load_scenario("tuning")
+    for override in TUNING_ENSEMBLE:  # inside the ranges the module states
+        assert 0.7 <= override["stage"]["mass_kg"] / nominal.stage.mass_kg <= 1.3
+        assert 0.1 <= override["stage"]["damping_Ns_per_m"] / nominal.stage.damping_Ns_per_m <= 2.0
+        assert 0.8 <= override["stage"]["stiffness_N_per_m"] / nominal.stage.stiffness_N_per_m <= 1.2
+        assert 0.8 <= override["hysteresis"]["stroke_um"] / nominal.hysteresis.stroke_um <= 1.2
+        assert 0.7 <= override["hysteresis"]["loop_width_pct"] / nominal.hysteresis.loop_width_pct <= 1.3
+        assert 0.3 <= override["load"]["stiffness_N_per_m"] / nominal.load.stiffness_N_per_m <= 3.0
+        assert all(26.0 <= t <= 60.0 for t in override["temperature"]["values_C"])
+
+
+# A linear "PI model" (0.25 um/V, no hysteresis): enough to build a design without identifying one.
+LINEAR_MODEL = PIModel(r=[0.0], w=[1.0], d=[0.0], s=[1.0], input_scale=100.0, output_scale=25e-6)
+
+
+def _short(scenarios, seconds=0.7):
+    return [(name, sc.replace(run={"duration_s": seconds})) for name, sc in scenarios]
+
+
+def test_the_ensemble_cost_is_the_same_number_for_the_same_inputs():
+    spec = load_spec("default")
+    scenarios = _short(ensemble_scenarios()[:3])
+    for law in ("smc", "pid"):
+        first = ensemble_cost(spec, LINEAR_MODEL, law, scenarios)
+        again = ensemble_cost(spec, LINEAR_MODEL, law, _short(ensemble_scenarios()[:3]))
+        assert first == again
+        assert first["cost"] == pytest.approx(np.mean(list(first["members"].values())), rel=1e-12)
+        assert list(first["members"]) == ["nominal", "member 1", "member 2"]
+
+
+def test_both_laws_get_the_same_budget(monkeypatch):
+    calls = {"smc": 0, "pid": 0}
+
+    def fake_cost(spec, pi_model, law, scenarios):
+        calls[law] += 1
+        theta = np.log([spec.tuned.lambda_Ns_per_m, spec.tuned.gamma_N, spec.pid.kp, spec.pid.ki_per_s])
+        j = float(np.sum((theta - 1.0) ** 2))
+        return {"cost": j, "worst": j, "members": {"nominal": j}, "invalid": 0}
+
+    monkeypatch.setattr(tuning, "ensemble_cost", fake_cost)
+    budget = 9
+    results = tune_both(load_spec("nominal"), None, budget, ensemble=True, log=lambda line: None)
+    assert [r["law"] for r in results] == ["smc", "pid"]
+    for r in results:
+        assert r["budget"] == budget and r["evaluations"] == budget  # 9 calls do not finish a Powell sweep
+        assert r["runs"] + r["refused"] == budget
+        assert len(r["scenarios"]) == 9
+    assert calls["smc"] == results[0]["runs"] and calls["pid"] == results[1]["runs"]
+
+
+def test_the_pid_nominal_gain_set_builds_todays_pid():
+    assert PID_GAIN_SETS == TYPED_PID_GAIN_SETS == ("robust", "nominal")
+    default = load_spec("default")
+    nominal = default.replace(controller={"pid_gain_set": "nominal"})
+    design = build_design(nominal, LINEAR_MODEL, fixed_point=False)
+    assert design["pid"] == {"gain_set": "nominal", **TODAYS_PID}
+    # the spec kept for comparison builds the same PID, and the default one builds the robust set
+    assert build_design(load_spec("nominal"), LINEAR_MODEL, fixed_point=False)["pid"] == design["pid"]
+    robust = build_design(default, LINEAR_MODEL, fixed_point=False)["pid"]
+    assert robust["gain_set"] == "robust" and robust["kp"] != TODAYS_PID["kp"]
