@@ -542,10 +542,13 @@ def design_fixed_point(design: dict, spec_fixed, simulated: dict[str, float] | N
     c_d = (1 - alpha_d) / ts
     pid_d_iv = hull((0.0, 0.0), first_order_invariant(alpha_d, (-c_d * pid_de_max, c_d * pid_de_max)))
     d_max_pid = max(map(abs, pid_d_iv))
+    # The PID's command x_cmd = xd + kp e + ki I + kd D (class position, and k x_cmd of class force):
+    # its worst case sizes the classes too, so a derivative gain cannot overflow them.
+    pid_cmd_max = xd_max + pid["kp"] * pid_e_max + pid["ki_per_s"] * i_max + pid["kd_s"] * d_max_pid
 
     fx = FixedDesigner(W, margin, simulated)
     fx.add_class("position", max(y_max, xd_max, xp_max, sx, y_max + xp_max, sx + xd_max, abs(x_lo), abs(x_hi),
-                                 pid_e_max, pid_de_max))
+                                 pid_e_max, pid_de_max, pid_cmd_max))
     fx.add_class("velocity", max(sv, vp_max, sv + vd_max, d_max_pid))
     fx.add_class("acceleration", max(a_max, a_max + ad_max))
     fx.add_class("sliding", s_max)
@@ -556,7 +559,7 @@ def design_fixed_point(design: dict, spec_fixed, simulated: dict[str, float] | N
     law_terms = [b * sv, k * sx, abs(1 - m / mb) * fe_max, sd, m * ad_max, (m / mb) * bb * (sv + vd_max),
                  (m / mb) * kb * (sx + xd_max), g["lambda"] * s_max, g["gamma"]]
     u_max = sum(law_terms)
-    fx.add_class("force", max(fe_max, sd, dp_max, w_max, u_prev_max, u_max))
+    fx.add_class("force", max(fe_max, sd, dp_max, w_max, u_prev_max, u_max, k * pid_cmd_max))
 
     sym = lambda v: (-v, v)  # noqa: E731
     for name, klass, iv in [("pos_code", "code", (0, 2 ** pos_adc["bits"] - 1)), ("force_code", "code", (0, 2 ** force_adc["bits"] - 1)),
