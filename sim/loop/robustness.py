@@ -236,7 +236,8 @@ def report_markdown(reports: dict) -> str:
     -------
     str
         Markdown: the gains and nominal PID margins of each label, then the SMC table (tracking
-        RMS / max in um, J, max |S|/phi, gamma and max |P~| in N, Theorem 1) and the PID table
+        RMS / max in um, its own errors: free-motion and impedance-realisation RMS in um, J,
+        max |S|/phi, gamma and max |P~| in N, Theorem 1) and the PID table
         (tracking RMS / max in um, J, phase margin in degrees / gain margin in dB on the
         plant's linear loop).
     """
@@ -257,16 +258,17 @@ def report_markdown(reports: dict) -> str:
                          f"{c['gain_margin_dB']:.2f} dB (sweep {w['gain_margin_dB']:.2f}) at {c['phase_crossover_Hz']:.1f} Hz, "
                          f"closed loop {'stable' if c['closed_loop_stable'] else 'UNSTABLE'}")
     lines += ["", "## SMC", "",
-              "| plant | " + " | ".join(f"{lab}: rms / max um | {lab}: J | {lab}: max S/phi | {lab}: gamma vs max P~ N"
-                                        for lab in labels) + " |",
-              "|---|" + "---|---|---|---|" * len(labels)]
+              "| plant | " + " | ".join(f"{lab}: rms / max um | {lab}: free / realisation rms um | {lab}: J | "
+                                        f"{lab}: max S/phi | {lab}: gamma vs max P~ N" for lab in labels) + " |",
+              "|---|" + "---|---|---|---|---|" * len(labels)]
     for plant in plants:
         cells = []
         for label in labels:
             f = reports[label]["plants"][plant]["smc"]
             track = f"{f['rms_um']:.3f} / {f['e_max_um']:.3f}" if f["valid"] else "unstable"
             th1 = f"{_num(f['gamma_N'])} {'>' if f['theorem1'] else '<'} {_num(f['p_error_max_N'])} ({'holds' if f['theorem1'] else 'fails'})"
-            cells += [track, _num(f["cost"], 4), _num(f["max_S_over_phi"]), th1]
+            own = f"{f['free_motion_rms_um']:.4f} / {f['impedance_realisation_rms_um']:.4f}"
+            cells += [track, own, _num(f["cost"], 4), _num(f["max_S_over_phi"]), th1]
         lines.append(f"| {plant} ({reports[labels[0]]['plants'][plant]['description']}) | " + " | ".join(cells) + " |")
     lines += ["", "## PID", "",
               "| plant | " + " | ".join(f"{lab}: rms / max um | {lab}: J | {lab}: PM deg / GM dB" for lab in labels) + " |",

@@ -48,7 +48,9 @@ restarted from the best point; both laws are offered the same number of cost eva
 evaluation is one call of the objective: an ensemble of runs, or one refused candidate).
 SMC searches bb, lambda, gamma, phi, the observer bandwidth and the force filter (mb and kb stay
 as asked); PID searches kp, ki, kd and the derivative-filter corner. The tuning runs the float
-design (no fixed-point formats): the float reference is what is scored.
+design, the float reference, but a candidate must also have a fixed-point design (its formats
+from the worst-case ranges, without the simulated ones): one the firmware's formats cannot hold
+(e.g. a derivative gain whose worst-case command overflows the position class) is refused.
 """
 from __future__ import annotations
 
@@ -192,8 +194,16 @@ def ensemble_cost(spec: Spec, pi_model, law: str, scenarios) -> dict:
     dict
         cost (the mean J), worst (the largest J), members (name -> J), all dimensionless, and
         invalid (the number of invalid runs; the candidate is valid only if it is 0).
+
+    Raises
+    ------
+    PzcError
+        The design refuses the spec (e.g. DesignError: no fixed-point format holds a signal's
+        worst-case range).
     """
-    design = design_from_spec(spec, pi_model, fixed_point=False)
+    # The fixed-point design from the worst case alone (no simulated ranges): a candidate whose
+    # signals the firmware's formats cannot hold is refused here (DesignError), as `tune` counts it.
+    design = design_from_spec(spec.replace(fixed_point={"simulation_s": 0.0}), pi_model)
     members = {}
     for name, scenario in scenarios:
         members[name] = run_cost(run_closed_loop(scenario, law_controller(design, law), progress=False), design, law)
