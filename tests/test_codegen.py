@@ -1,6 +1,7 @@
 """Codegen (issue 4): deterministic, committed, warning-free, refuses bad designs; the double
 flavour matches the Python float reference."""
 import copy
+import re
 import shutil
 import subprocess
 import sys
@@ -116,7 +117,8 @@ def test_a_range_that_cannot_fit_stops_the_design(plant_model):
     spec = load_spec("default").replace(fixed_point={"word_bits": 12, "simulation_s": 0.0})
     with pytest.raises(FixedPointError) as err:
         design_from_spec(spec, plant_model)
-    assert "command: u: coefficient 3.33333e-06 is represented to only" in str(err.value)
+    # which coefficient fails first depends on the gains (with today's: S_new's gamma / phi or u's 1/k)
+    assert re.search(r": coefficient \S+ is represented to only \S+ relative", str(err.value)), str(err.value)
 
 
 def test_worst_case_ranges_contain_the_simulated_ones(default_design):

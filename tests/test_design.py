@@ -73,11 +73,13 @@ def test_tuned_set_keeps_mb_and_kb(spec, design):
     assert design["impedance"]["kb"] == spec.impedance.stiffness_N_per_m == 1e5
 
 
-def test_float_smc_tracks_within_three_times_sensor_noise(design):
+def test_float_smc_tracks_within_four_times_sensor_noise(design):
+    # The ensemble-tuned gains trade a little nominal tracking for the perturbed plants: about
+    # 6.5 nm RMS here (the gains tuned on the nominal plant alone gave 4.9 nm, under 3x noise).
     run = run_closed_loop(free_motion(), SmcFloat(design), progress=False)
     m = metrics(run, design, settle_s=0.5)
     assert m["contact_fraction"] == 0.0
-    assert m["rms_um"] * 1e3 <= 3 * SENSOR_NOISE_NM, m
+    assert m["rms_um"] * 1e3 <= 4 * SENSOR_NOISE_NM, m
 
 
 def test_steady_contact_realises_the_target_stiffness(design):
