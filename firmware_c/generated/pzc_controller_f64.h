@@ -100,7 +100,7 @@ void pzc_f64_smc_reset(pzc_f64_smc_state_t *state);
  *   (FLT_EVAL_METHOD == 0) and a * b + c is not contracted to a fused multiply-add
  *   (-ffp-contract=off).
  * - Saturation: none (there is no word); only the clamps below limit a value.
- * - Limits: S is clamped to +-sliding_max = +-1.20316 m/s and S/phi to +-1; the displacement
+ * - Limits: S is clamped to +-sliding_max = +-6.1115 m/s and S/phi to +-1; the displacement
  *   command x_app to [x_app_min, x_app_max] = [-3.57509e-06, 2.72847e-05] m. While the force
  *   command u is outside [u_min, u_max] = [-1.07253, 8.1854] N, S keeps its old value
  *   if the new one would deepen that saturation (anti-windup).
@@ -149,7 +149,7 @@ void pzc_f64_pid_reset(pzc_f64_pid_state_t *state);
  *   (FLT_EVAL_METHOD == 0) and a * b + c is not contracted to a fused multiply-add
  *   (-ffp-contract=off).
  * - Saturation: none (there is no word); only the clamps below limit a value.
- * - Limits: the integral is clamped to +-integral_max = +-3.18878e-08 m s; the displacement
+ * - Limits: the integral is clamped to +-integral_max = +-2.61601e-07 m s; the displacement
  *   command to [x_app_min, x_app_max] = [-3.57509e-06, 2.72847e-05] m. While the command is
  *   outside that range, the integral keeps its old value if the error drives further into the
  *   limit (anti-windup).

@@ -10,7 +10,7 @@
 
 #include <stdint.h>
 
-/* pos_adc: y (position, 42 fractional bits) */
+/* pos_adc: y (position, 39 fractional bits) */
 #define PZC_POS_ADC_BIAS (-9.999999999999999e-06)
 #define PZC_POS_ADC_C0 (7.629394531249999e-10) /* x pos_code */
 
@@ -20,15 +20,15 @@
 
 /* force_filter: fe (force, 20 fractional bits) */
 #define PZC_FORCE_FILTER_BIAS (0.0)
-#define PZC_FORCE_FILTER_C0 (0.9874907884171603) /* x fe */
-#define PZC_FORCE_FILTER_C1 (0.012509211582839685) /* x fe_raw */
+#define PZC_FORCE_FILTER_C0 (0.8731200265675801) /* x fe */
+#define PZC_FORCE_FILTER_C1 (0.12687997343241986) /* x fe_raw */
 
 /* obs_init_d: d (force, 20 fractional bits) */
 #define PZC_OBS_INIT_D_BIAS (0.0)
 #define PZC_OBS_INIT_D_C0 (300000.0) /* x y */
 #define PZC_OBS_INIT_D_C1 (1.0) /* x fe_raw */
 
-/* obs_predict_x: xp (position, 42 fractional bits) */
+/* obs_predict_x: xp (position, 39 fractional bits) */
 #define PZC_OBS_PREDICT_X_BIAS (0.0)
 #define PZC_OBS_PREDICT_X_C0 (0.9993201394839742) /* x x */
 #define PZC_OBS_PREDICT_X_C1 (9.753427797815779e-05) /* x v */
@@ -46,20 +46,20 @@
 #define PZC_OBS_PREDICT_D_BIAS (0.0)
 #define PZC_OBS_PREDICT_D_C0 (1.0) /* x d */
 
-/* obs_correct_x: x (position, 42 fractional bits) */
+/* obs_correct_x: x (position, 39 fractional bits) */
 #define PZC_OBS_CORRECT_X_BIAS (0.0)
 #define PZC_OBS_CORRECT_X_C0 (1.0) /* x xp */
-#define PZC_OBS_CORRECT_X_C1 (0.18315195068253323) /* x innov */
+#define PZC_OBS_CORRECT_X_C1 (0.223818895910763) /* x innov */
 
 /* obs_correct_v: v (velocity, 30 fractional bits) */
 #define PZC_OBS_CORRECT_V_BIAS (0.0)
 #define PZC_OBS_CORRECT_V_C0 (1.0) /* x vp */
-#define PZC_OBS_CORRECT_V_C1 (183.71247526266285) /* x innov */
+#define PZC_OBS_CORRECT_V_C1 (281.7684435413575) /* x innov */
 
 /* obs_correct_d: d (force, 20 fractional bits) */
 #define PZC_OBS_CORRECT_D_BIAS (0.0)
 #define PZC_OBS_CORRECT_D_C0 (1.0) /* x dp */
-#define PZC_OBS_CORRECT_D_C1 (392231.0256394423) /* x innov */
+#define PZC_OBS_CORRECT_D_C1 (665098.3430163385) /* x innov */
 
 /* obs_accel: a (acceleration, 22 fractional bits) */
 #define PZC_OBS_ACCEL_BIAS (0.0)
@@ -68,19 +68,19 @@
 #define PZC_OBS_ACCEL_C2 (0.4608294930875576) /* x d */
 #define PZC_OBS_ACCEL_C3 (0.4608294930875576) /* x wa */
 
-/* sliding: S_new (sliding, 29 fractional bits), clamped */
+/* sliding: S_new (sliding, 27 fractional bits), clamped */
 #define PZC_SLIDING_BIAS (0.0)
 #define PZC_SLIDING_C0 (1.0) /* x S */
 #define PZC_SLIDING_C1 (0.0001) /* x dde */
-#define PZC_SLIDING_C2 (0.054289375) /* x de */
+#define PZC_SLIDING_C2 (0.04904325) /* x de */
 #define PZC_SLIDING_C3 (12.5) /* x e */
 #define PZC_SLIDING_C4 (0.000125) /* x fe */
-#define PZC_SLIDING_LO (-1.20316)
-#define PZC_SLIDING_HI (1.20316)
+#define PZC_SLIDING_LO (-6.111496)
+#define PZC_SLIDING_HI (6.111496)
 
 /* ratio: r (ratio, 30 fractional bits), clamped */
 #define PZC_RATIO_BIAS (0.0)
-#define PZC_RATIO_C0 (6.649157219322451) /* x S_new */
+#define PZC_RATIO_C0 (1.3090084653577454) /* x S_new */
 #define PZC_RATIO_LO (-1.0)
 #define PZC_RATIO_HI (1.0)
 
@@ -91,12 +91,12 @@
 #define PZC_LAW_C2 (-1.7125) /* x fe */
 #define PZC_LAW_C3 (-1.0) /* x d */
 #define PZC_LAW_C4 (2.17) /* x ad */
-#define PZC_LAW_C5 (-1178.0794375) /* x de */
+#define PZC_LAW_C5 (-1064.238525) /* x de */
 #define PZC_LAW_C6 (-271250.0) /* x e */
-#define PZC_LAW_C7 (-0.403173) /* x S_new */
-#define PZC_LAW_C8 (-1.00917) /* x r */
+#define PZC_LAW_C7 (-0.311264) /* x S_new */
+#define PZC_LAW_C8 (-1.31305) /* x r */
 
-/* command: x_app (position, 42 fractional bits), clamped */
+/* command: x_app (position, 39 fractional bits), clamped */
 #define PZC_COMMAND_BIAS (0.0)
 #define PZC_COMMAND_C0 (3.3333333333333333e-06) /* x u */
 #define PZC_COMMAND_LO (-3.5750886953370218e-06)
@@ -108,22 +108,22 @@
 
 /* pid_deriv: pid_D (velocity, 30 fractional bits) */
 #define PZC_PID_DERIV_BIAS (0.0)
-#define PZC_PID_DERIV_C0 (0.7276328335626968) /* x pid_D */
-#define PZC_PID_DERIV_C1 (2723.671664373032) /* x pid_de */
+#define PZC_PID_DERIV_C0 (0.7402486252456837) /* x pid_D */
+#define PZC_PID_DERIV_C1 (2597.513747543163) /* x pid_de */
 
-/* pid_integral: pid_I_new (integral, 54 fractional bits), clamped */
+/* pid_integral: pid_I_new (integral, 51 fractional bits), clamped */
 #define PZC_PID_INTEGRAL_BIAS (0.0)
 #define PZC_PID_INTEGRAL_C0 (1.0) /* x pid_I */
 #define PZC_PID_INTEGRAL_C1 (0.0001) /* x pid_e */
-#define PZC_PID_INTEGRAL_LO (-3.1887760683424004e-08)
-#define PZC_PID_INTEGRAL_HI (3.1887760683424004e-08)
+#define PZC_PID_INTEGRAL_LO (-2.616010092358901e-07)
+#define PZC_PID_INTEGRAL_HI (2.616010092358901e-07)
 
-/* pid_out: pid_x_cmd (position, 42 fractional bits) */
+/* pid_out: pid_x_cmd (position, 39 fractional bits) */
 #define PZC_PID_OUT_BIAS (0.0)
 #define PZC_PID_OUT_C0 (1.0) /* x xd */
-#define PZC_PID_OUT_C1 (1.45623) /* x pid_e */
-#define PZC_PID_OUT_C2 (967.762) /* x pid_I_new */
-#define PZC_PID_OUT_C3 (1.53241e-06) /* x pid_D */
+#define PZC_PID_OUT_C1 (1.67536) /* x pid_e */
+#define PZC_PID_OUT_C2 (117.965) /* x pid_I_new */
+#define PZC_PID_OUT_C3 (0.00166837) /* x pid_D */
 
 /* pid_applied: pid_u (force, 20 fractional bits) */
 #define PZC_PID_APPLIED_BIAS (0.0)
@@ -169,9 +169,9 @@
 #define PZC_X_APP_MAX (2.7284674359174755e-05)
 #define PZC_U_MIN (-1.0725266086011065)
 #define PZC_U_MAX (8.185402307752426)
-#define PZC_SLIDING_MAX (1.20316)
+#define PZC_SLIDING_MAX (6.111496)
 #define PZC_RATIO_ONE (1.0)
-#define PZC_INTEGRAL_MAX (3.1887760683424004e-08)
+#define PZC_INTEGRAL_MAX (2.616010092358901e-07)
 #define PZC_CODE_MIN (26215.0)
 #define PZC_CODE_MAX (65535.0)
 #define PZC_PLAY_STATE_MAX (5.212595331870592)
