@@ -348,7 +348,9 @@ def test_shadow_per_step(law, stream, dsg, float_runs):
     roundings of x^, v^, d^, fe, S, r carried through the law's coefficients (a few LSB more)
     and the coefficients' quantisation (~1e-9 relative on terms of a few N): ~10 LSB, 21 leaves
     a margin of 2 (measured: <= 5.3 LSB). Each state word is a dot or a sum of
-    at most four rounded terms plus inputs already within ~1 LSB: <= 4 LSB (measured <= 2.3).
+    at most four rounded terms plus inputs already within ~1 LSB: <= 4 LSB (measured <= 2.3), but
+    the PID's D, which takes (1 - alpha)/Ts times e's error (about 5 LSB of velocity per LSB of
+    position for the robust PID's formats): <= 1 + 1.5 that gain (measured 6.5 against 8.7).
     The code: x_app = u / k moves ~3e-11 m, ~0.05 DAC code, so codes differ only where the float
     code sits at a rounding boundary (B, the design's bound, is 0.27 codes for the SMC; measured
     distances are below 0.05). The stress stream (force steps of 15000 codes, a reference
@@ -390,7 +392,12 @@ def test_shadow_per_step(law, stream, dsg, float_runs):
     if law == "smc" and "quantisation" in dsg["fixed_point"]:  # the design's own one-step bound
         assert du.max() <= dsg["fixed_point"]["quantisation"]["u_N"]
     assert not unexplained, f"{len(unexplained)} codes differ without a reason: " + "; ".join(unexplained[:3])
-    assert max(worst.values()) <= 4.0, worst
+    limits = dict.fromkeys(worst, 4.0)
+    if law == "pid":  # D takes (1 - alpha)/Ts (e - e_prev): e's 1.5 LSB (code map, subtraction) in LSB of velocity
+        ts, alpha = dsg["sample_time_s"], math.exp(-2 * math.pi * dsg["pid"]["derivative_filter_Hz"] * dsg["sample_time_s"])
+        gain = (1 - alpha) / ts * 2.0 ** (fmt["velocity"] - fmt["position"])
+        limits["pid_D"] = 1.0 + 1.5 * gain
+    assert all(worst[n] <= limits[n] for n in worst), (worst, limits)
 
 
 class _FeOffsetSmc(SmcFloat):

@@ -481,8 +481,9 @@ def test_package_contents(built, package):
                  "pzc_isr_example.c"):
         assert name in names, name
     readme = (package / "README.md").read_text()
-    for needle in ("Ts = 100 us", "C Caller", "S-Function Builder", "dSPACE", "Q-11.42", "floor(xd * 2^42 + 1/2)",
-                   "0.7629 nm"):
+    f = built.design["fixed_point"]["formats"]["position"]  # 32-bit words: Q(31-f).f
+    for needle in ("Ts = 100 us", "C Caller", "S-Function Builder", "dSPACE", f"Q{31 - f}.{f}",
+                   f"floor(xd * 2^{f} + 1/2)", "0.7629 nm"):
         assert needle in readme, needle
     for name in ("pzc_simulink.c", "pzc_simulink.h", "pzc_isr_example.c"):  # the README shows the very files
         assert (package / name).read_text() in readme
