@@ -37,7 +37,9 @@ library: setup
 	$(PY) -m codegen.build --shared build/libpzc.so -I $(GEN) $(GEN)/pzc_controller.c $(GEN)/pzc_controller_f64.c
 
 # The main job on the built-in default stage: identify the PI model from the plant's record,
-# design, generate, compile, then Table 2 and the figures with the firmware in the loop.
+# design, generate, compile, then Table 2 and the figures with the firmware in the loop, and a
+# 64-draw robustness campaign of the proposed law, the robust PID and the PID tuned on the
+# nominal plant alone (pid-nominal: the same stage designed with pid_gain_set = "nominal").
 run: setup
 	mkdir -p build/run
 	$(PY) -m sim record identification --out build/run/identification.csv
@@ -46,9 +48,14 @@ run: setup
 	$(PY) -m codegen build/run/design.json -o build/run/firmware
 	$(PY) -m codegen.build --shared build/run/libpzc.so -I build/run/firmware \
 		build/run/firmware/pzc_controller.c build/run/firmware/pzc_controller_f64.c
+	$(PY) -m sim design pid_nominal --model build/run/model.json -o build/run/design_pid_nominal.json
+	$(PY) -m codegen build/run/design_pid_nominal.json -o build/run/firmware_pid_nominal
+	$(PY) -m codegen.build --shared build/run/libpzc_pid_nominal.so -I build/run/firmware_pid_nominal \
+		build/run/firmware_pid_nominal/pzc_controller.c build/run/firmware_pid_nominal/pzc_controller_f64.c
 	rm -rf build/report/robustness
 	$(PY) -m sim campaign robustness --design build/run/design.json --library build/run/libpzc.so \
-		--controllers smc-fixed,pid-fixed --draws 64 --duration 10 --out build/report/robustness
+		--controllers smc-fixed,pid-fixed,pid-nominal=pid-fixed@build/run/design_pid_nominal.json,build/run/libpzc_pid_nominal.so \
+		--draws 64 --duration 10 --out build/report/robustness
 	$(PY) -m sim report --design build/run/design.json --library build/run/libpzc.so --out build/report \
 		--campaign build/report/robustness
 

@@ -147,3 +147,11 @@ def test_the_robustness_statement_follows_the_divergence_counts(smc, pid, verdic
     lines = robustness_section.robustness_markdown(summary, tmp_path / "campaign", tmp_path)
     assert any(line.startswith("| smc-fixed | e_max |") for line in lines)
     assert [line for line in lines if line.startswith("![")] == ["![cdf_e_max_um](campaign/figures/cdf_e_max_um.png)"]
+
+
+def test_the_robustness_statement_names_which_pid_held():
+    summary = _campaign_summary(0, 0)
+    summary["per_controller"]["pid-nominal"] = dict(summary["per_controller"]["pid-fixed"], diverged=40)
+    text = robustness_section.claim_statement(summary)
+    assert "so did pid-fixed" in text and "pid-nominal did not" in text and "not against every PID" in text
+    assert "40 of 64" in text

@@ -110,7 +110,12 @@ def claim_statement(summary: dict) -> str:
     text += " ".join(f"{n}: {per[n]['diverged']} of {per[n]['ok']} diverged"
                      f"{', p95 e_max ' + format(per[n]['metrics']['e_max_um']['p95'], '.3g') + ' um' if 'e_max_um' in per[n]['metrics'] else ''}."
                      for n in others)
-    if held and worse:
+    steady = [n for n in others if n not in worse]
+    if held and worse and steady:
+        verdict = (" The proposed law held on every draw, and so did " + ", ".join(steady) + ", while "
+                   f"{', '.join(worse)} did not: on this plant the paper's claim holds against "
+                   f"{', '.join(worse)}, not against every PID.")
+    elif held and worse:
         verdict = (" The paper's claim holds on this plant: the proposed law held on every draw while "
                    f"{', '.join(worse)} did not.")
     elif held:
