@@ -33,6 +33,7 @@ from dataclasses import dataclass
 
 import control
 import numpy as np
+from scipy.linalg import expm
 from scipy.optimize import brentq
 from scipy.signal import cont2discrete
 
@@ -59,11 +60,36 @@ class LinearStage:
     gain : float
         Incremental actuator gain g behind the compensator (m/m): 1 when the inverse PI model
         matches the stage, the stroke ratio when it does not.
+    dac_delay_samples : float
+        Delay between the sample and the DAC update (samples, fractions allowed; 0: none), as
+        `signal_chain.dac_delay_samples` of a scenario.
+    amplifier_bandwidth_Hz : float
+        First-order corner of the amplifier (Hz; 0: ideal). Its slew limit is not linear and
+        is left out.
+    sensor_bandwidth_Hz : float
+        First-order corner of the position sensor (Hz; 0: ideal).
+    mode_frequency_Hz, mode_damping, mode_gain : float
+        The unmodelled second structural mode (Hz, 1, m/m; gain 0: none), driven by the
+        actuator displacement and seen by the sensor: q'' + 2 zeta wq q' + wq^2 q = g_m wq^2 w.
+
+    With any effect on, `stage_tf` discretises the whole linear chain exactly (`effects_ss`).
     """
     m: float
     b: float
     k: float
     gain: float = 1.0
+    dac_delay_samples: float = 0.0
+    amplifier_bandwidth_Hz: float = 0.0
+    sensor_bandwidth_Hz: float = 0.0
+    mode_frequency_Hz: float = 0.0
+    mode_damping: float = 0.02
+    mode_gain: float = 0.0
+
+    @property
+    def has_effects(self) -> bool:
+        """Whether any of the plant effects of sim/plant/effects.py is on (else the plain stage)."""
+        return bool(self.dac_delay_samples or self.amplifier_bandwidth_Hz or self.sensor_bandwidth_Hz
+                    or (self.mode_frequency_Hz and self.mode_gain))
 
 
 @dataclass(frozen=True)
@@ -131,12 +157,13 @@ def pid_tf(pid, ts: float) -> control.TransferFunction:
 
 
 def stage_tf(stage: LinearStage, ts: float) -> control.TransferFunction:
-    """ZOH discretisation of g k / (m s^2 + b s + k), command (m) -> position (m).
+    """ZOH discretisation of g k / (m s^2 + b s + k), command (m) -> position (m), or of the whole
+    chain with the plant effects (`effects_ss`, times z^-n for whole samples of DAC delay).
 
     Parameters
     ----------
     stage : LinearStage
-        m (kg), b (N s/m), k (N/m) and actuator gain g (m/m).
+        m (kg), b (N s/m), k (N/m), actuator gain g (m/m) and the effects.
     ts : float
         Sample time (s).
 
@@ -145,8 +172,103 @@ def stage_tf(stage: LinearStage, ts: float) -> control.TransferFunction:
     control.TransferFunction
         G(z) with sample time `ts`.
     """
+    if stage.has_effects:
+        whole = int(math.floor(stage.dac_delay_samples))
+        return control.ss2tf(effects_ss(stage, ts)) * control.tf([1.0], [1.0] + [0.0] * whole, ts)
     plant = control.tf([stage.gain * stage.k], [stage.m, stage.b, stage.k])
     return control.c2d(plant, ts, method="zoh")
+
+
+def effects_continuous(stage: LinearStage) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The linear chain command -> sensed position with the plant effects, as (A, B, C).
+
+    State [(a), x, x', (q, q'), (s)], as sim/plant/effects.py integrates them: the amplifier's
+    output a' = wa (w - a) (a = w when ideal); the stage m x'' + b x' + k x = k g a; the second
+    mode q'' + 2 zeta wq q' + wq^2 q = g_m wq^2 g a; the sensor s' = ws (x + q - s). Output s
+    (or x + q with an ideal sensor).
+
+    Parameters
+    ----------
+    stage : LinearStage
+        The stage and its effects (the DAC delay is not part of it: see `effects_ss`).
+
+    Returns
+    -------
+    A, B, C : numpy.ndarray
+        Continuous state space, input the command w (m), output the sensed position (m).
+    """
+    wa = 2 * math.pi * stage.amplifier_bandwidth_Hz
+    ws = 2 * math.pi * stage.sensor_bandwidth_Hz
+    has_mode = bool(stage.mode_frequency_Hz and stage.mode_gain)
+    names = (["a"] if wa > 0 else []) + ["x", "v"] + (["q", "qd"] if has_mode else []) + (["s"] if ws > 0 else [])
+    i = {name: j for j, name in enumerate(names)}
+    n = len(names)
+    a, b, c = np.zeros((n, n)), np.zeros((n, 1)), np.zeros((1, n))
+    drive = np.zeros(n)  # the row vector that a (or w itself) enters with: d/dt X += drive * a
+    a[i["x"], i["v"]] = 1.0
+    a[i["v"], i["x"]], a[i["v"], i["v"]] = -stage.k / stage.m, -stage.b / stage.m
+    drive[i["v"]] = stage.k * stage.gain / stage.m
+    seen = [i["x"]]
+    if has_mode:
+        wq = 2 * math.pi * stage.mode_frequency_Hz
+        a[i["q"], i["qd"]] = 1.0
+        a[i["qd"], i["q"]], a[i["qd"], i["qd"]] = -wq * wq, -2 * stage.mode_damping * wq
+        drive[i["qd"]] = stage.mode_gain * wq * wq * stage.gain
+        seen.append(i["q"])
+    if wa > 0:
+        a[:, i["a"]] += drive
+        a[i["a"], i["a"]], b[i["a"], 0] = -wa, wa
+    else:
+        b[:, 0] = drive
+    if ws > 0:
+        a[i["s"], i["s"]] = -ws
+        a[i["s"], seen] = ws
+        c[0, i["s"]] = 1.0
+    else:
+        c[0, seen] = 1.0
+    return a, b, c
+
+
+def effects_ss(stage: LinearStage, ts: float) -> control.StateSpace:
+    """Exact discretisation of `effects_continuous` behind a ZOH with the fractional DAC delay f.
+
+    With the delay d = n + f (samples), over sample k the chain is driven by u(k-n-1) for the
+    first f Ts, then by u(k-n) (sim/plant/effects.py). For the fraction, with Phi = e^{A Ts}:
+        X(k+1) = Phi X(k) + G1 u(k-1) + G0 u(k),
+        G1 = e^{A (1-f) Ts} int_0^{f Ts} e^{A s} B ds,   G0 = int_0^{(1-f) Ts} e^{A s} B ds,
+    each integral from one augmented matrix exponential; u(k-1) is one more state. The whole
+    samples n are z^-n (`stage_tf`).
+
+    Parameters
+    ----------
+    stage : LinearStage
+        The stage and its effects.
+    ts : float
+        Sample time (s).
+
+    Returns
+    -------
+    control.StateSpace
+        Command (m) -> sensed position (m), sample time `ts`, without the whole samples of delay.
+    """
+    a, b, c = effects_continuous(stage)
+    n = a.shape[0]
+    frac = stage.dac_delay_samples - math.floor(stage.dac_delay_samples)
+
+    def held(t):  # (e^{A t}, int_0^t e^{A s} ds B)
+        block = np.zeros((n + 1, n + 1))
+        block[:n, :n], block[:n, n:] = a * t, b * t
+        e = expm(block)
+        return e[:n, :n], e[:n, n:]
+
+    phi, _ = held(ts)
+    late, g0 = held((1 - frac) * ts)
+    _, early = held(frac * ts)
+    ad = np.zeros((n + 1, n + 1))
+    ad[:n, :n], ad[:n, n:] = phi, late @ early
+    bd = np.vstack([g0, [[1.0]]])
+    cd = np.hstack([c, [[0.0]]])
+    return control.ss(ad, bd, cd, np.zeros((1, 1)), ts)
 
 
 def pid_loop(pid, stage: LinearStage, ts: float, delay_samples: int = 0) -> control.TransferFunction:
@@ -185,21 +307,62 @@ def loop_margins(loop: control.TransferFunction) -> Margins:
     Returns
     -------
     Margins
-        Gain margin (dB), phase margin (degrees), their frequencies (Hz) and whether the
-        closed loop L / (1 + L) is stable. python-control falls back from its exact polynomial
+        The smallest gain margin (dB) and phase margin (degrees) over all crossings, their
+        frequencies (Hz) and whether the closed loop L / (1 + L) is stable. python-control falls back from its exact polynomial
         method to a frequency-response one for loops whose polynomials are badly conditioned;
         its warning about that is silenced here, and route 2 checks the result.
     """
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message="stability_margins: Falling back", category=UserWarning)
-        gm, pm, w180, wc = control.margin(loop)
+        gms, pms, _, w180s, wcs, _ = control.stability_margins(loop, returnall=True)
     poles = control.feedback(loop, 1).poles()
     to_hz = 1 / (2 * math.pi)
-    return Margins(gain_margin_dB=float(20 * np.log10(gm)) if np.isfinite(gm) else math.inf,
-                   phase_margin_deg=float(pm) if np.isfinite(pm) else math.inf,
-                   phase_crossover_Hz=float(w180 * to_hz) if np.isfinite(gm) else math.nan,
-                   gain_crossover_Hz=float(wc * to_hz) if np.isfinite(pm) else math.nan,
-                   closed_loop_stable=bool(np.max(np.abs(poles)) < 1.0))
+    # every crossing counts (a resonance gives several): the smallest margin of each kind; an
+    # integrator's "crossing" at w = 0 (|L| infinite there) is none
+    gm_db = [(float(20 * np.log10(g)), float(w)) for g, w in zip(np.atleast_1d(gms), np.atleast_1d(w180s))
+             if np.isfinite(g) and g > 0 and w > 0]
+    pm_deg = [(float((p + 180.0) % 360.0 - 180.0), float(w)) for p, w in zip(np.atleast_1d(pms), np.atleast_1d(wcs))
+              if np.isfinite(p)]
+    gm, w180 = min(gm_db) if gm_db else (math.inf, math.nan)
+    pm, wc = min(pm_deg) if pm_deg else (math.inf, math.nan)
+    return Margins(gain_margin_dB=gm, phase_margin_deg=pm, phase_crossover_Hz=w180 * to_hz,
+                   gain_crossover_Hz=wc * to_hz, closed_loop_stable=bool(np.max(np.abs(poles)) < 1.0))
+
+
+def loop_margins_with_effects(pid, stage: LinearStage, ts: float, delay_samples: int = 0) -> Margins:
+    """The PID loop's margins on a stage with plant effects: every crossing, and stability.
+
+    A lightly damped second mode gives a loop of high order whose polynomial form is badly
+    conditioned (python-control's crossings then include spurious ones), so here the margins
+    come from the frequency response (`sweep_margins` over `pid_loop_response`, every crossing,
+    the smallest of each kind) and the closed loop's stability from the eigenvalues of its
+    state-space form (C(z) and `effects_ss` in series, unity feedback).
+
+    Parameters
+    ----------
+    pid : object
+        The PID's gains (see `pid_tf`).
+    stage : LinearStage
+        The stage and its effects.
+    ts : float
+        Sample time (s).
+    delay_samples : int
+        Whole samples of computation delay beyond the ZOH's and the stage's DAC delay (>= 0).
+
+    Returns
+    -------
+    Margins
+        As `loop_margins`.
+    """
+    swept = sweep_margins(pid_loop_response(pid, stage, ts, delay_samples), ts)
+    whole = delay_samples + int(math.floor(stage.dac_delay_samples))
+    loop = control.tf2ss(pid_tf(pid, ts)) * effects_ss(stage, ts)
+    if whole:
+        loop = loop * control.tf2ss(control.tf([1.0], [1.0] + [0.0] * whole, ts))
+    closed = control.feedback(loop, 1)
+    stable = bool(np.max(np.abs(np.linalg.eigvals(closed.A))) < 1.0)
+    return Margins(swept.gain_margin_dB, swept.phase_margin_deg, swept.phase_crossover_Hz, swept.gain_crossover_Hz,
+                   closed_loop_stable=stable)
 
 
 def pid_loop_response(pid, stage: LinearStage, ts: float, delay_samples: int = 0
@@ -222,9 +385,15 @@ def pid_loop_response(pid, stage: LinearStage, ts: float, delay_samples: int = 0
     callable
         omega (rad/s, array) -> L (complex array).
     """
-    a_c = np.array([[0.0, 1.0], [-stage.k / stage.m, -stage.b / stage.m]])
-    b_c = np.array([[0.0], [stage.gain * stage.k / stage.m]])
-    ad, bd, cd, _, _ = cont2discrete((a_c, b_c, np.array([[1.0, 0.0]]), np.zeros((1, 1))), ts, method="zoh")
+    if stage.has_effects:  # the exact discretisation of route 1 (the margins are still found independently)
+        sys = effects_ss(stage, ts)
+        ad, bd, cd = sys.A, sys.B, sys.C
+        delay_samples = delay_samples + int(math.floor(stage.dac_delay_samples))
+    else:
+        a_c = np.array([[0.0, 1.0], [-stage.k / stage.m, -stage.b / stage.m]])
+        b_c = np.array([[0.0], [stage.gain * stage.k / stage.m]])
+        ad, bd, cd, _, _ = cont2discrete((a_c, b_c, np.array([[1.0, 0.0]]), np.zeros((1, 1))), ts, method="zoh")
+    size = ad.shape[0]
     a = _filter_pole(pid.derivative_filter_Hz, ts)
 
     def response(omega):
@@ -234,7 +403,7 @@ def pid_loop_response(pid, stage: LinearStage, ts: float, delay_samples: int = 0
         integral = ts / (1 - inv_z)
         deriv = (1 - a) * (1 - inv_z) / ts / (1 - a * inv_z)
         c = pid.kp + pid.ki_per_s * integral + pid.kd_s * deriv
-        g = (cd @ np.linalg.solve(z[:, None, None] * np.eye(2) - ad, bd))[:, 0, 0]  # Cd (zI - Ad)^-1 Bd
+        g = (cd @ np.linalg.solve(z[:, None, None] * np.eye(size) - ad, bd))[:, 0, 0]  # Cd (zI - Ad)^-1 Bd
         return c * g * inv_z**delay_samples
 
     return response

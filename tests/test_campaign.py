@@ -435,3 +435,21 @@ def test_the_compiled_target_impedance_deflection_is_dlsims():
     _, expected, _ = dlsim((*system[:4], 1e-4), force)
     got = target_impedance_deflection(run, mb, bb, kb)
     assert np.max(np.abs(got - np.squeeze(expected))) <= 1e-12 * np.max(np.abs(expected))
+
+
+def test_a_run_stops_at_the_divergence_limit_and_is_the_full_runs_prefix(build):
+    """With a limit every run exceeds (0.01 um: the noise alone reaches it), the compiled loop stops
+    at the first sample after the settling time beyond it; the signals up to there are the
+    full run's, bit for bit, and that sample is the full run's first one beyond the limit."""
+    design = as_design(json.loads(build[0].read_text()), fixed_point_required=True)
+    firmware = Firmware(build[1])
+    scenario = load_scenario("table2").replace(run={"duration_s": 1.0})
+    full = run_firmware_loop(scenario, FirmwareController(design, "pid", "fixed", firmware))
+    cut = run_firmware_loop(scenario, FirmwareController(design, "pid", "fixed", firmware),
+                            stop_beyond_m=1e-8, settle_s=0.5)
+    beyond = np.flatnonzero((full["time"] >= 0.5) & (np.abs(full["position"] - full["xd"]) > 1e-8))
+    assert beyond.size and len(cut["time"]) == beyond[0] + 1 < len(full["time"])
+    for name, values in cut.items():
+        assert np.array_equal(values, full[name][:len(values)]), name
+    untouched = run_firmware_loop(scenario, FirmwareController(design, "pid", "fixed", firmware), stop_beyond_m=1.0)
+    assert all(np.array_equal(untouched[k], full[k]) for k in full)

@@ -7,7 +7,20 @@ import control
 import numpy as np
 import pytest
 
-from design.margins import LinearStage, PidGains, loop_margins, pid_margins, pid_tf, sweep_margins
+from scipy.signal import lsim
+
+from design.margins import (
+    LinearStage,
+    PidGains,
+    effects_continuous,
+    effects_ss,
+    loop_margins,
+    loop_margins_with_effects,
+    pid_loop,
+    pid_margins,
+    pid_tf,
+    sweep_margins,
+)
 
 TS = 1e-4
 NOMINAL = LinearStage(2.17, 1078.0, 3e5)
@@ -72,3 +85,67 @@ def test_the_pid_loop_is_the_laws_difference_equations():
         integral += TS * ek
         out.append(g.kp * ek + g.ki_per_s * integral + g.kd_s * deriv)
     assert np.allclose(np.ravel(y), out, rtol=1e-9, atol=1e-12)
+
+
+def _staircase_response(a, b, c, delay_samples, inputs, fine=64):
+    """The continuous chain driven by the DAC's held inputs, delayed by delay_samples samples,
+    integrated by scipy.signal.lsim on a grid `fine` times finer than Ts, sampled at t_k."""
+    n = len(inputs)
+    t = np.arange(n * fine + 1) * TS / fine
+    shifted = np.floor(t / TS - delay_samples + 1e-9).astype(int)  # the sample whose code is on the DAC at t
+    drive = np.where(shifted >= 0, np.asarray(inputs)[np.clip(shifted, 0, n - 1)], 0.0)
+    _, y, _ = lsim((a, b, c, np.zeros((1, 1))), drive, t, interp=False)
+    return y[::fine][1:]  # y(t_1) ... y(t_n): the sample after each input
+
+
+@pytest.mark.parametrize("delay", [0.0, 0.25, 0.5, 1.0, 1.75])
+def test_the_effects_discretisation_matches_a_fine_time_integration(delay):
+    """effects_ss (exact, augmented matrix exponentials) against lsim of the continuous chain on
+    a 64x finer grid with the input switched at t_k + d Ts: the two agree where the switching
+    instants fall on the grid (the fractions used are multiples of 1/64)."""
+    stage = LinearStage(2.17, 300.0, 3e5, 1.1, dac_delay_samples=delay, amplifier_bandwidth_Hz=3000.0,
+                        sensor_bandwidth_Hz=8000.0, mode_frequency_Hz=2500.0, mode_damping=0.02, mode_gain=0.04)
+    rng = np.random.default_rng(3)
+    inputs = rng.normal(0.0, 1e-6, 400)
+    a, b, c = effects_continuous(stage)
+    expected = _staircase_response(a, b, c, delay, inputs)
+    sys = effects_ss(stage, TS)
+    whole = int(math.floor(delay))
+    _, y = control.forced_response(sys, U=np.concatenate([np.zeros(whole), inputs])[:len(inputs)])
+    got = np.asarray(y).ravel()  # y(t_k) from inputs up to k-1: the ZOH's own sample of delay
+    assert np.max(np.abs(got[1:] - expected[:-1])) <= 1e-6 * np.max(np.abs(expected))
+
+
+def test_margins_with_effects_agree_with_python_control_where_the_loop_is_well_conditioned():
+    """A delay and an amplifier corner alone give a low-order loop: the sweep's margins and the
+    state-space stability equal python-control's on the polynomial form."""
+    pid = PidGains(**TODAYS_PID)
+    for stage in (LinearStage(2.17, 1078.0, 3e5, dac_delay_samples=0.5, amplifier_bandwidth_Hz=2000.0),
+                  LinearStage(2.17, 107.8, 3e5, dac_delay_samples=1.0, amplifier_bandwidth_Hz=1000.0)):
+        swept = loop_margins_with_effects(pid, stage, TS)
+        by_control = loop_margins(pid_loop(pid, stage, TS))
+        assert swept.phase_margin_deg == pytest.approx(by_control.phase_margin_deg, abs=0.5)
+        assert swept.gain_margin_dB == pytest.approx(by_control.gain_margin_dB, abs=0.1)
+        assert swept.closed_loop_stable == by_control.closed_loop_stable
+
+
+def test_a_second_mode_the_pid_excites_is_seen_as_unstable():
+    """The robust PID before the effects were in its constraint (kd 1.67e-3 s) against a 2.6 kHz
+    mode of gain 0.024: unstable on the linear loop, as its campaign draw 13 diverged (12-17 um);
+    a slow PI (kp 0.1, ki 25 /s) is stable with margin on the same loop, and the slow PI's
+    closed loop iterated 20,000 samples from a unit state stays bounded while the other grows."""
+    stage = LinearStage(2.72, 997.0, 2.51e5, dac_delay_samples=0.478, amplifier_bandwidth_Hz=9054.0,
+                        mode_frequency_Hz=2600.0, mode_damping=0.0152, mode_gain=0.024)
+    fast = PidGains(1.67536, 117.965, 0.00166837, 478.689)
+    slow = PidGains(0.1, 25.0, 1e-7, 500.0)
+    assert loop_margins_with_effects(fast, stage, TS).closed_loop_stable is False
+    m = loop_margins_with_effects(slow, stage, TS)
+    assert m.closed_loop_stable and m.gain_margin_dB > 6.0 and m.phase_margin_deg > 30.0
+    for pid, grows in ((fast, True), (slow, False)):
+        closed = control.feedback(control.tf2ss(pid_tf(pid, TS)) * effects_ss(stage, TS), 1)
+        x = np.ones(closed.A.shape[0])
+        for _ in range(20_000):
+            x = closed.A @ x
+            if np.linalg.norm(x) > 1e6:
+                break
+        assert (np.linalg.norm(x) > 1e3) == grows

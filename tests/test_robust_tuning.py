@@ -8,7 +8,8 @@ from design.pi_model import PIModel
 from design.pipeline import build_design
 from design.spec import PID_GAIN_SETS, load_spec
 from design.typed import PID_GAIN_SETS as TYPED_PID_GAIN_SETS
-from sim.loop import tuning
+from sim.experiments.campaign_file import load_campaign
+from sim.loop import ensemble, tuning
 from sim.loop.ensemble import TUNING_ENSEMBLE, draw_ensemble, ensemble_scenarios, linear_stages
 from sim.loop.tuning import ensemble_cost, nominal_pid_margins, tune_both
 from sim.plant.scenario import load_scenario
@@ -37,6 +38,29 @@ def test_the_default_pid_keeps_its_margins_on_every_ensemble_plant():
     # today's PID: the nominal loop misses the requirement, and most plants' loops are unstable
     nominal, plants = tuning.pid_shortfall(spec.replace(controller={"pid_gain_set": "nominal"}), stages)
     assert nominal > 0 and plants > 1
+
+
+def test_the_default_pid_keeps_its_margins_at_the_effects_corners():
+    """The constraint's corners (a sample of DAC delay, amplifier 1 or 10 kHz, the second mode
+    1.5-4 kHz at gain 0.05 and damping 0.01) on every ensemble plant: the default PID is stable
+    with >= 30 deg / 6 dB on each, the robust PID of before (kd 1.67e-3 s) is not."""
+    spec = load_spec("default")
+    stages = tuning.pid_constraint_stages(ensemble_scenarios())
+    assert sum(s.has_effects for s in stages) == 2 * 17 + len(ensemble.CORNER_MODE_HZ)
+    assert tuning.pid_shortfall(spec, stages) == (0.0, 0.0)
+    before = spec.replace(pid={"kp": 1.67536, "ki_per_s": 117.965, "kd_s": 0.00166837, "derivative_filter_Hz": 478.689})
+    assert tuning.pid_shortfall(before, stages)[1] > 1.0
+
+
+def test_the_effects_corners_are_the_extremes_of_the_robustness_campaign():
+    vary = load_campaign("robustness").vary
+    assert ensemble.CORNER_DELAY_SAMPLES == vary["signal_chain.dac_delay_samples"].high
+    assert ensemble.CORNER_AMPLIFIER_HZ == (vary["signal_chain.amplifier_bandwidth_Hz"].low,
+                                            vary["signal_chain.amplifier_bandwidth_Hz"].high)
+    assert (min(ensemble.CORNER_MODE_HZ), max(ensemble.CORNER_MODE_HZ)) == (vary["second_mode.frequency_Hz"].low,
+                                                                           vary["second_mode.frequency_Hz"].high)
+    assert ensemble.CORNER_MODE_DAMPING == vary["second_mode.damping_ratio"].low
+    assert ensemble.CORNER_MODE_GAIN == vary["second_mode.modal_gain"].high
 
 
 def test_the_ensemble_is_the_seeded_draw_and_reviewable():

@@ -11,13 +11,13 @@
  * hold it until the next sample. State lives in a caller-owned struct: no heap, no globals that
  * change, reentrant; any number of instances.
  *
- * Reference inputs are Q-format integers: position xd in Q-8.39 (m),
+ * Reference inputs are Q-format integers: position xd in Q-10.41 (m),
  * velocity vd in Q1.30 (m/s), acceleration ad in
  * Q9.22 (m/s^2): q = floor(value * 2^f + 1/2), saturated to
  * [-2147483648, 2147483647]. See docs/fixed-point.md for the arithmetic.
  * Qm.n has n fractional bits and m = W - 1 - n integer bits (sign not counted, W = 32), negative
- * when a class's range is below 1: Q-8.39 has the LSB 2^-39 m and the range
- * [-2^-8, 2^-8) m. Each function states the formats of its inputs and outputs
+ * when a class's range is below 1: Q-10.41 has the LSB 2^-41 m and the range
+ * [-2^-10, 2^-10) m. Each function states the formats of its inputs and outputs
  * and its rounding, saturation and limits under "Scaling and overflow".
  */
 #ifndef PZC_CONTROLLER_H
@@ -39,7 +39,7 @@ extern "C" {
 /** State of the sliding-mode impedance controller. */
 typedef struct {
     int32_t first;     /**< 1 until the first step (then the observer starts at the measurement) */
-    int32_t x;         /**< observer: position estimate (m, Q-8.39) */
+    int32_t x;         /**< observer: position estimate (m, Q-10.41) */
     int32_t v;         /**< observer: velocity estimate (m/s, Q1.30) */
     int32_t d;         /**< observer: lumped disturbance estimate = P_est (N, Q11.20) */
     int32_t fe;        /**< low-passed contact force (N, Q11.20) */
@@ -53,9 +53,9 @@ typedef struct {
 /** State of the PID baseline. */
 typedef struct {
     int32_t first;     /**< 1 until the first step */
-    int32_t e_prev;    /**< last position error (m, Q-8.39) */
+    int32_t e_prev;    /**< last position error (m, Q-10.41) */
     int32_t D;         /**< filtered derivative of the error (m/s, Q1.30) */
-    int32_t I;         /**< integral of the error (m s, Q-20.51) */
+    int32_t I;         /**< integral of the error (m s, Q-18.49) */
     int32_t u;         /**< k times the last displacement command (N, Q11.20) */
     int32_t z[PZC_N_PLAY]; /**< compensator play states (normalised, Q4.27) */
 } pzc_pid_state_t;
@@ -93,10 +93,10 @@ void pzc_smc_reset(pzc_smc_state_t *state);
  *
  * @par Scaling and overflow
  * - pos_code: uint16 code of the position ADC, 0..65535 over [-1e-05, 4e-05) m, read
- *   as y in Q-8.39 (m).
+ *   as y in Q-10.41 (m).
  * - force_code: uint16 code of the load-cell ADC, 0..65535 over [-2, 8) N, read as
  *   fe_raw in Q11.20 (N).
- * - xd in Q-8.39 (m), vd in Q1.30 (m/s), ad in Q9.22 (m/s^2), each a 32-bit word.
+ * - xd in Q-10.41 (m), vd in Q1.30 (m/s), ad in Q9.22 (m/s^2), each a 32-bit word.
  *   The design's worst-case ranges assume xd in [-5e-06, 3e-05] m, |vd| <= 0.002 m/s and
  *   |ad| <= 1 m/s^2; other values are computed by the same rules.
  * - Return: the DAC code, clamped to [code_min, code_max] = [26215, 65535], the codes inside
@@ -148,12 +148,12 @@ void pzc_pid_reset(pzc_pid_state_t *state);
  *
  * @par Scaling and overflow
  * - pos_code: uint16 code of the position ADC, 0..65535 over [-1e-05, 4e-05) m, read
- *   as y in Q-8.39 (m).
- * - xd in Q-8.39 (m), a 32-bit word;
+ *   as y in Q-10.41 (m).
+ * - xd in Q-10.41 (m), a 32-bit word;
  *   the design's worst-case ranges assume xd in [-5e-06, 3e-05] m.
  * - Return: the DAC code, clamped to [code_min, code_max] = [26215, 65535], the codes inside
  *   the amplifier's [-20, 100] V.
- * - After the step: the integral I (pzc_pid_s()) in m s, Q-20.51; u (pzc_pid_u()) in N, Q11.20.
+ * - After the step: the integral I (pzc_pid_s()) in m s, Q-18.49; u (pzc_pid_u()) in N, Q11.20.
  * - Rounding (the one rule, every right shift):
  *   round half up: floor(x / 2^sh + 1/2) for sh > 0; x * 2^-sh saturated for sh < 0.
  *   Every product is exact in 64 bits; each term is rounded once, by its own shift, then summed.
@@ -161,14 +161,14 @@ void pzc_pid_reset(pzc_pid_state_t *state);
  *   clamp to [-2147483648, 2147483647] after every dot and subtraction; 64-bit sums saturate.
  *   Every product sum of this design is proven to stay below 2^63 and is summed modulo 2^64
  *   (pzc_term_u64()), with the same result: the 64-bit saturation cannot act.
- * - Limits: the integral is clamped to +-integral_max = +-2.61601e-07 m s; the displacement
+ * - Limits: the integral is clamped to +-integral_max = +-1.19908e-06 m s; the displacement
  *   command to [x_app_min, x_app_max] = [-3.57509e-06, 2.72847e-05] m. While the command is
  *   outside that range, the integral keeps its old value if the error drives further into the
  *   limit (anti-windup).
  */
 uint16_t pzc_pid_step(pzc_pid_state_t *state, uint16_t pos_code, uint16_t force_code,
                           int32_t xd, int32_t vd, int32_t ad);
-/** @brief The PID's integral after the last step (m s, Q-20.51; exposed where the SMC exposes S). */
+/** @brief The PID's integral after the last step (m s, Q-18.49; exposed where the SMC exposes S). */
 int32_t pzc_pid_s(const pzc_pid_state_t *state);
 /** @brief k times the PID's last displacement command (N, Q11.20). */
 int32_t pzc_pid_u(const pzc_pid_state_t *state);

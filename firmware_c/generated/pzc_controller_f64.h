@@ -149,7 +149,7 @@ void pzc_f64_pid_reset(pzc_f64_pid_state_t *state);
  *   (FLT_EVAL_METHOD == 0) and a * b + c is not contracted to a fused multiply-add
  *   (-ffp-contract=off).
  * - Saturation: none (there is no word); only the clamps below limit a value.
- * - Limits: the integral is clamped to +-integral_max = +-2.61601e-07 m s; the displacement
+ * - Limits: the integral is clamped to +-integral_max = +-1.19908e-06 m s; the displacement
  *   command to [x_app_min, x_app_max] = [-3.57509e-06, 2.72847e-05] m. While the command is
  *   outside that range, the integral keeps its old value if the error drives further into the
  *   limit (anti-windup).

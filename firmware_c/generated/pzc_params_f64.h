@@ -10,7 +10,7 @@
 
 #include <stdint.h>
 
-/* pos_adc: y (position, 39 fractional bits) */
+/* pos_adc: y (position, 41 fractional bits) */
 #define PZC_POS_ADC_BIAS (-9.999999999999999e-06)
 #define PZC_POS_ADC_C0 (7.629394531249999e-10) /* x pos_code */
 
@@ -28,7 +28,7 @@
 #define PZC_OBS_INIT_D_C0 (300000.0) /* x y */
 #define PZC_OBS_INIT_D_C1 (1.0) /* x fe_raw */
 
-/* obs_predict_x: xp (position, 39 fractional bits) */
+/* obs_predict_x: xp (position, 41 fractional bits) */
 #define PZC_OBS_PREDICT_X_BIAS (0.0)
 #define PZC_OBS_PREDICT_X_C0 (0.9993201394839742) /* x x */
 #define PZC_OBS_PREDICT_X_C1 (9.753427797815779e-05) /* x v */
@@ -46,7 +46,7 @@
 #define PZC_OBS_PREDICT_D_BIAS (0.0)
 #define PZC_OBS_PREDICT_D_C0 (1.0) /* x d */
 
-/* obs_correct_x: x (position, 39 fractional bits) */
+/* obs_correct_x: x (position, 41 fractional bits) */
 #define PZC_OBS_CORRECT_X_BIAS (0.0)
 #define PZC_OBS_CORRECT_X_C0 (1.0) /* x xp */
 #define PZC_OBS_CORRECT_X_C1 (0.223818895910763) /* x innov */
@@ -96,7 +96,7 @@
 #define PZC_LAW_C7 (-0.311264) /* x S_new */
 #define PZC_LAW_C8 (-1.31305) /* x r */
 
-/* command: x_app (position, 39 fractional bits), clamped */
+/* command: x_app (position, 41 fractional bits), clamped */
 #define PZC_COMMAND_BIAS (0.0)
 #define PZC_COMMAND_C0 (3.3333333333333333e-06) /* x u */
 #define PZC_COMMAND_LO (-3.5750886953370218e-06)
@@ -108,22 +108,22 @@
 
 /* pid_deriv: pid_D (velocity, 30 fractional bits) */
 #define PZC_PID_DERIV_BIAS (0.0)
-#define PZC_PID_DERIV_C0 (0.7402486252456837) /* x pid_D */
-#define PZC_PID_DERIV_C1 (2597.513747543163) /* x pid_de */
+#define PZC_PID_DERIV_C0 (0.9544496205776085) /* x pid_D */
+#define PZC_PID_DERIV_C1 (455.50379422391484) /* x pid_de */
 
-/* pid_integral: pid_I_new (integral, 51 fractional bits), clamped */
+/* pid_integral: pid_I_new (integral, 49 fractional bits), clamped */
 #define PZC_PID_INTEGRAL_BIAS (0.0)
 #define PZC_PID_INTEGRAL_C0 (1.0) /* x pid_I */
 #define PZC_PID_INTEGRAL_C1 (0.0001) /* x pid_e */
-#define PZC_PID_INTEGRAL_LO (-2.616010092358901e-07)
-#define PZC_PID_INTEGRAL_HI (2.616010092358901e-07)
+#define PZC_PID_INTEGRAL_LO (-1.1990753548300174e-06)
+#define PZC_PID_INTEGRAL_HI (1.1990753548300174e-06)
 
-/* pid_out: pid_x_cmd (position, 39 fractional bits) */
+/* pid_out: pid_x_cmd (position, 41 fractional bits) */
 #define PZC_PID_OUT_BIAS (0.0)
 #define PZC_PID_OUT_C0 (1.0) /* x xd */
-#define PZC_PID_OUT_C1 (1.67536) /* x pid_e */
-#define PZC_PID_OUT_C2 (117.965) /* x pid_I_new */
-#define PZC_PID_OUT_C3 (0.00166837) /* x pid_D */
+#define PZC_PID_OUT_C1 (0.106555) /* x pid_e */
+#define PZC_PID_OUT_C2 (25.7363) /* x pid_I_new */
+#define PZC_PID_OUT_C3 (0.00022053) /* x pid_D */
 
 /* pid_applied: pid_u (force, 20 fractional bits) */
 #define PZC_PID_APPLIED_BIAS (0.0)
@@ -171,7 +171,7 @@
 #define PZC_U_MAX (8.185402307752426)
 #define PZC_SLIDING_MAX (6.111496)
 #define PZC_RATIO_ONE (1.0)
-#define PZC_INTEGRAL_MAX (2.616010092358901e-07)
+#define PZC_INTEGRAL_MAX (1.1990753548300174e-06)
 #define PZC_CODE_MIN (26215.0)
 #define PZC_CODE_MAX (65535.0)
 #define PZC_PLAY_STATE_MAX (5.212595331870592)

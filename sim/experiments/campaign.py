@@ -51,11 +51,20 @@ from design.pipeline import read_design
 from design.typed import as_design
 from sim.experiments.campaign_figures import campaign_figures
 from sim.experiments.campaign_file import Campaign, draw_scenario, draw_values, load_campaign, write_draw
-from sim.experiments.campaign_run import FLAVOURS, LAWS, METRICS, UNITS, ControllerSpec, FirmwarePlugin, run_row, sha256
+from sim.experiments.campaign_run import (
+    FLAVOURS,
+    LAWS,
+    METRICS,
+    SETTLE_S,
+    UNITS,
+    ControllerSpec,
+    FirmwarePlugin,
+    run_row,
+    sha256,
+)
 from sim.loop.firmware import Firmware
 
 RESULTS, SUMMARY, JOURNAL, META, DRAWS, FIGURES = "results.parquet", "summary.json", "rows.jsonl", "campaign.json", "draws", "figures"
-SETTLE_S = 0.5  # sim.loop.closed_loop.metrics leaves the first 0.5 s out
 WORST_METRIC = "e_max_um"
 NAME = re.compile(r"^[A-Za-z0-9_.+-]+$")
 

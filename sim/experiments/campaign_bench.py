@@ -18,6 +18,10 @@ fixed-point firmware in the compiled loop, on 2 worker processes:
 3. The wall time of a 256 draws x 3 controllers x 75 s campaign, estimated from (1) and (2): the
    measured short campaign's wall time, plus the remaining runs at the warm Dask rate of (2).
 
+Beside (2), one round of the same runs with the plant effects off (`without_effects`): what the
+orchestration and the firmware reach on the plant's nominal kernel, apart from the effects
+kernel's own cost.
+
 The machine is shared (other jobs may run on its cores); the load average before and after is
 recorded beside the figures.
 """
@@ -96,6 +100,13 @@ def bench_campaign(design: str, library: str, out: str | Path, draws: int = 4, d
     for result in (dask, pool):
         result["steps_per_s"] = round(steps / result["tasks_wall_s"])
         result["runs_per_s"] = round(runs / result["tasks_wall_s"], 3)
+    log("   and the same runs with the plant effects off (delay, amplifier, second mode, Bouc-Wen) ...")
+    plain_dask, plain_pool = _side_by_side([(i, s, without_effects(sc), lim) for i, s, sc, lim in tasks], payload, warm, 1)
+    effects_off = {"dask_steps_per_s": round(steps / plain_dask["tasks_wall_s"]),
+                   "process_pool_steps_per_s": round(steps / plain_pool["tasks_wall_s"]),
+                   "note": ("the same draws with signal_chain.dac_delay_samples = 0, amplifier_bandwidth_Hz = 0, "
+                            "second_mode.modal_gain = 0 and hysteresis.family = pi: the plant's nominal kernel "
+                            "(sim/plant/model.py) instead of the effects kernel (sim/plant/effects.py); one round")}
     target_runs = TARGET["draws"] * TARGET["controllers"]
     fixed = campaign_wall - dask["tasks_wall_s"]  # cluster start, compilation, draw files, summary, figures
     per_run = dask["tasks_wall_s"] / runs * (TARGET["duration_s"] / duration_s)  # warm, linear in steps
@@ -113,6 +124,7 @@ def bench_campaign(design: str, library: str, out: str | Path, draws: int = 4, d
         "dask": dask,
         "process_pool": pool,
         "rows_identical_dask_and_pool": same,
+        "effects_off": effects_off,
         "dask_overhead": {
             "wall_relative": round(dask["tasks_wall_s"] / pool["tasks_wall_s"] - 1, 4),
             "wall_ms_per_task": round((dask["tasks_wall_s"] - pool["tasks_wall_s"]) / runs * 1e3, 2),
@@ -139,6 +151,23 @@ def bench_campaign(design: str, library: str, out: str | Path, draws: int = 4, d
         f"wall, {result['dask_overhead']['cpu_relative']:+.1%} CPU; "
         f"256 x 3 x 75 s estimated at {estimate / 60:.1f} min -> {out / 'campaign.json'}")
     return result
+
+
+def without_effects(scenario):
+    """The scenario with the plant effects of sim/plant/effects.py off (the nominal kernel runs it).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        A campaign draw.
+
+    Returns
+    -------
+    Scenario
+        The same draw with no DAC delay, an ideal amplifier, no second mode and the PI hysteresis.
+    """
+    return scenario.replace(signal_chain={"dac_delay_samples": 0.0, "amplifier_bandwidth_Hz": 0.0},
+                            second_mode={"modal_gain": 0.0}, hysteresis={"family": "pi"})
 
 
 def _side_by_side(tasks, payload, warm, rounds: int) -> tuple[dict, dict]:

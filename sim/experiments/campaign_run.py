@@ -10,6 +10,12 @@ A row's metrics (`METRICS`) are `sim.loop.closed_loop.metrics` (um, N, fractions
 max |S|/phi (SMC), max |P_est| (N, SMC), the steps with any firmware state word at its clamp
 (fixed-point firmware: `sim.loop.firmware_replay.clamped_steps`), and the divergence flag: any
 non-finite signal, or e_max (|x - xd| after the settling time) above the campaign's limit.
+
+A firmware run stops at the first sample after the settling time whose |x - xd| is above the
+limit (`run_firmware_loop`'s stop_beyond_m): the rest would cost steps and say nothing more.
+A diverged row's metrics are then of the run up to that sample (its e_max just above the
+limit; `steps` says how far it ran, and `divergence` when it stopped); up to there the run is
+the full run's, sample for sample. The float flavour runs to the end.
 """
 from __future__ import annotations
 
@@ -32,6 +38,7 @@ from sim.loop.fast_loop import run_firmware_loop
 from sim.loop.firmware import Firmware, FirmwareController
 from sim.loop.firmware_replay import clamped_steps
 from sim.plant.scenario import load_scenario
+from sim.plant.signals import sample_times
 
 LAWS = ("smc", "pid")
 FLAVOURS = ("fixed", "double", "float")  # C firmware fixed point / C firmware double / the Python float reference
@@ -42,6 +49,7 @@ UNITS = {"e_max_um": "um", "rms_um": "um", "free_motion_rms_um": "um", "free_mot
          "impedance_realisation_rms_um": "um", "impedance_realisation_max_um": "um", "peak_contact_force_N": "N",
          "contact_fraction": "", "voltage_saturated_fraction": "", "max_abs_s_over_phi": "",
          "max_abs_p_est_N": "N", "clamped_steps": "steps"}
+SETTLE_S = 0.5  # sim.loop.closed_loop.metrics leaves the first 0.5 s out
 SIGNALS_CHECKED = ("position", "velocity", "contact_force", "volts", "u", "s", "p_est")
 
 
@@ -234,7 +242,7 @@ def measure(spec: ControllerSpec, scenario, limit_um: float) -> dict:
         run = run_closed_loop(scenario, SmcFloat(design) if spec.law == "smc" else PidFloat(design), progress=False)
     else:
         controller = FirmwareController(design, spec.law, spec.flavour, firmware_of(spec.library_sha))
-        run = run_firmware_loop(scenario, controller)
+        run = run_firmware_loop(scenario, controller, stop_beyond_m=limit_um * 1e-6, settle_s=SETTLE_S)
     with np.errstate(all="ignore"):
         m = metrics(run, design)
         smc = spec.law == "smc"
@@ -243,6 +251,8 @@ def measure(spec: ControllerSpec, scenario, limit_um: float) -> dict:
     clamped, words = (None, {}) if spec.flavour != "fixed" else clamped_steps(run, controller, design)
     m["clamped_steps"] = clamped
     divergence = divergence_reason(run, m["e_max_um"], limit_um)
+    if len(run["time"]) < len(sample_times(scenario)):  # the compiled loop stopped at the limit
+        divergence += f"; run stopped there, at t = {run['time'][-1]:.4f} s"
     return {"diverged": bool(divergence), "divergence": divergence, "steps": len(run["time"]),
             "clamped_words": ",".join(f"{k}:{v}" for k, v in words.items()), **{k: m[k] for k in METRICS}}
 

@@ -25,6 +25,8 @@ to three significant figures.
 """
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 from scipy.stats import qmc
 
@@ -83,6 +85,43 @@ TUNING_ENSEMBLE: tuple[dict, ...] = (
      "load": {"enabled": True, "stiffness_N_per_m": 47000.0},
      "temperature": {"times_s": (0.0, 1.5), "values_C": (41.2, 33.4)}},
 )
+
+
+# The plant effects' worst corners for the PID's linear loop (design/margins.py's LinearStage):
+# the extremes of sim/campaigns/robustness.toml (a test checks that they are). A whole sample
+# of DAC delay with the amplifier's corner at either end of its range, on every plant's linear
+# loop; and on the nominal stage, the second mode at its largest modal gain and lowest damping
+# at eleven frequencies across its range (the resonance is narrow: a worst frequency between
+# two of them costs at most a fraction of a dB).
+CORNER_DELAY_SAMPLES = 1.0
+CORNER_AMPLIFIER_HZ = (1000.0, 10000.0)
+CORNER_MODE_HZ = tuple(float(f) for f in np.linspace(1500.0, 4000.0, 11))
+CORNER_MODE_DAMPING = 0.01
+CORNER_MODE_GAIN = 0.05
+
+
+def effect_corners(stage: LinearStage, with_mode: bool) -> list[LinearStage]:
+    """A plant's linear loop at the effects' worst corners (`CORNER_*`).
+
+    Parameters
+    ----------
+    stage : LinearStage
+        The plant's linear part without effects (`linear_stages`).
+    with_mode : bool
+        Add the second-mode corners (each with the delay and the faster amplifier).
+
+    Returns
+    -------
+    list of LinearStage
+        The delay with each amplifier corner, then (with_mode) one per mode frequency.
+    """
+    corners = [replace(stage, dac_delay_samples=CORNER_DELAY_SAMPLES, amplifier_bandwidth_Hz=hz)
+               for hz in CORNER_AMPLIFIER_HZ]
+    if with_mode:
+        corners += [replace(stage, dac_delay_samples=CORNER_DELAY_SAMPLES, amplifier_bandwidth_Hz=max(CORNER_AMPLIFIER_HZ),
+                            mode_frequency_Hz=hz, mode_damping=CORNER_MODE_DAMPING, mode_gain=CORNER_MODE_GAIN)
+                    for hz in CORNER_MODE_HZ]
+    return corners
 
 
 # Held out of the tuning, to check it on: the two plants that break the nominal-tuned PID

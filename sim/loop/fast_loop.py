@@ -33,7 +33,7 @@ def _code(value, low, lsb, top):
     return 0 if code < 0 else top if code > top else code
 
 
-def run_firmware_loop(scenario, controller) -> dict:
+def run_firmware_loop(scenario, controller, stop_beyond_m: float | None = None, settle_s: float = 0.5) -> dict:
     """Run a scenario with a `sim.loop.firmware.FirmwareController` in the loop (compiled).
 
     Parameters
@@ -42,12 +42,19 @@ def run_firmware_loop(scenario, controller) -> dict:
         The plant, the reference and the run's length.
     controller : FirmwareController
         The firmware adapter (either law, either flavour); it is reset first.
+    stop_beyond_m : float, optional
+        Stop the run after the first sample at or after `settle_s` whose |position - xd|
+        exceeds this (m) or is not finite: a campaign's divergence limit, so that a diverged
+        run costs no more steps. None (default): run to the end.
+    settle_s : float
+        Start of the window `stop_beyond_m` watches (s).
 
     Returns
     -------
     dict of str to numpy.ndarray
         The same signals as `sim.loop.closed_loop.run_closed_loop` (SI units; u, s and p_est
-        converted from the firmware's words).
+        converted from the firmware's words). A stopped run's signals end at the sample that
+        stopped it; up to there they are the full run's, sample for sample.
     """
     plant = Plant(scenario)
     controller.reset()
@@ -73,16 +80,18 @@ def run_firmware_loop(scenario, controller) -> dict:
                      plant.dac.low, plant.dac.lsb, plant.dac.max_code,
                      plant.amplifier.gain, plant.amplifier.low, plant.amplifier.high])
     temps = np.array(plant._temps[:n])
-    loop(ctypes.cast(controller._state, ctypes.c_void_p).value, plant.state, plant.play_z, plant.creep_z, plant.params,
+    stop = np.array([math.inf if stop_beyond_m is None else float(stop_beyond_m),
+                     float(np.searchsorted(t, settle_s, side="left"))])
+    done = loop(stop, ctypes.cast(controller._state, ctypes.c_void_p).value, plant.state, plant.play_z, plant.creep_z, plant.params,
          *plant._tables, plant._cw, temps, plant._position_noise, plant._force_noise, conv,
          xd, vd, ad, np.array(fp[1], dtype=np.int64), np.array(fp[0], dtype=np.int64), scales, out, codes,
          plant.effects, plant.aux, plant.fx, plant._bw_tables, plant._modal, plant._buffers, plant._forces[:n], plant._gaps[:n])
-    plant.k += n
-    rec = {"time": t, "xd": xd, "vd": vd, "ad": ad}
+    plant.k += done
+    rec = {"time": t[:done], "xd": xd[:done], "vd": vd[:done], "ad": ad[:done]}
     for i, name in enumerate(("position", "velocity", "contact_force", "temperature", "volts", "u", "s", "p_est")):
-        rec[name] = out[:, i]
+        rec[name] = out[:done, i]
     for i, name in enumerate(("pos_code", "force_code", "dac_code")):
-        rec[name] = codes[:, i]
+        rec[name] = codes[:done, i]
     assert set(rec) == set(SIGNALS)
     return rec
 
@@ -97,11 +106,12 @@ def _compile(step, get_u, get_s, get_p, has_p_est: bool, fixed: bool):
         return _CACHE[key][0]
 
     @njit
-    def loop(state_addr, st, play_z, creep_z, prm, play_r, shape, dz_d, dz_s, tau, t_grid, a_tab, b_tab, cw,
+    def loop(stop, state_addr, st, play_z, creep_z, prm, play_r, shape, dz_d, dz_s, tau, t_grid, a_tab, b_tab, cw,
              temps, pos_noise, force_noise, conv, xd, vd, ad, f_ref, word, scales, out, codes,
              effects, aux, fx, bw_tables, modal, buffers, forces, gaps):
         n = xd.shape[0]
         tables = (play_r, shape, dz_d, dz_s, tau, t_grid, a_tab, b_tab)
+        limit, settle_k = stop[0], stop[1]
         for k in range(n):
             if effects:  # Plant.measure's path with the effects: end effector, sensor lag and drift
                 x, v, fe, sensed = _outputs_fx(st, aux, prm, fx, temps[k], gaps[k])
@@ -135,6 +145,9 @@ def _compile(step, get_u, get_s, get_p, has_p_est: bool, fixed: bool):
                          gaps[k])
             else:
                 _step(st, play_z, creep_z, prm, play_r, shape, dz_d, dz_s, tau, t_grid, a_tab, b_tab, cw, volts, temps[k])
+            if limit < math.inf and k >= settle_k and not abs(x - xd[k]) <= limit:  # beyond the limit, or not finite
+                return k + 1
+        return n
 
     _CACHE[key] = (loop, step, get_u, get_s, get_p)  # keep the ctypes objects alive
     return loop

@@ -38,7 +38,7 @@ from design.typed import as_design
 from sim.loop.closed_loop import metrics, run_closed_loop
 from sim.loop.ensemble import HELD_OUT, TUNING_ENSEMBLE, describe, ensemble_scenarios, held_out_scenarios, linear_stages
 from sim.loop.plant_design import design_from_spec
-from sim.loop.tuning import INVALID_COST, SETTLE_S, run_cost
+from sim.loop.tuning import INVALID_COST, SETTLE_S, member_pid_margins, pid_constraint_stages, run_cost
 from sim.plant.scenario import Scenario
 
 
@@ -194,7 +194,8 @@ def robustness_report(spec: Spec, pi_model, scenarios=None) -> dict:
     -------
     dict
         gains (the design's smc and pid sections), nominal_margins (delay -> `pid_margins` on
-        the spec's nominal stage), plants (name -> {description, smc: figures and
+        the spec's nominal stage), corner_margins (the PID on the effects' corner loops: how
+        many, how many stable, smallest PM in degrees and GM in dB), plants (name -> {description, smc: figures and
         `smc_robustness`, pid: figures and `plant_pid_margins`}). Figures: cost (J), valid,
         rms_um, e_max_um, free_motion_rms_um, impedance_realisation_rms_um (um),
         contact_fraction.
@@ -207,6 +208,11 @@ def robustness_report(spec: Spec, pi_model, scenarios=None) -> dict:
                         "impedance_bb": typed.impedance.bb, "observer_bandwidth_Hz": typed.observer.bandwidth_Hz},
               "nominal_margins": {d: pid_margins(typed.pid, nominal_stage, typed.sample_time_s, d) for d in (0, 1)},
               "plants": {}}
+    corners = [stage for stage in pid_constraint_stages(ensemble_scenarios()) if stage.has_effects]
+    at_corners = member_pid_margins(spec, corners)
+    report["corner_margins"] = {"loops": len(corners), "stable": sum(bool(m.closed_loop_stable) for m in at_corners),
+                                "phase_margin_deg": min(m.phase_margin_deg for m in at_corners),
+                                "gain_margin_dB": min(m.gain_margin_dB for m in at_corners)}
     overrides = {**{f"member {i}": o for i, o in enumerate(TUNING_ENSEMBLE, 1)},
                  **{f"held out {i}": o for i, o in enumerate(HELD_OUT, 1)}}
     for name, scenario in scenarios:
@@ -257,6 +263,12 @@ def report_markdown(reports: dict) -> str:
                          f"(sweep {w['phase_margin_deg']:.2f}) at {c['gain_crossover_Hz']:.1f} Hz, GM "
                          f"{c['gain_margin_dB']:.2f} dB (sweep {w['gain_margin_dB']:.2f}) at {c['phase_crossover_Hz']:.1f} Hz, "
                          f"closed loop {'stable' if c['closed_loop_stable'] else 'UNSTABLE'}")
+        if "corner_margins" in r:
+            cm = r["corner_margins"]
+            lines.append(f"  - PID at the plant effects' corners (sim/loop/tuning.py, pid_constraint_stages: a sample of "
+                         f"DAC delay, amplifier 1 or 10 kHz, on every ensemble plant; the second mode 1.5-4 kHz, gain "
+                         f"0.05, damping 0.01, on the nominal stage): stable on {cm['stable']} of {cm['loops']} loops, "
+                         f"smallest PM {cm['phase_margin_deg']:.1f} deg, GM {cm['gain_margin_dB']:.1f} dB")
     lines += ["", "## SMC", "",
               "| plant | " + " | ".join(f"{lab}: rms / max um | {lab}: free / realisation rms um | {lab}: J | "
                                         f"{lab}: max S/phi | {lab}: gamma vs max P~ N" for lab in labels) + " |",

@@ -30,7 +30,12 @@ The PID has two more requirements, on its linear loop (design/margins.py):
   is refused before any run: it costs INVALID_COST times (2 + its shortfall), above any
   candidate that ran, so the line searches still see which way is feasible.
 - on each plant of the ensemble, a stable loop with phase margin >= 30 degrees and gain margin
-  >= 6 dB (free motion and, with the load cell, in contact: sim.loop.ensemble.linear_stages).
+  >= 6 dB (free motion and, with the load cell, in contact: sim.loop.ensemble.linear_stages),
+  also at the plant effects' worst corners of the robustness campaign: a sample of DAC delay
+  with the amplifier's corner at 1 or 10 kHz on every plant, and the unmodelled second mode
+  (1.5-4 kHz, modal gain 0.05, damping 0.01) on the nominal stage (`pid_constraint_stages`).
+  The runs themselves have no effects (they would cost 3-5 times more); the corners are
+  checked on the linear loop only (design/margins.py, `loop_margins_with_effects`).
   Without it the search settles on a PID that a plant with a tenth of the damping rings with
   (phase margin about 1 degree): valid in a 1.5 s run, unstable on the held-out plant of that
   damping. It is an exterior penalty, MEMBER_MARGIN_PENALTY times the relative shortfall added
@@ -61,11 +66,12 @@ from scipy.optimize import minimize
 
 from design.errors import PzcError
 from design.laws import PidFloat, SmcFloat
-from design.margins import MIN_GAIN_MARGIN_DB, MIN_PHASE_MARGIN_DEG, LinearStage, loop_margins, pid_loop
+from design.margins import (MIN_GAIN_MARGIN_DB, MIN_PHASE_MARGIN_DEG, LinearStage, loop_margins,
+                            loop_margins_with_effects, pid_loop)
 from design.spec import Spec
 from design.typed import as_design
 from sim.loop.closed_loop import run_closed_loop, target_impedance_deflection
-from sim.loop.ensemble import ensemble_scenarios, linear_stages
+from sim.loop.ensemble import effect_corners, ensemble_scenarios, linear_stages
 from sim.loop.plant_design import design_from_spec
 from sim.plant.scenario import load_scenario
 
@@ -246,7 +252,32 @@ def member_pid_margins(spec: Spec, stages) -> list:
     list of design.margins.Margins
         One per stage, in order.
     """
-    return [loop_margins(pid_loop(spec.pid_gains, stage, spec.sampling.sample_time_s, 0)) for stage in stages]
+    ts = spec.sampling.sample_time_s
+    return [loop_margins_with_effects(spec.pid_gains, stage, ts) if stage.has_effects
+            else loop_margins(pid_loop(spec.pid_gains, stage, ts, 0)) for stage in stages]
+
+
+def pid_constraint_stages(scenarios) -> list:
+    """The linear plants the PID's margins are required on while it is tuned.
+
+    Each scenario's linear loops (free and in contact), as they are and at the plant effects'
+    worst corners (a sample of DAC delay with either amplifier corner); and on the first
+    (nominal) scenario's free stage, the second mode's corners too (`sim.loop.ensemble.effect_corners`).
+
+    Parameters
+    ----------
+    scenarios : sequence of (str, Scenario)
+        The tuning scenarios, the nominal one first.
+
+    Returns
+    -------
+    list of LinearStage
+    """
+    stages = []
+    for i, (_, scenario) in enumerate(scenarios):
+        for name, stage in linear_stages(scenario).items():
+            stages += [stage] + effect_corners(stage, with_mode=(i == 0 and name == "free"))
+    return stages
 
 
 def margin_shortfall(margins: dict, member_margins=()) -> float:
@@ -388,7 +419,7 @@ def tune(spec: Spec, pi_model, law: str, max_evaluations: int = 60, scenarios=No
     lows = np.log([k.low for k in knobs])
     highs = np.log([k.high for k in knobs])
     start_values = np.array([min(max(getattr(getattr(spec, k.section), k.key), k.low), k.high) for k in knobs])
-    stages = [stage for _, sc in scenarios for stage in linear_stages(sc).values()] if law == "pid" else []
+    stages = pid_constraint_stages(scenarios) if law == "pid" else []
     if law == "pid":
         start_values = _feasible_pid_start(spec, start_values, knobs, log)
     history: list[dict] = []
