@@ -275,9 +275,11 @@ def report_markdown(design: Design | dict, summary: dict, figures: list[tuple[Pa
              f"x - xd - yield, has RMS {against['residual_rms_um']:.4f} um and max {against['residual_max_um']:.3f} um "
              "(it bounds both differences above);",
              "its free-motion RMS and its impedance-realisation error (the dynamic target, not the quasi-static one)",
-             "are under Beyond Table 2. The PID tracks stiffly through the same inverse-PI feedforward, pushing the",
-             "load cell about twice as hard; on this simulated plant, whose hysteresis, creep and thermal drift the",
-             "feedforward and an integrator handle well, it tracks to a few nm. The paper's PID figures are not",
+             "are under Beyond Table 2. The PID tracks through the same inverse-PI feedforward, pushing the",
+             f"load cell about twice as hard; its gain set here is {design.pid.gain_set!r} (the robust one is a slow PI:",
+             "an unmodelled second mode leaves it no derivative; docs/robustness.md), and on this plant it gives",
+             f"e_max {summary['pid_fixed']['e_max_um']:.3f} um, RMS {summary['pid_fixed']['rms_um']:.3f} um. The paper's PID "
+             "figures are not",
              "reproduced. Both laws were tuned by the same optimiser, cost and budget (sim/loop/tuning.py), run on the",
              "same plant with the same noise seeds.", "",
              "## What the paper leaves open", "",
