@@ -109,6 +109,26 @@ def _modular_form(dot: Dot) -> dict:
     return {"modular": True, "start_u64": start, "identity": identity}
 
 
+def split_coefficient(coef: int) -> tuple[int, int]:
+    """(K, R) with coef = K 2^32 + R and R in [-2^31, 2^31): a normal-form term is
+    K * s + floor(R * s / 2^32 + 1/2), which is floor(coef * s / 2^32 + 1/2) exactly."""
+    whole = (int(coef) + (1 << 31)) >> 32
+    return whole, int(coef) - (whole << 32)
+
+
+def _normal_form(name: str, dot: Dot) -> dict:
+    """The template fields of a normal-form dot (docs/fixed-point.md): each term's K and R and
+    their macros, and whether the dot is the identity of one signal (written as a copy)."""
+    terms = []
+    for i, t in enumerate(dot.terms):
+        whole, resid = split_coefficient(t.coef)
+        terms.append({"whole": whole, "resid": resid, "k_macro": f"PZC_{name.upper()}_K{i}",
+                      "r_macro": f"PZC_{name.upper()}_R{i}"})
+    identity = (len(terms) == 1 and terms[0]["whole"] == 1 and terms[0]["resid"] == 0 and dot.bias == 0
+                and dot.clamp is None)
+    return {"normal": True, "modular": False, "identity_dot": identity, "normal_terms": terms}
+
+
 def _environment() -> jinja2.Environment:
     env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(TEMPLATES)), undefined=jinja2.StrictUndefined,
                              keep_trailing_newline=True, trim_blocks=True, lstrip_blocks=True)
@@ -132,7 +152,14 @@ def _dot_entry(name: str, dot: Dot, word: int) -> dict:
         value = getattr(dot, key)
         if value is not None:
             entry[key] = list(value)
-    return {**entry, "name": name, "macro": f"PZC_{name.upper()}", **_modular_form(dot)}
+    if dot.accumulator is not None:
+        entry["accumulator"] = dot.accumulator
+        form = _normal_form(name, dot)
+        for term, split in zip(terms, form["normal_terms"]):
+            term.update(split)
+    else:
+        form = {"normal": False, **_modular_form(dot)}
+    return {**entry, "name": name, "macro": f"PZC_{name.upper()}", **form}
 
 
 def context(design: Design | Mapping, flavour: str) -> dict:
@@ -155,7 +182,39 @@ def context(design: Design | Mapping, flavour: str) -> dict:
         "deadzone_side": deadzone_sides(design), "play_r_real": list(inv["play"]["r"]),
         "dz_args": {f"dz{j}": f"dz{j}" for j in range(n_deadzone)},
         "z_args": {f"z{i}": f"z[{i}]" for i in range(n_play)},
+        "wrap_subtraction": fp.subtraction == "wrap", "reference_clamp": fp.reference_clamp,
+        "smc_dots": SMC_DOTS, "pid_dots": PID_DOTS, "needs_narrow": _needs_narrow(fp), "acc_kinds": lambda names: _accumulator_kinds(fp, names),
     }
+
+
+# The dots each step function evaluates (its accumulators are declared once at its top).
+SMC_DOTS = ("pos_adc", "force_adc", "obs_init_d", "force_filter", "obs_predict_x", "obs_predict_v", "obs_predict_d",
+            "obs_correct_x", "obs_correct_v", "obs_correct_d", "obs_accel", "sliding", "ratio", "law", "command", "applied")
+PID_DOTS = ("pos_adc", "pid_deriv", "pid_integral", "pid_out", "pid_applied")
+
+
+def _needs_narrow(fp) -> bool:
+    """Whether the fixed step narrows a 64-bit value to a word below 32 bits (`narrow`): the
+    saturating subtractions, and the 64-bit sums without a clamp into such a word."""
+    if fp.subtraction != "wrap":
+        return True
+    return any(dot.out_word_bits < 32 and (dot.accumulator is None or (dot.accumulator == 64 and dot.clamp is None))
+               for dot in fp.dots.values())
+
+
+def _accumulator_kinds(fp, names) -> dict[str, bool]:
+    """Which accumulators the dots `names` use: a32 (int32_t acc32, the normal form's 32-bit
+    sum), a64 (int64_t acc) and u64 (uint64_t accu, the general form's modular sum)."""
+    kinds = {"a32": False, "a64": False, "u64": False}
+    for name in names:
+        dot = fp.dots[name]
+        if dot.accumulator is not None:
+            if not _normal_form(name, dot)["identity_dot"]:
+                kinds["a32" if dot.accumulator == 32 else "a64"] = True
+        else:
+            kinds["a64"] = True
+            kinds["u64"] = kinds["u64"] or _modular_form(dot)["modular"]
+    return kinds
 
 
 def render(design: Design | Mapping, flavour: str = "fixed") -> dict[str, str]:

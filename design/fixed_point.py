@@ -34,6 +34,7 @@ import numpy as np
 from design.errors import FixedPointError
 
 MAX_SHIFT = 62
+PRODUCT_SHIFT = 32  # every product term: a 32 x 32 -> high-32 multiply with rounding (SMMLAR)
 
 
 def word_limits(word_bits: int) -> tuple[int, int]:
@@ -298,7 +299,48 @@ class FixedDesigner:
 
     # -- the primitive
     def coefficient(self, value: float, f_signal: int, f_out: int, name: str, s_max: float = 0.0) -> tuple[int, int, int]:
-        """(integer, fractional bits, shift) of one coefficient: as precise as the word allows.
+        """(integer, fractional bits, shift) of one coefficient, in the normal form.
+
+        Every product has shift PRODUCT_SHIFT (32): the coefficient's fractional bits are
+        f_c = 32 + f_out - f_signal, so the term is one 32 x 32 -> high-32 multiply with rounding
+        (docs/fixed-point.md). The integer q may be wider than the word: it is split as
+        q = K 2^32 + R with R a 32-bit word, and |K| < 2^31 (K times the signal, plus the high
+        word of R times the signal, in the firmware). The quantisation is then always fine (an
+        error below a quarter of an output LSB over the signal's whole word); it is still
+        checked: 1e-6 relative, or an error below one output LSB over the signal's range.
+
+        Parameters
+        ----------
+        value : float
+            Real coefficient (out's SI unit per the signal's).
+        f_signal, f_out : int
+            Fractional bits of the signal and of the output.
+        name : str
+            What the coefficient is, named in the FixedPointError.
+        s_max : float
+            Largest |signal| (its SI unit), for the precision test.
+
+        Returns
+        -------
+        tuple of int
+            (q, f_c, shift): value ~ q * 2^-f_c, shift = f_c + f_signal - f_out = 32.
+        """
+        f_c = PRODUCT_SHIFT + f_out - f_signal
+        q = math.floor(math.ldexp(value, f_c) + 0.5)
+        whole = (q + (1 << (PRODUCT_SHIFT - 1))) >> PRODUCT_SHIFT  # K: the residual R lies in [-2^31, 2^31)
+        if q == 0 or not -(1 << 31) <= whole < (1 << 31):
+            raise FixedPointError(f"{name}: coefficient {value:.6g} cannot be represented at 2^-{f_c} "
+                                  f"(a {'zero' if q == 0 else 'whole part beyond 32 bits'})")
+        error = abs(math.ldexp(q, -f_c) - value)
+        if error > 1e-6 * abs(value) and error * s_max > 2.0**-f_out:
+            raise FixedPointError(f"{name}: coefficient {value:.6g} is represented to only "
+                                  f"{error / abs(value):.2g} relative")
+        return q, f_c, PRODUCT_SHIFT
+
+    def general_coefficient(self, value: float, f_signal: int, f_out: int, name: str, s_max: float = 0.0) -> tuple[int, int, int]:
+        """(integer, fractional bits, shift) of one coefficient in the general form: a word with
+        as many fractional bits as fit, for a dot that the normal form cannot hold (a
+        coefficient whose whole part K needs more than 32 bits).
 
         Its quantisation must be fine: 1e-6 relative, or an error below one output LSB over the
         signal's whole range (a negligible term may be coarse).
@@ -335,6 +377,49 @@ class FixedDesigner:
                                   f"{abs(q / 2.0**f_c - value) / abs(value):.2g} relative")
         return q, f_c, shift
 
+    def _normal_fits(self, value: float, f_signal: int, f_out: int) -> bool:
+        """Whether the normal form can hold a coefficient (see `coefficient`)."""
+        try:
+            self.coefficient(value, f_signal, f_out, "", 0.0)
+        except FixedPointError:
+            return False
+        return True
+
+    def accumulator(self, rows: list[dict], bias: int, one_step: tuple[float, float], f_out: int, word: int) -> int:
+        """32 when the dot's integer sum is proven inside its output word, else 64.
+
+        The sum's integer image is bounded by the real one-step interval (before any clamp)
+        times 2^f_out, plus per term its coefficient's quantisation over the signal's range and
+        one LSB for its rounding, plus one for the bias; a slack of 2^-8 of the word covers the
+        rounding drift of the recursions and the observer (docs/fixed-point.md, "How the ranges
+        are chosen"). Then the sum may be taken modulo 2^32 and never needs a saturation.
+
+        Parameters
+        ----------
+        rows : list of dict
+            The dot's terms (signal, coef, coef_frac_bits, value).
+        bias : int
+            The integer bias (output LSBs).
+        one_step : tuple of float
+            The dot's real interval before the clamp (out's SI unit).
+        f_out : int
+            The output's fractional bits.
+        word : int
+            The output word, bit.
+
+        Returns
+        -------
+        int
+            32 or 64 (bit).
+        """
+        top = (1 << (word - 1)) - 1
+        bound = max(map(abs, one_step)) * 2.0**f_out + 1.0
+        for row in rows:
+            s_max = max(map(abs, self.intervals[row["signal"]]))
+            bound += abs(math.ldexp(row["coef"], -row["coef_frac_bits"]) - row["value"]) * s_max * 2.0**f_out + 1.0
+        fits = bound + 2.0 ** (word - 1 - 8) <= top and abs(bias) <= top
+        return 32 if fits else 64
+
     def dot(self, name: str, out: str, terms: list[tuple[float, str]], bias: float = 0.0,
             clamp: tuple[float, float] | None = None, bound: tuple[float, float] | None = None) -> None:
         """Record a dot into the (already classed) signal `out` and check its interval.
@@ -364,11 +449,12 @@ class FixedDesigner:
         f_out = self.f(out)
         rows, lo, hi = [], bias, bias
         a_self, d_lo, d_hi = 0.0, bias, bias  # a recursion: out = a_self * out + drive
+        terms = [(value, signal) for value, signal in terms if value != 0.0]  # an exact zero is dropped
+        normal = all(self._normal_fits(value, self.f(signal), f_out) for value, signal in terms)
+        choose = self.coefficient if normal else self.general_coefficient
         for value, signal in terms:
-            if value == 0.0:
-                continue  # an exact zero contributes nothing: dropped
-            q, f_c, shift = self.coefficient(value, self.f(signal), f_out, f"{name}: {signal}",
-                                             max(map(abs, self.intervals[signal])))
+            q, f_c, shift = choose(value, self.f(signal), f_out, f"{name}: {signal}",
+                                   max(map(abs, self.intervals[signal])))
             rows.append({"signal": signal, "coef": q, "coef_frac_bits": f_c, "shift": shift, "value": value})
             s_lo, s_hi = self.intervals[signal]
             lo += min(value * s_lo, value * s_hi)
@@ -398,8 +484,13 @@ class FixedDesigner:
                                       f"reaches {_fmt((lo, hi))}; {hint}")
             raise FixedPointError(f"{name}: computes {_fmt((lo, hi))} for {out}, outside its declared interval {_fmt(declared)}")
         word = 32 if self.signal_class[out] == "code" else self.word_bits
+        bias_q = int(math.floor(bias * 2.0**f_out + 0.5))
         entry = {"out": out, "out_frac_bits": f_out, "out_word_bits": word,
-                 "bias": int(math.floor(bias * 2.0**f_out + 0.5)), "bias_value": bias, "terms": rows, "interval": [lo, hi]}
+                 "bias": bias_q, "bias_value": bias, "terms": rows, "interval": [lo, hi],
+                 **({"accumulator": self.accumulator(rows, bias_q, one_step, f_out, word)} if normal else {})}
+        # The 64-bit sum is exact for any 32-bit inputs (no partial sum can overflow int64).
+        if normal and abs(bias_q) + sum(((abs(r["coef"]) << 31) >> PRODUCT_SHIFT) + 1 for r in rows) >= 1 << 63:
+            raise FixedPointError(f"{name}: the 64-bit sum could overflow for some 32-bit inputs")
         if clamp is not None:
             entry["clamp"] = [self.q(out, clamp[0]), self.q(out, clamp[1])]
             entry["clamp_value"] = [float(clamp[0]), float(clamp[1])]
@@ -694,8 +785,14 @@ def design_fixed_point(design: dict, spec_fixed, simulated: dict[str, float] | N
         # its real threshold, kept when a small threshold quantises to 0
         "deadzone_side": [int(np.sign(d)) for d in d_inv],
         "dots": fx.dots, "constants": constants, "constants_real": constants_real,
-        "rounding": "round half up: floor(x / 2^sh + 1/2) for sh > 0; x * 2^-sh saturated for sh < 0",
-        "saturation": f"clamp to [{word_lo}, {word_hi}] after every dot and subtraction; 64-bit sums saturate",
+        "rounding": "round half up: every product term is floor(coef * s / 2^32 + 1/2)",
+        "saturation": (f"the references are clamped to their declared ranges; every subtraction and every dot with a "
+                       f"32-bit accumulator is proven inside the word [{word_lo}, {word_hi}] and taken modulo 2^32; a dot "
+                       f"with a 64-bit accumulator is clamped (its clamp, or the word)"),
+        "subtraction": "wrap",
+        "reference_clamp": {"xd": [fx.q("xd", xd_iv[0]), fx.q("xd", xd_iv[1])],
+                            "vd": [fx.q("vd", -vd_max), fx.q("vd", vd_max)],
+                            "ad": [fx.q("ad", -ad_max), fx.q("ad", ad_max)]},
     }
     result["intervals"] = {name: list(iv) for name, iv in fx.intervals.items()}
     result["recursions"] = fx.recursions

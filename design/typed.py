@@ -51,6 +51,7 @@ PID_GAIN_SETS = ("robust", "nominal")  # design.spec.PID_GAIN_SETS (a test keeps
 OBSERVER_PATTERNS = ("butterworth", "spread")  # design.observer.PATTERNS (a test keeps them equal)
 OBSERVER_STATES = ("x", "v", "d")
 OBSERVER_OUTPUTS = ("x", "v", "a", "d")
+NORMAL_SHIFT = 32  # design.fixed_point.PRODUCT_SHIFT: the shift of every term of a normal-form dot
 MAX_SHIFT = 62  # design.fixed_point.MAX_SHIFT: |shift| of a product, |fractional bits| of a format
 INT32 = (-(2**31), 2**31 - 1)
 INT64 = (-(2**63), 2**63 - 1)
@@ -641,6 +642,10 @@ class Dot(_Section):
         [lo, hi] in output LSBs, lo <= hi, inside the output's word; with `clamp_value`.
     clamp_value : (float, float), optional
         The clamp's real bounds, output's unit (lo <= hi).
+    accumulator : int, optional
+        32 or 64, bit: the normal form (docs/fixed-point.md), every term's shift 32. 32: the sum
+        is taken modulo 2^32 (the design proves it inside the word); 64: the exact sum, then the
+        clamp or the word's saturation. Absent: the general form (64-bit saturating sums).
     """
     WHERE: ClassVar[str] = "dot"
     out: str = _field(_string())
@@ -652,8 +657,16 @@ class Dot(_Section):
     interval: tuple[float, float] | None = _field(_ordered_pair(_number()), optional=True)
     clamp: tuple[int, int] | None = _field(_ordered_pair(_integer(), "integers"), optional=True)
     clamp_value: tuple[float, float] | None = _field(_ordered_pair(_number()), optional=True)
+    accumulator: int | None = _field(_integer(32, 64, "bit"), "bit", optional=True)
 
     def _check(self, where):
+        if self.accumulator is not None:
+            if self.accumulator not in (32, 64):
+                raise DesignError(f"{where}.accumulator: expected 32 or 64 (bit), got {self.accumulator!r}")
+            for i, term in enumerate(self.terms):
+                if term.shift != NORMAL_SHIFT:
+                    raise DesignError(f"{where}.terms[{i}].shift: a dot with an accumulator has every shift "
+                                      f"{NORMAL_SHIFT}, got {term.shift!r}")
         if (self.clamp is None) != (self.clamp_value is None):
             have, lack = ("clamp", "clamp_value") if self.clamp is not None else ("clamp_value", "clamp")
             raise DesignError(f"{where}.{lack}: missing field (a dot with {have} states both clamp and clamp_value)")
@@ -791,6 +804,12 @@ class FixedPoint(_Section):
         Class -> largest simulated magnitude (absent without a simulation): a plain dict.
     worst_case_vs_simulated : dict, optional
         Class -> worst case / simulated (absent without a simulation): a plain dict.
+    subtraction : str, optional
+        'wrap': every sub/add is proven inside the word and taken modulo 2^32; 'saturate' (the
+        default when absent): sat_W(a - b).
+    reference_clamp : FrozenDict of (int, int), optional
+        xd, vd, ad -> [lo, hi] in their formats: the step clamps each reference to it first
+        (absent: references are used as given).
     """
     WHERE: ClassVar[str] = "fixed_point"
     word_bits: int = _field(_integer(8, 32, "bit"), "bit")
@@ -811,8 +830,15 @@ class FixedPoint(_Section):
     quantisation: dict = _field(_open_object)
     simulated_max: dict | None = _field(_open_object, optional=True)
     worst_case_vs_simulated: dict | None = _field(_open_object, optional=True)
+    subtraction: str | None = _field(_string(), optional=True)
+    reference_clamp: Mapping[str, tuple[int, int]] | None = _field(_mapping(_ordered_pair(_integer(), "integers")),
+                                                                   optional=True)
 
     def _check(self, where):
+        if self.subtraction not in (None, "wrap", "saturate"):
+            raise DesignError(f"{where}.subtraction: expected 'wrap' or 'saturate', got {self.subtraction!r}")
+        if self.reference_clamp is not None and set(self.reference_clamp) != {"xd", "vd", "ad"}:
+            raise DesignError(f"{where}.reference_clamp: expected the keys ad, vd, xd, got {sorted(self.reference_clamp)}")
         lo, hi = -(1 << (self.word_bits - 1)), (1 << (self.word_bits - 1)) - 1
         for name, value, want in (("word_min", self.word_min, lo), ("word_max", self.word_max, hi)):
             if value != want:
@@ -829,7 +855,11 @@ class FixedPoint(_Section):
                                   f"{self.signal_class[dot.out]!r}), got {dot.out_frac_bits!r}")
             for i, term in enumerate(dot.terms):
                 self._known_signal(f"{path}.terms[{i}].signal", term.signal, where)
-                if not lo <= term.coef <= hi:
+                if dot.accumulator is not None:  # q = K 2^32 + R, R a 32-bit word, |K| < 2^31
+                    if not -(1 << 62) <= term.coef < (1 << 62):
+                        raise DesignError(f"{path}.terms[{i}].coef: expected an integer in -2^62..2^62 - 1 "
+                                          f"(a normal-form coefficient), got {term.coef!r}")
+                elif not lo <= term.coef <= hi:
                     raise DesignError(f"{path}.terms[{i}].coef: expected an integer in the {self.word_bits}-bit word "
                                       f"{lo}..{hi}, got {term.coef!r}")
 

@@ -32,6 +32,14 @@
 
 #include <stdint.h>
 
+/* A target header may replace any primitive below with the target's own instructions: it
+   defines the function and PZC_TARGET_<NAME> (e.g. PZC_TARGET_MLAHR_S32 for pzc_mlahr_s32),
+   and is named at compile time, e.g. -DPZC_FIXED_TARGET_HEADER='"pzc_fixed_armv7em.h"'. Every
+   replacement must give the same bits as the portable definition, for every input. */
+#ifdef PZC_FIXED_TARGET_HEADER
+#include PZC_FIXED_TARGET_HEADER
+#endif
+
 /**
  * @defgroup pzc_fixed Fixed-point runtime
  * @brief The helpers the generated step calls, by family.
@@ -61,6 +69,7 @@
  * @{
  */
 
+#ifndef PZC_TARGET_SAT_S32
 /** @brief Saturate to int32: min(max(x, INT32_MIN), INT32_MAX). */
 static inline int32_t pzc_sat_s32(int64_t x)
 {
@@ -74,7 +83,9 @@ static inline int32_t pzc_sat_s32(int64_t x)
     }
     return y;
 }
+#endif
 
+#ifndef PZC_TARGET_SAT_S16
 /** @brief Saturate to int16: min(max(x, INT16_MIN), INT16_MAX). */
 static inline int16_t pzc_sat_s16(int64_t x)
 {
@@ -88,7 +99,9 @@ static inline int16_t pzc_sat_s16(int64_t x)
     }
     return y;
 }
+#endif
 
+#ifndef PZC_TARGET_SAT_U16
 /** @brief Saturate to uint16 (e.g. a DAC code): min(max(x, 0), UINT16_MAX). */
 static inline uint16_t pzc_sat_u16(int64_t x)
 {
@@ -102,6 +115,7 @@ static inline uint16_t pzc_sat_u16(int64_t x)
     }
     return y;
 }
+#endif
 
 /** @} */
 
@@ -122,6 +136,7 @@ static inline uint16_t pzc_sat_u16(int64_t x)
  * @{
  */
 
+#ifndef PZC_TARGET_ASR_S64
 /**
  * @brief Arithmetic shift right: floor(x / 2^n), for every n.
  *
@@ -140,7 +155,9 @@ static inline int64_t pzc_asr_s64(int64_t x, uint32_t n)
     }
     return y;
 }
+#endif
 
+#ifndef PZC_TARGET_RSHIFT_ROUND_S64
 /**
  * @brief Shift right with the rounding rule: floor(x / 2^n + 1/2), for every n.
  *
@@ -163,7 +180,9 @@ static inline int64_t pzc_rshift_round_s64(int64_t x, uint32_t n)
     }
     return y;
 }
+#endif
 
+#ifndef PZC_TARGET_RSHIFT_ROUND_SAT_S32
 /**
  * @brief Round then saturate: pzc_sat_s32(pzc_rshift_round_s64(x, n)).
  *
@@ -173,7 +192,9 @@ static inline int32_t pzc_rshift_round_sat_s32(int64_t x, uint32_t n)
 {
     return pzc_sat_s32(pzc_rshift_round_s64(x, n));
 }
+#endif
 
+#ifndef PZC_TARGET_LSHIFT_SAT_S64
 /**
  * @brief Shift left, saturated: min(max(x * 2^n, PZC_S64_MIN), INT64_MAX), for every n.
  *
@@ -196,6 +217,7 @@ static inline int64_t pzc_lshift_sat_s64(int64_t x, uint32_t n)
     }
     return y;
 }
+#endif
 
 /** @} */
 
@@ -212,18 +234,23 @@ static inline int64_t pzc_lshift_sat_s64(int64_t x, uint32_t n)
  * @{
  */
 
+#ifndef PZC_TARGET_ADD_SAT_S32
 /** @brief a + b saturated to int32 (exact in int64, then the saturation rule). */
 static inline int32_t pzc_add_sat_s32(int32_t a, int32_t b)
 {
     return pzc_sat_s32((int64_t)a + (int64_t)b);
 }
+#endif
 
+#ifndef PZC_TARGET_SUB_SAT_S32
 /** @brief a - b saturated to int32 (exact in int64, then the saturation rule). */
 static inline int32_t pzc_sub_sat_s32(int32_t a, int32_t b)
 {
     return pzc_sat_s32((int64_t)a - (int64_t)b);
 }
+#endif
 
+#ifndef PZC_TARGET_ADD_SAT_S64
 /** @brief a + b saturated to int64; the overflow is detected before it can happen. */
 static inline int64_t pzc_add_sat_s64(int64_t a, int64_t b)
 {
@@ -237,7 +264,9 @@ static inline int64_t pzc_add_sat_s64(int64_t a, int64_t b)
     }
     return y;
 }
+#endif
 
+#ifndef PZC_TARGET_SUB_SAT_S64
 /** @brief a - b saturated to int64; the overflow is detected before it can happen. */
 static inline int64_t pzc_sub_sat_s64(int64_t a, int64_t b)
 {
@@ -251,6 +280,7 @@ static inline int64_t pzc_sub_sat_s64(int64_t a, int64_t b)
     }
     return y;
 }
+#endif
 
 /** @} */
 
@@ -269,12 +299,15 @@ static inline int64_t pzc_sub_sat_s64(int64_t a, int64_t b)
  * @{
  */
 
+#ifndef PZC_TARGET_MUL_S32_S32
 /** @brief Exact product a * b (|a * b| <= 2^62, always fits int64). */
 static inline int64_t pzc_mul_s32_s32(int32_t a, int32_t b)
 {
     return (int64_t)a * (int64_t)b;
 }
+#endif
 
+#ifndef PZC_TARGET_MUL_Q_S32
 /**
  * @brief Q-format multiply: pzc_sat_s32(pzc_rshift_round_s64(a * b, shift)).
  *
@@ -285,7 +318,9 @@ static inline int32_t pzc_mul_q_s32(int32_t a, int32_t b, uint32_t shift)
 {
     return pzc_rshift_round_sat_s32(pzc_mul_s32_s32(a, b), shift);
 }
+#endif
 
+#ifndef PZC_TARGET_MAC_S64
 /**
  * @brief Multiply-accumulate: pzc_add_sat_s64(acc, a * b).
  *
@@ -296,6 +331,7 @@ static inline int64_t pzc_mac_s64(int64_t acc, int32_t a, int32_t b)
 {
     return pzc_add_sat_s64(acc, pzc_mul_s32_s32(a, b));
 }
+#endif
 
 /** @} */
 
@@ -310,18 +346,23 @@ static inline int64_t pzc_mac_s64(int64_t acc, int32_t a, int32_t b)
  * @{
  */
 
+#ifndef PZC_TARGET_MIN_S32
 /** @brief The smaller of a and b. */
 static inline int32_t pzc_min_s32(int32_t a, int32_t b)
 {
     return (a < b) ? a : b;
 }
+#endif
 
+#ifndef PZC_TARGET_MAX_S32
 /** @brief The larger of a and b. */
 static inline int32_t pzc_max_s32(int32_t a, int32_t b)
 {
     return (a > b) ? a : b;
 }
+#endif
 
+#ifndef PZC_TARGET_CLAMP_S32
 /**
  * @brief Clamp: pzc_min_s32(pzc_max_s32(x, lo), hi).
  *
@@ -331,6 +372,7 @@ static inline int32_t pzc_clamp_s32(int32_t x, int32_t lo, int32_t hi)
 {
     return pzc_min_s32(pzc_max_s32(x, lo), hi);
 }
+#endif
 
 /** @} */
 
@@ -351,6 +393,7 @@ static inline int32_t pzc_clamp_s32(int32_t x, int32_t lo, int32_t hi)
  * @{
  */
 
+#ifndef PZC_TARGET_U64_TO_S64
 /**
  * @brief The int64 value whose two's complement bits are v: v for v <= INT64_MAX, else v - 2^64.
  *
@@ -367,7 +410,9 @@ static inline int64_t pzc_u64_to_s64(uint64_t v)
     }
     return y;
 }
+#endif
 
+#ifndef PZC_TARGET_TERM_U64
 /**
  * @brief One rounded product term in offset form: floor((a*b) / 2^n + 1/2) + 2^(62-n), n in 0..62.
  *
@@ -382,6 +427,107 @@ static inline uint64_t pzc_term_u64(int32_t a, int32_t b, uint32_t n)
     const uint64_t half = (n > 0u) ? ((uint64_t)two62 >> (63u - n)) : 0u; /* 2^(n-1) */
     return ((uint64_t)pzc_mul_s32_s32(a, b) + (two62 + half)) >> n;
 }
+#endif
+
+/** @} */
+
+/**
+ * @defgroup pzc_fixed_normal The normal form: 32-bit accumulation with wrap-around
+ * @ingroup pzc_fixed
+ * @brief The primitives of a normal-form dot (docs/fixed-point.md): sums modulo 2^32, exact
+ * products, and the rounded high word of a 32 x 32-bit product.
+ *
+ * @par Scaling and overflow behaviour
+ * pzc_mulhr_s32(a, b) is floor(a * b / 2^32 + 1/2), the one rounding rule at a shift of 32: for
+ * Qa.m times Qb.k it gives Q.(m + k - 32), and it always fits int32 (|a * b| <= 2^62). The add,
+ * subtract and multiply-accumulate forms wrap modulo 2^32: unsigned arithmetic wraps by
+ * definition, and pzc_u32_to_s32() reads the bits back without an implementation-defined
+ * conversion. They never saturate. The generated step uses them only where the design proves
+ * the true result inside the word, and there they are exact. pzc_clamp_s64_s32() clamps a
+ * 64-bit sum to [lo, hi] inside int32 (the clamp then is the only saturation).
+ * @{
+ */
+
+#ifndef PZC_TARGET_U32_TO_S32
+/** @brief The int32 value whose two's complement bits are v: v for v <= INT32_MAX, else v - 2^32. */
+static inline int32_t pzc_u32_to_s32(uint32_t v)
+{
+    int32_t y;
+    if (v <= (uint32_t)INT32_MAX) {
+        y = (int32_t)v;
+    } else {
+        y = -(int32_t)(~v) - 1;
+    }
+    return y;
+}
+#endif
+
+#ifndef PZC_TARGET_ADD_S32
+/** @brief a + b modulo 2^32 (wraps, never saturates). */
+static inline int32_t pzc_add_s32(int32_t a, int32_t b)
+{
+    return pzc_u32_to_s32((uint32_t)a + (uint32_t)b);
+}
+#endif
+
+#ifndef PZC_TARGET_SUB_S32
+/** @brief a - b modulo 2^32 (wraps, never saturates). */
+static inline int32_t pzc_sub_s32(int32_t a, int32_t b)
+{
+    return pzc_u32_to_s32((uint32_t)a - (uint32_t)b);
+}
+#endif
+
+#ifndef PZC_TARGET_MLA_S32
+/**
+ * @brief acc + a * b modulo 2^32 (MLA): the low word of the product, added with wrap-around.
+ *
+ * The 1u factor keeps the product unsigned whatever the width of int (C99 would promote two
+ * uint32_t operands to a signed int wider than 32 bits).
+ */
+static inline int32_t pzc_mla_s32(int32_t acc, int32_t a, int32_t b)
+{
+    return pzc_u32_to_s32((uint32_t)acc + (uint32_t)(1u * (uint32_t)a * (uint32_t)b));
+}
+#endif
+
+#ifndef PZC_TARGET_MULHR_S32
+/**
+ * @brief floor(a * b / 2^32 + 1/2) (SMMULR): the rounded high word of the exact product.
+ *
+ * a * b + 2^62 + 2^31 lies in [2^32, 2^63 + 2^31]: moved up by 2^62 it is non-negative and
+ * below 2^64, so the unsigned shift is exact, and its high word is the result plus 2^30.
+ */
+static inline int32_t pzc_mulhr_s32(int32_t a, int32_t b)
+{
+    const uint64_t moved = (uint64_t)pzc_mul_s32_s32(a, b) + UINT64_C(0x4000000080000000);
+    return (int32_t)((int64_t)(moved >> 32) - INT64_C(0x40000000));
+}
+#endif
+
+#ifndef PZC_TARGET_MLAHR_S32
+/** @brief acc + floor(a * b / 2^32 + 1/2) modulo 2^32 (SMMLAR). */
+static inline int32_t pzc_mlahr_s32(int32_t acc, int32_t a, int32_t b)
+{
+    return pzc_add_s32(acc, pzc_mulhr_s32(a, b));
+}
+#endif
+
+#ifndef PZC_TARGET_CLAMP_S64_S32
+/** @brief min(max(x, lo), hi) of a 64-bit sum, for lo <= hi in int32: exact, never wraps. */
+static inline int32_t pzc_clamp_s64_s32(int64_t x, int32_t lo, int32_t hi)
+{
+    int32_t y;
+    if (x < (int64_t)lo) {
+        y = lo;
+    } else if (x > (int64_t)hi) {
+        y = hi;
+    } else {
+        y = (int32_t)x;
+    }
+    return y;
+}
+#endif
 
 /** @} */
 

@@ -178,7 +178,7 @@ def test_saturating_dot_bit_exact(default_spec, plant_model, tmp_path):
     design = saturating_design(default_spec, plant_model)
     fp = design["fixed_point"]
     ctx = context(design, "fixed")
-    saturating = [name for name, dot in ctx["dots"].items() if not dot["modular"]]
+    saturating = [name for name, dot in ctx["dots"].items() if not dot["normal"] and not dot["modular"]]
     assert saturating == ["sliding"], saturating
     assert min(t["shift"] for t in fp["dots"]["sliding"]["terms"]) < 0
     source, _ = _fixed_source(design, tmp_path)

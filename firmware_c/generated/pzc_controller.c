@@ -11,24 +11,19 @@
 #include "pzc_params.h"
 #include "pzc_fixed.h"
 
-/* Narrow a 64-bit sum to the storage word (the saturation rule). */
-static int32_t narrow(int64_t x)
-{
-    return pzc_clamp_s32(pzc_sat_s32(x), PZC_WORD_MIN, PZC_WORD_MAX);
-}
 
-/* a - b and a + b of two signals of one class, saturated to the word. */
-static int32_t sub(int32_t a, int32_t b) { return narrow((int64_t)a - (int64_t)b); }
-static int32_t add(int32_t a, int32_t b) { return narrow((int64_t)a + (int64_t)b); }
-static int32_t clamp(int32_t x, int32_t lo, int32_t hi) { return pzc_clamp_s32(x, lo, hi); }
-static int32_t max2(int32_t a, int32_t b) { return pzc_max_s32(a, b); }
-static int32_t min2(int32_t a, int32_t b) { return pzc_min_s32(a, b); }
+/* a - b and a + b of two signals of one class: the design proves every one inside the word
+   (docs/fixed-point.md), so they are taken modulo 2^32 and need no saturation. */
+static inline int32_t sub(int32_t a, int32_t b) { return pzc_sub_s32(a, b); }
+static inline int32_t add(int32_t a, int32_t b) { return pzc_add_s32(a, b); }
+static inline int32_t clamp(int32_t x, int32_t lo, int32_t hi) { return pzc_clamp_s32(x, lo, hi); }
+static inline int32_t max2(int32_t a, int32_t b) { return pzc_max_s32(a, b); }
+static inline int32_t min2(int32_t a, int32_t b) { return pzc_min_s32(a, b); }
 
 /* Gamma^-1: target displacement x_app -> DAC code; advances the play states z. */
 static uint16_t compensate(int32_t *z, int32_t x_app)
 {
-    int64_t acc;
-    uint64_t accu;
+    int32_t acc32;
     int32_t yn;
     int32_t g;
     int32_t un;
@@ -43,10 +38,10 @@ static uint16_t compensate(int32_t *z, int32_t x_app)
     int32_t dz7;
     int32_t dz8;
     /* comp_in -> yn */
-    accu = PZC_COMP_IN_START;
-    accu += pzc_term_u64(PZC_COMP_IN_C0, x_app, PZC_COMP_IN_SH0);
-    acc = pzc_u64_to_s64(accu);
-    yn = pzc_sat_s32(acc);
+    acc32 = PZC_COMP_IN_BIAS;
+    acc32 = pzc_mla_s32(acc32, PZC_COMP_IN_K0, x_app);
+    acc32 = pzc_mlahr_s32(acc32, PZC_COMP_IN_R0, x_app);
+    yn = acc32;
 
     /* inverse dead zone: one-sided features of yn */
     dz0 = min2(sub(yn, PZC_DEADZONE_D0), 0);
@@ -59,21 +54,20 @@ static uint16_t compensate(int32_t *z, int32_t x_app)
     dz7 = max2(sub(yn, PZC_DEADZONE_D7), 0);
     dz8 = max2(sub(yn, PZC_DEADZONE_D8), 0);
     /* comp_deadzone -> g */
-    accu = PZC_COMP_DEADZONE_START;
-    accu += pzc_term_u64(PZC_COMP_DEADZONE_C0, dz0, PZC_COMP_DEADZONE_SH0);
-    accu += pzc_term_u64(PZC_COMP_DEADZONE_C1, dz1, PZC_COMP_DEADZONE_SH1);
-    accu += pzc_term_u64(PZC_COMP_DEADZONE_C2, dz2, PZC_COMP_DEADZONE_SH2);
-    accu += pzc_term_u64(PZC_COMP_DEADZONE_C3, dz3, PZC_COMP_DEADZONE_SH3);
-    accu += (uint64_t)(int64_t)dz4; /* 1.0 x dz4: exact */
-    accu += pzc_term_u64(PZC_COMP_DEADZONE_C5, dz5, PZC_COMP_DEADZONE_SH5);
-    accu += pzc_term_u64(PZC_COMP_DEADZONE_C6, dz6, PZC_COMP_DEADZONE_SH6);
-    accu += pzc_term_u64(PZC_COMP_DEADZONE_C7, dz7, PZC_COMP_DEADZONE_SH7);
-    accu += pzc_term_u64(PZC_COMP_DEADZONE_C8, dz8, PZC_COMP_DEADZONE_SH8);
-    acc = pzc_u64_to_s64(accu);
-    g = pzc_sat_s32(acc);
+    acc32 = PZC_COMP_DEADZONE_BIAS;
+    acc32 = pzc_mlahr_s32(acc32, PZC_COMP_DEADZONE_R0, dz0);
+    acc32 = pzc_mlahr_s32(acc32, PZC_COMP_DEADZONE_R1, dz1);
+    acc32 = pzc_mlahr_s32(acc32, PZC_COMP_DEADZONE_R2, dz2);
+    acc32 = pzc_mlahr_s32(acc32, PZC_COMP_DEADZONE_R3, dz3);
+    acc32 = pzc_add_s32(acc32, dz4);
+    acc32 = pzc_mlahr_s32(acc32, PZC_COMP_DEADZONE_R5, dz5);
+    acc32 = pzc_mlahr_s32(acc32, PZC_COMP_DEADZONE_R6, dz6);
+    acc32 = pzc_mlahr_s32(acc32, PZC_COMP_DEADZONE_R7, dz7);
+    acc32 = pzc_mlahr_s32(acc32, PZC_COMP_DEADZONE_R8, dz8);
+    g = acc32;
 
     /* inverse play operators */
-    z[0] = max2(sub(g, PZC_PLAY_R0), min2(add(g, PZC_PLAY_R0), z[0]));
+    z[0] = g; /* r'_0 = 0: the play is the identity */
     z[1] = max2(sub(g, PZC_PLAY_R1), min2(add(g, PZC_PLAY_R1), z[1]));
     z[2] = max2(sub(g, PZC_PLAY_R2), min2(add(g, PZC_PLAY_R2), z[2]));
     z[3] = max2(sub(g, PZC_PLAY_R3), min2(add(g, PZC_PLAY_R3), z[3]));
@@ -84,28 +78,26 @@ static uint16_t compensate(int32_t *z, int32_t x_app)
     z[8] = max2(sub(g, PZC_PLAY_R8), min2(add(g, PZC_PLAY_R8), z[8]));
     z[9] = max2(sub(g, PZC_PLAY_R9), min2(add(g, PZC_PLAY_R9), z[9]));
     /* comp_out -> un */
-    accu = PZC_COMP_OUT_START;
-    accu += pzc_term_u64(PZC_COMP_OUT_C0, z[0], PZC_COMP_OUT_SH0);
-    accu += pzc_term_u64(PZC_COMP_OUT_C1, z[1], PZC_COMP_OUT_SH1);
-    accu += pzc_term_u64(PZC_COMP_OUT_C2, z[2], PZC_COMP_OUT_SH2);
-    accu += pzc_term_u64(PZC_COMP_OUT_C3, z[3], PZC_COMP_OUT_SH3);
-    accu += pzc_term_u64(PZC_COMP_OUT_C4, z[4], PZC_COMP_OUT_SH4);
-    accu += pzc_term_u64(PZC_COMP_OUT_C5, z[5], PZC_COMP_OUT_SH5);
-    accu += pzc_term_u64(PZC_COMP_OUT_C6, z[6], PZC_COMP_OUT_SH6);
-    accu += pzc_term_u64(PZC_COMP_OUT_C7, z[7], PZC_COMP_OUT_SH7);
-    accu += pzc_term_u64(PZC_COMP_OUT_C8, z[8], PZC_COMP_OUT_SH8);
-    accu += pzc_term_u64(PZC_COMP_OUT_C9, z[9], PZC_COMP_OUT_SH9);
-    acc = pzc_u64_to_s64(accu);
-    un = pzc_sat_s32(acc);
+    acc32 = PZC_COMP_OUT_BIAS;
+    acc32 = pzc_add_s32(acc32, z[0]);
+    acc32 = pzc_mlahr_s32(acc32, PZC_COMP_OUT_R0, z[0]);
+    acc32 = pzc_mlahr_s32(acc32, PZC_COMP_OUT_R1, z[1]);
+    acc32 = pzc_mlahr_s32(acc32, PZC_COMP_OUT_R2, z[2]);
+    acc32 = pzc_mlahr_s32(acc32, PZC_COMP_OUT_R3, z[3]);
+    acc32 = pzc_mlahr_s32(acc32, PZC_COMP_OUT_R4, z[4]);
+    acc32 = pzc_mlahr_s32(acc32, PZC_COMP_OUT_R5, z[5]);
+    acc32 = pzc_mlahr_s32(acc32, PZC_COMP_OUT_R6, z[6]);
+    acc32 = pzc_mlahr_s32(acc32, PZC_COMP_OUT_R7, z[7]);
+    acc32 = pzc_mlahr_s32(acc32, PZC_COMP_OUT_R8, z[8]);
+    acc32 = pzc_mlahr_s32(acc32, PZC_COMP_OUT_R9, z[9]);
+    un = acc32;
 
     /* dac -> code */
-    accu = PZC_DAC_START;
-    accu += pzc_term_u64(PZC_DAC_C0, un, PZC_DAC_SH0);
-    acc = pzc_u64_to_s64(accu);
-    code = pzc_sat_s32(acc);
-    code = clamp(code, PZC_DAC_LO, PZC_DAC_HI);
+    acc32 = PZC_DAC_BIAS;
+    acc32 = pzc_mlahr_s32(acc32, PZC_DAC_R0, un);
+    code = clamp(acc32, PZC_DAC_LO, PZC_DAC_HI);
 
-    return pzc_sat_u16((int64_t)code);
+    return (uint16_t)code; /* code is in [PZC_DAC_LO, PZC_DAC_HI], inside 0..65535 */
 }
 
 uint32_t pzc_smc_state_bytes(void) { return (uint32_t)sizeof(pzc_smc_state_t); }
@@ -137,9 +129,13 @@ uint16_t pzc_smc_step(pzc_smc_state_t *state, uint16_t pos_code, uint16_t force_
                           int32_t xd, int32_t vd, int32_t ad)
 {
     int64_t acc;
-    uint64_t accu;
+    int32_t acc32;
     const int32_t pos = (int32_t)pos_code;
     const int32_t force = (int32_t)force_code;
+    /* the references, held to their declared ranges: every word below is then proven in range */
+    const int32_t xdc = clamp(xd, PZC_XD_MIN, PZC_XD_MAX);
+    const int32_t vdc = clamp(vd, PZC_VD_MIN, PZC_VD_MAX);
+    const int32_t adc = clamp(ad, PZC_AD_MIN, PZC_AD_MAX);
     int32_t y;
     int32_t fe_raw;
     int32_t fe;
@@ -161,16 +157,15 @@ uint16_t pzc_smc_step(pzc_smc_state_t *state, uint16_t pos_code, uint16_t force_
 
     /* converters */
     /* pos_adc -> y */
-    accu = PZC_POS_ADC_START;
-    accu += pzc_term_u64(PZC_POS_ADC_C0, pos, PZC_POS_ADC_SH0);
-    acc = pzc_u64_to_s64(accu);
-    y = pzc_sat_s32(acc);
+    acc32 = PZC_POS_ADC_BIAS;
+    acc32 = pzc_mla_s32(acc32, PZC_POS_ADC_K0, pos);
+    acc32 = pzc_mlahr_s32(acc32, PZC_POS_ADC_R0, pos);
+    y = acc32;
 
     /* force_adc -> fe_raw */
-    accu = PZC_FORCE_ADC_START;
-    accu += pzc_term_u64(PZC_FORCE_ADC_C0, force, PZC_FORCE_ADC_SH0);
-    acc = pzc_u64_to_s64(accu);
-    fe_raw = pzc_sat_s32(acc);
+    acc32 = PZC_FORCE_ADC_BIAS;
+    acc32 = pzc_mla_s32(acc32, PZC_FORCE_ADC_K0, force);
+    fe_raw = acc32;
 
     if (state->first != 0) {
         /* start at rest at the first measurement: the disturbance holds the equilibrium */
@@ -178,22 +173,21 @@ uint16_t pzc_smc_step(pzc_smc_state_t *state, uint16_t pos_code, uint16_t force_
         state->x = y;
         state->v = 0;
         /* obs_init_d -> d */
-        accu = PZC_OBS_INIT_D_START;
-        accu += pzc_term_u64(PZC_OBS_INIT_D_C0, y, PZC_OBS_INIT_D_SH0);
-        accu += (uint64_t)(int64_t)fe_raw; /* 1.0 x fe_raw: exact */
-        acc = pzc_u64_to_s64(accu);
-        state->d = pzc_sat_s32(acc);
+        acc32 = PZC_OBS_INIT_D_BIAS;
+        acc32 = pzc_mlahr_s32(acc32, PZC_OBS_INIT_D_R0, y);
+        acc32 = pzc_add_s32(acc32, fe_raw);
+        state->d = acc32;
 
         state->u_prev = 0;
         state->fe_prev = fe_raw;
         state->first = 0;
     } else {
         /* force_filter -> fe */
-        accu = PZC_FORCE_FILTER_START;
-        accu += pzc_term_u64(PZC_FORCE_FILTER_C0, state->fe, PZC_FORCE_FILTER_SH0);
-        accu += pzc_term_u64(PZC_FORCE_FILTER_C1, fe_raw, PZC_FORCE_FILTER_SH1);
-        acc = pzc_u64_to_s64(accu);
-        fe = pzc_sat_s32(acc);
+        acc32 = PZC_FORCE_FILTER_BIAS;
+        acc32 = pzc_add_s32(acc32, state->fe);
+        acc32 = pzc_mlahr_s32(acc32, PZC_FORCE_FILTER_R0, state->fe);
+        acc32 = pzc_mlahr_s32(acc32, PZC_FORCE_FILTER_R1, fe_raw);
+        fe = acc32;
 
     }
     state->fe = fe;
@@ -201,98 +195,94 @@ uint16_t pzc_smc_step(pzc_smc_state_t *state, uint16_t pos_code, uint16_t force_
     /* observer: ZOH prediction with the force held over the last interval, then correction */
     w = sub(state->u_prev, state->fe_prev);
     /* obs_predict_x -> xp */
-    accu = PZC_OBS_PREDICT_X_START;
-    accu += pzc_term_u64(PZC_OBS_PREDICT_X_C0, state->x, PZC_OBS_PREDICT_X_SH0);
-    accu += pzc_term_u64(PZC_OBS_PREDICT_X_C1, state->v, PZC_OBS_PREDICT_X_SH1);
-    accu += pzc_term_u64(PZC_OBS_PREDICT_X_C2, state->d, PZC_OBS_PREDICT_X_SH2);
-    accu += pzc_term_u64(PZC_OBS_PREDICT_X_C3, w, PZC_OBS_PREDICT_X_SH3);
-    acc = pzc_u64_to_s64(accu);
-    xp = pzc_sat_s32(acc);
+    acc32 = PZC_OBS_PREDICT_X_BIAS;
+    acc32 = pzc_add_s32(acc32, state->x);
+    acc32 = pzc_mlahr_s32(acc32, PZC_OBS_PREDICT_X_R0, state->x);
+    acc32 = pzc_mlahr_s32(acc32, PZC_OBS_PREDICT_X_R1, state->v);
+    acc32 = pzc_mlahr_s32(acc32, PZC_OBS_PREDICT_X_R2, state->d);
+    acc32 = pzc_mlahr_s32(acc32, PZC_OBS_PREDICT_X_R3, w);
+    xp = acc32;
 
     /* obs_predict_v -> vp */
-    accu = PZC_OBS_PREDICT_V_START;
-    accu += pzc_term_u64(PZC_OBS_PREDICT_V_C0, state->x, PZC_OBS_PREDICT_V_SH0);
-    accu += pzc_term_u64(PZC_OBS_PREDICT_V_C1, state->v, PZC_OBS_PREDICT_V_SH1);
-    accu += pzc_term_u64(PZC_OBS_PREDICT_V_C2, state->d, PZC_OBS_PREDICT_V_SH2);
-    accu += pzc_term_u64(PZC_OBS_PREDICT_V_C3, w, PZC_OBS_PREDICT_V_SH3);
-    acc = pzc_u64_to_s64(accu);
-    vp = pzc_sat_s32(acc);
+    acc32 = PZC_OBS_PREDICT_V_BIAS;
+    acc32 = pzc_mlahr_s32(acc32, PZC_OBS_PREDICT_V_R0, state->x);
+    acc32 = pzc_add_s32(acc32, state->v);
+    acc32 = pzc_mlahr_s32(acc32, PZC_OBS_PREDICT_V_R1, state->v);
+    acc32 = pzc_mlahr_s32(acc32, PZC_OBS_PREDICT_V_R2, state->d);
+    acc32 = pzc_mlahr_s32(acc32, PZC_OBS_PREDICT_V_R3, w);
+    vp = acc32;
 
     /* obs_predict_d -> dp */
-    accu = PZC_OBS_PREDICT_D_START;
-    accu += (uint64_t)(int64_t)state->d; /* 1.0 x d: exact */
-    acc = pzc_u64_to_s64(accu);
-    dp = pzc_sat_s32(acc);
+    dp = state->d; /* 1.0 x d: the identity */
 
     innov = sub(y, xp);
     /* obs_correct_x -> x */
-    accu = PZC_OBS_CORRECT_X_START;
-    accu += (uint64_t)(int64_t)xp; /* 1.0 x xp: exact */
-    accu += pzc_term_u64(PZC_OBS_CORRECT_X_C1, innov, PZC_OBS_CORRECT_X_SH1);
-    acc = pzc_u64_to_s64(accu);
-    state->x = pzc_sat_s32(acc);
+    acc32 = PZC_OBS_CORRECT_X_BIAS;
+    acc32 = pzc_add_s32(acc32, xp);
+    acc32 = pzc_mlahr_s32(acc32, PZC_OBS_CORRECT_X_R1, innov);
+    state->x = acc32;
 
     /* obs_correct_v -> v */
-    accu = PZC_OBS_CORRECT_V_START;
-    accu += (uint64_t)(int64_t)vp; /* 1.0 x vp: exact */
-    accu += pzc_term_u64(PZC_OBS_CORRECT_V_C1, innov, PZC_OBS_CORRECT_V_SH1);
-    acc = pzc_u64_to_s64(accu);
-    state->v = pzc_sat_s32(acc);
+    acc32 = PZC_OBS_CORRECT_V_BIAS;
+    acc32 = pzc_add_s32(acc32, vp);
+    acc32 = pzc_mlahr_s32(acc32, PZC_OBS_CORRECT_V_R1, innov);
+    state->v = acc32;
 
     /* obs_correct_d -> d */
-    accu = PZC_OBS_CORRECT_D_START;
-    accu += (uint64_t)(int64_t)dp; /* 1.0 x dp: exact */
-    accu += pzc_term_u64(PZC_OBS_CORRECT_D_C1, innov, PZC_OBS_CORRECT_D_SH1);
-    acc = pzc_u64_to_s64(accu);
-    state->d = pzc_sat_s32(acc);
+    acc32 = PZC_OBS_CORRECT_D_BIAS;
+    acc32 = pzc_add_s32(acc32, dp);
+    acc32 = pzc_mlahr_s32(acc32, PZC_OBS_CORRECT_D_R1, innov);
+    state->d = acc32;
 
     wa = sub(state->u_prev, fe);
     /* obs_accel -> a */
-    accu = PZC_OBS_ACCEL_START;
-    accu += pzc_term_u64(PZC_OBS_ACCEL_C0, state->x, PZC_OBS_ACCEL_SH0);
-    accu += pzc_term_u64(PZC_OBS_ACCEL_C1, state->v, PZC_OBS_ACCEL_SH1);
-    accu += pzc_term_u64(PZC_OBS_ACCEL_C2, state->d, PZC_OBS_ACCEL_SH2);
-    accu += pzc_term_u64(PZC_OBS_ACCEL_C3, wa, PZC_OBS_ACCEL_SH3);
-    acc = pzc_u64_to_s64(accu);
-    a = pzc_sat_s32(acc);
+    acc32 = PZC_OBS_ACCEL_BIAS;
+    acc32 = pzc_mlahr_s32(acc32, PZC_OBS_ACCEL_R0, state->x);
+    acc32 = pzc_mla_s32(acc32, PZC_OBS_ACCEL_K1, state->v);
+    acc32 = pzc_mlahr_s32(acc32, PZC_OBS_ACCEL_R1, state->v);
+    acc32 = pzc_mla_s32(acc32, PZC_OBS_ACCEL_K2, state->d);
+    acc32 = pzc_mlahr_s32(acc32, PZC_OBS_ACCEL_R2, state->d);
+    acc32 = pzc_mla_s32(acc32, PZC_OBS_ACCEL_K3, wa);
+    acc32 = pzc_mlahr_s32(acc32, PZC_OBS_ACCEL_R3, wa);
+    a = acc32;
 
     state->fe_prev = fe;
 
     /* impedance error, sliding variable, control law (DESIGN 3.4) */
-    e = sub(state->x, xd);
-    de = sub(state->v, vd);
-    dde = sub(a, ad);
+    e = sub(state->x, xdc);
+    de = sub(state->v, vdc);
+    dde = sub(a, adc);
     /* sliding -> S_new */
-    accu = PZC_SLIDING_START;
-    accu += (uint64_t)(int64_t)state->S; /* 1.0 x S: exact */
-    accu += pzc_term_u64(PZC_SLIDING_C1, dde, PZC_SLIDING_SH1);
-    accu += pzc_term_u64(PZC_SLIDING_C2, de, PZC_SLIDING_SH2);
-    accu += pzc_term_u64(PZC_SLIDING_C3, e, PZC_SLIDING_SH3);
-    accu += pzc_term_u64(PZC_SLIDING_C4, fe, PZC_SLIDING_SH4);
-    acc = pzc_u64_to_s64(accu);
-    S_new = pzc_sat_s32(acc);
-    S_new = clamp(S_new, PZC_SLIDING_LO, PZC_SLIDING_HI);
+    acc32 = PZC_SLIDING_BIAS;
+    acc32 = pzc_add_s32(acc32, state->S);
+    acc32 = pzc_mlahr_s32(acc32, PZC_SLIDING_R1, dde);
+    acc32 = pzc_mlahr_s32(acc32, PZC_SLIDING_R2, de);
+    acc32 = pzc_mlahr_s32(acc32, PZC_SLIDING_R3, e);
+    acc32 = pzc_mlahr_s32(acc32, PZC_SLIDING_R4, fe);
+    S_new = clamp(acc32, PZC_SLIDING_LO, PZC_SLIDING_HI);
 
     /* ratio -> r */
-    accu = PZC_RATIO_START;
-    accu += pzc_term_u64(PZC_RATIO_C0, S_new, PZC_RATIO_SH0);
-    acc = pzc_u64_to_s64(accu);
-    r = pzc_sat_s32(acc);
-    r = clamp(r, PZC_RATIO_LO, PZC_RATIO_HI);
+    acc = PZC_RATIO_BIAS;
+    acc += pzc_mul_s32_s32(PZC_RATIO_K0, S_new);
+    acc += (int64_t)pzc_mulhr_s32(PZC_RATIO_R0, S_new);
+    r = pzc_clamp_s64_s32(acc, PZC_RATIO_LO, PZC_RATIO_HI);
 
     /* law -> u */
-    accu = PZC_LAW_START;
-    accu += pzc_term_u64(PZC_LAW_C0, state->v, PZC_LAW_SH0);
-    accu += pzc_term_u64(PZC_LAW_C1, state->x, PZC_LAW_SH1);
-    accu += pzc_term_u64(PZC_LAW_C2, fe, PZC_LAW_SH2);
-    accu += pzc_term_u64(PZC_LAW_C3, state->d, PZC_LAW_SH3);
-    accu += pzc_term_u64(PZC_LAW_C4, ad, PZC_LAW_SH4);
-    accu += pzc_term_u64(PZC_LAW_C5, de, PZC_LAW_SH5);
-    accu += pzc_term_u64(PZC_LAW_C6, e, PZC_LAW_SH6);
-    accu += pzc_term_u64(PZC_LAW_C7, S_new, PZC_LAW_SH7);
-    accu += pzc_term_u64(PZC_LAW_C8, r, PZC_LAW_SH8);
-    acc = pzc_u64_to_s64(accu);
-    u = pzc_sat_s32(acc);
+    acc32 = PZC_LAW_BIAS;
+    acc32 = pzc_add_s32(acc32, state->v);
+    acc32 = pzc_mlahr_s32(acc32, PZC_LAW_R0, state->v);
+    acc32 = pzc_mlahr_s32(acc32, PZC_LAW_R1, state->x);
+    acc32 = pzc_mla_s32(acc32, PZC_LAW_K2, fe);
+    acc32 = pzc_mlahr_s32(acc32, PZC_LAW_R2, fe);
+    acc32 = pzc_sub_s32(acc32, state->d);
+    acc32 = pzc_add_s32(acc32, adc);
+    acc32 = pzc_mlahr_s32(acc32, PZC_LAW_R4, adc);
+    acc32 = pzc_sub_s32(acc32, de);
+    acc32 = pzc_mlahr_s32(acc32, PZC_LAW_R5, de);
+    acc32 = pzc_mlahr_s32(acc32, PZC_LAW_R6, e);
+    acc32 = pzc_mlahr_s32(acc32, PZC_LAW_R7, S_new);
+    acc32 = pzc_mlahr_s32(acc32, PZC_LAW_R8, r);
+    u = acc32;
 
     if (u < PZC_U_MIN) {
         dir = -1;
@@ -302,21 +292,19 @@ uint16_t pzc_smc_step(pzc_smc_state_t *state, uint16_t pos_code, uint16_t force_
         dir = 0;
     }
     /* command -> x_app */
-    accu = PZC_COMMAND_START;
-    accu += pzc_term_u64(PZC_COMMAND_C0, u, PZC_COMMAND_SH0);
-    acc = pzc_u64_to_s64(accu);
-    x_app = pzc_sat_s32(acc);
-    x_app = clamp(x_app, PZC_COMMAND_LO, PZC_COMMAND_HI);
+    acc = PZC_COMMAND_BIAS;
+    acc += pzc_mul_s32_s32(PZC_COMMAND_K0, u);
+    acc += (int64_t)pzc_mulhr_s32(PZC_COMMAND_R0, u);
+    x_app = pzc_clamp_s64_s32(acc, PZC_COMMAND_LO, PZC_COMMAND_HI);
 
     /* anti-windup: S may not deepen a saturation */
     if (!(((dir < 0) && (S_new > state->S)) || ((dir > 0) && (S_new < state->S)))) {
         state->S = S_new;
     }
     /* applied -> u_prev */
-    accu = PZC_APPLIED_START;
-    accu += pzc_term_u64(PZC_APPLIED_C0, x_app, PZC_APPLIED_SH0);
-    acc = pzc_u64_to_s64(accu);
-    state->u_prev = pzc_sat_s32(acc);
+    acc32 = PZC_APPLIED_BIAS;
+    acc32 = pzc_mlahr_s32(acc32, PZC_APPLIED_R0, x_app);
+    state->u_prev = acc32;
 
     state->u = u;
     return compensate(state->z, x_app);
@@ -347,9 +335,10 @@ void pzc_pid_init(pzc_pid_state_t *state) { pzc_pid_reset(state); }
 uint16_t pzc_pid_step(pzc_pid_state_t *state, uint16_t pos_code, uint16_t force_code,
                           int32_t xd, int32_t vd, int32_t ad)
 {
-    int64_t acc;
-    uint64_t accu;
+    int32_t acc32;
     const int32_t pos = (int32_t)pos_code;
+    /* the reference, held to its declared range: every word below is then proven in range */
+    const int32_t xdc = clamp(xd, PZC_XD_MIN, PZC_XD_MAX);
     int32_t y;
     int32_t e;
     int32_t de;
@@ -362,12 +351,12 @@ uint16_t pzc_pid_step(pzc_pid_state_t *state, uint16_t pos_code, uint16_t force_
     (void)ad;
 
     /* pos_adc -> y */
-    accu = PZC_POS_ADC_START;
-    accu += pzc_term_u64(PZC_POS_ADC_C0, pos, PZC_POS_ADC_SH0);
-    acc = pzc_u64_to_s64(accu);
-    y = pzc_sat_s32(acc);
+    acc32 = PZC_POS_ADC_BIAS;
+    acc32 = pzc_mla_s32(acc32, PZC_POS_ADC_K0, pos);
+    acc32 = pzc_mlahr_s32(acc32, PZC_POS_ADC_R0, pos);
+    y = acc32;
 
-    e = sub(xd, y);
+    e = sub(xdc, y);
     if (state->first != 0) {
         state->e_prev = e;
         state->first = 0;
@@ -375,28 +364,25 @@ uint16_t pzc_pid_step(pzc_pid_state_t *state, uint16_t pos_code, uint16_t force_
     de = sub(e, state->e_prev);
     state->e_prev = e;
     /* pid_deriv -> pid_D */
-    accu = PZC_PID_DERIV_START;
-    accu += pzc_term_u64(PZC_PID_DERIV_C0, state->D, PZC_PID_DERIV_SH0);
-    accu += pzc_term_u64(PZC_PID_DERIV_C1, de, PZC_PID_DERIV_SH1);
-    acc = pzc_u64_to_s64(accu);
-    state->D = pzc_sat_s32(acc);
+    acc32 = PZC_PID_DERIV_BIAS;
+    acc32 = pzc_add_s32(acc32, state->D);
+    acc32 = pzc_mlahr_s32(acc32, PZC_PID_DERIV_R0, state->D);
+    acc32 = pzc_mlahr_s32(acc32, PZC_PID_DERIV_R1, de);
+    state->D = acc32;
 
     /* pid_integral -> pid_I_new */
-    accu = PZC_PID_INTEGRAL_START;
-    accu += (uint64_t)(int64_t)state->I; /* 1.0 x pid_I: exact */
-    accu += pzc_term_u64(PZC_PID_INTEGRAL_C1, e, PZC_PID_INTEGRAL_SH1);
-    acc = pzc_u64_to_s64(accu);
-    I_new = pzc_sat_s32(acc);
-    I_new = clamp(I_new, PZC_PID_INTEGRAL_LO, PZC_PID_INTEGRAL_HI);
+    acc32 = PZC_PID_INTEGRAL_BIAS;
+    acc32 = pzc_add_s32(acc32, state->I);
+    acc32 = pzc_mlahr_s32(acc32, PZC_PID_INTEGRAL_R1, e);
+    I_new = clamp(acc32, PZC_PID_INTEGRAL_LO, PZC_PID_INTEGRAL_HI);
 
     /* pid_out -> pid_x_cmd */
-    accu = PZC_PID_OUT_START;
-    accu += (uint64_t)(int64_t)xd; /* 1.0 x xd: exact */
-    accu += pzc_term_u64(PZC_PID_OUT_C1, e, PZC_PID_OUT_SH1);
-    accu += pzc_term_u64(PZC_PID_OUT_C2, I_new, PZC_PID_OUT_SH2);
-    accu += pzc_term_u64(PZC_PID_OUT_C3, state->D, PZC_PID_OUT_SH3);
-    acc = pzc_u64_to_s64(accu);
-    x_cmd = pzc_sat_s32(acc);
+    acc32 = PZC_PID_OUT_BIAS;
+    acc32 = pzc_add_s32(acc32, xdc);
+    acc32 = pzc_mlahr_s32(acc32, PZC_PID_OUT_R1, e);
+    acc32 = pzc_mlahr_s32(acc32, PZC_PID_OUT_R2, I_new);
+    acc32 = pzc_mlahr_s32(acc32, PZC_PID_OUT_R3, state->D);
+    x_cmd = acc32;
 
     if (x_cmd < PZC_X_APP_MIN) {
         dir = -1;
@@ -411,10 +397,9 @@ uint16_t pzc_pid_step(pzc_pid_state_t *state, uint16_t pos_code, uint16_t force_
         state->I = I_new;
     }
     /* pid_applied -> pid_u */
-    accu = PZC_PID_APPLIED_START;
-    accu += pzc_term_u64(PZC_PID_APPLIED_C0, x_cmd, PZC_PID_APPLIED_SH0);
-    acc = pzc_u64_to_s64(accu);
-    state->u = pzc_sat_s32(acc);
+    acc32 = PZC_PID_APPLIED_BIAS;
+    acc32 = pzc_mlahr_s32(acc32, PZC_PID_APPLIED_R0, x_cmd);
+    state->u = acc32;
 
     return compensate(state->z, x_app);
 }

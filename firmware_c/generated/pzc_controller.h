@@ -104,12 +104,10 @@ void pzc_smc_reset(pzc_smc_state_t *state);
  * - After the step: S (pzc_smc_s()) in m/s, Q4.27; P_est (pzc_smc_p_est()) and u (pzc_smc_u())
  *   in N, Q11.20.
  * - Rounding (the one rule, every right shift):
- *   round half up: floor(x / 2^sh + 1/2) for sh > 0; x * 2^-sh saturated for sh < 0.
+ *   round half up: every product term is floor(coef * s / 2^32 + 1/2).
  *   Every product is exact in 64 bits; each term is rounded once, by its own shift, then summed.
  * - Saturation (the one rule, every narrowing):
- *   clamp to [-2147483648, 2147483647] after every dot and subtraction; 64-bit sums saturate.
- *   Every product sum of this design is proven to stay below 2^63 and is summed modulo 2^64
- *   (pzc_term_u64()), with the same result: the 64-bit saturation cannot act.
+ *   the references are clamped to their declared ranges; every subtraction and every dot with a 32-bit accumulator is proven inside the word [-2147483648, 2147483647] and taken modulo 2^32; a dot with a 64-bit accumulator is clamped (its clamp, or the word).
  * - Limits: S is clamped to +-sliding_max = +-6.1115 m/s and S/phi to +-1; the displacement
  *   command x_app to [x_app_min, x_app_max] = [-3.57509e-06, 2.72847e-05] m. While the force
  *   command u is outside [u_min, u_max] = [-1.07253, 8.1854] N, S keeps its old value
@@ -155,12 +153,10 @@ void pzc_pid_reset(pzc_pid_state_t *state);
  *   the amplifier's [-20, 100] V.
  * - After the step: the integral I (pzc_pid_s()) in m s, Q-18.49; u (pzc_pid_u()) in N, Q11.20.
  * - Rounding (the one rule, every right shift):
- *   round half up: floor(x / 2^sh + 1/2) for sh > 0; x * 2^-sh saturated for sh < 0.
+ *   round half up: every product term is floor(coef * s / 2^32 + 1/2).
  *   Every product is exact in 64 bits; each term is rounded once, by its own shift, then summed.
  * - Saturation (the one rule, every narrowing):
- *   clamp to [-2147483648, 2147483647] after every dot and subtraction; 64-bit sums saturate.
- *   Every product sum of this design is proven to stay below 2^63 and is summed modulo 2^64
- *   (pzc_term_u64()), with the same result: the 64-bit saturation cannot act.
+ *   the references are clamped to their declared ranges; every subtraction and every dot with a 32-bit accumulator is proven inside the word [-2147483648, 2147483647] and taken modulo 2^32; a dot with a 64-bit accumulator is clamped (its clamp, or the word).
  * - Limits: the integral is clamped to +-integral_max = +-1.19908e-06 m s; the displacement
  *   command to [x_app_min, x_app_max] = [-3.57509e-06, 2.72847e-05] m. While the command is
  *   outside that range, the integral keeps its old value if the error drives further into the

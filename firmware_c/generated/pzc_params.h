@@ -3,8 +3,10 @@
  * @brief Parameters of the controller step (fixed flavour), generated from design.json.
  *
  * Do not edit: regenerate with `python -m codegen design.json -o DIR`.
- * Each coefficient carries its real value and Q format in a comment; a term computes
- * shift_round(C * signal, SH) (round half up; a negative SH shifts left with saturation).
+ * A normal-form term (docs/fixed-point.md) computes floor(Q * signal / 2^32 + 1/2) with
+ * Q = K * 2^32 + R, as K * signal + pzc_mulhr_s32(R, signal); the comment gives the real value,
+ * K, R and Q's fractional bits (K of 0 or +-1 and R of 0 have no macro: they are folded).
+ * A general-form term computes shift_round(C * signal, SH) (a negative SH shifts left).
  * Word: 32 bits, [-2147483648, 2147483647].
  * Signal formats (fractional bits): position 41, velocity 30, acceleration 22, sliding 27, ratio 30, integral 49, code 0, force 20, normalised 27, voltage_normalised 26.
  */
@@ -14,219 +16,226 @@
 #include <stdint.h>
 
 /* pos_adc: y (position, 41 fractional bits) */
-#define PZC_POS_ADC_START ((uint64_t)18446739675641050279u) /* bias -21990233 (-1e-05) - sum 2^(62-SH), mod 2^64 */
-#define PZC_POS_ADC_C0 ((int32_t)1759218604) /* x pos_code: 7.62939453e-10 in */
-#define PZC_POS_ADC_SH0 20u
+#define PZC_POS_ADC_BIAS ((int32_t)-21990233) /* -1e-05 */
+/* x pos_code: 7.62939453e-10 = (1678 * 2^32 + -1195718895) * 2^-73 */
+#define PZC_POS_ADC_K0 ((int32_t)1678)
+#define PZC_POS_ADC_R0 ((int32_t)-1195718895)
 
 /* force_adc: fe_raw (force, 20 fractional bits) */
-#define PZC_FORCE_ADC_START ((uint64_t)18446743523951640576u) /* bias -2097152 (-2) - sum 2^(62-SH), mod 2^64 */
-#define PZC_FORCE_ADC_C0 ((int32_t)1342177280) /* x force_code: 0.000152587891 in */
-#define PZC_FORCE_ADC_SH0 23u
+#define PZC_FORCE_ADC_BIAS ((int32_t)-2097152) /* -2 */
+/* x force_code: 0.000152587891 = (160 * 2^32 + 0) * 2^-52 */
+#define PZC_FORCE_ADC_K0 ((int32_t)160)
 
 /* force_filter: fe (force, 20 fractional bits) */
-#define PZC_FORCE_FILTER_START ((uint64_t)18446744071025197056u) /* bias 0 (0) - sum 2^(62-SH), mod 2^64 */
-#define PZC_FORCE_FILTER_C0 ((int32_t)1875010980) /* x fe: 0.873120027 in Q0.31 */
-#define PZC_FORCE_FILTER_SH0 31u
-#define PZC_FORCE_FILTER_C1 ((int32_t)1089890673) /* x fe_raw: 0.126879973 in */
-#define PZC_FORCE_FILTER_SH1 33u
+#define PZC_FORCE_FILTER_BIAS ((int32_t)0) /* 0 */
+/* x fe: 0.873120027 = (1 * 2^32 + -544945336) * 2^-32 */
+#define PZC_FORCE_FILTER_R0 ((int32_t)-544945336)
+/* x fe_raw: 0.126879973 = (0 * 2^32 + 544945336) * 2^-32 */
+#define PZC_FORCE_FILTER_R1 ((int32_t)544945336)
 
 /* obs_init_d: d (force, 20 fractional bits) */
-#define PZC_OBS_INIT_D_START ((uint64_t)18446744073172680704u) /* bias 0 (0) - sum 2^(62-SH), mod 2^64 */
-#define PZC_OBS_INIT_D_C0 ((int32_t)1228800000) /* x y: 300000 in Q19.12 */
-#define PZC_OBS_INIT_D_SH0 33u
-/* x fe_raw: exactly 1.0, added without a multiply */
+#define PZC_OBS_INIT_D_BIAS ((int32_t)0) /* 0 */
+/* x y: 300000 = (0 * 2^32 + 614400000) * 2^-11 */
+#define PZC_OBS_INIT_D_R0 ((int32_t)614400000)
+/* x fe_raw: 1 = (1 * 2^32 + 0) * 2^-32 */
 
 /* obs_predict_x: xp (position, 41 fractional bits) */
-#define PZC_OBS_PREDICT_X_START ((uint64_t)18446744070991642624u) /* bias 0 (0) - sum 2^(62-SH), mod 2^64 */
-#define PZC_OBS_PREDICT_X_C0 ((int32_t)2146023659) /* x x: 0.999320139 in Q0.31 */
-#define PZC_OBS_PREDICT_X_SH0 31u
-#define PZC_OBS_PREDICT_X_C1 ((int32_t)1715841164) /* x v: 9.7534278e-05 in */
-#define PZC_OBS_PREDICT_X_SH1 33u
-#define PZC_OBS_PREDICT_X_C2 ((int32_t)1306376348) /* x d: 2.26620172e-09 in */
-#define PZC_OBS_PREDICT_X_SH2 38u
-#define PZC_OBS_PREDICT_X_C3 ((int32_t)1306376348) /* x w: 2.26620172e-09 in */
-#define PZC_OBS_PREDICT_X_SH3 38u
+#define PZC_OBS_PREDICT_X_BIAS ((int32_t)0) /* 0 */
+/* x x: 0.999320139 = (1 * 2^32 + -2919979) * 2^-32 */
+#define PZC_OBS_PREDICT_X_R0 ((int32_t)-2919979)
+/* x v: 9.7534278e-05 = (0 * 2^32 + 857920582) * 2^-43 */
+#define PZC_OBS_PREDICT_X_R1 ((int32_t)857920582)
+/* x d: 2.26620172e-09 = (0 * 2^32 + 20412130) * 2^-53 */
+#define PZC_OBS_PREDICT_X_R2 ((int32_t)20412130)
+/* x w: 2.26620172e-09 = (0 * 2^32 + 20412130) * 2^-53 */
+#define PZC_OBS_PREDICT_X_R3 ((int32_t)20412130)
 
 /* obs_predict_v: vp (velocity, 30 fractional bits) */
-#define PZC_OBS_PREDICT_V_START ((uint64_t)18446744071276855296u) /* bias 0 (0) - sum 2^(62-SH), mod 2^64 */
-#define PZC_OBS_PREDICT_V_C0 ((int32_t)-1809792054) /* x x: -13.4840016 in Q4.27 */
-#define PZC_OBS_PREDICT_V_SH0 38u
-#define PZC_OBS_PREDICT_V_C1 ((int32_t)2041972681) /* x v: 0.950867627 in Q0.31 */
-#define PZC_OBS_PREDICT_V_SH1 31u
-#define PZC_OBS_PREDICT_V_C2 ((int32_t)1581420428) /* x d: 4.49466719e-05 in */
-#define PZC_OBS_PREDICT_V_SH2 35u
-#define PZC_OBS_PREDICT_V_C3 ((int32_t)1581420428) /* x w: 4.49466719e-05 in */
-#define PZC_OBS_PREDICT_V_SH3 35u
+#define PZC_OBS_PREDICT_V_BIAS ((int32_t)0) /* 0 */
+/* x x: -13.4840016 = (0 * 2^32 + -28278001) * 2^-21 */
+#define PZC_OBS_PREDICT_V_R0 ((int32_t)-28278001)
+/* x v: 0.950867627 = (1 * 2^32 + -211021934) * 2^-32 */
+#define PZC_OBS_PREDICT_V_R1 ((int32_t)-211021934)
+/* x d: 4.49466719e-05 = (0 * 2^32 + 197677553) * 2^-42 */
+#define PZC_OBS_PREDICT_V_R2 ((int32_t)197677553)
+/* x w: 4.49466719e-05 = (0 * 2^32 + 197677553) * 2^-42 */
+#define PZC_OBS_PREDICT_V_R3 ((int32_t)197677553)
 
 /* obs_predict_d: dp (force, 20 fractional bits) */
-#define PZC_OBS_PREDICT_D_START ((uint64_t)0u) /* bias 0 (0) - sum 2^(62-SH), mod 2^64 */
-/* x d: exactly 1.0, added without a multiply */
+#define PZC_OBS_PREDICT_D_BIAS ((int32_t)0) /* 0 */
+/* x d: 1 = (1 * 2^32 + 0) * 2^-32 */
 
 /* obs_correct_x: x (position, 41 fractional bits) */
-#define PZC_OBS_CORRECT_X_START ((uint64_t)18446744073172680704u) /* bias 0 (0) - sum 2^(62-SH), mod 2^64 */
-/* x xp: exactly 1.0, added without a multiply */
-#define PZC_OBS_CORRECT_X_C1 ((int32_t)1922589676) /* x innov: 0.223818896 in */
-#define PZC_OBS_CORRECT_X_SH1 33u
+#define PZC_OBS_CORRECT_X_BIAS ((int32_t)0) /* 0 */
+/* x xp: 1 = (1 * 2^32 + 0) * 2^-32 */
+/* x innov: 0.223818896 = (0 * 2^32 + 961294838) * 2^-32 */
+#define PZC_OBS_CORRECT_X_R1 ((int32_t)961294838)
 
 /* obs_correct_v: v (velocity, 30 fractional bits) */
-#define PZC_OBS_CORRECT_V_START ((uint64_t)18446744073172680704u) /* bias 0 (0) - sum 2^(62-SH), mod 2^64 */
-/* x vp: exactly 1.0, added without a multiply */
-#define PZC_OBS_CORRECT_V_C1 ((int32_t)1181822510) /* x innov: 281.768444 in Q9.22 */
-#define PZC_OBS_CORRECT_V_SH1 33u
+#define PZC_OBS_CORRECT_V_BIAS ((int32_t)0) /* 0 */
+/* x vp: 1 = (1 * 2^32 + 0) * 2^-32 */
+/* x innov: 281.768444 = (0 * 2^32 + 590911255) * 2^-21 */
+#define PZC_OBS_CORRECT_V_R1 ((int32_t)590911255)
 
 /* obs_correct_d: d (force, 20 fractional bits) */
-#define PZC_OBS_CORRECT_D_START ((uint64_t)18446744072635809792u) /* bias 0 (0) - sum 2^(62-SH), mod 2^64 */
-/* x dp: exactly 1.0, added without a multiply */
-#define PZC_OBS_CORRECT_D_C1 ((int32_t)1362121406) /* x innov: 665098.343 in Q20.11 */
-#define PZC_OBS_CORRECT_D_SH1 32u
+#define PZC_OBS_CORRECT_D_BIAS ((int32_t)0) /* 0 */
+/* x dp: 1 = (1 * 2^32 + 0) * 2^-32 */
+/* x innov: 665098.343 = (0 * 2^32 + 1362121406) * 2^-11 */
+#define PZC_OBS_CORRECT_D_R1 ((int32_t)1362121406)
 
 /* obs_accel: a (acceleration, 22 fractional bits) */
-#define PZC_OBS_ACCEL_START ((uint64_t)18446744059750907904u) /* bias 0 (0) - sum 2^(62-SH), mod 2^64 */
-#define PZC_OBS_ACCEL_C0 ((int32_t)-1132534562) /* x x: -138248.848 in Q18.13 */
-#define PZC_OBS_ACCEL_SH0 32u
-#define PZC_OBS_ACCEL_C1 ((int32_t)-2083621987) /* x v: -496.774194 in Q9.22 */
-#define PZC_OBS_ACCEL_SH1 30u
-#define PZC_OBS_ACCEL_C2 ((int32_t)1979247602) /* x d: 0.460829493 in */
-#define PZC_OBS_ACCEL_SH2 30u
-#define PZC_OBS_ACCEL_C3 ((int32_t)1979247602) /* x wa: 0.460829493 in */
-#define PZC_OBS_ACCEL_SH3 30u
+#define PZC_OBS_ACCEL_BIAS ((int32_t)0) /* 0 */
+/* x x: -138248.848 = (0 * 2^32 + -1132534562) * 2^-13 */
+#define PZC_OBS_ACCEL_R0 ((int32_t)-1132534562)
+/* x v: -496.774194 = (-2 * 2^32 + 255446644) * 2^-24 */
+#define PZC_OBS_ACCEL_K1 ((int32_t)-2)
+#define PZC_OBS_ACCEL_R1 ((int32_t)255446644)
+/* x d: 0.460829493 = (2 * 2^32 + -672944185) * 2^-34 */
+#define PZC_OBS_ACCEL_K2 ((int32_t)2)
+#define PZC_OBS_ACCEL_R2 ((int32_t)-672944185)
+/* x wa: 0.460829493 = (2 * 2^32 + -672944185) * 2^-34 */
+#define PZC_OBS_ACCEL_K3 ((int32_t)2)
+#define PZC_OBS_ACCEL_R3 ((int32_t)-672944185)
 
 /* sliding: S_new (sliding, 27 fractional bits), clamped */
-#define PZC_SLIDING_START ((uint64_t)18446744073615179776u) /* bias 0 (0) - sum 2^(62-SH), mod 2^64 */
-/* x S: exactly 1.0, added without a multiply */
-#define PZC_SLIDING_C1 ((int32_t)1759218604) /* x dde: 0.0001 in */
-#define PZC_SLIDING_SH1 39u
-#define PZC_SLIDING_C2 ((int32_t)1685113239) /* x de: 0.04904325 in */
-#define PZC_SLIDING_SH2 38u
-#define PZC_SLIDING_C3 ((int32_t)1677721600) /* x e: 12.5 in Q4.27 */
-#define PZC_SLIDING_SH3 41u
-#define PZC_SLIDING_C4 ((int32_t)1099511628) /* x fe: 0.000125 in */
-#define PZC_SLIDING_SH4 36u
+#define PZC_SLIDING_BIAS ((int32_t)0) /* 0 */
+/* x S: 1 = (1 * 2^32 + 0) * 2^-32 */
+/* x dde: 0.0001 = (0 * 2^32 + 13743895) * 2^-37 */
+#define PZC_SLIDING_R1 ((int32_t)13743895)
+/* x de: 0.04904325 = (0 * 2^32 + 26329894) * 2^-29 */
+#define PZC_SLIDING_R2 ((int32_t)26329894)
+/* x e: 12.5 = (0 * 2^32 + 3276800) * 2^-18 */
+#define PZC_SLIDING_R3 ((int32_t)3276800)
+/* x fe: 0.000125 = (0 * 2^32 + 68719477) * 2^-39 */
+#define PZC_SLIDING_R4 ((int32_t)68719477)
 #define PZC_SLIDING_LO ((int32_t)-820271108) /* -6.111496 */
 #define PZC_SLIDING_HI ((int32_t)820271108) /* 6.111496 */
 
 /* ratio: r (ratio, 30 fractional bits), clamped */
-#define PZC_RATIO_START ((uint64_t)18446744039349813248u) /* bias 0 (0) - sum 2^(62-SH), mod 2^64 */
-#define PZC_RATIO_C0 ((int32_t)1405537137) /* x S_new: 1.30900847 in Q1.30 */
-#define PZC_RATIO_SH0 27u
+#define PZC_RATIO_BIAS ((int64_t)0LL) /* 0 */
+/* x S_new: 1.30900847 = (10 * 2^32 + 2027515431) * 2^-35 */
+#define PZC_RATIO_K0 ((int32_t)10)
+#define PZC_RATIO_R0 ((int32_t)2027515431)
 #define PZC_RATIO_LO ((int32_t)-1073741824) /* -1 */
 #define PZC_RATIO_HI ((int32_t)1073741824) /* 1 */
 
 /* law: u (force, 20 fractional bits) */
-#define PZC_LAW_START ((uint64_t)18446744053295874048u) /* bias 0 (0) - sum 2^(62-SH), mod 2^64 */
-#define PZC_LAW_C0 ((int32_t)1130364928) /* x v: 1078 in Q11.20 */
-#define PZC_LAW_SH0 30u
-#define PZC_LAW_C1 ((int32_t)1228800000) /* x x: 300000 in Q19.12 */
-#define PZC_LAW_SH1 33u
-#define PZC_LAW_C2 ((int32_t)-1838782874) /* x fe: -1.7125 in Q1.30 */
-#define PZC_LAW_SH2 30u
-#define PZC_LAW_C3 ((int32_t)-1073741824) /* x d: -1 in Q1.30 */
-#define PZC_LAW_SH3 30u
-#define PZC_LAW_C4 ((int32_t)1165009879) /* x ad: 2.17 in Q2.29 */
-#define PZC_LAW_SH4 31u
-#define PZC_LAW_C5 ((int32_t)-1115934976) /* x de: -1064.23852 in Q11.20 */
-#define PZC_LAW_SH5 30u
-#define PZC_LAW_C6 ((int32_t)-1111040000) /* x e: -271250 in Q19.12 */
-#define PZC_LAW_SH6 33u
-#define PZC_LAW_C7 ((int32_t)-1336868700) /* x S_new: -0.311264 in */
-#define PZC_LAW_SH7 39u
-#define PZC_LAW_C8 ((int32_t)-1409876702) /* x r: -1.31305 in Q1.30 */
-#define PZC_LAW_SH8 40u
+#define PZC_LAW_BIAS ((int32_t)0) /* 0 */
+/* x v: 1078 = (1 * 2^32 + 226492416) * 2^-22 */
+#define PZC_LAW_R0 ((int32_t)226492416)
+/* x x: 300000 = (0 * 2^32 + 614400000) * 2^-11 */
+#define PZC_LAW_R1 ((int32_t)614400000)
+/* x fe: -1.7125 = (-2 * 2^32 + 1234803098) * 2^-32 */
+#define PZC_LAW_K2 ((int32_t)-2)
+#define PZC_LAW_R2 ((int32_t)1234803098)
+/* x d: -1 = (-1 * 2^32 + 0) * 2^-32 */
+/* x ad: 2.17 = (1 * 2^32 + -1964947538) * 2^-30 */
+#define PZC_LAW_R4 ((int32_t)-1964947538)
+/* x de: -1064.23852 = (-1 * 2^32 + -168772606) * 2^-22 */
+#define PZC_LAW_R5 ((int32_t)-168772606)
+/* x e: -271250 = (0 * 2^32 + -555520000) * 2^-11 */
+#define PZC_LAW_R6 ((int32_t)-555520000)
+/* x S_new: -0.311264 = (0 * 2^32 + -10444287) * 2^-25 */
+#define PZC_LAW_R7 ((int32_t)-10444287)
+/* x r: -1.31305 = (0 * 2^32 + -5507331) * 2^-22 */
+#define PZC_LAW_R8 ((int32_t)-5507331)
 
 /* command: x_app (position, 41 fractional bits), clamped */
-#define PZC_COMMAND_START ((uint64_t)18446744056529682432u) /* bias 0 (0) - sum 2^(62-SH), mod 2^64 */
-#define PZC_COMMAND_C0 ((int32_t)1876499845) /* x u: 3.33333333e-06 in */
-#define PZC_COMMAND_SH0 28u
+#define PZC_COMMAND_BIAS ((int64_t)0LL) /* 0 */
+/* x u: 3.33333333e-06 = (7 * 2^32 + -40773556) * 2^-53 */
+#define PZC_COMMAND_K0 ((int32_t)7)
+#define PZC_COMMAND_R0 ((int32_t)-40773556)
 #define PZC_COMMAND_LO ((int32_t)-7861703) /* -3.5750887e-06 */
 #define PZC_COMMAND_HI ((int32_t)59999633) /* 2.72846744e-05 */
 
 /* applied: u_prev (force, 20 fractional bits) */
-#define PZC_APPLIED_START ((uint64_t)18446744073172680704u) /* bias 0 (0) - sum 2^(62-SH), mod 2^64 */
-#define PZC_APPLIED_C0 ((int32_t)1228800000) /* x x_app: 300000 in Q19.12 */
-#define PZC_APPLIED_SH0 33u
+#define PZC_APPLIED_BIAS ((int32_t)0) /* 0 */
+/* x x_app: 300000 = (0 * 2^32 + 614400000) * 2^-11 */
+#define PZC_APPLIED_R0 ((int32_t)614400000)
 
 /* pid_deriv: pid_D (velocity, 30 fractional bits) */
-#define PZC_PID_DERIV_START ((uint64_t)18446744071025197056u) /* bias 0 (0) - sum 2^(62-SH), mod 2^64 */
-#define PZC_PID_DERIV_C0 ((int32_t)2049664953) /* x pid_D: 0.954449621 in Q0.31 */
-#define PZC_PID_DERIV_SH0 31u
-#define PZC_PID_DERIV_C1 ((int32_t)1910521386) /* x pid_de: 455.503794 in Q9.22 */
-#define PZC_PID_DERIV_SH1 33u
+#define PZC_PID_DERIV_BIAS ((int32_t)0) /* 0 */
+/* x pid_D: 0.954449621 = (1 * 2^32 + -195637390) * 2^-32 */
+#define PZC_PID_DERIV_R0 ((int32_t)-195637390)
+/* x pid_de: 455.503794 = (0 * 2^32 + 955260693) * 2^-21 */
+#define PZC_PID_DERIV_R1 ((int32_t)955260693)
 
 /* pid_integral: pid_I_new (integral, 49 fractional bits), clamped */
-#define PZC_PID_INTEGRAL_START ((uint64_t)18446744073642442752u) /* bias 0 (0) - sum 2^(62-SH), mod 2^64 */
-/* x pid_I: exactly 1.0, added without a multiply */
-#define PZC_PID_INTEGRAL_C1 ((int32_t)1759218604) /* x pid_e: 0.0001 in */
-#define PZC_PID_INTEGRAL_SH1 36u
+#define PZC_PID_INTEGRAL_BIAS ((int32_t)0) /* 0 */
+/* x pid_I: 1 = (1 * 2^32 + 0) * 2^-32 */
+/* x pid_e: 0.0001 = (0 * 2^32 + 109951163) * 2^-40 */
+#define PZC_PID_INTEGRAL_R1 ((int32_t)109951163)
 #define PZC_PID_INTEGRAL_LO ((int32_t)-675019415) /* -1.19907535e-06 */
 #define PZC_PID_INTEGRAL_HI ((int32_t)675019415) /* 1.19907535e-06 */
 
 /* pid_out: pid_x_cmd (position, 41 fractional bits) */
-#define PZC_PID_OUT_START ((uint64_t)18446744072098938880u) /* bias 0 (0) - sum 2^(62-SH), mod 2^64 */
-/* x xd: exactly 1.0, added without a multiply */
-#define PZC_PID_OUT_C1 ((int32_t)1830600961) /* x pid_e: 0.106555 in */
-#define PZC_PID_OUT_SH1 34u
-#define PZC_PID_OUT_C2 ((int32_t)1727133857) /* x pid_I_new: 25.7363 in Q5.26 */
-#define PZC_PID_OUT_SH2 34u
-#define PZC_PID_OUT_C3 ((int32_t)1939802394) /* x pid_D: 0.00022053 in */
-#define PZC_PID_OUT_SH3 32u
+#define PZC_PID_OUT_BIAS ((int32_t)0) /* 0 */
+/* x xd: 1 = (1 * 2^32 + 0) * 2^-32 */
+/* x pid_e: 0.106555 = (0 * 2^32 + 457650240) * 2^-32 */
+#define PZC_PID_OUT_R1 ((int32_t)457650240)
+/* x pid_I_new: 25.7363 = (0 * 2^32 + 431783464) * 2^-24 */
+#define PZC_PID_OUT_R2 ((int32_t)431783464)
+/* x pid_D: 0.00022053 = (0 * 2^32 + 1939802394) * 2^-43 */
+#define PZC_PID_OUT_R3 ((int32_t)1939802394)
 
 /* pid_applied: pid_u (force, 20 fractional bits) */
-#define PZC_PID_APPLIED_START ((uint64_t)18446744073172680704u) /* bias 0 (0) - sum 2^(62-SH), mod 2^64 */
-#define PZC_PID_APPLIED_C0 ((int32_t)1228800000) /* x pid_x_cmd: 300000 in Q19.12 */
-#define PZC_PID_APPLIED_SH0 33u
+#define PZC_PID_APPLIED_BIAS ((int32_t)0) /* 0 */
+/* x pid_x_cmd: 300000 = (0 * 2^32 + 614400000) * 2^-11 */
+#define PZC_PID_APPLIED_R0 ((int32_t)614400000)
 
 /* comp_in: yn (normalised, 27 fractional bits) */
-#define PZC_COMP_IN_START ((uint64_t)18446744056395514761u) /* bias -134167671 (-0.999627045) - sum 2^(62-SH), mod 2^64 */
-#define PZC_COMP_IN_C0 ((int32_t)1291797190) /* x x_app: 78845.0433 in Q17.14 */
-#define PZC_COMP_IN_SH0 28u
+#define PZC_COMP_IN_BIAS ((int32_t)-134167671) /* -0.999627045 */
+/* x x_app: 78845.0433 = (5 * 2^32 + -806081446) * 2^-18 */
+#define PZC_COMP_IN_K0 ((int32_t)5)
+#define PZC_COMP_IN_R0 ((int32_t)-806081446)
 
 /* comp_deadzone: g (normalised, 27 fractional bits) */
-#define PZC_COMP_DEADZONE_START ((uint64_t)18446744071919899788u) /* bias 156505228 (1.16605482) - sum 2^(62-SH), mod 2^64 */
-#define PZC_COMP_DEADZONE_C0 ((int32_t)-1264020779) /* x dz0: -0.0735756929 in */
-#define PZC_COMP_DEADZONE_SH0 34u
-#define PZC_COMP_DEADZONE_C1 ((int32_t)1109914166) /* x dz1: 0.0646055074 in */
-#define PZC_COMP_DEADZONE_SH1 34u
-#define PZC_COMP_DEADZONE_C2 ((int32_t)1269191413) /* x dz2: 0.0738766634 in */
-#define PZC_COMP_DEADZONE_SH2 34u
-#define PZC_COMP_DEADZONE_C3 ((int32_t)1188406231) /* x dz3: 0.138348694 in */
-#define PZC_COMP_DEADZONE_SH3 33u
-/* x dz4: exactly 1.0, added without a multiply */
-#define PZC_COMP_DEADZONE_C5 ((int32_t)1080839091) /* x dz5: 0.0629131153 in */
-#define PZC_COMP_DEADZONE_SH5 34u
-#define PZC_COMP_DEADZONE_C6 ((int32_t)-1729534190) /* x dz6: -0.10067214 in */
-#define PZC_COMP_DEADZONE_SH6 34u
-#define PZC_COMP_DEADZONE_C7 ((int32_t)1207875774) /* x dz7: 0.00878845293 in */
-#define PZC_COMP_DEADZONE_SH7 37u
-#define PZC_COMP_DEADZONE_C8 ((int32_t)-1596113472) /* x dz8: -0.011613254 in */
-#define PZC_COMP_DEADZONE_SH8 37u
+#define PZC_COMP_DEADZONE_BIAS ((int32_t)156505228) /* 1.16605482 */
+/* x dz0: -0.0735756929 = (0 * 2^32 + -316005195) * 2^-32 */
+#define PZC_COMP_DEADZONE_R0 ((int32_t)-316005195)
+/* x dz1: 0.0646055074 = (0 * 2^32 + 277478541) * 2^-32 */
+#define PZC_COMP_DEADZONE_R1 ((int32_t)277478541)
+/* x dz2: 0.0738766634 = (0 * 2^32 + 317297853) * 2^-32 */
+#define PZC_COMP_DEADZONE_R2 ((int32_t)317297853)
+/* x dz3: 0.138348694 = (0 * 2^32 + 594203115) * 2^-32 */
+#define PZC_COMP_DEADZONE_R3 ((int32_t)594203115)
+/* x dz4: 1 = (1 * 2^32 + 0) * 2^-32 */
+/* x dz5: 0.0629131153 = (0 * 2^32 + 270209773) * 2^-32 */
+#define PZC_COMP_DEADZONE_R5 ((int32_t)270209773)
+/* x dz6: -0.10067214 = (0 * 2^32 + -432383548) * 2^-32 */
+#define PZC_COMP_DEADZONE_R6 ((int32_t)-432383548)
+/* x dz7: 0.00878845293 = (0 * 2^32 + 37746118) * 2^-32 */
+#define PZC_COMP_DEADZONE_R7 ((int32_t)37746118)
+/* x dz8: -0.011613254 = (0 * 2^32 + -49878546) * 2^-32 */
+#define PZC_COMP_DEADZONE_R8 ((int32_t)-49878546)
 
 /* comp_out: un (voltage_normalised, 26 fractional bits) */
-#define PZC_COMP_OUT_START ((uint64_t)18446744070081478656u) /* bias 0 (0) - sum 2^(62-SH), mod 2^64 */
-#define PZC_COMP_OUT_C0 ((int32_t)1783735978) /* x z0: 1.66123358 in Q1.30 */
-#define PZC_COMP_OUT_SH0 31u
-#define PZC_COMP_OUT_C1 ((int32_t)-1522649848) /* x z1: -0.354519544 in */
-#define PZC_COMP_OUT_SH1 33u
-#define PZC_COMP_OUT_C2 ((int32_t)-1222393934) /* x z2: -0.142305383 in */
-#define PZC_COMP_OUT_SH2 34u
-#define PZC_COMP_OUT_C3 ((int32_t)-1192342614) /* x z3: -0.0694034746 in */
-#define PZC_COMP_OUT_SH3 35u
-#define PZC_COMP_OUT_C4 ((int32_t)-1671999347) /* x z4: -0.097323171 in */
-#define PZC_COMP_OUT_SH4 35u
-#define PZC_COMP_OUT_C5 ((int32_t)-1844204719) /* x z5: -0.0536734215 in */
-#define PZC_COMP_OUT_SH5 36u
-#define PZC_COMP_OUT_C6 ((int32_t)-1664507988) /* x z6: -0.00302772239 in */
-#define PZC_COMP_OUT_SH6 40u
-#define PZC_COMP_OUT_C7 ((int32_t)-1489975607) /* x z7: -0.0867279949 in */
-#define PZC_COMP_OUT_SH7 35u
-#define PZC_COMP_OUT_C8 ((int32_t)2093685996) /* x z8: 0.0609342822 in */
-#define PZC_COMP_OUT_SH8 36u
-#define PZC_COMP_OUT_C9 ((int32_t)-1219433489) /* x z9: -0.070980371 in */
-#define PZC_COMP_OUT_SH9 35u
+#define PZC_COMP_OUT_BIAS ((int32_t)0) /* 0 */
+/* x z0: 1.66123358 = (1 * 2^32 + -727495339) * 2^-31 */
+#define PZC_COMP_OUT_R0 ((int32_t)-727495339)
+/* x z1: -0.354519544 = (0 * 2^32 + -761324924) * 2^-31 */
+#define PZC_COMP_OUT_R1 ((int32_t)-761324924)
+/* x z2: -0.142305383 = (0 * 2^32 + -305598483) * 2^-31 */
+#define PZC_COMP_OUT_R2 ((int32_t)-305598483)
+/* x z3: -0.0694034746 = (0 * 2^32 + -149042827) * 2^-31 */
+#define PZC_COMP_OUT_R3 ((int32_t)-149042827)
+/* x z4: -0.097323171 = (0 * 2^32 + -208999918) * 2^-31 */
+#define PZC_COMP_OUT_R4 ((int32_t)-208999918)
+/* x z5: -0.0536734215 = (0 * 2^32 + -115262795) * 2^-31 */
+#define PZC_COMP_OUT_R5 ((int32_t)-115262795)
+/* x z6: -0.00302772239 = (0 * 2^32 + -6501984) * 2^-31 */
+#define PZC_COMP_OUT_R6 ((int32_t)-6501984)
+/* x z7: -0.0867279949 = (0 * 2^32 + -186246951) * 2^-31 */
+#define PZC_COMP_OUT_R7 ((int32_t)-186246951)
+/* x z8: 0.0609342822 = (0 * 2^32 + 130855375) * 2^-31 */
+#define PZC_COMP_OUT_R8 ((int32_t)130855375)
+/* x z9: -0.070980371 = (0 * 2^32 + -152429186) * 2^-31 */
+#define PZC_COMP_OUT_R9 ((int32_t)-152429186)
 
 /* dac: code (code, 0 fractional bits), clamped */
-#define PZC_DAC_START ((uint64_t)18446744073709060096u) /* bias 32768 (32768) - sum 2^(62-SH), mod 2^64 */
-#define PZC_DAC_C0 ((int32_t)2022047744) /* x un: 15427 in Q14.17 */
-#define PZC_DAC_SH0 43u
+#define PZC_DAC_BIAS ((int32_t)32768) /* 32768 */
+/* x un: 15427 = (0 * 2^32 + 987328) * 2^-6 */
+#define PZC_DAC_R0 ((int32_t)987328)
 #define PZC_DAC_LO ((int32_t)26215) /* 26215 */
 #define PZC_DAC_HI ((int32_t)65535) /* 65535 */
 
@@ -243,6 +252,12 @@
 #define PZC_CODE_MIN ((int32_t)26215) /* 26215 */
 #define PZC_CODE_MAX ((int32_t)65535) /* 65535 */
 #define PZC_PLAY_STATE_MAX ((int32_t)699622702) /* 5.21259533 */
+#define PZC_XD_MIN ((int32_t)-10995116) /* xd's declared range, position class */
+#define PZC_XD_MAX ((int32_t)65970698)
+#define PZC_VD_MIN ((int32_t)-2147484) /* vd's declared range, velocity class */
+#define PZC_VD_MAX ((int32_t)2147484)
+#define PZC_AD_MIN ((int32_t)-4194304) /* ad's declared range, acceleration class */
+#define PZC_AD_MAX ((int32_t)4194304)
 #define PZC_PLAY_R0 ((int32_t)0) /* r'_0 = 0 */
 #define PZC_PLAY_R1 ((int32_t)8079401) /* r'_1 = 0.0601962307 */
 #define PZC_PLAY_R2 ((int32_t)18350794) /* r'_2 = 0.136724068 */

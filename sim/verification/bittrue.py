@@ -73,6 +73,11 @@ def shift_round(x: int, sh: int) -> int:
     return sat64(x * (1 << -sh))
 
 
+def wrap32(x: int) -> int:
+    """x modulo 2^32, read as a signed 32-bit word (two's complement)."""
+    return ((x + (1 << 31)) & 0xFFFFFFFF) - (1 << 31)
+
+
 def sub(a: int, b: int, bits: int) -> int:
     """sub(a, b) of two signals of one class: sat_W(a - b)."""
     return sat(a - b, bits)
@@ -100,6 +105,12 @@ def _dot_parts(entry: DotSpec | dict) -> tuple[int, int, tuple | None, tuple[tup
             tuple((int(t["coef"]), int(t["shift"]), str(t["signal"])) for t in entry["terms"]))
 
 
+def _accumulator(entry: DotSpec | dict) -> int | None:
+    """32 or 64 for a normal-form dot, None for the general form."""
+    acc = entry.accumulator if isinstance(entry, DotSpec) else entry.get("accumulator")
+    return None if acc is None else int(acc)
+
+
 def dot_reference(entry: DotSpec | dict, values: dict[str, int], saturations: list[int] | None = None) -> int:
     """One dot, literally as the document writes it (slow; the reference for the fast path).
 
@@ -108,6 +119,13 @@ def dot_reference(entry: DotSpec | dict, values: dict[str, int], saturations: li
     [-2^63, 2^63 - 1] (shift), a partial sum beyond it (sum).
     """
     bias, out_word_bits, clamp_pair, terms = _dot_parts(entry)
+    accumulator = _accumulator(entry)
+    if accumulator is not None:  # the normal form: the exact sum, then the word or the clamp
+        total = bias + sum(shift_round(coef * values[signal], sh) for coef, sh, signal in terms)
+        out = wrap32(total) if accumulator == 32 else sat(total, out_word_bits)
+        if clamp_pair is not None:
+            out = clamp(out, int(clamp_pair[0]), int(clamp_pair[1]))
+        return out
     acc = bias
     for coef, sh, signal in terms:
         product = coef * values[signal]
@@ -176,11 +194,12 @@ class Dot:
     """
 
     __slots__ = ("name", "entry", "bias", "rterms", "lterms", "lo", "hi", "fast", "signals",
-                 "params", "source", "call", "saturated")
+                 "params", "source", "call", "saturated", "accumulator", "clamp_pair")
 
     def __init__(self, name: str, entry: DotSpec | dict, params: tuple[str, ...] | None = None):
         self.name, self.entry = name, entry
         self.bias, bits, clamp_pair, terms = _dot_parts(entry)
+        self.accumulator = _accumulator(entry)
         w_lo, w_hi = word_limits(bits)
         if clamp_pair is not None:
             c_lo, c_hi = (int(v) for v in clamp_pair)
@@ -193,7 +212,7 @@ class Dot:
         rterms, lterms, pieces = [], [], []
         worst = abs(self.bias)
         for coef, sh, sig in terms:
-            if not -(1 << 31) <= coef < (1 << 31):
+            if self.accumulator is None and not -(1 << 31) <= coef < (1 << 31):
                 raise DesignError(f"dot {name}: coefficient {coef} of {sig} is not a 32-bit word "
                                  f"(the document's products are exact in 64 bits only for those)")
             big = abs(coef) << 31  # |coef * value| for any value held in 32 bits
@@ -211,6 +230,11 @@ class Dot:
         # No partial sum, and no left-shifted term, can leave the 64-bit range: saturation
         # inside the dot never acts, and the plain sum is the document's result.
         self.fast = worst <= INT64_MAX
+        self.clamp_pair = None if clamp_pair is None else (int(clamp_pair[0]), int(clamp_pair[1]))
+        if self.accumulator == 32:  # modulo 2^32 first, then the clamp (if any) on the word
+            self.lo, self.hi = self.clamp_pair or word_limits(32)
+        if self.accumulator is not None and not self.fast:
+            raise DesignError(f"dot {name}: a normal-form sum must fit 64 bits for every input (worst {worst})")
         # Evaluations (of a dot that is not fast) in which a left-shifted product / a partial sum saturated.
         self.saturated = {"shift": 0, "sum": 0}
         self.params, self.source, self.call = params, None, None
@@ -219,8 +243,9 @@ class Dot:
                 raise DesignError(f"dot {name} reads {sorted(set(self.signals) - set(params))}, "
                                  f"which the document does not give it")
             if self.fast:
+                wrap = "    acc = ((acc + 2147483648) & 4294967295) - 2147483648\n" if self.accumulator == 32 else ""
                 self.source = (f"def call({', '.join(params)}):\n"
-                               f"    acc = {' + '.join([str(self.bias), *pieces])}\n"
+                               f"    acc = {' + '.join([str(self.bias), *pieces])}\n" + wrap +
                                f"    return {self.lo} if acc < {self.lo} else {self.hi} if acc > {self.hi} else acc\n")
                 scope: dict = {}
                 exec(compile(self.source, f"<dot {name}>", "exec"), {"__builtins__": {}}, scope)
@@ -244,6 +269,8 @@ class Dot:
             acc += (c * env[sig] + half) >> sh
         for c, ls, sig in self.lterms:
             acc += (c * env[sig]) << ls
+        if self.accumulator == 32:
+            acc = wrap32(acc)
         lo, hi = self.lo, self.hi
         return lo if acc < lo else hi if acc > hi else acc
 
@@ -313,6 +340,11 @@ class _BitTrueBase:
         for j, d in enumerate(self.deadzone_d):
             self._check_word(f"deadzone_d[{j}]", d)
         self.deadzone_side = self._deadzone_sides(fp)
+        # sub/add: modulo 2^32 where the design proves each inside the word, else sat_W
+        wmin, wmax = self.wmin, self.wmax
+        self.narrow = wrap32 if fp.subtraction == "wrap" else (lambda x: wmin if x < wmin else wmax if x > wmax else x)
+        rc = fp.reference_clamp
+        self.reference_clamp = None if rc is None else tuple(tuple(int(v) for v in rc[k]) for k in ("xd", "vd", "ad"))
         wanted = {**_COMMON_DOTS, **self.LAW_DOTS,
                   "comp_deadzone": ("g", tuple(f"dz{j}" for j in range(len(self.deadzone_d)))),
                   "comp_out": ("un", tuple(f"z{i}" for i in range(self.n_plays)))}
@@ -372,22 +404,25 @@ class _BitTrueBase:
         if not (lo <= xd <= hi and lo <= vd <= hi and lo <= ad <= hi):
             raise DesignError(f"references {xd}, {vd}, {ad} are outside the {self.W}-bit word")
 
+    def _references(self, xd: int, vd: int, ad: int) -> tuple[int, int, int]:
+        """The references, clamped to their declared ranges when the design says so."""
+        if self.reference_clamp is None:
+            return xd, vd, ad
+        return tuple(clamp(value, lo, hi) for value, (lo, hi) in zip((xd, vd, ad), self.reference_clamp))
+
     def _compensator(self, x_app: int) -> int:
         """Target displacement (position class) -> DAC code; updates z."""
-        lo, hi, call = self.wmin, self.wmax, self.call
+        narrow, call = self.narrow, self.call
         yn = call["comp_in"](x_app)
         dz = []
         for dzd, side in self._deadzones:
-            t = yn - dzd  # sub(yn, deadzone_d[j])
-            t = lo if t < lo else hi if t > hi else t
+            t = narrow(yn - dzd)  # sub(yn, deadzone_d[j])
             dz.append((t if t > 0 else 0) if side > 0 else (t if t < 0 else 0) if side < 0 else yn)
         g = call["comp_deadzone"](*dz)
         z = self.z
         for i, r in self._plays:
-            down = g - r  # sub(g, play_r[i])
-            down = lo if down < lo else hi if down > hi else down
-            up = g + r  # add(g, play_r[i])
-            up = lo if up < lo else hi if up > hi else up
+            down = narrow(g - r)  # sub(g, play_r[i])
+            up = narrow(g + r)  # add(g, play_r[i])
             zi = z[i]
             zi = up if up < zi else zi  # min(add, z[i])
             z[i] = down if down > zi else zi  # max(sub, .)
@@ -456,7 +491,8 @@ class BitTrueSmc(_BitTrueBase):
             DAC code. Sets `u` (force class), `S` (sliding class) and the state words.
         """
         self._check_inputs(pos_code, force_code, xd_q, vd_q, ad_q)
-        lo, hi = self.wmin, self.wmax
+        xd_q, vd_q, ad_q = self._references(xd_q, vd_q, ad_q)
+        narrow = self.narrow
         y = self._pos_adc(pos_code)
         fe_raw = self._force_adc(force_code)
         if self.first:
@@ -467,25 +503,19 @@ class BitTrueSmc(_BitTrueBase):
         else:
             fe = self._force_filter(self.fe, fe_raw)  # uses the old fe
         self.fe = fe
-        w = self.u_prev - self.fe_prev  # sub(u_prev, fe_prev)
-        w = lo if w < lo else hi if w > hi else w
+        w = narrow(self.u_prev - self.fe_prev)  # sub(u_prev, fe_prev)
         x, v, d = self.x, self.v, self.d  # all three predictions from the old estimates
         xp = self._predict_x(x, v, d, w)
         vp = self._predict_v(x, v, d, w)
         dp = self._predict_d(x, v, d, w)
-        innov = y - xp
-        innov = lo if innov < lo else hi if innov > hi else innov
+        innov = narrow(y - xp)
         x = self.x = self._correct_x(xp, innov)
         v = self.v = self._correct_v(vp, innov)
         d = self.d = self._correct_d(dp, innov)
-        wa = self.u_prev - fe
-        wa = lo if wa < lo else hi if wa > hi else wa
+        wa = narrow(self.u_prev - fe)
         a = self._accel(x, v, d, wa)
         self.fe_prev = fe
-        e, de, dde = x - xd_q, v - vd_q, a - ad_q
-        e = lo if e < lo else hi if e > hi else e
-        de = lo if de < lo else hi if de > hi else de
-        dde = lo if dde < lo else hi if dde > hi else dde
+        e, de, dde = narrow(x - xd_q), narrow(v - vd_q), narrow(a - ad_q)
         S = self.S
         s_new = self._sliding(S, dde, de, e, fe)
         r = self._ratio(s_new)
@@ -551,14 +581,13 @@ class BitTruePid(_BitTrueBase):
             DAC code. Sets `pid_u` (force class), `pid_I` (integral class) and the state words.
         """
         self._check_inputs(pos_code, force_code, xd_q, vd_q, ad_q)
-        lo, hi = self.wmin, self.wmax
+        xd_q, vd_q, ad_q = self._references(xd_q, vd_q, ad_q)
+        narrow = self.narrow
         y = self._pos_adc(pos_code)
-        e = xd_q - y  # pid_e = sub(xd, y)
-        e = lo if e < lo else hi if e > hi else e
+        e = narrow(xd_q - y)  # pid_e = sub(xd, y)
         if self.first:
             self.pid_e_prev, self.first = e, 0
-        de = e - self.pid_e_prev
-        de = lo if de < lo else hi if de > hi else de
+        de = narrow(e - self.pid_e_prev)
         self.pid_e_prev = e
         pid_d = self.pid_D = self._deriv(self.pid_D, de)  # uses the old pid_D
         i_new = self._integral(self.pid_I, e)
