@@ -183,23 +183,30 @@ def context(design: Design | Mapping, flavour: str) -> dict:
         "dz_args": {f"dz{j}": f"dz{j}" for j in range(n_deadzone)},
         "z_args": {f"z{i}": f"z[{i}]" for i in range(n_play)},
         "wrap_subtraction": fp.subtraction == "wrap", "reference_clamp": fp.reference_clamp,
-        "smc_dots": SMC_DOTS, "pid_dots": PID_DOTS, "needs_narrow": _needs_narrow(fp), "acc_kinds": lambda names: _accumulator_kinds(fp, names),
+        "reference_real": _reference_real(design) if fp.reference_clamp is not None else None,
+        "smc_output_dots": SMC_OUTPUT_DOTS, "pid_dots": PID_DOTS, "needs_narrow": _needs_narrow(fp), "acc_kinds": lambda names: _accumulator_kinds(fp, names),
     }
 
 
 # The dots each step function evaluates (its accumulators are declared once at its top).
-SMC_DOTS = ("pos_adc", "force_adc", "obs_init_d", "force_filter", "obs_predict_x", "obs_predict_v", "obs_predict_d",
-            "obs_correct_x", "obs_correct_v", "obs_correct_d", "obs_accel", "sliding", "ratio", "law", "command", "applied")
+SMC_OUTPUT_DOTS = ("pos_adc", "force_adc", "obs_init_d", "force_filter", "obs_correct_x", "obs_correct_v",
+                   "obs_correct_d", "obs_accel", "sliding", "ratio", "law", "command", "applied")
 PID_DOTS = ("pos_adc", "pid_deriv", "pid_integral", "pid_out", "pid_applied")
 
 
+def _reference_real(design: Design) -> dict[str, tuple[float, float]]:
+    """The references' declared ranges (m, m/s, m/s^2): the clamp of the double flavour."""
+    r = design.ranges
+    return {"xd": (r.position_min_m, r.position_max_m), "vd": (-r.velocity_max_m_per_s, r.velocity_max_m_per_s),
+            "ad": (-r.acceleration_max_m_per_s2, r.acceleration_max_m_per_s2)}
+
+
 def _needs_narrow(fp) -> bool:
-    """Whether the fixed step narrows a 64-bit value to a word below 32 bits (`narrow`): the
-    saturating subtractions, and the 64-bit sums without a clamp into such a word."""
+    """Whether the fixed step narrows to a word below 32 bits (`narrow`, PZC_WORD_MIN/MAX): the
+    saturating subtractions, and the sums without a clamp into such a word."""
     if fp.subtraction != "wrap":
         return True
-    return any(dot.out_word_bits < 32 and (dot.accumulator is None or (dot.accumulator == 64 and dot.clamp is None))
-               for dot in fp.dots.values())
+    return any(dot.out_word_bits < 32 and (dot.accumulator is None or dot.clamp is None) for dot in fp.dots.values())
 
 
 def _accumulator_kinds(fp, names) -> dict[str, bool]:

@@ -486,14 +486,15 @@ class FixedDesigner:
         word = 32 if self.signal_class[out] == "code" else self.word_bits
         bias_q = int(math.floor(bias * 2.0**f_out + 0.5))
         entry = {"out": out, "out_frac_bits": f_out, "out_word_bits": word,
-                 "bias": bias_q, "bias_value": bias, "terms": rows, "interval": [lo, hi],
-                 **({"accumulator": self.accumulator(rows, bias_q, one_step, f_out, word)} if normal else {})}
+                 "bias": bias_q, "bias_value": bias, "terms": rows, "interval": [lo, hi]}
         # The 64-bit sum is exact for any 32-bit inputs (no partial sum can overflow int64).
         if normal and abs(bias_q) + sum(((abs(r["coef"]) << 31) >> PRODUCT_SHIFT) + 1 for r in rows) >= 1 << 63:
             raise FixedPointError(f"{name}: the 64-bit sum could overflow for some 32-bit inputs")
         if clamp is not None:
             entry["clamp"] = [self.q(out, clamp[0]), self.q(out, clamp[1])]
             entry["clamp_value"] = [float(clamp[0]), float(clamp[1])]
+        if normal:
+            entry["accumulator"] = self.accumulator(rows, bias_q, one_step, f_out, word)
         self.dots[name] = entry
         if recursive:
             invariant = first_order_invariant(a_self, (d_lo, d_hi))
@@ -673,9 +674,12 @@ def design_fixed_point(design: dict, spec_fixed, simulated: dict[str, float] | N
     fx.dot("force_filter", "fe", [(alpha_f, "fe"), (1 - alpha_f, "fe_raw")])  # a recursion: checked invariant
     fx.require("fe", fx.intervals["fe_raw"], "fe = fe_raw (first step)")
     fx.dot("obs_init_d", "d", [(k, "y"), (1.0, "fe_raw")])
-    fx.sub("w", "u_prev", "fe")  # w = sub(u_prev, fe_prev); fe_prev holds an earlier fe
+    fx.sub("w", "u_prev", "fe")  # w = sub(u_prev, fe) in the update, after the output
     for j, (out, klass_sig) in enumerate((("xp", "x"), ("vp", "v"), ("dp", "d"))):
         fx.dot(f"obs_predict_{klass_sig}", out, [(ad_m[j, 0], "x"), (ad_m[j, 1], "v"), (ad_m[j, 2], "d"), (bd_v[j], "w")])
+    # The first sample's prediction is the state at rest (docs/fixed-point.md, SMC step).
+    fx.require("xp", fx.intervals["y"], "xp = y (first step)")
+    fx.require("dp", tuple(fx.dots["obs_init_d"]["interval"]), "dp = obs_init_d (first step)")
     fx.sub("innov", "y", "xp")
     L = obs["L"]
     # The observer's states: a recursion through predict and correct. A box is invariant under
@@ -789,7 +793,8 @@ def design_fixed_point(design: dict, spec_fixed, simulated: dict[str, float] | N
         "saturation": (f"the references are clamped to their declared ranges; every subtraction and every dot with a "
                        f"32-bit accumulator is proven inside the word [{word_lo}, {word_hi}] and taken modulo 2^32; a dot "
                        f"with a 64-bit accumulator is clamped (its clamp, or the word)"),
-        "subtraction": "wrap",
+        # at W = 32 a subtraction's wrap is the word's; below, sat_W keeps a word in its W bits
+        "subtraction": "wrap" if W == 32 else "saturate",
         "reference_clamp": {"xd": [fx.q("xd", xd_iv[0]), fx.q("xd", xd_iv[1])],
                             "vd": [fx.q("vd", -vd_max), fx.q("vd", vd_max)],
                             "ad": [fx.q("ad", -ad_max), fx.q("ad", ad_max)]},

@@ -16,7 +16,8 @@ force actually asked of the actuator (k times the clamped displacement), so Pest
 absorb the saturation.
 
 The step takes the reference as position, velocity and acceleration (SI); the harness computes
-them from the scenario's trajectory.
+them from the scenario's trajectory. Each is first clamped to its declared range (design.json's
+`ranges`), as the firmware does: the fixed-point design proves its words only for those.
 """
 from __future__ import annotations
 
@@ -158,6 +159,13 @@ class _Law:
                                        design.converters.voltage_max_V)
         self.u = self.s = self.p_est = 0.0
         self.volts = 0.0
+        r = design.ranges  # the references are held to their declared ranges, as in the firmware
+        self.reference_limits = ((r.position_min_m, r.position_max_m), (-r.velocity_max_m_per_s, r.velocity_max_m_per_s),
+                                 (-r.acceleration_max_m_per_s2, r.acceleration_max_m_per_s2))
+
+    def _references(self, xd: float, vd: float, ad: float) -> tuple[float, float, float]:
+        """The references clamped to their declared ranges (m, m/s, m/s^2)."""
+        return tuple(min(max(value, lo), hi) for value, (lo, hi) in zip((xd, vd, ad), self.reference_limits))
 
     def _actuate(self, x_cmd: float) -> tuple[int, float, int]:
         """DAC code for a displacement command; returns (code, clamped x, clamp direction)."""
@@ -210,6 +218,7 @@ class SmcFloat(_Law):
         int
             DAC code to hold over the next sample. Sets `u` (N), `s` (S, m/s) and `p_est` (N).
         """
+        xd, vd, ad = self._references(xd, vd, ad)
         y, fe_raw = self.conv.position(pos_code), self.conv.force(force_code)
         # Load-cell low-pass: the law feeds Fe straight into u, so its noise would reach the DAC.
         self.fe = fe_raw if self.first else self.force_alpha * self.fe + (1 - self.force_alpha) * fe_raw
@@ -274,6 +283,7 @@ class PidFloat(_Law):
             DAC code to hold over the next sample. Sets `u` = k x_cmd (N) and `s`, the error
             integral (m s).
         """
+        xd = self._references(xd, vd, ad)[0]
         e = xd - self.conv.position(pos_code)
         if self.e_prev is None:
             self.e_prev = e

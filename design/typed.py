@@ -825,14 +825,14 @@ class FixedPoint(_Section):
     constants_real: ConstantsReal = _field(_section(ConstantsReal))
     rounding: str = _field(_string())
     saturation: str = _field(_string())
+    subtraction: str | None = _field(_string(), optional=True)
+    reference_clamp: Mapping[str, tuple[int, int]] | None = _field(_mapping(_ordered_pair(_integer(), "integers")),
+                                                                   optional=True)
     intervals: dict = _field(_open_object)
     recursions: list = _field(_open_list)
     quantisation: dict = _field(_open_object)
     simulated_max: dict | None = _field(_open_object, optional=True)
     worst_case_vs_simulated: dict | None = _field(_open_object, optional=True)
-    subtraction: str | None = _field(_string(), optional=True)
-    reference_clamp: Mapping[str, tuple[int, int]] | None = _field(_mapping(_ordered_pair(_integer(), "integers")),
-                                                                   optional=True)
 
     def _check(self, where):
         if self.subtraction not in (None, "wrap", "saturate"):

@@ -406,7 +406,8 @@ static inline int64_t pzc_u64_to_s64(uint64_t v)
     if (v <= (uint64_t)INT64_MAX) {
         y = (int64_t)v;
     } else {
-        y = -(int64_t)(~v) - 1;
+        const uint64_t below = ~v; /* -v - 1 + 2^64, in [0, 2^63 - 1] */
+        y = -(int64_t)below - 1;
     }
     return y;
 }
@@ -456,7 +457,8 @@ static inline int32_t pzc_u32_to_s32(uint32_t v)
     if (v <= (uint32_t)INT32_MAX) {
         y = (int32_t)v;
     } else {
-        y = -(int32_t)(~v) - 1;
+        const uint32_t below = ~v; /* -v - 1 + 2^32, in [0, 2^31 - 1] */
+        y = -(int32_t)below - 1;
     }
     return y;
 }
@@ -500,8 +502,8 @@ static inline int32_t pzc_mla_s32(int32_t acc, int32_t a, int32_t b)
  */
 static inline int32_t pzc_mulhr_s32(int32_t a, int32_t b)
 {
-    const uint64_t moved = (uint64_t)pzc_mul_s32_s32(a, b) + UINT64_C(0x4000000080000000);
-    return (int32_t)((int64_t)(moved >> 32) - INT64_C(0x40000000));
+    const uint64_t high = ((uint64_t)pzc_mul_s32_s32(a, b) + UINT64_C(0x4000000080000000)) >> 32;
+    return (int32_t)((int64_t)high - INT64_C(0x40000000));
 }
 #endif
 

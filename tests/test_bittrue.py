@@ -191,7 +191,10 @@ def test_design_numbers_are_self_consistent(dsg):
         assert entry["out_frac_bits"] == f_out, name
         for t in entry["terms"]:
             assert t["shift"] == t["coef_frac_bits"] + fmt[cls[t["signal"]]] - f_out, (name, t)
-            assert fp["word_min"] <= t["coef"] <= fp["word_max"], (name, t)
+            if "accumulator" in entry:  # the normal form: coef = K 2^32 + R, |K| < 2^31, shift 32
+                assert t["shift"] == 32 and -(2**31) <= (t["coef"] + 2**31) >> 32 < 2**31, (name, t)
+            else:
+                assert fp["word_min"] <= t["coef"] <= fp["word_max"], (name, t)
 
 
 @pytest.mark.parametrize("which", ["dsg", "dsg24"])
@@ -312,8 +315,11 @@ def _lsb_errors(f, m, fmt, law):
     err = lambda word, real, klass: abs(q(word, klass) - real) / 2.0 ** -fmt[klass]  # noqa: E731
     if law == "smc":
         s = f.observer.s
+        # the fixed step's update has predicted the next sample; the float law predicts there
+        pred = np.asarray(f.observer.Ad) @ s + np.asarray(f.observer.Bd) * (f.u_prev - f.fe)
         return {"x": err(m.x, s[0], "position"), "v": err(m.v, s[1], "velocity"), "d": err(m.d, s[2], "force"),
-                "fe": err(m.fe, f.fe, "force"), "fe_prev": err(m.fe_prev, f.observer.fe_prev, "force"),
+                "fe": err(m.fe, f.fe, "force"), "xp": err(m.xp, pred[0], "position"),
+                "vp": err(m.vp, pred[1], "velocity"), "dp": err(m.dp, pred[2], "force"),
                 "S": err(m.S, f.s, "sliding")}
     return {"pid_e_prev": err(m.pid_e_prev, f.e_prev, "position"), "pid_D": err(m.pid_D, f.deriv, "velocity"),
             "pid_I": err(m.pid_I, f.integral, "integral")}
@@ -325,7 +331,7 @@ def _load_float_state(f, m, fmt: dict, law: str) -> None:
     if law == "smc":
         f.first = bool(m.first)
         f.observer.s = [q(m.x, "position"), q(m.v, "velocity"), q(m.d, "force")]
-        f.observer.fe_prev = q(m.fe_prev, "force")
+        f.observer.fe_prev = q(m.fe, "force")  # the force held over the interval
         f.fe, f.u_prev, f.s = q(m.fe, "force"), q(m.u_prev, "force"), q(m.S, "sliding")
     else:
         f.e_prev = None if m.first else q(m.pid_e_prev, "position")
@@ -502,7 +508,7 @@ class Literal:
 
     def reset(self):
         n = len(self.c["play_r"])
-        names = (["x", "v", "d", "fe", "fe_prev", "u_prev", "S", "u"] if self.law == "smc"
+        names = (["x", "v", "d", "fe", "u_prev", "S", "u", "xp", "vp", "dp"] if self.law == "smc"
                  else ["pid_e_prev", "pid_D", "pid_I", "pid_u"])
         self.st = {"first": 1, **{k: 0 for k in names}, "z": [0] * n}
         self.names = names
@@ -514,7 +520,20 @@ class Literal:
         return dot_reference(self.fp["dots"][name], values)
 
     def sub(self, a, b):
+        if self.fp.get("subtraction") == "wrap":
+            return ((a - b + 2**31) % 2**32) - 2**31
         return sub(a, b, self.W)
+
+    def add(self, a, b):
+        if self.fp.get("subtraction") == "wrap":
+            return ((a + b + 2**31) % 2**32) - 2**31
+        return add(a, b, self.W)
+
+    def references(self, xd, vd, ad):
+        limits = self.fp.get("reference_clamp")
+        if limits is None:
+            return xd, vd, ad
+        return tuple(clamp(value, *limits[key]) for value, key in zip((xd, vd, ad), ("xd", "vd", "ad")))
 
     def compensator(self, x_app):
         c, st = self.c, self.st
@@ -526,7 +545,7 @@ class Literal:
             dz[f"dz{j}"] = (max(self.sub(yn, dj), 0) if side > 0 else min(self.sub(yn, dj), 0) if side < 0 else yn)
         g = self.dot("comp_deadzone", **dz)
         for i, r in enumerate(c["play_r"]):
-            st["z"][i] = max(self.sub(g, r), min(add(g, r, self.W), st["z"][i]))
+            st["z"][i] = max(self.sub(g, r), min(self.add(g, r), st["z"][i]))
         un = self.dot("comp_out", **{f"z{i}": z for i, z in enumerate(st["z"])})
         return self.dot("dac", un=un)
 
@@ -535,25 +554,22 @@ class Literal:
 
     def smc(self, pos_code, force_code, xd, vd, ad):
         st, c = self.st, self.c
+        xd, vd, ad = self.references(xd, vd, ad)
         y = self.dot("pos_adc", pos_code=pos_code)
         fe_raw = self.dot("force_adc", force_code=force_code)
         if st["first"]:
             st["fe"] = fe_raw
-            st["x"], st["v"] = y, 0
-            st["d"] = self.dot("obs_init_d", y=y, fe_raw=fe_raw)
-            st["u_prev"], st["fe_prev"], st["first"] = 0, fe_raw, 0
+            st["xp"], st["vp"] = y, 0
+            st["dp"] = self.dot("obs_init_d", y=y, fe_raw=fe_raw)
+            st["u_prev"], st["first"] = 0, 0
         else:
             st["fe"] = self.dot("force_filter", fe=st["fe"], fe_raw=fe_raw)
-        w = self.sub(st["u_prev"], st["fe_prev"])
-        old = dict(x=st["x"], v=st["v"], d=st["d"], w=w)
-        xp, vp, dp = (self.dot(f"obs_predict_{n}", **old) for n in "xvd")
-        innov = self.sub(y, xp)
-        st["x"] = self.dot("obs_correct_x", xp=xp, innov=innov)
-        st["v"] = self.dot("obs_correct_v", vp=vp, innov=innov)
-        st["d"] = self.dot("obs_correct_d", dp=dp, innov=innov)
+        innov = self.sub(y, st["xp"])
+        st["x"] = self.dot("obs_correct_x", xp=st["xp"], innov=innov)
+        st["v"] = self.dot("obs_correct_v", vp=st["vp"], innov=innov)
+        st["d"] = self.dot("obs_correct_d", dp=st["dp"], innov=innov)
         wa = self.sub(st["u_prev"], st["fe"])
         a = self.dot("obs_accel", x=st["x"], v=st["v"], d=st["d"], wa=wa)
-        st["fe_prev"] = st["fe"]
         e, de, dde = self.sub(st["x"], xd), self.sub(st["v"], vd), self.sub(a, ad)
         s_new = self.dot("sliding", S=st["S"], dde=dde, de=de, e=e, fe=st["fe"])
         r = self.dot("ratio", S_new=s_new)
@@ -564,10 +580,16 @@ class Literal:
             st["S"] = s_new
         st["u"] = u
         st["u_prev"] = self.dot("applied", x_app=x_app)
-        return self.compensator(x_app)
+        code = self.compensator(x_app)
+        # the update: the prediction for the next sample, the force held over the interval
+        w = self.sub(st["u_prev"], st["fe"])
+        old = dict(x=st["x"], v=st["v"], d=st["d"], w=w)
+        st["xp"], st["vp"], st["dp"] = (self.dot(f"obs_predict_{n}", **old) for n in "xvd")
+        return code
 
     def pid(self, pos_code, force_code, xd, vd, ad):
         st, c = self.st, self.c
+        xd, vd, ad = self.references(xd, vd, ad)
         y = self.dot("pos_adc", pos_code=pos_code)
         pid_e = self.sub(xd, y)
         if st["first"]:
@@ -631,7 +653,7 @@ def test_model_equals_the_literal_transcription_from_extreme_states(which, law, 
 
 # ------------------------------------------------------------------------------ words
 
-@pytest.mark.parametrize("cls, fixed", [(BitTrueSmc, 9), (BitTruePid, 5)])
+@pytest.mark.parametrize("cls, fixed", [(BitTrueSmc, 11), (BitTruePid, 5)])
 def test_words_layout_first_flag_and_reset(cls, fixed, dsg):
     fp = dsg["fixed_point"]
     n = len(fp["constants"]["play_r"])
@@ -644,7 +666,7 @@ def test_words_layout_first_flag_and_reset(cls, fixed, dsg):
     assert any(w[1:])
     assert w[fixed:] == m.z
     if cls is BitTrueSmc:
-        assert w[1:fixed] == [m.x, m.v, m.d, m.fe, m.fe_prev, m.u_prev, m.S, m.u]
+        assert w[1:fixed] == [m.x, m.v, m.d, m.fe, m.u_prev, m.S, m.u, m.xp, m.vp, m.dp]
         assert m.p_est == m.d and m.s == m.S
     else:
         assert w[1:fixed] == [m.pid_e_prev, m.pid_D, m.pid_I, m.pid_u]
@@ -662,7 +684,7 @@ def test_first_step_starts_the_observer_at_the_measurement(dsg):
     y = dot_reference(fp["dots"]["pos_adc"], {"pos_code": 32000})
     fe = dot_reference(fp["dots"]["force_adc"], {"force_code": 20000})
     m.step(32000, 20000, 0, 0, 0)
-    assert m.fe == fe and m.fe_prev == fe
+    assert m.fe == fe
     k = dsg["stage"]["k"]
     lsb_x, lsb_f = 2.0 ** -fp["formats"]["position"], 2.0 ** -fp["formats"]["force"]
     assert abs(m.x - y) * lsb_x < 1e-9

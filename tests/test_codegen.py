@@ -83,8 +83,8 @@ def broken(design, path, value):
     ("fixed_point", KeyError, DesignError, "fixed_point: missing field"),
     ("observer.Ad", KeyError, DesignError, "observer.Ad: missing field"),
     ("fixed_point.dots.law.terms.0.shift", 70, DesignError, "fixed_point.dots.law.terms[0].shift: expected an integer in -62..62"),
-    ("fixed_point.dots.law.terms.0.coef", 2**40, DesignError,
-     "fixed_point.dots.law.terms[0].coef: expected an integer in the 32-bit word"),
+    ("fixed_point.dots.law.terms.0.coef", 2**62, DesignError,
+     "fixed_point.dots.law.terms[0].coef: expected an integer in -2^62..2^62 - 1 (a normal-form coefficient)"),
     ("fixed_point.dots.law.bias", 2**70, DesignError,
      "fixed_point.dots.law.bias: expected an integer in -9223372036854775808..9223372036854775807"),
     ("pi_model.play.w.0", -0.5, DesignError, "pi_model: not invertible"),
@@ -109,16 +109,17 @@ def test_cli_reports_a_bad_design(tmp_path, default_design):
     assert not (tmp_path / "c").exists()
 
 
-def test_a_range_that_cannot_fit_stops_the_design(plant_model):
-    from design.fixed_point import FixedPointError
+def test_a_narrow_word_is_designed_and_its_bound_says_what_it_costs(plant_model, default_design):
+    """At 12-bit words every coefficient still has its 32-bit residual (the normal form), so the
+    design is made; what the narrow word costs is in the one-step bound, which must grow with
+    the storage LSB (2^20 times coarser than at 32 bits, and the bound at least 1000 times)."""
     from design.spec import load_spec
     from sim.loop.plant_design import design_from_spec
 
     spec = load_spec("default").replace(fixed_point={"word_bits": 12, "simulation_s": 0.0})
-    with pytest.raises(FixedPointError) as err:
-        design_from_spec(spec, plant_model)
-    # which coefficient fails first depends on the gains (with today's: S_new's gamma / phi or u's 1/k)
-    assert re.search(r": coefficient \S+ is represented to only \S+ relative", str(err.value)), str(err.value)
+    narrow = design_from_spec(spec, plant_model)["fixed_point"]
+    assert all("accumulator" in dot for dot in narrow["dots"].values())
+    assert narrow["quantisation"]["u_N"] > 1000 * default_design["fixed_point"]["quantisation"]["u_N"]
 
 
 def test_worst_case_ranges_contain_the_simulated_ones(default_design):

@@ -9,7 +9,10 @@ coefficients, shifts or term values: only the class formats (`formats`, and the 
 the fixed-point section, or of the committed header's comment.
 
 The rules (docs/fixed-point.md "Numbers", design/fixed_point.py "the primitive"):
-- a real coefficient c of a term s -> out gets as many fractional bits f_c as fit in the word,
+- the normal form, for a dot whose every coefficient it holds: f_c = 32 + f_out - f_s, so the
+  shift is 32, and q = floor(c 2^f_c + 1/2), which must be non-zero with a whole part
+  K = floor((q + 2^31) / 2^32) inside int32 (R = q - K 2^32 is then a 32-bit word);
+- otherwise the general form: a real coefficient c of a term s -> out gets as many fractional bits f_c as fit in the word,
   the quantised value being floor(c 2^f_c + 1/2) (round half up) and |q| <= word_max, but no
   more than keep the shift at most 62 (f_c <= 62 + f_out - f_s);
 - shift = f_c + f_s - f_out; a term whose real coefficient is exactly 0 is left out;
@@ -63,6 +66,23 @@ def coefficient(value: float, f_signal: int, f_out: int, word_bits: int) -> tupl
         f -= 1
     f = min(f, 62 + f_out - f_signal)
     return round_half_up(v * 2**f), f, f + f_signal - f_out
+
+
+def normal_coefficient(value: float, f_signal: int, f_out: int) -> tuple[int, int, int] | None:
+    """(q, f_c, 32) of the normal form, or None where it cannot hold the coefficient."""
+    f = 32 + f_out - f_signal
+    q = round_half_up(Fraction(value) * Fraction(2) ** f)
+    whole = (q + 2**31) // 2**32
+    return (q, f, 32) if q != 0 and -(2**31) <= whole < 2**31 else None
+
+
+def dot_coefficients(terms, formats: dict, f_out: int, word_bits: int) -> list[tuple]:
+    """[(signal, q, f_c, shift)] of a dot's non-zero terms: all in the normal form if it holds them all."""
+    terms = [(value, sig) for value, sig in terms if value != 0.0]
+    normal = [normal_coefficient(value, formats[klass(sig)], f_out) for value, sig in terms]
+    if all(normal):
+        return [(sig, *n) for (_, sig), n in zip(terms, normal)]
+    return [(sig, *coefficient(value, formats[klass(sig)], f_out, word_bits)) for value, sig in terms]
 
 
 def real_dots(dsg: dict) -> dict:
@@ -126,7 +146,7 @@ def derive(dsg: dict, formats: dict, word_bits: int) -> dict:
     out = {}
     for name, (sig_out, bias, terms, clamp) in real_dots(dsg).items():
         f_out = formats[klass(sig_out)]
-        rows = [(sig, *coefficient(value, formats[klass(sig)], f_out, word_bits)) for value, sig in terms if value != 0.0]
+        rows = dot_coefficients(terms, formats, f_out, word_bits)
         out[name] = {"f_out": f_out, "bias": round_half_up(Fraction(bias) * 2**f_out), "terms": rows,
                      "clamp": None if clamp is None else [round_half_up(Fraction(c) * 2**f_out) for c in clamp]}
     return out
@@ -174,6 +194,11 @@ def test_coefficient_rule_on_hand_cases():
     assert coefficient(1e-4, 22, 29, 32) == (1759218604, 44, 37)  # 1e-4 * 2^44 = 1759218604.4
     assert coefficient(2.0**-40, 0, 0, 32) == (2**22, 62, 62)    # capped at 62, not 70: the shift stays <= 62
     assert coefficient(1.0, 0, 0, 24) == (2**22, 22, 22)
+    assert normal_coefficient(1.0, 10, 10) == (2**32, 32, 32)             # K = 1, R = 0: the identity
+    assert normal_coefficient(0.75, 0, 0) == (3 * 2**30, 32, 32)          # K = 1, R = -2^30
+    assert normal_coefficient(3e5, 42, 20) == (307200000, 10, 32)         # exact: K = 0, R = 3e5 * 2^10
+    assert normal_coefficient(2.0**-40, 0, 0) is None                    # 2^-8 at 2^-32 rounds to 0
+    assert normal_coefficient(2.0**31, 0, 0) is None                      # K = 2^31: beyond int32
 
 
 # ------------------------------------------------------------------------------ the committed header
@@ -202,6 +227,15 @@ def parse_params(text: str) -> dict:
             current["terms"][-1][3] = int(mo[2])
         elif mo := re.match(r"/\* x (\w+): exactly 1\.0, added without a multiply \*/", line):
             current["terms"].append([mo[1], None, None, None])
+        elif mo := re.match(r"/\* x (\w+): \S+ = \((-?\d+) \* 2\^32 \+ (-?\d+)\) \* 2\^-(-?\d+) \*/", line):
+            # a normal-form term: Q = K 2^32 + R at 2^-f_c, shift 32; K and R macros checked below
+            current["terms"].append([mo[1], int(mo[2]) * 2**32 + int(mo[3]), int(mo[4]), 32])
+            current.setdefault("split", []).append((int(mo[2]), int(mo[3])))
+        elif mo := re.match(r"#define PZC_\w+_([KR])(\d+) (.*)$", line):
+            current.setdefault("macros", {})[(mo[1], int(mo[2]))] = c_literal(mo[3])
+        elif mo := re.match(r"/\* the identity of (\w+): a copy, no constant \*/", line):
+            current["terms"].append([mo[1], None, None, None])
+            current["bias"] = 0
         elif mo := re.match(r"#define PZC_\w+_(LO|HI) (.*) /\*", line):
             current["clamp"][mo[1] == "HI"] = c_literal(mo[2])
     return dots
@@ -249,10 +283,15 @@ def check_header(text: str, source: str, float_design: dict) -> None:
                 continue
             assert (c_q, c_f, c_sh) == (q, f_c, abs(shift)), (name, sig, (c_q, c_f, c_sh), (q, f_c, shift))
             checked += 1
+        for i, (whole, resid) in enumerate(got.get("split", [])):  # each K, R macro is the comment's
+            macros = got.get("macros", {})
+            assert -(2**31) <= resid < 2**31, (name, i, resid)
+            assert macros.get(("K", i), whole) == whole and (("K", i) in macros) == (whole not in (0, 1, -1)), (name, i)
+            assert macros.get(("R", i), 0) == resid and (("R", i) in macros) == (resid != 0), (name, i)
         # the sign of each shift: a left shift is written as such in the source
-        block = re.search(rf"/\* {name} -> \w+ \*/\n(.*?)\n[^\n]*\(acc\);", source, re.S)[1]
         for i, (sig, q, f_c, shift) in enumerate(want["terms"]):
             if shift < 0:
+                block = re.search(rf"/\* {name} -> \w+ \*/\n(.*?)\n[^\n]*\(acc\);", source, re.S)[1]
                 assert f"pzc_lshift_sat_s64(pzc_mul_s32_s32(PZC_{name.upper()}_C{i}," in block, (name, sig)
         if "start" in got:  # modular: START = bias - sum over the multiplied terms of 2^(62 - shift), mod 2^64
             multiplied = [sh for (sig, q, f_c, sh), c in zip(want["terms"], got["terms"]) if c[1] is not None]
@@ -260,13 +299,15 @@ def check_header(text: str, source: str, float_design: dict) -> None:
         else:
             assert got["bias"] == want["bias"], name
         assert got["clamp"] == (want["clamp"] or [None, None]), name
-    assert checked >= 45  # all but the exact 1.0 terms carry a literal
+    assert checked >= 45  # all but the exact 1.0 terms carry a literal (or a K, R comment)
 
     consts = parse_constants(text)
     tables = derive_tables(float_design, formats)
     inv = float_design["pi_model"]["inverse"]
-    assert [consts[f"PZC_PLAY_R{i}"] for i in range(len(inv["play"]["r"]))] == tables["play_r"]
-    assert [consts[f"PZC_DEADZONE_D{j}"] for j in range(len(inv["deadzone"]["d"]))] == tables["deadzone_d"]
+    # a threshold of 0 has no constant: the play is the identity, the feature yn itself
+    assert [consts.get(f"PZC_PLAY_R{i}", 0) for i in range(len(inv["play"]["r"]))] == tables["play_r"]
+    assert all((f"PZC_PLAY_R{i}" in consts) == (r != 0) for i, r in enumerate(tables["play_r"]))
+    assert [consts.get(f"PZC_DEADZONE_D{j}", 0) for j in range(len(inv["deadzone"]["d"]))] == tables["deadzone_d"]
     comp, k = float_design["compensator"], float_design["stage"]["k"]
     q = lambda value, klass_: round_half_up(Fraction(value) * 2 ** formats[klass_])  # noqa: E731
     assert consts["PZC_X_APP_MIN"] == q(comp["displacement_min_m"], "position")

@@ -9,6 +9,12 @@
 #include "pzc_controller.h"
 #include "pzc_params.h"
 
+/* The storage word: pzc_params.h names it when it is narrower than 32 bits. */
+#ifndef PZC_WORD_MIN
+#define PZC_WORD_MIN INT32_MIN
+#define PZC_WORD_MAX INT32_MAX
+#endif
+
 /* long long intervals: the same on x86_64 and on x86_16, where int has 16 bits */
 static int32_t in_range(long long lo, long long hi) { return (int32_t)Frama_C_long_long_interval(lo, hi); }
 static int32_t word(void) { return in_range(PZC_WORD_MIN, PZC_WORD_MAX); }
@@ -27,10 +33,12 @@ int main(void)
     smc.v = word();
     smc.d = word();
     smc.fe = word();
-    smc.fe_prev = word();
     smc.u_prev = word();
     smc.S = in_range(-PZC_SLIDING_MAX, PZC_SLIDING_MAX);
     smc.u = word();
+    smc.xp = word();
+    smc.vp = word();
+    smc.dp = word();
     pid.first = in_range(0, 1);
     pid.e_prev = word();
     pid.D = word();

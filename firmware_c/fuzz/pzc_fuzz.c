@@ -1,6 +1,6 @@
 /*
  * libFuzzer harness, for both laws. The first input byte chooses the start: bit 0 clear, init;
- * set, any state inside the declared ranges, taken from the next 4 * (8 + PZC_N_PLAY) bytes
+ * set, any state inside the declared ranges, taken from the next 4 * (10 + PZC_N_PLAY) bytes
  * (the same words seed both laws). Then one step per 16 input bytes (pos_code, force_code:
  * 2 bytes each; xd, vd, ad: 4 bytes each, little-endian). Any undefined behaviour is
  * fatal (built with -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all). After
@@ -18,6 +18,12 @@
 
 #include "pzc_controller.h"
 #include "pzc_params.h"
+
+/* The storage word: pzc_params.h names it when it is narrower than 32 bits. */
+#ifndef PZC_WORD_MIN
+#define PZC_WORD_MIN INT32_MIN
+#define PZC_WORD_MAX INT32_MAX
+#endif
 
 static int32_t le32(const uint8_t *p)
 {
@@ -40,20 +46,22 @@ static size_t declared_state(const uint8_t *p, pzc_smc_state_t *smc, pzc_pid_sta
     smc->v = in_range(p + 4, PZC_WORD_MIN, PZC_WORD_MAX);
     smc->d = in_range(p + 8, PZC_WORD_MIN, PZC_WORD_MAX);
     smc->fe = in_range(p + 12, PZC_WORD_MIN, PZC_WORD_MAX);
-    smc->fe_prev = in_range(p + 16, PZC_WORD_MIN, PZC_WORD_MAX);
-    smc->u_prev = in_range(p + 20, PZC_WORD_MIN, PZC_WORD_MAX);
-    smc->S = in_range(p + 24, -PZC_SLIDING_MAX, PZC_SLIDING_MAX);
-    smc->u = in_range(p + 28, PZC_WORD_MIN, PZC_WORD_MAX);
+    smc->u_prev = in_range(p + 16, PZC_WORD_MIN, PZC_WORD_MAX);
+    smc->S = in_range(p + 20, -PZC_SLIDING_MAX, PZC_SLIDING_MAX);
+    smc->u = in_range(p + 24, PZC_WORD_MIN, PZC_WORD_MAX);
+    smc->xp = in_range(p + 28, PZC_WORD_MIN, PZC_WORD_MAX);
+    smc->vp = in_range(p + 32, PZC_WORD_MIN, PZC_WORD_MAX);
+    smc->dp = in_range(p + 36, PZC_WORD_MIN, PZC_WORD_MAX);
     pid->first = 0;
     pid->e_prev = smc->x;
     pid->D = smc->v;
-    pid->I = in_range(p + 24, -PZC_INTEGRAL_MAX, PZC_INTEGRAL_MAX);
+    pid->I = in_range(p + 20, -PZC_INTEGRAL_MAX, PZC_INTEGRAL_MAX);
     pid->u = smc->u;
     for (i = 0u; i < PZC_N_PLAY; ++i) {
-        smc->z[i] = in_range(p + 32u + 4u * i, -PZC_PLAY_STATE_MAX, PZC_PLAY_STATE_MAX);
+        smc->z[i] = in_range(p + 40u + 4u * i, -PZC_PLAY_STATE_MAX, PZC_PLAY_STATE_MAX);
         pid->z[i] = smc->z[i];
     }
-    return 32u + 4u * PZC_N_PLAY;
+    return 40u + 4u * PZC_N_PLAY;
 }
 
 static void check(int ok)
@@ -75,7 +83,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         return 0;
     }
     k = 1u;
-    if ((data[0] & 1u) != 0u && size >= 1u + 32u + 4u * PZC_N_PLAY) {
+    if ((data[0] & 1u) != 0u && size >= 1u + 40u + 4u * PZC_N_PLAY) {
         k += declared_state(data + 1, &smc, &pid);
     }
     for (; k + 16u <= size; k += 16u) {
@@ -90,6 +98,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         check(pid.I >= -PZC_INTEGRAL_MAX && pid.I <= PZC_INTEGRAL_MAX);
         check(smc.x >= PZC_WORD_MIN && smc.x <= PZC_WORD_MAX && smc.v >= PZC_WORD_MIN && smc.v <= PZC_WORD_MAX);
         check(smc.d >= PZC_WORD_MIN && smc.d <= PZC_WORD_MAX && smc.fe >= PZC_WORD_MIN && smc.fe <= PZC_WORD_MAX);
+        check(smc.xp >= PZC_WORD_MIN && smc.xp <= PZC_WORD_MAX && smc.vp >= PZC_WORD_MIN && smc.vp <= PZC_WORD_MAX);
+        check(smc.dp >= PZC_WORD_MIN && smc.dp <= PZC_WORD_MAX && smc.u_prev >= PZC_WORD_MIN && smc.u_prev <= PZC_WORD_MAX);
         check(pid.D >= PZC_WORD_MIN && pid.D <= PZC_WORD_MAX && pid.e_prev >= PZC_WORD_MIN && pid.e_prev <= PZC_WORD_MAX);
         for (i = 0u; i < PZC_N_PLAY; ++i) {
             check(smc.z[i] >= -PZC_PLAY_STATE_MAX && smc.z[i] <= PZC_PLAY_STATE_MAX);

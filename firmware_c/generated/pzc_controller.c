@@ -111,10 +111,12 @@ void pzc_smc_reset(pzc_smc_state_t *state)
     state->v = state->x;
     state->d = state->x;
     state->fe = state->x;
-    state->fe_prev = state->x;
     state->u_prev = state->x;
     state->S = state->x;
     state->u = state->x;
+    state->xp = state->x;
+    state->vp = state->x;
+    state->dp = state->x;
     for (i = 0u; i < PZC_N_PLAY; ++i) {
         state->z[i] = state->x;
     }
@@ -123,26 +125,52 @@ void pzc_smc_reset(pzc_smc_state_t *state)
 /* Scaling and overflow: none, every word is set to 0 (see pzc_controller.h). */
 void pzc_smc_init(pzc_smc_state_t *state) { pzc_smc_reset(state); }
 
-/* docs/fixed-point.md "SMC step". Scaling and overflow: stated at the declaration in
-   pzc_controller.h (every right shift rounds half up, every narrowing saturates to the word). */
-uint16_t pzc_smc_step(pzc_smc_state_t *state, uint16_t pos_code, uint16_t force_code,
-                          int32_t xd, int32_t vd, int32_t ad)
+/* docs/fixed-point.md "SMC step", its update part: the observer's prediction for the next
+   sample, with the force held over this interval. Scaling and overflow: at the declaration. */
+void pzc_smc_update(pzc_smc_state_t *state)
+{
+    int32_t acc32;
+    int32_t w;
+    w = sub(state->u_prev, state->fe);
+    /* obs_predict_x -> xp */
+    acc32 = PZC_OBS_PREDICT_X_BIAS;
+    acc32 = pzc_add_s32(acc32, state->x);
+    acc32 = pzc_mlahr_s32(acc32, PZC_OBS_PREDICT_X_R0, state->x);
+    acc32 = pzc_mlahr_s32(acc32, PZC_OBS_PREDICT_X_R1, state->v);
+    acc32 = pzc_mlahr_s32(acc32, PZC_OBS_PREDICT_X_R2, state->d);
+    acc32 = pzc_mlahr_s32(acc32, PZC_OBS_PREDICT_X_R3, w);
+    state->xp = acc32;
+
+    /* obs_predict_v -> vp */
+    acc32 = PZC_OBS_PREDICT_V_BIAS;
+    acc32 = pzc_mlahr_s32(acc32, PZC_OBS_PREDICT_V_R0, state->x);
+    acc32 = pzc_add_s32(acc32, state->v);
+    acc32 = pzc_mlahr_s32(acc32, PZC_OBS_PREDICT_V_R1, state->v);
+    acc32 = pzc_mlahr_s32(acc32, PZC_OBS_PREDICT_V_R2, state->d);
+    acc32 = pzc_mlahr_s32(acc32, PZC_OBS_PREDICT_V_R3, w);
+    state->vp = acc32;
+
+    /* obs_predict_d -> dp */
+    state->dp = state->d; /* 1.0 x d: the identity */
+
+}
+
+/* docs/fixed-point.md "SMC step", its output part: the new measurements to the DAC code.
+   Scaling and overflow: stated at the declaration in pzc_controller.h (every product rounds half up once, every clamp is declared, every other value is proven inside its word). */
+uint16_t pzc_smc_output(pzc_smc_state_t *state, uint16_t pos_code, uint16_t force_code,
+                            int32_t xd, int32_t vd, int32_t ad)
 {
     int64_t acc;
     int32_t acc32;
     const int32_t pos = (int32_t)pos_code;
     const int32_t force = (int32_t)force_code;
-    /* the references, held to their declared ranges: every word below is then proven in range */
+    /* the references, held to their declared ranges: every value below is then proven in range */
     const int32_t xdc = clamp(xd, PZC_XD_MIN, PZC_XD_MAX);
     const int32_t vdc = clamp(vd, PZC_VD_MIN, PZC_VD_MAX);
     const int32_t adc = clamp(ad, PZC_AD_MIN, PZC_AD_MAX);
     int32_t y;
     int32_t fe_raw;
     int32_t fe;
-    int32_t w;
-    int32_t xp;
-    int32_t vp;
-    int32_t dp;
     int32_t innov;
     int32_t wa;
     int32_t a;
@@ -168,18 +196,18 @@ uint16_t pzc_smc_step(pzc_smc_state_t *state, uint16_t pos_code, uint16_t force_
     fe_raw = acc32;
 
     if (state->first != 0) {
-        /* start at rest at the first measurement: the disturbance holds the equilibrium */
+        /* start at rest at the first measurement, the disturbance holding the equilibrium:
+           that state is the prediction for this sample */
         fe = fe_raw;
-        state->x = y;
-        state->v = 0;
+        state->xp = y;
+        state->vp = 0;
         /* obs_init_d -> d */
         acc32 = PZC_OBS_INIT_D_BIAS;
         acc32 = pzc_mlahr_s32(acc32, PZC_OBS_INIT_D_R0, y);
         acc32 = pzc_add_s32(acc32, fe_raw);
-        state->d = acc32;
+        state->dp = acc32;
 
         state->u_prev = 0;
-        state->fe_prev = fe_raw;
         state->first = 0;
     } else {
         /* force_filter -> fe */
@@ -192,45 +220,23 @@ uint16_t pzc_smc_step(pzc_smc_state_t *state, uint16_t pos_code, uint16_t force_
     }
     state->fe = fe;
 
-    /* observer: ZOH prediction with the force held over the last interval, then correction */
-    w = sub(state->u_prev, state->fe_prev);
-    /* obs_predict_x -> xp */
-    acc32 = PZC_OBS_PREDICT_X_BIAS;
-    acc32 = pzc_add_s32(acc32, state->x);
-    acc32 = pzc_mlahr_s32(acc32, PZC_OBS_PREDICT_X_R0, state->x);
-    acc32 = pzc_mlahr_s32(acc32, PZC_OBS_PREDICT_X_R1, state->v);
-    acc32 = pzc_mlahr_s32(acc32, PZC_OBS_PREDICT_X_R2, state->d);
-    acc32 = pzc_mlahr_s32(acc32, PZC_OBS_PREDICT_X_R3, w);
-    xp = acc32;
-
-    /* obs_predict_v -> vp */
-    acc32 = PZC_OBS_PREDICT_V_BIAS;
-    acc32 = pzc_mlahr_s32(acc32, PZC_OBS_PREDICT_V_R0, state->x);
-    acc32 = pzc_add_s32(acc32, state->v);
-    acc32 = pzc_mlahr_s32(acc32, PZC_OBS_PREDICT_V_R1, state->v);
-    acc32 = pzc_mlahr_s32(acc32, PZC_OBS_PREDICT_V_R2, state->d);
-    acc32 = pzc_mlahr_s32(acc32, PZC_OBS_PREDICT_V_R3, w);
-    vp = acc32;
-
-    /* obs_predict_d -> dp */
-    dp = state->d; /* 1.0 x d: the identity */
-
-    innov = sub(y, xp);
+    /* observer: correct the prediction (made by pzc_smc_update()) with the measurement */
+    innov = sub(y, state->xp);
     /* obs_correct_x -> x */
     acc32 = PZC_OBS_CORRECT_X_BIAS;
-    acc32 = pzc_add_s32(acc32, xp);
+    acc32 = pzc_add_s32(acc32, state->xp);
     acc32 = pzc_mlahr_s32(acc32, PZC_OBS_CORRECT_X_R1, innov);
     state->x = acc32;
 
     /* obs_correct_v -> v */
     acc32 = PZC_OBS_CORRECT_V_BIAS;
-    acc32 = pzc_add_s32(acc32, vp);
+    acc32 = pzc_add_s32(acc32, state->vp);
     acc32 = pzc_mlahr_s32(acc32, PZC_OBS_CORRECT_V_R1, innov);
     state->v = acc32;
 
     /* obs_correct_d -> d */
     acc32 = PZC_OBS_CORRECT_D_BIAS;
-    acc32 = pzc_add_s32(acc32, dp);
+    acc32 = pzc_add_s32(acc32, state->dp);
     acc32 = pzc_mlahr_s32(acc32, PZC_OBS_CORRECT_D_R1, innov);
     state->d = acc32;
 
@@ -246,7 +252,6 @@ uint16_t pzc_smc_step(pzc_smc_state_t *state, uint16_t pos_code, uint16_t force_
     acc32 = pzc_mlahr_s32(acc32, PZC_OBS_ACCEL_R3, wa);
     a = acc32;
 
-    state->fe_prev = fe;
 
     /* impedance error, sliding variable, control law (DESIGN 3.4) */
     e = sub(state->x, xdc);
@@ -310,6 +315,16 @@ uint16_t pzc_smc_step(pzc_smc_state_t *state, uint16_t pos_code, uint16_t force_
     return compensate(state->z, x_app);
 }
 
+/* docs/fixed-point.md "SMC step": the output, then the update. Scaling and overflow: as
+   pzc_smc_output() and pzc_smc_update(). */
+uint16_t pzc_smc_step(pzc_smc_state_t *state, uint16_t pos_code, uint16_t force_code,
+                          int32_t xd, int32_t vd, int32_t ad)
+{
+    const uint16_t code = pzc_smc_output(state, pos_code, force_code, xd, vd, ad);
+    pzc_smc_update(state);
+    return code;
+}
+
 int32_t pzc_smc_s(const pzc_smc_state_t *state) { return state->S; }
 int32_t pzc_smc_p_est(const pzc_smc_state_t *state) { return state->d; }
 int32_t pzc_smc_u(const pzc_smc_state_t *state) { return state->u; }
@@ -337,7 +352,7 @@ uint16_t pzc_pid_step(pzc_pid_state_t *state, uint16_t pos_code, uint16_t force_
 {
     int32_t acc32;
     const int32_t pos = (int32_t)pos_code;
-    /* the reference, held to its declared range: every word below is then proven in range */
+    /* the reference, held to its declared range: every value below is then proven in range */
     const int32_t xdc = clamp(xd, PZC_XD_MIN, PZC_XD_MAX);
     int32_t y;
     int32_t e;
@@ -409,11 +424,11 @@ int32_t pzc_pid_u(const pzc_pid_state_t *state) { return state->u; }
 
 uint32_t pzc_smc_export_words(const pzc_smc_state_t *state, int32_t *words, uint32_t n)
 {
-    const int32_t head[9] = {state->first, state->x, state->v, state->d, state->fe,
-                             state->fe_prev, state->u_prev, state->S, state->u};
+    const int32_t head[11] = {state->first, state->x, state->v, state->d, state->fe,
+                              state->u_prev, state->S, state->u, state->xp, state->vp, state->dp};
     uint32_t i;
     uint32_t count = 0u;
-    for (i = 0u; (i < 9u) && (count < n); ++i) {
+    for (i = 0u; (i < (PZC_SMC_N_WORDS - PZC_N_PLAY)) && (count < n); ++i) {
         words[count] = head[i];
         ++count;
     }
@@ -429,7 +444,7 @@ uint32_t pzc_pid_export_words(const pzc_pid_state_t *state, int32_t *words, uint
     const int32_t head[5] = {state->first, state->e_prev, state->D, state->I, state->u};
     uint32_t i;
     uint32_t count = 0u;
-    for (i = 0u; (i < 5u) && (count < n); ++i) {
+    for (i = 0u; (i < (PZC_PID_N_WORDS - PZC_N_PLAY)) && (count < n); ++i) {
         words[count] = head[i];
         ++count;
     }

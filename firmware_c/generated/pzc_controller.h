@@ -32,7 +32,7 @@ extern "C" {
 /** Number of play operators of the inverse hysteresis compensator. */
 #define PZC_N_PLAY 10u
 /** Number of state words pzc_smc_export_words() writes. */
-#define PZC_SMC_N_WORDS 19u
+#define PZC_SMC_N_WORDS 21u
 /** Number of state words pzc_pid_export_words() writes. */
 #define PZC_PID_N_WORDS 15u
 
@@ -42,11 +42,13 @@ typedef struct {
     int32_t x;         /**< observer: position estimate (m, Q-10.41) */
     int32_t v;         /**< observer: velocity estimate (m/s, Q1.30) */
     int32_t d;         /**< observer: lumped disturbance estimate = P_est (N, Q11.20) */
-    int32_t fe;        /**< low-passed contact force (N, Q11.20) */
-    int32_t fe_prev;   /**< contact force held over the last interval (N, Q11.20) */
-    int32_t u_prev;    /**< force asked of the actuator last sample (N, Q11.20) */
+    int32_t fe;        /**< low-passed contact force, held over the interval (N, Q11.20) */
+    int32_t u_prev;    /**< force asked of the actuator by the last output (N, Q11.20) */
     int32_t S;         /**< sliding variable (m/s, Q4.27) */
-    int32_t u;         /**< force command of the last step (N, Q11.20) */
+    int32_t u;         /**< force command of the last output (N, Q11.20) */
+    int32_t xp;        /**< observer: position predicted for the next sample (m, Q-10.41) */
+    int32_t vp;        /**< observer: velocity predicted for the next sample (m/s, Q1.30) */
+    int32_t dp;        /**< observer: disturbance predicted for the next sample (N, Q11.20) */
     int32_t z[PZC_N_PLAY]; /**< compensator play states (normalised, Q4.27) */
 } pzc_smc_state_t;
 
@@ -82,7 +84,34 @@ void pzc_smc_init(pzc_smc_state_t *state);
 /** @brief Reset a state to rest (all words 0, first = 1). */
 void pzc_smc_reset(pzc_smc_state_t *state);
 /**
- * @brief One sample of the SMC law.
+ * @brief The output half of an SMC sample: the new measurements to the DAC code, with the
+ * least work before the DAC write. Call pzc_smc_update() after writing the code and
+ * before the next sample; pzc_smc_step() is the two in one call.
+ * @param state      the controller's state, from pzc_smc_init() (then each update)
+ * @param pos_code   position ADC code sampled now
+ * @param force_code load-cell ADC code sampled now
+ * @param xd         reference position at this sample
+ * @param vd         reference velocity at this sample
+ * @param ad         reference acceleration at this sample
+ * @return DAC code to hold until the next sample
+ *
+ * @par Scaling and overflow
+ * As pzc_smc_step(), which it is without the observer's prediction.
+ */
+uint16_t pzc_smc_output(pzc_smc_state_t *state, uint16_t pos_code, uint16_t force_code,
+                            int32_t xd, int32_t vd, int32_t ad);
+/**
+ * @brief The update half of an SMC sample: the observer's prediction for the next sample, with
+ * the force of this output held over the interval. Call it once after each pzc_smc_output().
+ * @param state the controller's state
+ *
+ * @par Scaling and overflow
+ * Three product sums into the observer's formats (Q-10.41, Q1.30, Q11.20), each
+ * term rounded half up once; the design proves each inside its word (no saturation).
+ */
+void pzc_smc_update(pzc_smc_state_t *state);
+/**
+ * @brief One sample of the SMC law: pzc_smc_output() then pzc_smc_update().
  * @param state      the controller's state, from pzc_smc_init()
  * @param pos_code   position ADC code sampled now
  * @param force_code load-cell ADC code sampled now
@@ -97,17 +126,18 @@ void pzc_smc_reset(pzc_smc_state_t *state);
  * - force_code: uint16 code of the load-cell ADC, 0..65535 over [-2, 8) N, read as
  *   fe_raw in Q11.20 (N).
  * - xd in Q-10.41 (m), vd in Q1.30 (m/s), ad in Q9.22 (m/s^2), each a 32-bit word.
- *   The design's worst-case ranges assume xd in [-5e-06, 3e-05] m, |vd| <= 0.002 m/s and
- *   |ad| <= 1 m/s^2; other values are computed by the same rules.
+ *   Each is first clamped to its declared range: xd to [-5e-06, 3e-05] m, |vd| to 0.002 m/s and
+ *   |ad| to 1 m/s^2, the ranges the design's worst case is proven for.
  * - Return: the DAC code, clamped to [code_min, code_max] = [26215, 65535], the codes inside
  *   the amplifier's [-20, 100] V.
  * - After the step: S (pzc_smc_s()) in m/s, Q4.27; P_est (pzc_smc_p_est()) and u (pzc_smc_u())
  *   in N, Q11.20.
- * - Rounding (the one rule, every right shift):
+ * - Rounding (the one rule):
  *   round half up: every product term is floor(coef * s / 2^32 + 1/2).
- *   Every product is exact in 64 bits; each term is rounded once, by its own shift, then summed.
- * - Saturation (the one rule, every narrowing):
+ * - Saturation (the one rule):
  *   the references are clamped to their declared ranges; every subtraction and every dot with a 32-bit accumulator is proven inside the word [-2147483648, 2147483647] and taken modulo 2^32; a dot with a 64-bit accumulator is clamped (its clamp, or the word).
+ *   Every product sum of this design is in the normal form (docs/fixed-point.md); those with a
+ *   64-bit accumulator: ratio, command.
  * - Limits: S is clamped to +-sliding_max = +-6.1115 m/s and S/phi to +-1; the displacement
  *   command x_app to [x_app_min, x_app_max] = [-3.57509e-06, 2.72847e-05] m. While the force
  *   command u is outside [u_min, u_max] = [-1.07253, 8.1854] N, S keeps its old value
@@ -148,15 +178,16 @@ void pzc_pid_reset(pzc_pid_state_t *state);
  * - pos_code: uint16 code of the position ADC, 0..65535 over [-1e-05, 4e-05) m, read
  *   as y in Q-10.41 (m).
  * - xd in Q-10.41 (m), a 32-bit word;
- *   the design's worst-case ranges assume xd in [-5e-06, 3e-05] m.
+ *   it is first clamped to its declared range [-5e-06, 3e-05] m.
  * - Return: the DAC code, clamped to [code_min, code_max] = [26215, 65535], the codes inside
  *   the amplifier's [-20, 100] V.
  * - After the step: the integral I (pzc_pid_s()) in m s, Q-18.49; u (pzc_pid_u()) in N, Q11.20.
- * - Rounding (the one rule, every right shift):
+ * - Rounding (the one rule):
  *   round half up: every product term is floor(coef * s / 2^32 + 1/2).
- *   Every product is exact in 64 bits; each term is rounded once, by its own shift, then summed.
- * - Saturation (the one rule, every narrowing):
+ * - Saturation (the one rule):
  *   the references are clamped to their declared ranges; every subtraction and every dot with a 32-bit accumulator is proven inside the word [-2147483648, 2147483647] and taken modulo 2^32; a dot with a 64-bit accumulator is clamped (its clamp, or the word).
+ *   Every product sum of this design is in the normal form (docs/fixed-point.md); those with a
+ *   64-bit accumulator: ratio, command.
  * - Limits: the integral is clamped to +-integral_max = +-1.19908e-06 m s; the displacement
  *   command to [x_app_min, x_app_max] = [-3.57509e-06, 2.72847e-05] m. While the command is
  *   outside that range, the integral keeps its old value if the error drives further into the
@@ -170,7 +201,7 @@ int32_t pzc_pid_s(const pzc_pid_state_t *state);
 int32_t pzc_pid_u(const pzc_pid_state_t *state);
 
 /**
- * @brief Copy the state words, for bit-exact tests: first, x, v, d, fe, fe_prev, u_prev, S, u,
+ * @brief Copy the state words, for bit-exact tests: first, x, v, d, fe, u_prev, S, u, xp, vp, dp,
  * z[0..N_PLAY-1]. @return the number of words written (at most n).
  */
 uint32_t pzc_smc_export_words(const pzc_smc_state_t *state, int32_t *words, uint32_t n);

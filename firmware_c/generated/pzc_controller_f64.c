@@ -76,10 +76,12 @@ void pzc_f64_smc_reset(pzc_f64_smc_state_t *state)
     state->v = state->x;
     state->d = state->x;
     state->fe = state->x;
-    state->fe_prev = state->x;
     state->u_prev = state->x;
     state->S = state->x;
     state->u = state->x;
+    state->xp = state->x;
+    state->vp = state->x;
+    state->dp = state->x;
     for (i = 0u; i < PZC_F64_N_PLAY; ++i) {
         state->z[i] = state->x;
     }
@@ -88,20 +90,37 @@ void pzc_f64_smc_reset(pzc_f64_smc_state_t *state)
 /* Scaling and overflow: none, every value is set to 0.0 (see pzc_controller_f64.h). */
 void pzc_f64_smc_init(pzc_f64_smc_state_t *state) { pzc_f64_smc_reset(state); }
 
-/* docs/fixed-point.md "SMC step". Scaling and overflow: stated at the declaration in
-   pzc_controller_f64.h (IEEE double; the DAC code is clamped to [PZC_CODE_MIN, PZC_CODE_MAX]). */
-uint16_t pzc_f64_smc_step(pzc_f64_smc_state_t *state, uint16_t pos_code, uint16_t force_code,
-                          double xd, double vd, double ad)
+/* docs/fixed-point.md "SMC step", its update part: the observer's prediction for the next
+   sample, with the force held over this interval. Scaling and overflow: at the declaration. */
+void pzc_f64_smc_update(pzc_f64_smc_state_t *state)
+{
+    double w;
+    w = sub(state->u_prev, state->fe);
+    /* obs_predict_x -> xp */
+    state->xp = PZC_OBS_PREDICT_X_BIAS + PZC_OBS_PREDICT_X_C0 * state->x + PZC_OBS_PREDICT_X_C1 * state->v + PZC_OBS_PREDICT_X_C2 * state->d + PZC_OBS_PREDICT_X_C3 * w;
+
+    /* obs_predict_v -> vp */
+    state->vp = PZC_OBS_PREDICT_V_BIAS + PZC_OBS_PREDICT_V_C0 * state->x + PZC_OBS_PREDICT_V_C1 * state->v + PZC_OBS_PREDICT_V_C2 * state->d + PZC_OBS_PREDICT_V_C3 * w;
+
+    /* obs_predict_d -> dp */
+    state->dp = PZC_OBS_PREDICT_D_BIAS + PZC_OBS_PREDICT_D_C0 * state->d;
+
+}
+
+/* docs/fixed-point.md "SMC step", its output part: the new measurements to the DAC code.
+   Scaling and overflow: stated at the declaration in pzc_controller_f64.h (IEEE double; the DAC code is clamped to [PZC_CODE_MIN, PZC_CODE_MAX]). */
+uint16_t pzc_f64_smc_output(pzc_f64_smc_state_t *state, uint16_t pos_code, uint16_t force_code,
+                            double xd, double vd, double ad)
 {
     const double pos = (double)pos_code;
     const double force = (double)force_code;
+    /* the references, held to their declared ranges: every value below is then proven in range */
+    const double xdc = clamp(xd, PZC_F64_XD_MIN, PZC_F64_XD_MAX);
+    const double vdc = clamp(vd, PZC_F64_VD_MIN, PZC_F64_VD_MAX);
+    const double adc = clamp(ad, PZC_F64_AD_MIN, PZC_F64_AD_MAX);
     double y;
     double fe_raw;
     double fe;
-    double w;
-    double xp;
-    double vp;
-    double dp;
     double innov;
     double wa;
     double a;
@@ -122,15 +141,15 @@ uint16_t pzc_f64_smc_step(pzc_f64_smc_state_t *state, uint16_t pos_code, uint16_
     fe_raw = PZC_FORCE_ADC_BIAS + PZC_FORCE_ADC_C0 * force;
 
     if (state->first != 0) {
-        /* start at rest at the first measurement: the disturbance holds the equilibrium */
+        /* start at rest at the first measurement, the disturbance holding the equilibrium:
+           that state is the prediction for this sample */
         fe = fe_raw;
-        state->x = y;
-        state->v = 0.0;
+        state->xp = y;
+        state->vp = 0.0;
         /* obs_init_d -> d */
-        state->d = PZC_OBS_INIT_D_BIAS + PZC_OBS_INIT_D_C0 * y + PZC_OBS_INIT_D_C1 * fe_raw;
+        state->dp = PZC_OBS_INIT_D_BIAS + PZC_OBS_INIT_D_C0 * y + PZC_OBS_INIT_D_C1 * fe_raw;
 
         state->u_prev = 0.0;
-        state->fe_prev = fe_raw;
         state->first = 0;
     } else {
         /* force_filter -> fe */
@@ -139,37 +158,26 @@ uint16_t pzc_f64_smc_step(pzc_f64_smc_state_t *state, uint16_t pos_code, uint16_
     }
     state->fe = fe;
 
-    /* observer: ZOH prediction with the force held over the last interval, then correction */
-    w = sub(state->u_prev, state->fe_prev);
-    /* obs_predict_x -> xp */
-    xp = PZC_OBS_PREDICT_X_BIAS + PZC_OBS_PREDICT_X_C0 * state->x + PZC_OBS_PREDICT_X_C1 * state->v + PZC_OBS_PREDICT_X_C2 * state->d + PZC_OBS_PREDICT_X_C3 * w;
-
-    /* obs_predict_v -> vp */
-    vp = PZC_OBS_PREDICT_V_BIAS + PZC_OBS_PREDICT_V_C0 * state->x + PZC_OBS_PREDICT_V_C1 * state->v + PZC_OBS_PREDICT_V_C2 * state->d + PZC_OBS_PREDICT_V_C3 * w;
-
-    /* obs_predict_d -> dp */
-    dp = PZC_OBS_PREDICT_D_BIAS + PZC_OBS_PREDICT_D_C0 * state->d;
-
-    innov = sub(y, xp);
+    /* observer: correct the prediction (made by pzc_f64_smc_update()) with the measurement */
+    innov = sub(y, state->xp);
     /* obs_correct_x -> x */
-    state->x = PZC_OBS_CORRECT_X_BIAS + PZC_OBS_CORRECT_X_C0 * xp + PZC_OBS_CORRECT_X_C1 * innov;
+    state->x = PZC_OBS_CORRECT_X_BIAS + PZC_OBS_CORRECT_X_C0 * state->xp + PZC_OBS_CORRECT_X_C1 * innov;
 
     /* obs_correct_v -> v */
-    state->v = PZC_OBS_CORRECT_V_BIAS + PZC_OBS_CORRECT_V_C0 * vp + PZC_OBS_CORRECT_V_C1 * innov;
+    state->v = PZC_OBS_CORRECT_V_BIAS + PZC_OBS_CORRECT_V_C0 * state->vp + PZC_OBS_CORRECT_V_C1 * innov;
 
     /* obs_correct_d -> d */
-    state->d = PZC_OBS_CORRECT_D_BIAS + PZC_OBS_CORRECT_D_C0 * dp + PZC_OBS_CORRECT_D_C1 * innov;
+    state->d = PZC_OBS_CORRECT_D_BIAS + PZC_OBS_CORRECT_D_C0 * state->dp + PZC_OBS_CORRECT_D_C1 * innov;
 
     wa = sub(state->u_prev, fe);
     /* obs_accel -> a */
     a = PZC_OBS_ACCEL_BIAS + PZC_OBS_ACCEL_C0 * state->x + PZC_OBS_ACCEL_C1 * state->v + PZC_OBS_ACCEL_C2 * state->d + PZC_OBS_ACCEL_C3 * wa;
 
-    state->fe_prev = fe;
 
     /* impedance error, sliding variable, control law (DESIGN 3.4) */
-    e = sub(state->x, xd);
-    de = sub(state->v, vd);
-    dde = sub(a, ad);
+    e = sub(state->x, xdc);
+    de = sub(state->v, vdc);
+    dde = sub(a, adc);
     /* sliding -> S_new */
     S_new = PZC_SLIDING_BIAS + PZC_SLIDING_C0 * state->S + PZC_SLIDING_C1 * dde + PZC_SLIDING_C2 * de + PZC_SLIDING_C3 * e + PZC_SLIDING_C4 * fe;
     S_new = clamp(S_new, PZC_SLIDING_LO, PZC_SLIDING_HI);
@@ -179,7 +187,7 @@ uint16_t pzc_f64_smc_step(pzc_f64_smc_state_t *state, uint16_t pos_code, uint16_
     r = clamp(r, PZC_RATIO_LO, PZC_RATIO_HI);
 
     /* law -> u */
-    u = PZC_LAW_BIAS + PZC_LAW_C0 * state->v + PZC_LAW_C1 * state->x + PZC_LAW_C2 * fe + PZC_LAW_C3 * state->d + PZC_LAW_C4 * ad + PZC_LAW_C5 * de + PZC_LAW_C6 * e + PZC_LAW_C7 * S_new + PZC_LAW_C8 * r;
+    u = PZC_LAW_BIAS + PZC_LAW_C0 * state->v + PZC_LAW_C1 * state->x + PZC_LAW_C2 * fe + PZC_LAW_C3 * state->d + PZC_LAW_C4 * adc + PZC_LAW_C5 * de + PZC_LAW_C6 * e + PZC_LAW_C7 * S_new + PZC_LAW_C8 * r;
 
     if (u < PZC_U_MIN) {
         dir = -1;
@@ -201,6 +209,16 @@ uint16_t pzc_f64_smc_step(pzc_f64_smc_state_t *state, uint16_t pos_code, uint16_
 
     state->u = u;
     return compensate(state->z, x_app);
+}
+
+/* docs/fixed-point.md "SMC step": the output, then the update. Scaling and overflow: as
+   pzc_f64_smc_output() and pzc_f64_smc_update(). */
+uint16_t pzc_f64_smc_step(pzc_f64_smc_state_t *state, uint16_t pos_code, uint16_t force_code,
+                          double xd, double vd, double ad)
+{
+    const uint16_t code = pzc_f64_smc_output(state, pos_code, force_code, xd, vd, ad);
+    pzc_f64_smc_update(state);
+    return code;
 }
 
 double pzc_f64_smc_s(const pzc_f64_smc_state_t *state) { return state->S; }
@@ -229,6 +247,8 @@ uint16_t pzc_f64_pid_step(pzc_f64_pid_state_t *state, uint16_t pos_code, uint16_
                           double xd, double vd, double ad)
 {
     const double pos = (double)pos_code;
+    /* the reference, held to its declared range: every value below is then proven in range */
+    const double xdc = clamp(xd, PZC_F64_XD_MIN, PZC_F64_XD_MAX);
     double y;
     double e;
     double de;
@@ -243,7 +263,7 @@ uint16_t pzc_f64_pid_step(pzc_f64_pid_state_t *state, uint16_t pos_code, uint16_
     /* pos_adc -> y */
     y = PZC_POS_ADC_BIAS + PZC_POS_ADC_C0 * pos;
 
-    e = sub(xd, y);
+    e = sub(xdc, y);
     if (state->first != 0) {
         state->e_prev = e;
         state->first = 0;
@@ -258,7 +278,7 @@ uint16_t pzc_f64_pid_step(pzc_f64_pid_state_t *state, uint16_t pos_code, uint16_
     I_new = clamp(I_new, PZC_PID_INTEGRAL_LO, PZC_PID_INTEGRAL_HI);
 
     /* pid_out -> pid_x_cmd */
-    x_cmd = PZC_PID_OUT_BIAS + PZC_PID_OUT_C0 * xd + PZC_PID_OUT_C1 * e + PZC_PID_OUT_C2 * I_new + PZC_PID_OUT_C3 * state->D;
+    x_cmd = PZC_PID_OUT_BIAS + PZC_PID_OUT_C0 * xdc + PZC_PID_OUT_C1 * e + PZC_PID_OUT_C2 * I_new + PZC_PID_OUT_C3 * state->D;
 
     if (x_cmd < PZC_X_APP_MIN) {
         dir = -1;

@@ -25,7 +25,7 @@ extern "C" {
 /** Number of play operators of the inverse hysteresis compensator. */
 #define PZC_F64_N_PLAY 10u
 /** Number of state words pzc_f64_smc_export_words() writes. */
-#define PZC_F64_SMC_N_WORDS 19u
+#define PZC_F64_SMC_N_WORDS 21u
 /** Number of state words pzc_f64_pid_export_words() writes. */
 #define PZC_F64_PID_N_WORDS 15u
 
@@ -35,11 +35,13 @@ typedef struct {
     double x;         /**< observer: position estimate (m) */
     double v;         /**< observer: velocity estimate (m/s) */
     double d;         /**< observer: lumped disturbance estimate = P_est (N) */
-    double fe;        /**< low-passed contact force (N) */
-    double fe_prev;   /**< contact force held over the last interval (N) */
-    double u_prev;    /**< force asked of the actuator last sample (N) */
+    double fe;        /**< low-passed contact force, held over the interval (N) */
+    double u_prev;    /**< force asked of the actuator by the last output (N) */
     double S;         /**< sliding variable (m/s) */
-    double u;         /**< force command of the last step (N) */
+    double u;         /**< force command of the last output (N) */
+    double xp;        /**< observer: position predicted for the next sample (m) */
+    double vp;        /**< observer: velocity predicted for the next sample (m/s) */
+    double dp;        /**< observer: disturbance predicted for the next sample (N) */
     double z[PZC_F64_N_PLAY]; /**< compensator play states (normalised) */
 } pzc_f64_smc_state_t;
 
@@ -74,7 +76,33 @@ void pzc_f64_smc_init(pzc_f64_smc_state_t *state);
 /** @brief Reset a state to rest (all words 0, first = 1). */
 void pzc_f64_smc_reset(pzc_f64_smc_state_t *state);
 /**
- * @brief One sample of the SMC law.
+ * @brief The output half of an SMC sample: the new measurements to the DAC code, with the
+ * least work before the DAC write. Call pzc_f64_smc_update() after writing the code and
+ * before the next sample; pzc_f64_smc_step() is the two in one call.
+ * @param state      the controller's state, from pzc_f64_smc_init() (then each update)
+ * @param pos_code   position ADC code sampled now
+ * @param force_code load-cell ADC code sampled now
+ * @param xd         reference position at this sample
+ * @param vd         reference velocity at this sample
+ * @param ad         reference acceleration at this sample
+ * @return DAC code to hold until the next sample
+ *
+ * @par Scaling and overflow
+ * As pzc_f64_smc_step(), which it is without the observer's prediction.
+ */
+uint16_t pzc_f64_smc_output(pzc_f64_smc_state_t *state, uint16_t pos_code, uint16_t force_code,
+                            double xd, double vd, double ad);
+/**
+ * @brief The update half of an SMC sample: the observer's prediction for the next sample, with
+ * the force of this output held over the interval. Call it once after each pzc_f64_smc_output().
+ * @param state the controller's state
+ *
+ * @par Scaling and overflow
+ * IEEE double, no rounding beyond the operations'.
+ */
+void pzc_f64_smc_update(pzc_f64_smc_state_t *state);
+/**
+ * @brief One sample of the SMC law: pzc_f64_smc_output() then pzc_f64_smc_update().
  * @param state      the controller's state, from pzc_f64_smc_init()
  * @param pos_code   position ADC code sampled now
  * @param force_code load-cell ADC code sampled now
@@ -87,8 +115,8 @@ void pzc_f64_smc_reset(pzc_f64_smc_state_t *state);
  * - pos_code: uint16 code of the position ADC, 0..65535 over [-1e-05, 4e-05) m.
  * - force_code: uint16 code of the load-cell ADC, 0..65535 over [-2, 8) N.
  * - xd (m), vd (m/s), ad (m/s^2) in SI units.
- *   The design's worst-case ranges assume xd in [-5e-06, 3e-05] m, |vd| <= 0.002 m/s and
- *   |ad| <= 1 m/s^2; other values are computed by the same rules.
+ *   Each is first clamped to its declared range: xd to [-5e-06, 3e-05] m, |vd| to 0.002 m/s and
+ *   |ad| to 1 m/s^2, the ranges the design's worst case is proven for.
  * - Return: the DAC code, clamped to [code_min, code_max] = [26215, 65535], the codes inside
  *   the amplifier's [-20, 100] V, as in the fixed-point flavour, then rounded half up to
  *   the integer code (floor(code + 1/2)).
@@ -138,7 +166,7 @@ void pzc_f64_pid_reset(pzc_f64_pid_state_t *state);
  * @par Scaling and overflow
  * - pos_code: uint16 code of the position ADC, 0..65535 over [-1e-05, 4e-05) m.
  * - xd (m), in SI units;
- *   the design's worst-case ranges assume xd in [-5e-06, 3e-05] m.
+ *   it is first clamped to its declared range [-5e-06, 3e-05] m.
  * - Return: the DAC code, clamped to [code_min, code_max] = [26215, 65535], the codes inside
  *   the amplifier's [-20, 100] V, as in the fixed-point flavour, then rounded half up to
  *   the integer code (floor(code + 1/2)).

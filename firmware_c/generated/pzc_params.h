@@ -62,8 +62,7 @@
 #define PZC_OBS_PREDICT_V_R3 ((int32_t)197677553)
 
 /* obs_predict_d: dp (force, 20 fractional bits) */
-#define PZC_OBS_PREDICT_D_BIAS ((int32_t)0) /* 0 */
-/* x d: 1 = (1 * 2^32 + 0) * 2^-32 */
+/* the identity of d: a copy, no constant */
 
 /* obs_correct_x: x (position, 41 fractional bits) */
 #define PZC_OBS_CORRECT_X_BIAS ((int32_t)0) /* 0 */
@@ -240,8 +239,6 @@
 #define PZC_DAC_HI ((int32_t)65535) /* 65535 */
 
 /* Limits and tables */
-#define PZC_WORD_MIN (((int32_t)-2147483647) - 1) /* storage word: 32 bits */
-#define PZC_WORD_MAX ((int32_t)2147483647)
 #define PZC_X_APP_MIN ((int32_t)-7861703) /* -3.5750887e-06 */
 #define PZC_X_APP_MAX ((int32_t)59999633) /* 2.72846744e-05 */
 #define PZC_U_MIN ((int32_t)-1124626) /* -1.07252661 */
@@ -252,13 +249,13 @@
 #define PZC_CODE_MIN ((int32_t)26215) /* 26215 */
 #define PZC_CODE_MAX ((int32_t)65535) /* 65535 */
 #define PZC_PLAY_STATE_MAX ((int32_t)699622702) /* 5.21259533 */
-#define PZC_XD_MIN ((int32_t)-10995116) /* xd's declared range, position class */
-#define PZC_XD_MAX ((int32_t)65970698)
-#define PZC_VD_MIN ((int32_t)-2147484) /* vd's declared range, velocity class */
-#define PZC_VD_MAX ((int32_t)2147484)
-#define PZC_AD_MIN ((int32_t)-4194304) /* ad's declared range, acceleration class */
-#define PZC_AD_MAX ((int32_t)4194304)
-#define PZC_PLAY_R0 ((int32_t)0) /* r'_0 = 0 */
+#define PZC_XD_MIN ((int32_t)-10995116) /* xd's declared range, position class: -5e-06 */
+#define PZC_XD_MAX ((int32_t)65970698) /* 3e-05 */
+#define PZC_VD_MIN ((int32_t)-2147484) /* vd's declared range, velocity class: -0.002 */
+#define PZC_VD_MAX ((int32_t)2147484) /* 0.002 */
+#define PZC_AD_MIN ((int32_t)-4194304) /* ad's declared range, acceleration class: -1 */
+#define PZC_AD_MAX ((int32_t)4194304) /* 1 */
+/* r'_0 = 0: the identity play, no constant */
 #define PZC_PLAY_R1 ((int32_t)8079401) /* r'_1 = 0.0601962307 */
 #define PZC_PLAY_R2 ((int32_t)18350794) /* r'_2 = 0.136724068 */
 #define PZC_PLAY_R3 ((int32_t)29877480) /* r'_3 = 0.22260457 */
@@ -272,7 +269,7 @@
 #define PZC_DEADZONE_D1 ((int32_t)-80530637) /* d'_1 = -0.6 */
 #define PZC_DEADZONE_D2 ((int32_t)-53687091) /* d'_2 = -0.4 */
 #define PZC_DEADZONE_D3 ((int32_t)-26843546) /* d'_3 = -0.2 */
-#define PZC_DEADZONE_D4 ((int32_t)0) /* d'_4 = 0 */
+/* d'_4 = 0: feature 4 is yn itself, no constant */
 #define PZC_DEADZONE_D5 ((int32_t)26843546) /* d'_5 = 0.2 */
 #define PZC_DEADZONE_D6 ((int32_t)53687091) /* d'_6 = 0.4 */
 #define PZC_DEADZONE_D7 ((int32_t)80530637) /* d'_7 = 0.6 */

@@ -175,6 +175,12 @@
 #define PZC_CODE_MIN (26215.0)
 #define PZC_CODE_MAX (65535.0)
 #define PZC_PLAY_STATE_MAX (5.212595331870592)
+#define PZC_F64_XD_MIN (-4.9999999999999996e-06) /* xd's declared range */
+#define PZC_F64_XD_MAX (2.9999999999999997e-05)
+#define PZC_F64_VD_MIN (-0.002) /* vd's declared range */
+#define PZC_F64_VD_MAX (0.002)
+#define PZC_F64_AD_MIN (-1.0) /* ad's declared range */
+#define PZC_F64_AD_MAX (1.0)
 #define PZC_PLAY_R0 (0.0)
 #define PZC_PLAY_R1 (0.060196230665111206)
 #define PZC_PLAY_R2 (0.13672406840204965)

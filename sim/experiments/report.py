@@ -80,15 +80,15 @@ def shadow_difference(design: Design | dict, library: str, scenario_name: str, s
 def sync_float_state(ref, fixed, f: Mapping[str, int]) -> None:
     """Give the float SMC the fixed SMC's state (exact: every word is a dyadic rational)."""
     words = fixed.words()
-    first, x, v, d, fe, fe_prev, u_prev, s = words[:8]
+    first, x, v, d, fe, u_prev, s = words[:7]  # then u, xp, vp, dp (the float predicts for itself)
     q = lambda value, klass: value * 2.0 ** -f[klass]  # noqa: E731
     ref.first = bool(first)
     ref.observer.s = [q(x, "position"), q(v, "velocity"), q(d, "force")]
-    ref.observer.fe_prev = q(fe_prev, "force")
+    ref.observer.fe_prev = q(fe, "force")  # the force held over the interval
     ref.fe = q(fe, "force")
     ref.u_prev = q(u_prev, "force")
     ref.s = q(s, "sliding")
-    ref.compensator.z = [q(z, "normalised") for z in words[9:]]
+    ref.compensator.z = [q(z, "normalised") for z in words[11:]]
 
 
 def build_report(design_path: str, library: str, out_dir: str, workers: int = 2, log=print,

@@ -19,7 +19,7 @@ from numba import njit
 
 from design.typed import Design, as_design
 
-SMC_WORDS = ("first", "x", "v", "d", "fe", "fe_prev", "u_prev", "S", "u")
+SMC_WORDS = ("first", "x", "v", "d", "fe", "u_prev", "S", "u", "xp", "vp", "dp")
 PID_WORDS = ("first", "e_prev", "D", "I", "u")
 
 

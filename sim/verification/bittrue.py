@@ -10,8 +10,14 @@ page's, spelled out with unbounded integers:
     shift_round(x, sh) sh > 0: floor(x / 2^sh + 1/2) = (x + 2^(sh-1)) // 2^sh   (round half up)
                        sh = 0: x
                        sh < 0: x * 2^-sh saturated to 64 bits
-    dot                acc = bias; acc = add64(acc, shift_round(coef_i * value_i, shift_i)) per
+    wrap32(x)          x modulo 2^32 as a signed word
+    dot, normal form   sum = bias + sum_i shift_round(coef_i * value_i, 32) exactly; out =
+                       sat_{out_word_bits}(wrap32(sum)) (accumulator 32) or sat_{out_word_bits}(sum)
+                       (64); then the clamp
+    dot, general form  acc = bias; acc = add64(acc, shift_round(coef_i * value_i, shift_i)) per
                        term in order; out = sat_{out_word_bits}(acc); then the optional clamp.
+    sub(a, b)          wrap32(a - b) when the design's subtraction is "wrap", else sat_W(a - b);
+                       the references are clamped first when the design has reference_clamp.
 
 Speed. The per-step path does not call the helpers above one by one: each dot is turned, once,
 into tuples of Python ints and a small function compiled from them (see Dot). When the dot's
@@ -122,7 +128,7 @@ def dot_reference(entry: DotSpec | dict, values: dict[str, int], saturations: li
     accumulator = _accumulator(entry)
     if accumulator is not None:  # the normal form: the exact sum, then the word or the clamp
         total = bias + sum(shift_round(coef * values[signal], sh) for coef, sh, signal in terms)
-        out = wrap32(total) if accumulator == 32 else sat(total, out_word_bits)
+        out = sat(wrap32(total) if accumulator == 32 else total, out_word_bits)
         if clamp_pair is not None:
             out = clamp(out, int(clamp_pair[0]), int(clamp_pair[1]))
         return out
@@ -231,8 +237,6 @@ class Dot:
         # inside the dot never acts, and the plain sum is the document's result.
         self.fast = worst <= INT64_MAX
         self.clamp_pair = None if clamp_pair is None else (int(clamp_pair[0]), int(clamp_pair[1]))
-        if self.accumulator == 32:  # modulo 2^32 first, then the clamp (if any) on the word
-            self.lo, self.hi = self.clamp_pair or word_limits(32)
         if self.accumulator is not None and not self.fast:
             raise DesignError(f"dot {name}: a normal-form sum must fit 64 bits for every input (worst {worst})")
         # Evaluations (of a dot that is not fast) in which a left-shifted product / a partial sum saturated.
@@ -454,7 +458,8 @@ class BitTrueSmc(_BitTrueBase):
 
     def reset(self) -> None:
         self.first = 1
-        self.x = self.v = self.d = self.fe = self.fe_prev = self.u_prev = self.S = self.u = 0
+        self.x = self.v = self.d = self.fe = self.u_prev = self.S = self.u = 0
+        self.xp = self.vp = self.dp = 0
         self.z = [0] * self.n_plays
 
     @property
@@ -466,11 +471,12 @@ class BitTrueSmc(_BitTrueBase):
         return self.d
 
     def words(self) -> list[int]:
-        """[first, x, v, d, fe, fe_prev, u_prev, S, u, z[0], ..., z[n-1]]."""
-        return [self.first, self.x, self.v, self.d, self.fe, self.fe_prev, self.u_prev, self.S, self.u, *self.z]
+        """[first, x, v, d, fe, u_prev, S, u, xp, vp, dp, z[0], ..., z[n-1]]."""
+        return [self.first, self.x, self.v, self.d, self.fe, self.u_prev, self.S, self.u,
+                self.xp, self.vp, self.dp, *self.z]
 
     def step(self, pos_code: int, force_code: int, xd_q: int, vd_q: int, ad_q: int) -> int:
-        """One SMC step of docs/fixed-point.md on integer words.
+        """One SMC step of docs/fixed-point.md on integer words: `output`, then `update`.
 
         Parameters
         ----------
@@ -490,31 +496,45 @@ class BitTrueSmc(_BitTrueBase):
         int
             DAC code. Sets `u` (force class), `S` (sliding class) and the state words.
         """
+        code = self.output(pos_code, force_code, xd_q, vd_q, ad_q)
+        self.update()
+        return code
+
+    def update(self) -> None:
+        """The observer's prediction for the next sample (docs/fixed-point.md, SMC step)."""
+        w = self.narrow(self.u_prev - self.fe)  # sub(u_prev, fe): the force held over the interval
+        x, v, d = self.x, self.v, self.d
+        self.xp = self._predict_x(x, v, d, w)
+        self.vp = self._predict_v(x, v, d, w)
+        self.dp = self._predict_d(x, v, d, w)
+
+    def output(self, pos_code: int, force_code: int, xd_q: int, vd_q: int, ad_q: int) -> int:
+        """The measurements to the DAC code (docs/fixed-point.md, SMC step); arguments as `step`.
+
+        Returns
+        -------
+        int
+            DAC code. Sets `u`, `S`, `u_prev` and the corrected observer words.
+        """
         self._check_inputs(pos_code, force_code, xd_q, vd_q, ad_q)
         xd_q, vd_q, ad_q = self._references(xd_q, vd_q, ad_q)
         narrow = self.narrow
         y = self._pos_adc(pos_code)
         fe_raw = self._force_adc(force_code)
-        if self.first:
+        if self.first:  # at rest at the first measurement: that state is this sample's prediction
             fe = fe_raw
-            self.x, self.v = y, 0
-            self.d = self._obs_init_d(y, fe_raw)
-            self.u_prev, self.fe_prev, self.first = 0, fe_raw, 0
+            self.xp, self.vp = y, 0
+            self.dp = self._obs_init_d(y, fe_raw)
+            self.u_prev, self.first = 0, 0
         else:
             fe = self._force_filter(self.fe, fe_raw)  # uses the old fe
         self.fe = fe
-        w = narrow(self.u_prev - self.fe_prev)  # sub(u_prev, fe_prev)
-        x, v, d = self.x, self.v, self.d  # all three predictions from the old estimates
-        xp = self._predict_x(x, v, d, w)
-        vp = self._predict_v(x, v, d, w)
-        dp = self._predict_d(x, v, d, w)
-        innov = narrow(y - xp)
-        x = self.x = self._correct_x(xp, innov)
-        v = self.v = self._correct_v(vp, innov)
-        d = self.d = self._correct_d(dp, innov)
+        innov = narrow(y - self.xp)
+        x = self.x = self._correct_x(self.xp, innov)
+        v = self.v = self._correct_v(self.vp, innov)
+        d = self.d = self._correct_d(self.dp, innov)
         wa = narrow(self.u_prev - fe)
         a = self._accel(x, v, d, wa)
-        self.fe_prev = fe
         e, de, dde = narrow(x - xd_q), narrow(v - vd_q), narrow(a - ad_q)
         S = self.S
         s_new = self._sliding(S, dde, de, e, fe)

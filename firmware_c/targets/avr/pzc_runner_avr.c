@@ -61,12 +61,14 @@ int main(void)
     smc.v = (int32_t)pgm_read_dword(&pzc_avr_start[2]);
     smc.d = (int32_t)pgm_read_dword(&pzc_avr_start[3]);
     smc.fe = (int32_t)pgm_read_dword(&pzc_avr_start[4]);
-    smc.fe_prev = (int32_t)pgm_read_dword(&pzc_avr_start[5]);
-    smc.u_prev = (int32_t)pgm_read_dword(&pzc_avr_start[6]);
-    smc.S = (int32_t)pgm_read_dword(&pzc_avr_start[7]);
-    smc.u = (int32_t)pgm_read_dword(&pzc_avr_start[8]);
+    smc.u_prev = (int32_t)pgm_read_dword(&pzc_avr_start[5]);
+    smc.S = (int32_t)pgm_read_dword(&pzc_avr_start[6]);
+    smc.u = (int32_t)pgm_read_dword(&pzc_avr_start[7]);
+    smc.xp = (int32_t)pgm_read_dword(&pzc_avr_start[8]);
+    smc.vp = (int32_t)pgm_read_dword(&pzc_avr_start[9]);
+    smc.dp = (int32_t)pgm_read_dword(&pzc_avr_start[10]);
     for (i = 0u; i < PZC_N_PLAY; ++i) {
-        smc.z[i] = (int32_t)pgm_read_dword(&pzc_avr_start[9u + i]);
+        smc.z[i] = (int32_t)pgm_read_dword(&pzc_avr_start[11u + i]);
     }
 #endif
     for (k = 0u; k < PZC_AVR_STEPS; ++k) {
