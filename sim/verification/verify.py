@@ -8,7 +8,8 @@ stream. The bit-true model's outputs are the expected ones; firmware_c/runner/pz
 built for each target, must reproduce them byte for byte. Results: build/verify/summary.json.
 
 Checked: host builds (gcc and clang at -O0, -O2, -O3, -Os), PowerPC 603e and 32-bit ARM under
-qemu-user, Cortex-M4 bare metal under qemu-system-arm (mps2-an386, files through semihosting),
+qemu-user, Cortex-M4 bare metal under qemu-system-arm (mps2-an386, files through semihosting;
+once more with the Armv7E-M DSP target header pzc_fixed_armv7em.h, after its primitive check),
 the 8-bit AVR under simavr (vectors in flash, outputs on the USART; a shortened set), the
 AddressSanitizer/UBSan build, Frama-C EVA (x86_64 and x86_16), cppcheck's MISRA addon and a
 bounded libFuzzer run.
@@ -53,6 +54,12 @@ M4_DIR = ROOT / "firmware_c/targets/cortex-m4"
 M4_CC = "arm-none-eabi-gcc"
 M4_FLAGS = ["-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=soft", "-O2"]
 M4_LINK = ["--specs=rdimon.specs", f"-T{M4_DIR / 'mps2_an386.ld'}"]
+M4_SOURCES = [ROOT / "firmware_c/runner/pzc_runner.c", M4_DIR / "pzc_startup_m4.c"]
+# The same Cortex-M4 build with the Armv7E-M DSP target header (SMMLAR, SMMULR, QADD, QSUB), and
+# the primitive check that compares each replacement with its rule under qemu.
+ARMV7EM_HEADER = ROOT / "firmware_c/pzc_fixed_armv7em.h"
+ARMV7EM_FLAGS = [*M4_FLAGS, f'-DPZC_FIXED_TARGET_HEADER="{ARMV7EM_HEADER.name}"']
+ARMV7EM_CHECK = ROOT / "firmware_c/tests/pzc_fixed_armv7em_check.c"
 # AVR: int is 16 bits; -Os and section garbage collection keep code and vectors in 32 KiB.
 AVR_MCU = "atmega328p"
 AVR_FLAGS = [f"-mmcu={AVR_MCU}", "-Os", "-ffunction-sections", "-fdata-sections"]
@@ -118,14 +125,37 @@ def user_mode(prefix=()):
     return lambda runner, law, vec, out: [*prefix, str(runner), law, str(vec), str(out)]
 
 
-def semihosted_m4(runner, law, vec, out):
-    """Command line of the Cortex-M4 runner under qemu-system-arm; argv and the files go through
-    semihosting (qemu splits the option at commas, so paths must not hold one)."""
-    args = ["pzc_runner", law, str(vec), str(out)]
+def qemu_m4(elf, args):
+    """Command line of a Cortex-M4 program under qemu-system-arm; argv and the files go through
+    semihosting (qemu splits the option at commas, so arguments must not hold one)."""
     if any("," in a for a in args):
         raise ValueError(f"semihosting arguments cannot contain a comma: {args}")
     return ["qemu-system-arm", "-M", "mps2-an386", "-nographic", "-monitor", "none", "-serial", "none",
-            "-semihosting-config", "enable=on,target=native," + ",".join(f"arg={a}" for a in args), "-kernel", str(runner)]
+            "-semihosting-config", "enable=on,target=native," + ",".join(f"arg={a}" for a in args), "-kernel", str(elf)]
+
+
+def semihosted_m4(runner, law, vec, out):
+    """Command line of the Cortex-M4 runner under qemu-system-arm."""
+    return qemu_m4(runner, ["pzc_runner", law, str(vec), str(out)])
+
+
+def armv7em_replaced() -> list[str]:
+    """The primitives pzc_fixed_armv7em.h replaces (its PZC_TARGET_<NAME> macros)."""
+    return [f"pzc_{m.lower()}" for m in re.findall(r"^#define PZC_TARGET_(\w+)", ARMV7EM_HEADER.read_text(), re.MULTILINE)]
+
+
+def armv7em_primitive_check(out_dir: Path) -> tuple[bool, int, str]:
+    """Build and run firmware_c/tests/pzc_fixed_armv7em_check.c under qemu: (no mismatch, cases, output)."""
+    elf = CBuild(M4_CC, tuple(ARMV7EM_FLAGS), link=tuple(M4_LINK)).build(
+        [ARMV7EM_CHECK, M4_DIR / "pzc_startup_m4.c"], out_dir / "pzc_fixed_armv7em_check.elf")
+    try:
+        done = subprocess.run(qemu_m4(elf, ["check"]), capture_output=True, text=True, timeout=TIMEOUT_S, check=False)
+    except subprocess.TimeoutExpired:
+        return False, 0, f"primitive check: no result within {TIMEOUT_S} s"
+    cases = re.search(r"^cases: (\d+)$", done.stdout, re.MULTILINE)
+    ok = done.returncode == 0 and cases is not None and re.search(r"^mismatches: 0$", done.stdout, re.MULTILINE) is not None
+    why = "" if ok else f"primitive check: exit {done.returncode}: {(done.stdout + done.stderr)[-2000:]}"
+    return ok, int(cases[1]) if cases else 0, why
 
 
 def run_target(runner: Path, streams: dict, workdir: Path, env=None, prefix=(), command=None) -> tuple[bool, int, str]:
@@ -380,8 +410,19 @@ def verify(design: dict, gen: Path, out_dir: Path, random_steps: int = 200_000, 
     targets["cortex-m4-mps2-an386"] = bare_metal_target(
         "cortex-m4-mps2-an386", [M4_CC, "qemu-system-arm"], M4_CC, M4_FLAGS, gen, out_dir,
         lambda: run_target(build_runner(M4_CC, M4_FLAGS, gen, out_dir / "runner_cortex-m4.elf", link=M4_LINK,
-                                        sources=[ROOT / "firmware_c/runner/pzc_runner.c", M4_DIR / "pzc_startup_m4.c"]),
-                           streams, out_dir, command=semihosted_m4), log)
+                                        sources=M4_SOURCES), streams, out_dir, command=semihosted_m4), log)
+
+    check = {}
+
+    def armv7em():  # the primitive check first: a mismatch there fails the target
+        ok, check["primitive_check_cases"], why = armv7em_primitive_check(out_dir)
+        log(f"  pzc_fixed_armv7em.h primitive check under qemu: {check['primitive_check_cases']} cases, "
+            f"{'no mismatch' if ok else 'FAILED'}")
+        return run_target(build_runner(M4_CC, ARMV7EM_FLAGS, gen, out_dir / "runner_cortex-m4-armv7em.elf", link=M4_LINK,
+                                       sources=M4_SOURCES), streams, out_dir, command=semihosted_m4) if ok else (False, 0, why)
+    targets["cortex-m4-mps2-an386-armv7em"] = {**bare_metal_target(
+        "cortex-m4-mps2-an386-armv7em", [M4_CC, "qemu-system-arm"], M4_CC, ARMV7EM_FLAGS, gen, out_dir, armv7em, log),
+        "replaced_primitives": armv7em_replaced(), **check}
     targets[f"avr-{AVR_MCU}"] = bare_metal_target(
         f"avr-{AVR_MCU}", ["avr-gcc", "simavr"], "avr-gcc", AVR_FLAGS, gen, out_dir,
         lambda: run_avr(gen, avr_segments(design, records, streams["table2"][2]), out_dir), log)
