@@ -6,20 +6,27 @@
  *
  * The inputs sweep the position code between 1/4 and 3/4 of full scale (a triangle, integer
  * arithmetic only) with the reference following it, so the step runs its ordinary paths.
+ *
+ * Built with -DPZC_BENCH_FIXED_ONLY it needs only the fixed flavour (pzc_controller.c), as the
+ * frozen firmware_c/baseline/ has no double flavour; "double" is then refused.
  */
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 
 #include "pzc_controller.h"
+#ifndef PZC_BENCH_FIXED_ONLY
 #include "pzc_controller_f64.h"
+#endif
 
 int main(int argc, char **argv)
 {
     pzc_smc_state_t smc;
     pzc_pid_state_t pid;
+#ifndef PZC_BENCH_FIXED_ONLY
     pzc_f64_smc_state_t smc_f;
     pzc_f64_pid_state_t pid_f;
+#endif
     long n;
     long k;
     uint32_t sink = 0u;
@@ -35,22 +42,37 @@ int main(int argc, char **argv)
     n = strtol(argv[3], NULL, 10);
     pzc_smc_init(&smc);
     pzc_pid_init(&pid);
+#ifdef PZC_BENCH_FIXED_ONLY
+    if (!is_fixed) {
+        fprintf(stderr, "%s: built with PZC_BENCH_FIXED_ONLY, no double flavour\n", argv[0]);
+        return 2;
+    }
+#else
     pzc_f64_smc_init(&smc_f);
     pzc_f64_pid_init(&pid_f);
+#endif
     for (k = 0; k < n; ++k) {
         const long phase = k % 20000L;
         const long tri = (phase < 10000L) ? phase : (20000L - phase);      /* 0 .. 10000 */
         const uint16_t pos = (uint16_t)(16384L + (tri * 32768L) / 10000L); /* 1/4 .. 3/4 */
         const uint16_t force = (uint16_t)(13107L + (k % 7L));
+#ifndef PZC_BENCH_FIXED_ONLY
         const double xd = 2e-6 + 1.6e-9 * (double)tri;                     /* 2 .. 18 um */
+#endif
         const int32_t xd_q = (int32_t)((double)tri * 7036.0) + 8796093;    /* about the same */
         if (is_fixed) {
             sink += is_smc ? pzc_smc_step(&smc, pos, force, xd_q, 0, 0) : pzc_pid_step(&pid, pos, force, xd_q, 0, 0);
         } else {
+#ifndef PZC_BENCH_FIXED_ONLY
             sink += is_smc ? pzc_f64_smc_step(&smc_f, pos, force, xd, 0.0, 0.0)
                            : pzc_f64_pid_step(&pid_f, pos, force, xd, 0.0, 0.0);
+#endif
         }
     }
+#ifdef PZC_BENCH_FIXED_ONLY
+    printf("%lu %lu 0\n", (unsigned long)sink, (unsigned long)sizeof(pzc_smc_state_t));
+#else
     printf("%lu %lu %lu\n", (unsigned long)sink, (unsigned long)sizeof(pzc_smc_state_t), (unsigned long)sizeof(pzc_f64_smc_state_t));
+#endif
     return 0;
 }

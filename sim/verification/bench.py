@@ -5,7 +5,9 @@ run and for the per-sample API a closed-loop harness uses, and, in the same run,
 plant stepped by solve_ivp once per sample (on a shorter stretch; the rate is per step).
 closed_loop.json: the controllers in the loop, side by side, and the 75 s table2 run.
 firmware.json: callgrind instructions per step against the play count, and the worst case:
-instructions of every single step over the random and extreme stream, max / median.
+instructions of every single step over the random and extreme stream, max / median; the
+Cortex-M4 instructions per step (executed in Unicorn, sim/verification/m4_cost.py) beside the
+x86-64 figures; the same for the frozen firmware_c/baseline/, and the goals as data.
 identification.json: wall time of `identify` with order selection (every candidate validated)
 on the shipped 8,000-sample record and on the plant's 100,000-sample record, best of 3.
 """
@@ -38,6 +40,7 @@ from sim.plant.model import Plant
 from sim.plant.scenario import load_scenario
 from sim.plant.signals import excitation_voltage, sample_times
 from sim.verification.bittrue import BitTrueController
+from sim.verification.m4_cost import BASELINE, GENERATED, m4_report, m4_step_mean
 from sim.verification.vectors import random_extreme_records, write_vectors
 from sim.verification.verify import build_runner
 
@@ -153,6 +156,8 @@ def main(argv=None) -> int:
     firmware = bench_firmware()
     firmware["worst_case"] = bench_worst_case()
     print(json.dumps(firmware["worst_case"], indent=2))
+    firmware.update(bench_side_by_side(slope=firmware["slope_instr_per_play_operator"], worst_case=firmware["worst_case"]))
+    print(json.dumps(firmware["against_goals"], indent=2))
     (out / "firmware.json").write_text(json.dumps(firmware, indent=2) + "\n")
     print(json.dumps(firmware["default_design"], indent=2))
     return 0
@@ -171,13 +176,81 @@ def _callgrind_per_step(binary, args, function: str, steps: int, workdir) -> flo
     raise RuntimeError(f"no totals in {out}")
 
 
+def bench_x86_fixed(gen: Path = GENERATED, steps: int = 2000) -> dict:
+    """Callgrind instructions per step of the fixed-point SMC and PID in `gen` (gcc -O2).
+
+    Parameters
+    ----------
+    gen : path
+        Folder of pzc_controller.c (firmware_c/generated or firmware_c/baseline).
+    steps : int
+        Steps of pzc_bench.c's triangle stream.
+
+    Returns
+    -------
+    dict
+        smc_fixed_instr_per_step, pid_fixed_instr_per_step (instructions, the mean per step).
+    """
+    root = Path(__file__).resolve().parents[2]
+    with tempfile.TemporaryDirectory() as tmp:
+        exe = CBuild("gcc", ("-O2", "-DPZC_BENCH_FIXED_ONLY"), (gen,)).build(
+            [root / "firmware_c/runner/pzc_bench.c", Path(gen) / "pzc_controller.c"], Path(tmp) / "pzc_bench")
+        return {"compiler": "gcc -O2", "steps_counted": steps, "stream": "firmware_c/runner/pzc_bench.c's triangle",
+                "smc_fixed_instr_per_step": _callgrind_per_step(exe, ["smc", "fixed"], "pzc_smc_step", steps, tmp),
+                "pid_fixed_instr_per_step": _callgrind_per_step(exe, ["pid", "fixed"], "pzc_pid_step", steps, tmp)}
+
+
+GOALS = {"x86_smc_fixed_instr_per_step": 300, "m4_smc_fixed_instr_per_step": 350, "m4_input_to_dac": 200,
+         "m4_slope_per_play": 8, "max_over_median": 1.05, "pid_fixed_x86": 150}
+
+
+def bench_side_by_side(design_path: str = "build/design.json", slope: dict | None = None, worst_case: dict | None = None,
+                       log=print) -> dict:
+    """The current and the baseline firmware, x86-64 (callgrind) and Cortex-M4 (Unicorn), and the goals.
+
+    Parameters
+    ----------
+    design_path : str
+        design.json of the current firmware (firmware_c/generated).
+    slope : dict, optional
+        bench_firmware's slope_instr_per_play_operator, for the goal on the M4 slope.
+    worst_case : dict, optional
+        bench_worst_case's result, for the x86 max / median.
+    log : callable
+        Progress lines.
+
+    Returns
+    -------
+    dict
+        "x86_64" and "cortex_m4" of the current firmware, "baseline" with the same two,
+        "goals" (instructions per step, instructions per play operator, ratios) and
+        "against_goals": each goal beside the figure it is about.
+    """
+    design = read_design(design_path)
+    current = {"x86_64": bench_x86_fixed(GENERATED), "cortex_m4": m4_report(design, GENERATED, log=log)}
+    baseline = {"sources": "firmware_c/baseline (the fixed-point step as of commit 5b839fd)",
+                "x86_64": bench_x86_fixed(BASELINE),
+                "cortex_m4": m4_report(design, BASELINE, flavours=("fixed",), reference="host", log=log)}
+    m4 = current["cortex_m4"]["headline"]
+    measured = {"x86_smc_fixed_instr_per_step": current["x86_64"]["smc_fixed_instr_per_step"],
+                "m4_smc_fixed_instr_per_step": m4["smc_fixed_instr_per_step"],
+                "m4_input_to_dac": m4["input_to_dac_instr"],
+                "m4_slope_per_play": (slope or {}).get("m4_smc_fixed_instr_per_step"),
+                "max_over_median": {"cortex_m4": m4["smc_fixed_max_over_median"],
+                                    "x86_64": (worst_case or {}).get("max_over_median")},
+                "pid_fixed_x86": current["x86_64"]["pid_fixed_instr_per_step"]}
+    return {**current, "baseline": baseline, "goals": GOALS,
+            "against_goals": {k: {"goal": GOALS[k], "measured": measured[k]} for k in GOALS}}
+
+
 def _text_bytes(obj) -> int:
     lines = subprocess.run(["size", str(obj)], check=True, capture_output=True, text=True).stdout.splitlines()
     return int(lines[1].split()[0])
 
 
 def bench_firmware(play_counts=(5, 10, 20, 50, 100), steps: int = 2000, log=print) -> dict:
-    """Callgrind instructions per step, fixed and double flavours, against the play count."""
+    """Callgrind instructions per step, fixed and double flavours, against the play count; and
+    the fixed SMC step's Cortex-M4 instructions (-O2, Unicorn) on the same stream."""
     root = Path(__file__).resolve().parents[2]
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -198,13 +271,14 @@ def bench_firmware(play_counts=(5, 10, 20, 50, 100), steps: int = 2000, log=prin
                 "pid_fixed_instr_per_step": _callgrind_per_step(exe, ["pid", "fixed"], "pzc_pid_step", steps, tmp),
                 "smc_state_bytes_fixed": int(sizes[1]), "smc_state_bytes_double": int(sizes[2]),
                 "text_bytes_fixed_both_laws": _text_bytes(obj),
+                "m4_smc_fixed_instr_per_step": m4_step_mean(gen, steps),  # Cortex-M4 -O2, the same stream
             }
             log(f"  firmware, {n_play} plays: {row['smc_fixed_instr_per_step']:.0f} instr/step (fixed), "
-                f"{row['smc_double_instr_per_step']:.0f} (double)")
+                f"{row['smc_double_instr_per_step']:.0f} (double), {row['m4_smc_fixed_instr_per_step']:.0f} (fixed, Cortex-M4)")
             rows.append(row)
     plays = np.array([r["play_operators"] for r in rows], dtype=float)
     slope = {key: float(np.polyfit(plays, [r[key] for r in rows], 1)[0])
-             for key in ("smc_fixed_instr_per_step", "smc_double_instr_per_step")}
+             for key in ("smc_fixed_instr_per_step", "smc_double_instr_per_step", "m4_smc_fixed_instr_per_step")}
     default = next(r for r in rows if r["play_operators"] == 10)
     return {"compiler": "gcc -O2", "steps_counted": steps, "rows": rows, "slope_instr_per_play_operator": slope,
             "default_design": default, "target_instr_per_step": 400}
