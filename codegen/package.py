@@ -6,6 +6,7 @@ directory):
     pzc_controller.{c,h}, pzc_params.h           fixed-point firmware (generate.render "fixed")
     pzc_controller_f64.{c,h}, pzc_params_f64.h   double flavour (generate.render "double")
     pzc_fixed.h                                  the runtime header (firmware_c/)
+    pzc_fixed_armv7em.h                          its Armv7E-M target header (firmware_c/)
     pzc_simulink.{c,h}, pzc_isr_example.c        the C code blocks of the README, written out
     README.md                                    templates/package_README.md.j2
     CMakeLists.txt, pzc_firmware.mk              templates/CMakeLists.txt.j2, pzc_firmware.mk.j2
@@ -70,6 +71,7 @@ def render_package(design: dict) -> dict[str, str]:
     """{file name: text} of the whole package; CodegenError before anything is written."""
     files = {**render(design, "fixed"), **render(design, "double")}
     files["pzc_fixed.h"] = RUNTIME_HEADER.read_text()
+    files["pzc_fixed_armv7em.h"] = (RUNTIME_HEADER.parent / "pzc_fixed_armv7em.h").read_text()
     env = _environment()
     ctx = context(design)
     readme = env.get_template("package_README.md.j2").render(**ctx)
