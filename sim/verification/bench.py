@@ -40,7 +40,7 @@ from sim.plant.model import Plant
 from sim.plant.scenario import load_scenario
 from sim.plant.signals import excitation_voltage, sample_times
 from sim.verification.bittrue import BitTrueController
-from sim.verification.m4_cost import BASELINE, GENERATED, m4_report, m4_step_mean
+from sim.verification.m4_cost import ARMV7EM, BASELINE, GENERATED, m4_report, m4_step_mean
 from sim.verification.vectors import random_extreme_records, write_vectors
 from sim.verification.verify import build_runner
 
@@ -222,19 +222,22 @@ def bench_side_by_side(design_path: str = "build/design.json", slope: dict | Non
     Returns
     -------
     dict
-        "x86_64" and "cortex_m4" of the current firmware, "baseline" with the same two,
+        "x86_64", "cortex_m4" and "cortex_m4_armv7em" (with pzc_fixed_armv7em.h) of the current
+        firmware, "baseline" with the first two,
         "goals" (instructions per step, instructions per play operator, ratios) and
         "against_goals": each goal beside the figure it is about.
     """
     design = read_design(design_path)
-    current = {"x86_64": bench_x86_fixed(GENERATED), "cortex_m4": m4_report(design, GENERATED, log=log)}
+    current = {"x86_64": bench_x86_fixed(GENERATED), "cortex_m4": m4_report(design, GENERATED, log=log),
+               "cortex_m4_armv7em": m4_report(design, GENERATED, flavours=("fixed",), log=log, defines=ARMV7EM)}
     baseline = {"sources": "firmware_c/baseline (the fixed-point step as of commit 5b839fd)",
                 "x86_64": bench_x86_fixed(BASELINE),
                 "cortex_m4": m4_report(design, BASELINE, flavours=("fixed",), reference="host", log=log)}
-    m4 = current["cortex_m4"]["headline"]
+    m4, dsp = current["cortex_m4"]["headline"], current["cortex_m4_armv7em"]["headline"]
     measured = {"x86_smc_fixed_instr_per_step": current["x86_64"]["smc_fixed_instr_per_step"],
-                "m4_smc_fixed_instr_per_step": m4["smc_fixed_instr_per_step"],
-                "m4_input_to_dac": m4["input_to_dac_instr"],
+                "m4_smc_fixed_instr_per_step": {"portable": m4["smc_fixed_instr_per_step"],
+                                                "armv7em": dsp["smc_fixed_instr_per_step"]},
+                "m4_input_to_dac": {"portable": m4["input_to_dac_instr"], "armv7em": dsp["input_to_dac_instr"]},
                 "m4_slope_per_play": (slope or {}).get("m4_smc_fixed_instr_per_step"),
                 "max_over_median": {"cortex_m4": m4["smc_fixed_max_over_median"],
                                     "x86_64": (worst_case or {}).get("max_over_median")},

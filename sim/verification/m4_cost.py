@@ -54,6 +54,8 @@ STATE_BYTES = 4096  # room for any controller state, below the stack
 SOURCES = {"fixed": "pzc_controller.c", "double": "pzc_controller_f64.c"}
 PREFIX = {"fixed": "pzc", "double": "pzc_f64"}
 MASK32 = 0xFFFF_FFFF
+# The runtime's primitives on the Armv7E-M DSP instructions (firmware_c/pzc_fixed_armv7em.h).
+ARMV7EM = ('-DPZC_FIXED_TARGET_HEADER="pzc_fixed_armv7em.h"',)
 MAX_INSNS_PER_CALL = 10_000_000  # a call still running then has not returned
 
 
@@ -65,7 +67,7 @@ class M4CostError(RuntimeError):
 # Building
 
 
-def build_elf(gen: Path, out: Path, opt: str = "-O2", flavours=("fixed", "double")) -> Path:
+def build_elf(gen: Path, out: Path, opt: str = "-O2", flavours=("fixed", "double"), defines=()) -> Path:
     """Compile the controller of `gen` for the Cortex-M4 into a bare ELF.
 
     Parameters
@@ -79,17 +81,19 @@ def build_elf(gen: Path, out: Path, opt: str = "-O2", flavours=("fixed", "double
         Optimisation flag, "-O2" or "-Os".
     flavours : tuple of str
         "fixed" and/or "double": which sources go in.
+    defines : tuple of str
+        More compiler flags, e.g. ARMV7EM (the target header of the DSP instructions).
 
     Returns
     -------
     Path
         `out`.
     """
-    build = CBuild(M4_CC, (*TARGET_FLAGS, opt), (gen,), link=BARE_LINK)
+    build = CBuild(M4_CC, (*TARGET_FLAGS, opt, *defines), (gen,), link=BARE_LINK)
     return build.build([Path(gen) / SOURCES[f] for f in flavours], out)
 
 
-def text_bytes(gen: Path, flavour: str, opt: str, workdir: Path) -> int:
+def text_bytes(gen: Path, flavour: str, opt: str, workdir: Path, defines=()) -> int:
     """Text size of one controller object for the Cortex-M4 (arm-none-eabi-size, bytes).
 
     Parameters
@@ -102,6 +106,8 @@ def text_bytes(gen: Path, flavour: str, opt: str, workdir: Path) -> int:
         Optimisation flag.
     workdir : path
         Where the object goes.
+    defines : tuple of str
+        More compiler flags (as `build_elf`).
 
     Returns
     -------
@@ -109,7 +115,7 @@ def text_bytes(gen: Path, flavour: str, opt: str, workdir: Path) -> int:
         The object's .text bytes (both laws and the compensator).
     """
     obj = Path(workdir) / f"{flavour}{opt}.o"
-    CBuild(M4_CC, (*TARGET_FLAGS, opt), (gen,)).build([Path(gen) / SOURCES[flavour]], obj, "object")
+    CBuild(M4_CC, (*TARGET_FLAGS, opt, *defines), (gen,)).build([Path(gen) / SOURCES[flavour]], obj, "object")
     line = subprocess.run([M4_CC[:-3] + "size", str(obj)], check=True, capture_output=True, text=True).stdout.splitlines()[1]
     return int(line.split()[0])
 
@@ -551,7 +557,7 @@ def input_streams(design, steps: int, seed: int) -> dict:
 
 
 def m4_report(design, gen: Path = GENERATED, steps: int = 2000, seed: int = 6, opt_levels=OPT_LEVELS,
-              flavours=("fixed", "double"), reference: str = "bit-true", log=print) -> dict:
+              flavours=("fixed", "double"), reference: str = "bit-true", log=print, defines=()) -> dict:
     """Cortex-M4 instructions per step of the controller in `gen`, per opt level, law and flavour.
 
     Parameters
@@ -574,6 +580,8 @@ def m4_report(design, gen: Path = GENERATED, steps: int = 2000, seed: int = 6, o
         sources built for the "host" (for a frozen controller).
     log : callable
         Progress lines.
+    defines : tuple of str
+        More compiler flags (ARMV7EM: the primitives on the DSP instructions).
 
     Returns
     -------
@@ -589,15 +597,15 @@ def m4_report(design, gen: Path = GENERATED, steps: int = 2000, seed: int = 6, o
         refs = {law: bit_true_reference(design, law) if reference == "bit-true" else HostReference(gen, law, work)
                 for law in ("smc", "pid")}
         for opt in opt_levels:
-            core = M4Core(build_elf(gen, work / f"pzc{opt}.elf", opt, flavours))
-            level = {"text_bytes": {f: text_bytes(gen, f, opt, work) for f in flavours}}
+            core = M4Core(build_elf(gen, work / f"pzc{opt}.elf", opt, flavours, defines))
+            level = {"text_bytes": {f: text_bytes(gen, f, opt, work, defines) for f in flavours}}
             for law in ("smc", "pid"):
                 level[law] = {f: measure_law(core, law, f, streams[f], refs[law] if f == "fixed" else None) for f in flavours}
                 log(f"  cortex-m4 {opt} {law}: " + ", ".join(f"{f} {level[law][f]['random_extreme']['median']:.0f}"
                                                            for f in flavours) + " instr/step (median, random stream)")
             levels[opt] = level
     return {"target": f"Cortex-M4, Unicorn {unicorn.__version__} (UC_CPU_ARM_CORTEX_M4)",
-            "compiler": f"{tool_version(M4_CC)}: {' '.join(TARGET_FLAGS)}, strict flags",
+            "compiler": f"{tool_version(M4_CC)}: {' '.join((*TARGET_FLAGS, *defines))}, strict flags",
             "sources": str(Path(gen).resolve().relative_to(ROOT)) if Path(gen).resolve().is_relative_to(ROOT) else str(gen),
             "count": "instructions issued per call, callees included; an IT-block instruction whose condition "
                      "fails counts (the core issues it as a NOP)",
