@@ -512,6 +512,7 @@ class Literal:
                  else ["pid_e_prev", "pid_D", "pid_I", "pid_u"])
         self.st = {"first": 1, **{k: 0 for k in names}, "z": [0] * n}
         self.names = names
+        self.wraps = 0
 
     def words(self):
         return [self.st["first"], *(self.st[k] for k in self.names), *self.st["z"]]
@@ -521,13 +522,18 @@ class Literal:
 
     def sub(self, a, b):
         if self.fp.get("subtraction") == "wrap":
-            return ((a - b + 2**31) % 2**32) - 2**31
+            return self._wrap(a - b)
         return sub(a, b, self.W)
 
     def add(self, a, b):
         if self.fp.get("subtraction") == "wrap":
-            return ((a + b + 2**31) % 2**32) - 2**31
+            return self._wrap(a + b)
         return add(a, b, self.W)
+
+    def _wrap(self, x):
+        y = ((x + 2**31) % 2**32) - 2**31
+        self.wraps += y != x  # a subtraction outside the word: the design's proof would be wrong
+        return y
 
     def references(self, xd, vd, ad):
         limits = self.fp.get("reference_clamp")
@@ -649,6 +655,47 @@ def test_model_equals_the_literal_transcription_from_extreme_states(which, law, 
                 pick(), pick(), pick())
         assert fast.step(*args) == ref.step(*args), (state, z, args)
         assert fast.words() == ref.words(), (state, z, args)
+
+
+@pytest.mark.parametrize("which", ["dsg", "dsg24"])
+@pytest.mark.parametrize("law", ["smc", "pid"])
+def test_no_proven_word_wraps_from_init(which, law, request, float_runs, monkeypatch):
+    """The 32-bit accumulators and the wrapping subtractions are chosen only where the design
+    proves the value inside the word, so from init, on the recorded stream and on extreme random
+    inputs (codes at their ends, references anywhere in the word: the step clamps them),
+    wrap32 never changes a value. From states at the 32-bit word's ends, outside the declared
+    ranges and reached by no input, it does: the count is not vacuous."""
+    import sim.verification.bittrue as bt
+
+    fp = request.getfixturevalue(which)["fixed_point"]
+    wrapped = []
+    exact = bt.wrap32
+
+    def counting(x):
+        y = exact(x)
+        if y != x:
+            wrapped.append(x)
+        return y
+
+    monkeypatch.setattr(bt, "wrap32", counting)  # dot_reference's 32-bit accumulators
+    ref = Literal(fp, law)
+    fmt, W = fp["formats"], fp["word_bits"]
+    recorded = [(p, f, to_q(xd, fmt["position"], W), to_q(vd, fmt["velocity"], W), to_q(ad, fmt["acceleration"], W))
+                for p, f, xd, vd, ad in inputs_of(float_runs[law])[:2000]]
+    for k, args in enumerate(recorded + _stress_inputs(random.Random(7), 4_000, fp["word_min"], fp["word_max"])):
+        if k == len(recorded):
+            ref.reset()
+        ref.step(*args)
+    assert wrapped == [] and ref.wraps == 0, (len(wrapped), ref.wraps)
+    if W < 32:
+        return  # 24-bit words leave 8 bits of int32 above them: no state in the word makes a sum wrap
+    rng = random.Random(11)
+    lo, hi = fp["word_min"], fp["word_max"]
+    for _ in range(300):  # states at the word's ends: outside every declared range
+        ref.reset()
+        ref.st.update({key: rng.choice((lo, hi)) for key in ref.names}, first=0)
+        ref.step(rng.randrange(65536), rng.randrange(65536), rng.randint(lo, hi), rng.randint(lo, hi), rng.randint(lo, hi))
+    assert len(wrapped) + ref.wraps > 0
 
 
 # ------------------------------------------------------------------------------ words
