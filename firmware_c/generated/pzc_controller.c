@@ -346,7 +346,7 @@ void pzc_pid_reset(pzc_pid_state_t *state)
 void pzc_pid_init(pzc_pid_state_t *state) { pzc_pid_reset(state); }
 
 /* docs/fixed-point.md "PID step". Scaling and overflow: stated at the declaration in
-   pzc_controller.h (every right shift rounds half up, every narrowing saturates to the word). */
+   pzc_controller.h (every product rounds half up once, every clamp is declared, every other value is proven inside its word). */
 uint16_t pzc_pid_step(pzc_pid_state_t *state, uint16_t pos_code, uint16_t force_code,
                           int32_t xd, int32_t vd, int32_t ad)
 {
