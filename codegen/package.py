@@ -7,6 +7,7 @@ directory):
     pzc_controller_f64.{c,h}, pzc_params_f64.h   double flavour (generate.render "double")
     pzc_fixed.h                                  the runtime header (firmware_c/)
     pzc_fixed_armv7em.h                          its Armv7E-M target header (firmware_c/)
+    fixed-point.md                               the step's specification (docs/fixed-point.md)
     pzc_simulink.{c,h}, pzc_isr_example.c        the C code blocks of the README, written out
     README.md                                    templates/package_README.md.j2
     CMakeLists.txt, pzc_firmware.mk              templates/CMakeLists.txt.j2, pzc_firmware.mk.j2
@@ -26,6 +27,7 @@ from codegen.build import STANDARD, WARNINGS
 from codegen.fmu import RUNTIME_HEADER, _version, converters
 from codegen.generate import CodegenError, _environment, render, write_files
 
+SPECIFICATION = Path(__file__).resolve().parents[1] / "docs/fixed-point.md"  # the step, in words
 FILE_BLOCK = re.compile(r"<!-- file: (?P<name>[A-Za-z0-9_.]+) -->\n```c\n(?P<body>.*?)```\n", re.S)
 
 
@@ -72,6 +74,7 @@ def render_package(design: dict) -> dict[str, str]:
     files = {**render(design, "fixed"), **render(design, "double")}
     files["pzc_fixed.h"] = RUNTIME_HEADER.read_text()
     files["pzc_fixed_armv7em.h"] = (RUNTIME_HEADER.parent / "pzc_fixed_armv7em.h").read_text()
+    files["fixed-point.md"] = SPECIFICATION.read_text()
     env = _environment()
     ctx = context(design)
     readme = env.get_template("package_README.md.j2").render(**ctx)

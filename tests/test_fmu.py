@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import copy
 import math
+import re
 import shutil
 import subprocess
 import sys
@@ -48,6 +49,7 @@ from sim.loop.plant_design import design_from_spec
 from sim.plant.model import Plant
 from sim.plant.scenario import load_scenario
 from sim.plant.signals import reference, sample_times
+from sim.verification.bittrue import BitTrueSmc
 from tests.conftest import ROOT, STRICT, compile_library, missing_tool
 
 UBSAN = ["-fsanitize=undefined", "-fsanitize=float-cast-overflow", "-fno-sanitize-recover=all"]
@@ -478,8 +480,11 @@ def test_package_contents(built, package):
     names = {p.name for p in package.iterdir()}
     for name in ("README.md", "CMakeLists.txt", "pzc_firmware.mk", "pzc_fixed.h", "pzc_controller.c",
                  "pzc_controller.h", "pzc_params.h", "pzc_controller_f64.c", "pzc_simulink.c", "pzc_simulink.h",
-                 "pzc_isr_example.c"):
+                 "pzc_isr_example.c", "pzc_fixed_armv7em.h", "fixed-point.md"):
         assert name in names, name
+    # the package stands alone: the specification its sources cite is in it
+    assert (package / "fixed-point.md").read_text() == (ROOT / "docs/fixed-point.md").read_text()
+    assert "fixed-point.md" in (package / "pzc_controller.c").read_text()
     readme = (package / "README.md").read_text()
     f = built.design["fixed_point"]["formats"]["position"]  # 32-bit words: Q(31-f).f
     for needle in ("Ts = 100 us", "C Caller", "S-Function Builder", "dSPACE", f"Q{31 - f}.{f}",
@@ -491,6 +496,71 @@ def test_package_contents(built, package):
     done = subprocess.run(["gcc", *STRICT, "-c", f"-I{package}", "-o", str(package.parent / "isr.o"),
                            str(package / "pzc_isr_example.c")], capture_output=True, text=True)
     assert done.returncode == 0 and not done.stderr, done.stderr
+
+
+SNIPPET_MAIN = r"""
+#include <stdio.h>
+#include "pzc_controller.h"
+
+int main(void)
+{
+    pzc_smc_state_t st;
+    long k;
+    pzc_smc_init(&st);
+    for (k = 0; k < 400; ++k) {
+        const uint16_t pos = (uint16_t)(20000 + (k * 37) % 9000);
+        const uint16_t force = (uint16_t)(13107 + (k % 5));
+        const int32_t xd = (int32_t)(8796093 + 7036 * (k % 250));
+        printf("%u\n", (unsigned)pzc_smc_step(&st, pos, force, xd, 0, 0));
+    }
+    return 0;
+}
+"""
+
+
+def readme_make_snippet(readme: str) -> str:
+    """The package README's make block, as written (its 4-space markdown indent removed)."""
+    block = re.search(r"\nmake:\n\n((?:    .*\n)+)", readme)[1]
+    return "".join(line[4:] + "\n" for line in block.splitlines())
+
+
+def test_the_readmes_make_snippet_builds_as_written(built, package, tmp_path):
+    """The README's make lines, word for word, with the user's strict CFLAGS (their own C
+    standard: gnu11) and an LDFLAGS: they build and link, the package's objects get C99, and
+    the program's DAC codes are the bit-true model's."""
+    snippet = readme_make_snippet((package / "README.md").read_text())
+    assert "main.o: CPPFLAGS += $(PZC_CPPFLAGS)" in snippet and "$(LDFLAGS)" in snippet
+    user = tmp_path / "user"
+    user.mkdir()
+    (user / "main.c").write_text(SNIPPET_MAIN)
+    (user / "Makefile").write_text(snippet.replace("path/to/firmware", package.as_posix()))
+    cflags = " ".join(f for f in STRICT if not f.startswith("-std=")) + " -std=gnu11"
+    done = subprocess.run(["make", "-C", str(user), "app", f"CFLAGS={cflags}", "LDFLAGS=-Wl,--as-needed"],
+                          capture_output=True, text=True)
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    assert "-std=gnu11" in done.stdout and "-std=c99" in done.stdout  # the user's files keep theirs
+    link = next(line for line in done.stdout.splitlines() if " -o app " in line)
+    assert "--as-needed" in link and "-std=gnu11" in link  # the link line keeps CFLAGS and LDFLAGS
+    codes = [int(c) for c in subprocess.run([str(user / "app")], capture_output=True, text=True, check=True).stdout.split()]
+    model = BitTrueSmc(built.design["fixed_point"])
+    want = [model.step(20000 + (k * 37) % 9000, 13107 + k % 5, 8796093 + 7036 * (k % 250), 0, 0) for k in range(400)]
+    assert codes == want
+
+
+@pytest.mark.parametrize("compiler", ["gcc", "arm-none-eabi-gcc"])
+def test_the_fixed_point_objects_call_nothing_outside_themselves(package, tmp_path, compiler):
+    """No libc: at -O2, -O3 and -Os (gcc; the Cortex-M4 build too) the fixed-point object has no
+    undefined symbol, so it links with -nostdlib (gcc made the old reset loop a memset call)."""
+    if shutil.which(compiler) is None:
+        missing_tool(compiler)
+    target = ["-mcpu=cortex-m4", "-mthumb"] if compiler.startswith("arm-") else []
+    nm = compiler[:-3] + "nm" if compiler.endswith("-gcc") else "nm"
+    for opt in ("-O2", "-O3", "-Os"):
+        obj = tmp_path / f"pzc{opt}.o"
+        subprocess.run([compiler, *STRICT, *target, opt, f"-I{package}", "-c", "-o", str(obj),
+                        str(package / "pzc_controller.c")], check=True, capture_output=True)
+        undefined = subprocess.run([nm, "-u", str(obj)], check=True, capture_output=True, text=True).stdout.split()
+        assert undefined == [], (compiler, opt, undefined)
 
 
 def test_cmake_builds_the_package_from_an_empty_folder(package, tmp_path):
@@ -533,7 +603,7 @@ def test_package_as_subdirectory_and_make_fragment_agree_with_the_fmu(built, pac
     (consumer / "Makefile").write_text(
         f"include {package.as_posix()}/pzc_firmware.mk\nCFLAGS := {' '.join(STRICT)}\n"
         "consumer_make: main.o $(PZC_SIMULINK_OBJS) $(PZC_OBJS)\n\t$(CC) -o $@ $^\n"
-        "main.o: main.c\n\t$(CC) $(CFLAGS) $(PZC_CFLAGS) -c -o $@ $<\n")
+        "main.o: CPPFLAGS += $(PZC_CPPFLAGS)\n")
     done = subprocess.run(["make", "-C", str(consumer), "consumer_make"], capture_output=True, text=True)
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
     outputs["make"] = consumer / "consumer_make"

@@ -136,7 +136,7 @@ void pzc_smc_update(pzc_smc_state_t *state);
  *   round half up: every product term is floor(coef * s / 2^32 + 1/2).
  * - Saturation (the one rule):
  *   the references are clamped to their declared ranges; every subtraction and every dot with a 32-bit accumulator is proven inside the word [-2147483648, 2147483647] and taken modulo 2^32; a dot with a 64-bit accumulator is clamped (its clamp, or the word).
- *   Every product sum of this design is in the normal form (docs/fixed-point.md); those with a
+ *   Every product sum of this design is in the normal form (fixed-point.md); those with a
  *   64-bit accumulator: ratio, command.
  * - Limits: S is clamped to +-sliding_max = +-6.1115 m/s and S/phi to +-1; the displacement
  *   command x_app to [x_app_min, x_app_max] = [-3.57509e-06, 2.72847e-05] m. While the force
@@ -186,7 +186,7 @@ void pzc_pid_reset(pzc_pid_state_t *state);
  *   round half up: every product term is floor(coef * s / 2^32 + 1/2).
  * - Saturation (the one rule):
  *   the references are clamped to their declared ranges; every subtraction and every dot with a 32-bit accumulator is proven inside the word [-2147483648, 2147483647] and taken modulo 2^32; a dot with a 64-bit accumulator is clamped (its clamp, or the word).
- *   Every product sum of this design is in the normal form (docs/fixed-point.md); those with a
+ *   Every product sum of this design is in the normal form (fixed-point.md); those with a
  *   64-bit accumulator: ratio, command.
  * - Limits: the integral is clamped to +-integral_max = +-1.19908e-06 m s; the displacement
  *   command to [x_app_min, x_app_max] = [-3.57509e-06, 2.72847e-05] m. While the command is
