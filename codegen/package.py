@@ -11,6 +11,7 @@ directory):
     pzc_simulink.{c,h}, pzc_isr_example.c        the C code blocks of the README, written out
     README.md                                    templates/package_README.md.j2
     CMakeLists.txt, pzc_firmware.mk              templates/CMakeLists.txt.j2, pzc_firmware.mk.j2
+    arm-none-eabi.cmake                          a CMake toolchain file for bare Cortex-M builds
     design.json                                  the design, for provenance
 
 The README's C blocks marked `<!-- file: NAME -->` are the files of that name, byte for byte:
@@ -87,6 +88,7 @@ def render_package(design: dict) -> dict[str, str]:
     headers = sorted(name for name in files if name.endswith(".h"))
     files["CMakeLists.txt"] = env.get_template("CMakeLists.txt.j2").render(**ctx, headers=headers)
     files["pzc_firmware.mk"] = env.get_template("pzc_firmware.mk.j2").render(**ctx, headers=headers)
+    files["arm-none-eabi.cmake"] = env.get_template("arm-none-eabi.cmake.j2").render(**ctx)
     files["design.json"] = json.dumps(design, indent=1, sort_keys=True) + "\n"
     return files
 

@@ -563,6 +563,52 @@ def test_the_fixed_point_objects_call_nothing_outside_themselves(package, tmp_pa
         assert undefined == [], (compiler, opt, undefined)
 
 
+def _cmake(*args):
+    done = subprocess.run([shutil.which("cmake"), *map(str, args)], capture_output=True, text=True)
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    return done
+
+
+def test_cmake_cross_builds_the_package_with_its_toolchain_file(package, tmp_path):
+    """The shipped toolchain file configures a bare arm-none-eabi build (CMake's compiler check
+    cannot link there) without the double-precision libraries; the archive holds Armv7E-M
+    (Cortex-M4) Thumb-2 code."""
+    for tool in ("cmake", "arm-none-eabi-gcc"):
+        if shutil.which(tool) is None:
+            missing_tool(tool)
+    build = tmp_path / "m4"
+    _cmake("-S", package, "-B", build, f"-DCMAKE_TOOLCHAIN_FILE={package / 'arm-none-eabi.cmake'}",
+           "-DPZC_BUILD_F64=OFF", "-DPZC_BUILD_SIMULINK=OFF", "-DPZC_WARNINGS_AS_ERRORS=ON")
+    _cmake("--build", build)
+    assert (build / "libpzc_firmware.a").is_file() and not (build / "libpzc_firmware_f64.a").exists()
+    header = subprocess.run(["arm-none-eabi-readelf", "-h", "-A", str(build / "libpzc_firmware.a")],
+                            capture_output=True, text=True, check=True).stdout
+    assert "Machine:                           ARM" in header
+    assert "Tag_CPU_arch: v7E-M" in header and "Tag_THUMB_ISA_use: Thumb-2" in header  # -mcpu=cortex-m4 -mthumb
+
+
+def test_the_installed_package_is_found_with_find_package(built, package, tmp_path):
+    """cmake --install, then a project that only says find_package(pzc_firmware) and links
+    pzc::firmware: it builds, and its DAC codes are the bit-true model's."""
+    if shutil.which("cmake") is None:
+        missing_tool("cmake")
+    build, prefix, app = tmp_path / "b", tmp_path / "prefix", tmp_path / "app"
+    _cmake("-S", package, "-B", build)
+    _cmake("--build", build)
+    _cmake("--install", build, "--prefix", prefix)
+    assert (prefix / "lib/cmake/pzc_firmware/pzc_firmwareConfig.cmake").is_file()
+    app.mkdir()
+    (app / "main.c").write_text(SNIPPET_MAIN)
+    (app / "CMakeLists.txt").write_text("cmake_minimum_required(VERSION 3.13)\nproject(app C)\n"
+                                        "find_package(pzc_firmware REQUIRED)\nadd_executable(app main.c)\n"
+                                        "target_link_libraries(app PRIVATE pzc::firmware)\n")
+    _cmake("-S", app, "-B", app / "b", f"-DCMAKE_PREFIX_PATH={prefix}")
+    _cmake("--build", app / "b")
+    codes = [int(c) for c in subprocess.run([str(app / "b/app")], capture_output=True, text=True, check=True).stdout.split()]
+    model = BitTrueSmc(built.design["fixed_point"])
+    assert codes == [model.step(20000 + (k * 37) % 9000, 13107 + k % 5, 8796093 + 7036 * (k % 250), 0, 0) for k in range(400)]
+
+
 def test_cmake_builds_the_package_from_an_empty_folder(package, tmp_path):
     cmake = shutil.which("cmake")
     if cmake is None:
