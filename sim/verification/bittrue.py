@@ -200,7 +200,7 @@ class Dot:
     """
 
     __slots__ = ("name", "entry", "bias", "rterms", "lterms", "lo", "hi", "fast", "signals",
-                 "params", "source", "call", "saturated", "accumulator", "clamp_pair")
+                 "params", "source", "call", "saturated", "accumulator")
 
     def __init__(self, name: str, entry: DotSpec | dict, params: tuple[str, ...] | None = None):
         self.name, self.entry = name, entry
@@ -236,7 +236,6 @@ class Dot:
         # No partial sum, and no left-shifted term, can leave the 64-bit range: saturation
         # inside the dot never acts, and the plain sum is the document's result.
         self.fast = worst <= INT64_MAX
-        self.clamp_pair = None if clamp_pair is None else (int(clamp_pair[0]), int(clamp_pair[1]))
         if self.accumulator is not None and not self.fast:
             raise DesignError(f"dot {name}: a normal-form sum must fit 64 bits for every input (worst {worst})")
         # Evaluations (of a dot that is not fast) in which a left-shifted product / a partial sum saturated.

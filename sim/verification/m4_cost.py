@@ -38,7 +38,7 @@ from design.typed import as_design
 from sim.verification.bittrue import BitTruePid, BitTrueSmc, from_q
 from sim.verification.m4_static import StaticBoundsError, disassemble, static_bounds
 from sim.verification.vectors import random_extreme_records
-from sim.verification.verify import M4_CC, M4_DIR, M4_FLAGS, ROOT, tool_version
+from sim.verification.verify import M4_CC, M4_DIR, M4_FLAGS, ROOT, sizes, tool_version
 
 GENERATED = ROOT / "firmware_c/generated"
 BASELINE = ROOT / "firmware_c/baseline"
@@ -114,10 +114,7 @@ def text_bytes(gen: Path, flavour: str, opt: str, workdir: Path, defines=()) -> 
     int
         The object's .text bytes (both laws and the compensator).
     """
-    obj = Path(workdir) / f"{flavour}{opt}.o"
-    CBuild(M4_CC, (*TARGET_FLAGS, opt, *defines), (gen,)).build([Path(gen) / SOURCES[flavour]], obj, "object")
-    line = subprocess.run([M4_CC[:-3] + "size", str(obj)], check=True, capture_output=True, text=True).stdout.splitlines()[1]
-    return int(line.split()[0])
+    return sizes(M4_CC, [*TARGET_FLAGS, opt, *defines], gen, workdir, SOURCES[flavour])["text"]
 
 
 def symbols(elf: Path) -> dict[str, int]:

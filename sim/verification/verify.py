@@ -92,10 +92,10 @@ def build_runner(compiler: str, flags: list[str], gen: Path, out: Path, sources=
     return CBuild(compiler, tuple(flags), (*include, gen), link=tuple(link)).build([*sources, gen / "pzc_controller.c"], out)
 
 
-def sizes(compiler: str, flags: list[str], gen: Path, workdir: Path) -> dict:
-    """text, data, bss of the controller object alone (size(1) in Berkeley format)."""
-    obj = workdir / "pzc_controller.o"
-    CBuild(compiler, tuple(f for f in flags if not f.startswith("-fsanitize")), (gen,)).build([gen / "pzc_controller.c"], obj, "object")
+def sizes(compiler: str, flags: list[str], gen: Path, workdir: Path, source: str = "pzc_controller.c") -> dict:
+    """text, data, bss of one controller object alone (size(1) in Berkeley format)."""
+    obj = Path(workdir) / (Path(source).stem + ".o")
+    CBuild(compiler, tuple(f for f in flags if not f.startswith("-fsanitize")), (gen,)).build([Path(gen) / source], obj, "object")
     size_tool = compiler[:-3] + "size" if compiler.endswith("-gcc") else "size"  # the cross binutils' size
     text, data, bss = subprocess.run([size_tool, str(obj)], check=True, capture_output=True, text=True).stdout.splitlines()[1].split()[:3]
     return {"text": int(text), "data": int(data), "bss": int(bss)}
