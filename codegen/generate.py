@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 
 import jinja2
@@ -18,6 +19,11 @@ from design.typed import Design, Dot, as_design
 
 TEMPLATES = Path(__file__).parent / "templates"
 FLAVOURS = ("fixed", "double")
+# The unit of each signal class (the physical value of a word is word * 2^-frac_bits in it).
+CLASS_UNITS = {"position": "m", "velocity": "m/s", "acceleration": "m/s^2", "sliding": "m/s", "ratio": "1",
+               "integral": "m s", "code": "code", "force": "N", "normalised": "1", "voltage_normalised": "1"}
+# The dots of the compensator, which both laws share (pzc_compensator_params_t).
+COMPENSATOR_DOTS = ("comp_in", "comp_deadzone", "comp_out", "dac")
 
 
 def c_int(value: int, bits: int = 32) -> str:
@@ -123,10 +129,140 @@ def _normal_form(name: str, dot: Dot) -> dict:
     for i, t in enumerate(dot.terms):
         whole, resid = split_coefficient(t.coef)
         terms.append({"whole": whole, "resid": resid, "k_macro": f"PZC_{name.upper()}_K{i}",
-                      "r_macro": f"PZC_{name.upper()}_R{i}"})
+                      "r_macro": f"PZC_{name.upper()}_R{i}", "k_field": f"{name}_k{i}", "r_field": f"{name}_r{i}"})
     identity = (len(terms) == 1 and terms[0]["whole"] == 1 and terms[0]["resid"] == 0 and dot.bias == 0
                 and dot.clamp is None)
     return {"normal": True, "modular": False, "identity_dot": identity, "normal_terms": terms}
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One field of the calibration block (docs/fixed-point.md, "Calibration block").
+
+    Attributes
+    ----------
+    name : str
+        The C field name, e.g. ``obs_predict_x_r0``.
+    macro : str
+        The pzc_params*.h macro holding the design's value (the block's initialiser).
+    value : int or float
+        The design's value: the raw word (fixed flavour) or the real number (double flavour).
+    frac_bits : int or None
+        Fixed flavour: the physical value is ``value * 2**-frac_bits`` in `unit`; None for double.
+    unit : str
+        The physical unit of the value.
+    description : str
+        What the value is, in words.
+    """
+
+    name: str
+    macro: str
+    value: int | float
+    frac_bits: int | None
+    unit: str
+    description: str
+
+
+def _coefficient_unit(out_unit: str, in_unit: str) -> str:
+    if out_unit == in_unit:
+        return "1"
+    if in_unit == "1":
+        return out_unit
+    return f"{out_unit}/({in_unit})" if ("/" in in_unit or " " in in_unit) else f"{out_unit}/{in_unit}"
+
+
+def _dot_parameters(name: str, dot: Dot, fp, flavour: str) -> list[Parameter]:
+    """The tunable constants of one dot, as the templates read them: a normal-form dot's bias,
+    its K (unless 0 or +-1, folded to nothing, an add or a subtract) and R (unless 0), and its
+    clamp; every constant of a double-flavour dot. An identity dot and a general-form dot (the
+    fallback of docs/fixed-point.md, whose shifts and modular start are one structure) have none."""
+    unit_of = lambda signal: CLASS_UNITS[fp.signal_class[signal]]  # noqa: E731
+    out_unit = unit_of(dot.out)
+    macro = f"PZC_{name.upper()}"
+    fixed = flavour == "fixed"
+    if fixed and (dot.accumulator is None or _normal_form(name, dot)["identity_dot"]):
+        return []
+    params = [Parameter(f"{name}_bias", f"{macro}_BIAS", dot.bias if fixed else dot.bias_value,
+                        dot.out_frac_bits if fixed else None, out_unit, f"{name}: the constant term of {dot.out}")]
+    for i, t in enumerate(dot.terms):
+        unit = _coefficient_unit(out_unit, unit_of(t.signal))
+        what = f"{name}: the coefficient of {t.signal} in {dot.out}"
+        if not fixed:
+            params.append(Parameter(f"{name}_c{i}", f"{macro}_C{i}", t.value, None, unit, what))
+            continue
+        whole, resid = split_coefficient(t.coef)
+        if whole not in (-1, 0, 1):
+            params.append(Parameter(f"{name}_k{i}", f"{macro}_K{i}", whole, t.coef_frac_bits - 32, unit,
+                                    f"{what}, its whole part K (Q = K 2^32 + R)"))
+        if resid != 0:
+            params.append(Parameter(f"{name}_r{i}", f"{macro}_R{i}", resid, t.coef_frac_bits, unit,
+                                    f"{what}, its residual R (Q = K 2^32 + R)"))
+    if dot.clamp is not None:
+        for side, raw, real in (("lo", dot.clamp[0], dot.clamp_value[0]), ("hi", dot.clamp[1], dot.clamp_value[1])):
+            params.append(Parameter(f"{name}_{side}", f"{macro}_{side.upper()}", raw if fixed else real,
+                                    dot.out_frac_bits if fixed else None, out_unit,
+                                    f"{name}: the {'lower' if side == 'lo' else 'upper'} clamp of {dot.out}"))
+    return params
+
+
+def parameters(design: Design | Mapping, flavour: str = "fixed") -> dict[str, list[Parameter]]:
+    """The calibration block's fields, in struct order: what pzc_controller*.h declares in
+    pzc_compensator_params_t, pzc_smc_params_t and pzc_pid_params_t (after their `comp` member).
+
+    Parameters
+    ----------
+    design : Design or dict
+        The design (design.json's dict is converted once).
+    flavour : str
+        "fixed" (raw words) or "double" (real values).
+
+    Returns
+    -------
+    dict of str to list of Parameter
+        ``{"compensator": [...], "smc": [...], "pid": [...]}``.
+    """
+    design = _typed(design)
+    fp = design.fixed_point
+    fixed = flavour == "fixed"
+    consts, real = fp.constants, fp.constants_real
+
+    def limit(key, klass, what):
+        value = getattr(consts if fixed else real, key)
+        return Parameter(key, f"PZC_{key.upper()}", value, fp.formats[klass] if fixed else None,
+                         CLASS_UNITS[klass], what)
+
+    comp = [p for name in COMPENSATOR_DOTS for p in _dot_parameters(name, fp.dots[name], fp, flavour)]
+    for i, r in enumerate(consts.play_r):
+        if r != 0 or not fixed:
+            comp.append(Parameter(f"play_r{i}", f"PZC_PLAY_R{i}", r if fixed else real.play_r[i],
+                                  fp.formats["normalised"] if fixed else None, "1", f"the threshold r'_{i} of play {i}"))
+    for j, side in enumerate(deadzone_sides(design)):
+        if side != 0:
+            comp.append(Parameter(f"deadzone_d{j}", f"PZC_DEADZONE_D{j}", consts.deadzone_d[j] if fixed else real.deadzone_d[j],
+                                  fp.formats["normalised"] if fixed else None, "1",
+                                  f"the threshold d'_{j} of dead-zone feature {j}"))
+    if not fixed:
+        comp += [limit("code_min", "code", "the lowest DAC code"), limit("code_max", "code", "the highest DAC code")]
+    smc_dots = SMC_OUTPUT_DOTS + ("obs_predict_x", "obs_predict_v", "obs_predict_d")
+    smc = [p for name in smc_dots for p in _dot_parameters(name, fp.dots[name], fp, flavour)]
+    smc += [limit("u_min", "force", "u below it is a saturation (anti-windup)"),
+            limit("u_max", "force", "u above it is a saturation (anti-windup)")]
+    pid = [p for name in PID_DOTS for p in _dot_parameters(name, fp.dots[name], fp, flavour)]
+    pid += [limit("x_app_min", "position", "the lowest displacement command"),
+            limit("x_app_max", "position", "the highest displacement command")]
+    if fp.reference_clamp is not None:
+        prefix = "PZC" if fixed else "PZC_F64"
+        ranges = _reference_real(design)
+        for ref, klass in (("xd", "position"), ("vd", "velocity"), ("ad", "acceleration")):
+            for k, side in enumerate(("min", "max")):
+                p = Parameter(f"{ref}_{side}", f"{prefix}_{ref.upper()}_{side.upper()}",
+                              fp.reference_clamp[ref][k] if fixed else ranges[ref][k],
+                              fp.formats[klass] if fixed else None, CLASS_UNITS[klass],
+                              f"the {'lower' if k == 0 else 'upper'} end of {ref}'s declared range")
+                smc.append(p)
+                if ref == "xd":
+                    pid.append(p)
+    return {"compensator": comp, "smc": smc, "pid": pid}
 
 
 def _environment() -> jinja2.Environment:
@@ -144,6 +280,7 @@ def _dot_entry(name: str, dot: Dot, word: int) -> dict:
     its summation form (`_modular_form`)."""
     terms = [{"signal": t.signal, "coef": t.coef, "coef_frac_bits": t.coef_frac_bits, "shift": t.shift,
               "value": t.value, "macro": f"PZC_{name.upper()}_C{i}", "shift_macro": f"PZC_{name.upper()}_SH{i}",
+              "c_field": f"{name}_c{i}",
               "comment": q_comment(t.value, t.coef_frac_bits, word)}
              for i, t in enumerate(dot.terms)]
     entry = {"out": dot.out, "out_frac_bits": dot.out_frac_bits, "out_word_bits": dot.out_word_bits,
@@ -159,7 +296,7 @@ def _dot_entry(name: str, dot: Dot, word: int) -> dict:
             term.update(split)
     else:
         form = {"normal": False, **_modular_form(dot)}
-    return {**entry, "name": name, "macro": f"PZC_{name.upper()}", **form}
+    return {**entry, "name": name, "macro": f"PZC_{name.upper()}", "field": name, **form}
 
 
 def context(design: Design | Mapping, flavour: str) -> dict:
@@ -184,6 +321,7 @@ def context(design: Design | Mapping, flavour: str) -> dict:
         "z_args": {f"z{i}": f"z[{i}]" for i in range(n_play)},
         "wrap_subtraction": fp.subtraction == "wrap", "reference_clamp": fp.reference_clamp,
         "reference_real": _reference_real(design) if fp.reference_clamp is not None else None,
+        "params": parameters(design, flavour),
         "smc_output_dots": SMC_OUTPUT_DOTS, "pid_dots": PID_DOTS, "needs_narrow": _needs_narrow(fp), "acc_kinds": lambda names: _accumulator_kinds(fp, names),
     }
 

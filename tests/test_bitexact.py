@@ -147,7 +147,7 @@ def test_deadzone_threshold_that_quantises_to_zero_bit_exact(default_spec, plant
     source, params = _fixed_source(design, tmp_path)
     for j in tiny:
         assert f"#define PZC_DEADZONE_D{j} ((int32_t)0)" in params
-        assert f"dz{j} = {'max2' if real[j] > 0 else 'min2'}(sub(yn, PZC_DEADZONE_D{j}), 0);" in source
+        assert f"dz{j} = {'max2' if real[j] > 0 else 'min2'}(sub(yn, cp->deadzone_d{j}), 0);" in source
     runner = build_runner(tmp_path)
     for law, steps in CONSTRUCTED_STEPS.items():
         records = random_extreme_records(design, steps, seed=zlib.crc32(b"tiny_deadzone" + law.encode()))

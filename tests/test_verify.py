@@ -36,14 +36,14 @@ def test_committed_firmware_passes_both_layers(streams, tmp_path):
 
 def test_a_wrong_coefficient_fails_the_bit_exact_check(streams, tmp_path):
     s, work = streams
-    gen = seeded(tmp_path, "pzc_mlahr_s32(acc32, PZC_LAW_R0,", "pzc_mlahr_s32(acc32, PZC_LAW_R0 + 65536,")
+    gen = seeded(tmp_path, "pzc_mlahr_s32(acc32, prm->law_r0,", "pzc_mlahr_s32(acc32, prm->law_r0 + 65536,")
     ok, _, why = run_target(build_runner("gcc", ["-O2"], gen, tmp_path / "r"), s, work)
     assert not ok and "differs from the bit-true model" in why
 
 
 def test_an_out_of_bounds_write_fails_the_sanitizer(streams, tmp_path):
     s, work = streams
-    gen = seeded(tmp_path, "    z[1] = max2(", "    z[PZC_N_PLAY] = z[1]; z[1] = max2(")
+    gen = seeded(tmp_path, "    z[1] = max2(", "    z[PZC_N_PLAY + 4u] = z[1]; z[1] = max2(")
     ok, _, why = run_target(build_runner("gcc", SAN, gen, tmp_path / "s"), s, work, env={"PATH": "/usr/bin:/bin"})
     assert not ok and "AddressSanitizer" in why
 
@@ -101,7 +101,7 @@ def test_the_avr_target_runs_the_committed_step_and_catches_a_seeded_bug(default
     # the first 200 steps from init, the last 200 from the model's state after step 199
     segments = {"head": (rec[:200], None, expected[:200]), "tail": (rec[200:], expected[199, 2:], expected[200:])}
     assert run_avr(GENERATED, segments, tmp_path) == (True, 400, "")
-    gen = seeded(tmp_path, "pzc_mlahr_s32(acc32, PZC_LAW_R0,", "pzc_mlahr_s32(acc32, PZC_LAW_R0 + 65536,")
+    gen = seeded(tmp_path, "pzc_mlahr_s32(acc32, prm->law_r0,", "pzc_mlahr_s32(acc32, prm->law_r0 + 65536,")
     (tmp_path / "bad").mkdir()
     ok, _, why = run_avr(gen, {"tail": segments["tail"]}, tmp_path / "bad")
     assert not ok and "differs from the bit-true model" in why
@@ -115,7 +115,7 @@ def test_the_cortex_m4_target_runs_the_committed_step_and_catches_a_seeded_bug(s
     sources = [ROOT / "firmware_c/runner/pzc_runner.c", M4_DIR / "pzc_startup_m4.c"]
     good = build_runner(M4_CC, M4_FLAGS, GENERATED, tmp_path / "good.elf", sources=sources, link=M4_LINK)
     assert run_target(good, s, work, command=semihosted_m4) == (True, 3000, "")
-    gen = seeded(tmp_path, "pzc_mlahr_s32(acc32, PZC_LAW_R0,", "pzc_mlahr_s32(acc32, PZC_LAW_R0 + 65536,")
+    gen = seeded(tmp_path, "pzc_mlahr_s32(acc32, prm->law_r0,", "pzc_mlahr_s32(acc32, prm->law_r0 + 65536,")
     bad = build_runner(M4_CC, M4_FLAGS, gen, tmp_path / "bad.elf", sources=sources, link=M4_LINK)
     ok, _, why = run_target(bad, s, work, command=semihosted_m4)
     assert not ok and "differs from the bit-true model" in why
@@ -161,7 +161,7 @@ def test_the_fuzzer_finds_a_state_word_leaving_its_declared_range(tmp_path):
     """
     from sim.verification.verify import run_fuzzer
 
-    gen = seeded(tmp_path, "    S_new = clamp(acc32, PZC_SLIDING_LO, PZC_SLIDING_HI);\n", "    S_new = acc32;\n")
+    gen = seeded(tmp_path, "    S_new = clamp(acc32, prm->sliding_lo, prm->sliding_hi);\n", "    S_new = acc32;\n")
     result = run_fuzzer(gen, tmp_path, runs=300_000, seed=1, corpus=None)
     assert result["finding"] and "deadly signal" in result["problem"]
     assert list(tmp_path.glob("crash-*"))

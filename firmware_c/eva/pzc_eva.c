@@ -28,6 +28,8 @@ int main(void)
     const uint16_t force = (uint16_t)in_range(0, 65535);
     const int32_t xd = word(), vd = word(), ad = word();
 
+    pzc_smc_init(&smc); /* binds the design's calibration block */
+    pzc_pid_init(&pid);
     smc.first = in_range(0, 1);
     smc.x = word();
     smc.v = word();

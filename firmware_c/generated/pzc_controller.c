@@ -21,8 +21,209 @@ static inline int32_t clamp(int32_t x, int32_t lo, int32_t hi) { return pzc_clam
 static inline int32_t max2(int32_t a, int32_t b) { return pzc_max_s32(a, b); }
 static inline int32_t min2(int32_t a, int32_t b) { return pzc_min_s32(a, b); }
 
+/* The design's calibration blocks (fixed-point.md "Calibration block"), in the linker section
+   .pzc_calibration where the compiler is GCC or Clang on an ELF target other than the AVR (whose
+   const data needs PROGMEM): a calibration tool finds them there, and the A2L file describes them.
+   Define PZC_CALIBRATION_SECTION to place them elsewhere (e.g. empty, or another attribute). */
+#ifndef PZC_CALIBRATION_SECTION
+#if defined(__GNUC__) && defined(__ELF__) && !defined(__AVR__)
+#define PZC_CALIBRATION_SECTION __attribute__((section(".pzc_calibration")))
+#else
+#define PZC_CALIBRATION_SECTION
+#endif
+#endif
+
+const pzc_smc_params_t pzc_smc_params PZC_CALIBRATION_SECTION = {
+    .comp = {
+        .comp_in_bias = PZC_COMP_IN_BIAS,
+        .comp_in_k0 = PZC_COMP_IN_K0,
+        .comp_in_r0 = PZC_COMP_IN_R0,
+        .comp_deadzone_bias = PZC_COMP_DEADZONE_BIAS,
+        .comp_deadzone_r0 = PZC_COMP_DEADZONE_R0,
+        .comp_deadzone_r1 = PZC_COMP_DEADZONE_R1,
+        .comp_deadzone_r2 = PZC_COMP_DEADZONE_R2,
+        .comp_deadzone_r3 = PZC_COMP_DEADZONE_R3,
+        .comp_deadzone_r5 = PZC_COMP_DEADZONE_R5,
+        .comp_deadzone_r6 = PZC_COMP_DEADZONE_R6,
+        .comp_deadzone_r7 = PZC_COMP_DEADZONE_R7,
+        .comp_deadzone_r8 = PZC_COMP_DEADZONE_R8,
+        .comp_out_bias = PZC_COMP_OUT_BIAS,
+        .comp_out_r0 = PZC_COMP_OUT_R0,
+        .comp_out_r1 = PZC_COMP_OUT_R1,
+        .comp_out_r2 = PZC_COMP_OUT_R2,
+        .comp_out_r3 = PZC_COMP_OUT_R3,
+        .comp_out_r4 = PZC_COMP_OUT_R4,
+        .comp_out_r5 = PZC_COMP_OUT_R5,
+        .comp_out_r6 = PZC_COMP_OUT_R6,
+        .comp_out_r7 = PZC_COMP_OUT_R7,
+        .comp_out_r8 = PZC_COMP_OUT_R8,
+        .comp_out_r9 = PZC_COMP_OUT_R9,
+        .dac_bias = PZC_DAC_BIAS,
+        .dac_r0 = PZC_DAC_R0,
+        .dac_lo = PZC_DAC_LO,
+        .dac_hi = PZC_DAC_HI,
+        .play_r1 = PZC_PLAY_R1,
+        .play_r2 = PZC_PLAY_R2,
+        .play_r3 = PZC_PLAY_R3,
+        .play_r4 = PZC_PLAY_R4,
+        .play_r5 = PZC_PLAY_R5,
+        .play_r6 = PZC_PLAY_R6,
+        .play_r7 = PZC_PLAY_R7,
+        .play_r8 = PZC_PLAY_R8,
+        .play_r9 = PZC_PLAY_R9,
+        .deadzone_d0 = PZC_DEADZONE_D0,
+        .deadzone_d1 = PZC_DEADZONE_D1,
+        .deadzone_d2 = PZC_DEADZONE_D2,
+        .deadzone_d3 = PZC_DEADZONE_D3,
+        .deadzone_d5 = PZC_DEADZONE_D5,
+        .deadzone_d6 = PZC_DEADZONE_D6,
+        .deadzone_d7 = PZC_DEADZONE_D7,
+        .deadzone_d8 = PZC_DEADZONE_D8,
+    },
+    .pos_adc_bias = PZC_POS_ADC_BIAS,
+    .pos_adc_k0 = PZC_POS_ADC_K0,
+    .pos_adc_r0 = PZC_POS_ADC_R0,
+    .force_adc_bias = PZC_FORCE_ADC_BIAS,
+    .force_adc_k0 = PZC_FORCE_ADC_K0,
+    .obs_init_d_bias = PZC_OBS_INIT_D_BIAS,
+    .obs_init_d_r0 = PZC_OBS_INIT_D_R0,
+    .force_filter_bias = PZC_FORCE_FILTER_BIAS,
+    .force_filter_r0 = PZC_FORCE_FILTER_R0,
+    .force_filter_r1 = PZC_FORCE_FILTER_R1,
+    .obs_correct_x_bias = PZC_OBS_CORRECT_X_BIAS,
+    .obs_correct_x_r1 = PZC_OBS_CORRECT_X_R1,
+    .obs_correct_v_bias = PZC_OBS_CORRECT_V_BIAS,
+    .obs_correct_v_r1 = PZC_OBS_CORRECT_V_R1,
+    .obs_correct_d_bias = PZC_OBS_CORRECT_D_BIAS,
+    .obs_correct_d_r1 = PZC_OBS_CORRECT_D_R1,
+    .obs_accel_bias = PZC_OBS_ACCEL_BIAS,
+    .obs_accel_r0 = PZC_OBS_ACCEL_R0,
+    .obs_accel_k1 = PZC_OBS_ACCEL_K1,
+    .obs_accel_r1 = PZC_OBS_ACCEL_R1,
+    .obs_accel_k2 = PZC_OBS_ACCEL_K2,
+    .obs_accel_r2 = PZC_OBS_ACCEL_R2,
+    .obs_accel_k3 = PZC_OBS_ACCEL_K3,
+    .obs_accel_r3 = PZC_OBS_ACCEL_R3,
+    .sliding_bias = PZC_SLIDING_BIAS,
+    .sliding_r1 = PZC_SLIDING_R1,
+    .sliding_r2 = PZC_SLIDING_R2,
+    .sliding_r3 = PZC_SLIDING_R3,
+    .sliding_r4 = PZC_SLIDING_R4,
+    .sliding_lo = PZC_SLIDING_LO,
+    .sliding_hi = PZC_SLIDING_HI,
+    .ratio_bias = PZC_RATIO_BIAS,
+    .ratio_k0 = PZC_RATIO_K0,
+    .ratio_r0 = PZC_RATIO_R0,
+    .ratio_lo = PZC_RATIO_LO,
+    .ratio_hi = PZC_RATIO_HI,
+    .law_bias = PZC_LAW_BIAS,
+    .law_r0 = PZC_LAW_R0,
+    .law_r1 = PZC_LAW_R1,
+    .law_k2 = PZC_LAW_K2,
+    .law_r2 = PZC_LAW_R2,
+    .law_r4 = PZC_LAW_R4,
+    .law_r5 = PZC_LAW_R5,
+    .law_r6 = PZC_LAW_R6,
+    .law_r7 = PZC_LAW_R7,
+    .law_r8 = PZC_LAW_R8,
+    .command_bias = PZC_COMMAND_BIAS,
+    .command_k0 = PZC_COMMAND_K0,
+    .command_r0 = PZC_COMMAND_R0,
+    .command_lo = PZC_COMMAND_LO,
+    .command_hi = PZC_COMMAND_HI,
+    .applied_bias = PZC_APPLIED_BIAS,
+    .applied_r0 = PZC_APPLIED_R0,
+    .obs_predict_x_bias = PZC_OBS_PREDICT_X_BIAS,
+    .obs_predict_x_r0 = PZC_OBS_PREDICT_X_R0,
+    .obs_predict_x_r1 = PZC_OBS_PREDICT_X_R1,
+    .obs_predict_x_r2 = PZC_OBS_PREDICT_X_R2,
+    .obs_predict_x_r3 = PZC_OBS_PREDICT_X_R3,
+    .obs_predict_v_bias = PZC_OBS_PREDICT_V_BIAS,
+    .obs_predict_v_r0 = PZC_OBS_PREDICT_V_R0,
+    .obs_predict_v_r1 = PZC_OBS_PREDICT_V_R1,
+    .obs_predict_v_r2 = PZC_OBS_PREDICT_V_R2,
+    .obs_predict_v_r3 = PZC_OBS_PREDICT_V_R3,
+    .u_min = PZC_U_MIN,
+    .u_max = PZC_U_MAX,
+    .xd_min = PZC_XD_MIN,
+    .xd_max = PZC_XD_MAX,
+    .vd_min = PZC_VD_MIN,
+    .vd_max = PZC_VD_MAX,
+    .ad_min = PZC_AD_MIN,
+    .ad_max = PZC_AD_MAX,
+};
+
+const pzc_pid_params_t pzc_pid_params PZC_CALIBRATION_SECTION = {
+    .comp = {
+        .comp_in_bias = PZC_COMP_IN_BIAS,
+        .comp_in_k0 = PZC_COMP_IN_K0,
+        .comp_in_r0 = PZC_COMP_IN_R0,
+        .comp_deadzone_bias = PZC_COMP_DEADZONE_BIAS,
+        .comp_deadzone_r0 = PZC_COMP_DEADZONE_R0,
+        .comp_deadzone_r1 = PZC_COMP_DEADZONE_R1,
+        .comp_deadzone_r2 = PZC_COMP_DEADZONE_R2,
+        .comp_deadzone_r3 = PZC_COMP_DEADZONE_R3,
+        .comp_deadzone_r5 = PZC_COMP_DEADZONE_R5,
+        .comp_deadzone_r6 = PZC_COMP_DEADZONE_R6,
+        .comp_deadzone_r7 = PZC_COMP_DEADZONE_R7,
+        .comp_deadzone_r8 = PZC_COMP_DEADZONE_R8,
+        .comp_out_bias = PZC_COMP_OUT_BIAS,
+        .comp_out_r0 = PZC_COMP_OUT_R0,
+        .comp_out_r1 = PZC_COMP_OUT_R1,
+        .comp_out_r2 = PZC_COMP_OUT_R2,
+        .comp_out_r3 = PZC_COMP_OUT_R3,
+        .comp_out_r4 = PZC_COMP_OUT_R4,
+        .comp_out_r5 = PZC_COMP_OUT_R5,
+        .comp_out_r6 = PZC_COMP_OUT_R6,
+        .comp_out_r7 = PZC_COMP_OUT_R7,
+        .comp_out_r8 = PZC_COMP_OUT_R8,
+        .comp_out_r9 = PZC_COMP_OUT_R9,
+        .dac_bias = PZC_DAC_BIAS,
+        .dac_r0 = PZC_DAC_R0,
+        .dac_lo = PZC_DAC_LO,
+        .dac_hi = PZC_DAC_HI,
+        .play_r1 = PZC_PLAY_R1,
+        .play_r2 = PZC_PLAY_R2,
+        .play_r3 = PZC_PLAY_R3,
+        .play_r4 = PZC_PLAY_R4,
+        .play_r5 = PZC_PLAY_R5,
+        .play_r6 = PZC_PLAY_R6,
+        .play_r7 = PZC_PLAY_R7,
+        .play_r8 = PZC_PLAY_R8,
+        .play_r9 = PZC_PLAY_R9,
+        .deadzone_d0 = PZC_DEADZONE_D0,
+        .deadzone_d1 = PZC_DEADZONE_D1,
+        .deadzone_d2 = PZC_DEADZONE_D2,
+        .deadzone_d3 = PZC_DEADZONE_D3,
+        .deadzone_d5 = PZC_DEADZONE_D5,
+        .deadzone_d6 = PZC_DEADZONE_D6,
+        .deadzone_d7 = PZC_DEADZONE_D7,
+        .deadzone_d8 = PZC_DEADZONE_D8,
+    },
+    .pos_adc_bias = PZC_POS_ADC_BIAS,
+    .pos_adc_k0 = PZC_POS_ADC_K0,
+    .pos_adc_r0 = PZC_POS_ADC_R0,
+    .pid_deriv_bias = PZC_PID_DERIV_BIAS,
+    .pid_deriv_r0 = PZC_PID_DERIV_R0,
+    .pid_deriv_r1 = PZC_PID_DERIV_R1,
+    .pid_integral_bias = PZC_PID_INTEGRAL_BIAS,
+    .pid_integral_r1 = PZC_PID_INTEGRAL_R1,
+    .pid_integral_lo = PZC_PID_INTEGRAL_LO,
+    .pid_integral_hi = PZC_PID_INTEGRAL_HI,
+    .pid_out_bias = PZC_PID_OUT_BIAS,
+    .pid_out_r1 = PZC_PID_OUT_R1,
+    .pid_out_r2 = PZC_PID_OUT_R2,
+    .pid_out_r3 = PZC_PID_OUT_R3,
+    .pid_applied_bias = PZC_PID_APPLIED_BIAS,
+    .pid_applied_r0 = PZC_PID_APPLIED_R0,
+    .x_app_min = PZC_X_APP_MIN,
+    .x_app_max = PZC_X_APP_MAX,
+    .xd_min = PZC_XD_MIN,
+    .xd_max = PZC_XD_MAX,
+};
+
 /* Gamma^-1: target displacement x_app -> DAC code; advances the play states z. */
-static uint16_t compensate(int32_t *z, int32_t x_app)
+static uint16_t compensate(const pzc_compensator_params_t *cp, int32_t *z, int32_t x_app)
 {
     int32_t acc32;
     int32_t yn;
@@ -39,64 +240,64 @@ static uint16_t compensate(int32_t *z, int32_t x_app)
     int32_t dz7;
     int32_t dz8;
     /* comp_in -> yn */
-    acc32 = PZC_COMP_IN_BIAS;
-    acc32 = pzc_mla_s32(acc32, PZC_COMP_IN_K0, x_app);
-    acc32 = pzc_mlahr_s32(acc32, PZC_COMP_IN_R0, x_app);
+    acc32 = cp->comp_in_bias;
+    acc32 = pzc_mla_s32(acc32, cp->comp_in_k0, x_app);
+    acc32 = pzc_mlahr_s32(acc32, cp->comp_in_r0, x_app);
     yn = acc32;
 
     /* inverse dead zone: one-sided features of yn */
-    dz0 = min2(sub(yn, PZC_DEADZONE_D0), 0);
-    dz1 = min2(sub(yn, PZC_DEADZONE_D1), 0);
-    dz2 = min2(sub(yn, PZC_DEADZONE_D2), 0);
-    dz3 = min2(sub(yn, PZC_DEADZONE_D3), 0);
+    dz0 = min2(sub(yn, cp->deadzone_d0), 0);
+    dz1 = min2(sub(yn, cp->deadzone_d1), 0);
+    dz2 = min2(sub(yn, cp->deadzone_d2), 0);
+    dz3 = min2(sub(yn, cp->deadzone_d3), 0);
     dz4 = yn;
-    dz5 = max2(sub(yn, PZC_DEADZONE_D5), 0);
-    dz6 = max2(sub(yn, PZC_DEADZONE_D6), 0);
-    dz7 = max2(sub(yn, PZC_DEADZONE_D7), 0);
-    dz8 = max2(sub(yn, PZC_DEADZONE_D8), 0);
+    dz5 = max2(sub(yn, cp->deadzone_d5), 0);
+    dz6 = max2(sub(yn, cp->deadzone_d6), 0);
+    dz7 = max2(sub(yn, cp->deadzone_d7), 0);
+    dz8 = max2(sub(yn, cp->deadzone_d8), 0);
     /* comp_deadzone -> g */
-    acc32 = PZC_COMP_DEADZONE_BIAS;
-    acc32 = pzc_mlahr_s32(acc32, PZC_COMP_DEADZONE_R0, dz0);
-    acc32 = pzc_mlahr_s32(acc32, PZC_COMP_DEADZONE_R1, dz1);
-    acc32 = pzc_mlahr_s32(acc32, PZC_COMP_DEADZONE_R2, dz2);
-    acc32 = pzc_mlahr_s32(acc32, PZC_COMP_DEADZONE_R3, dz3);
+    acc32 = cp->comp_deadzone_bias;
+    acc32 = pzc_mlahr_s32(acc32, cp->comp_deadzone_r0, dz0);
+    acc32 = pzc_mlahr_s32(acc32, cp->comp_deadzone_r1, dz1);
+    acc32 = pzc_mlahr_s32(acc32, cp->comp_deadzone_r2, dz2);
+    acc32 = pzc_mlahr_s32(acc32, cp->comp_deadzone_r3, dz3);
     acc32 = pzc_add_s32(acc32, dz4);
-    acc32 = pzc_mlahr_s32(acc32, PZC_COMP_DEADZONE_R5, dz5);
-    acc32 = pzc_mlahr_s32(acc32, PZC_COMP_DEADZONE_R6, dz6);
-    acc32 = pzc_mlahr_s32(acc32, PZC_COMP_DEADZONE_R7, dz7);
-    acc32 = pzc_mlahr_s32(acc32, PZC_COMP_DEADZONE_R8, dz8);
+    acc32 = pzc_mlahr_s32(acc32, cp->comp_deadzone_r5, dz5);
+    acc32 = pzc_mlahr_s32(acc32, cp->comp_deadzone_r6, dz6);
+    acc32 = pzc_mlahr_s32(acc32, cp->comp_deadzone_r7, dz7);
+    acc32 = pzc_mlahr_s32(acc32, cp->comp_deadzone_r8, dz8);
     g = acc32;
 
     /* inverse play operators */
     z[0] = g; /* r'_0 = 0: the play is the identity */
-    z[1] = max2(sub(g, PZC_PLAY_R1), min2(add(g, PZC_PLAY_R1), z[1]));
-    z[2] = max2(sub(g, PZC_PLAY_R2), min2(add(g, PZC_PLAY_R2), z[2]));
-    z[3] = max2(sub(g, PZC_PLAY_R3), min2(add(g, PZC_PLAY_R3), z[3]));
-    z[4] = max2(sub(g, PZC_PLAY_R4), min2(add(g, PZC_PLAY_R4), z[4]));
-    z[5] = max2(sub(g, PZC_PLAY_R5), min2(add(g, PZC_PLAY_R5), z[5]));
-    z[6] = max2(sub(g, PZC_PLAY_R6), min2(add(g, PZC_PLAY_R6), z[6]));
-    z[7] = max2(sub(g, PZC_PLAY_R7), min2(add(g, PZC_PLAY_R7), z[7]));
-    z[8] = max2(sub(g, PZC_PLAY_R8), min2(add(g, PZC_PLAY_R8), z[8]));
-    z[9] = max2(sub(g, PZC_PLAY_R9), min2(add(g, PZC_PLAY_R9), z[9]));
+    z[1] = max2(sub(g, cp->play_r1), min2(add(g, cp->play_r1), z[1]));
+    z[2] = max2(sub(g, cp->play_r2), min2(add(g, cp->play_r2), z[2]));
+    z[3] = max2(sub(g, cp->play_r3), min2(add(g, cp->play_r3), z[3]));
+    z[4] = max2(sub(g, cp->play_r4), min2(add(g, cp->play_r4), z[4]));
+    z[5] = max2(sub(g, cp->play_r5), min2(add(g, cp->play_r5), z[5]));
+    z[6] = max2(sub(g, cp->play_r6), min2(add(g, cp->play_r6), z[6]));
+    z[7] = max2(sub(g, cp->play_r7), min2(add(g, cp->play_r7), z[7]));
+    z[8] = max2(sub(g, cp->play_r8), min2(add(g, cp->play_r8), z[8]));
+    z[9] = max2(sub(g, cp->play_r9), min2(add(g, cp->play_r9), z[9]));
     /* comp_out -> un */
-    acc32 = PZC_COMP_OUT_BIAS;
+    acc32 = cp->comp_out_bias;
     acc32 = pzc_add_s32(acc32, z[0]);
-    acc32 = pzc_mlahr_s32(acc32, PZC_COMP_OUT_R0, z[0]);
-    acc32 = pzc_mlahr_s32(acc32, PZC_COMP_OUT_R1, z[1]);
-    acc32 = pzc_mlahr_s32(acc32, PZC_COMP_OUT_R2, z[2]);
-    acc32 = pzc_mlahr_s32(acc32, PZC_COMP_OUT_R3, z[3]);
-    acc32 = pzc_mlahr_s32(acc32, PZC_COMP_OUT_R4, z[4]);
-    acc32 = pzc_mlahr_s32(acc32, PZC_COMP_OUT_R5, z[5]);
-    acc32 = pzc_mlahr_s32(acc32, PZC_COMP_OUT_R6, z[6]);
-    acc32 = pzc_mlahr_s32(acc32, PZC_COMP_OUT_R7, z[7]);
-    acc32 = pzc_mlahr_s32(acc32, PZC_COMP_OUT_R8, z[8]);
-    acc32 = pzc_mlahr_s32(acc32, PZC_COMP_OUT_R9, z[9]);
+    acc32 = pzc_mlahr_s32(acc32, cp->comp_out_r0, z[0]);
+    acc32 = pzc_mlahr_s32(acc32, cp->comp_out_r1, z[1]);
+    acc32 = pzc_mlahr_s32(acc32, cp->comp_out_r2, z[2]);
+    acc32 = pzc_mlahr_s32(acc32, cp->comp_out_r3, z[3]);
+    acc32 = pzc_mlahr_s32(acc32, cp->comp_out_r4, z[4]);
+    acc32 = pzc_mlahr_s32(acc32, cp->comp_out_r5, z[5]);
+    acc32 = pzc_mlahr_s32(acc32, cp->comp_out_r6, z[6]);
+    acc32 = pzc_mlahr_s32(acc32, cp->comp_out_r7, z[7]);
+    acc32 = pzc_mlahr_s32(acc32, cp->comp_out_r8, z[8]);
+    acc32 = pzc_mlahr_s32(acc32, cp->comp_out_r9, z[9]);
     un = acc32;
 
     /* dac -> code */
-    acc32 = PZC_DAC_BIAS;
-    acc32 = pzc_mlahr_s32(acc32, PZC_DAC_R0, un);
-    code = clamp(acc32, PZC_DAC_LO, PZC_DAC_HI);
+    acc32 = cp->dac_bias;
+    acc32 = pzc_mlahr_s32(acc32, cp->dac_r0, un);
+    code = clamp(acc32, cp->dac_lo, cp->dac_hi);
 
     return (uint16_t)code; /* code is in [PZC_DAC_LO, PZC_DAC_HI], inside 0..65535 */
 }
@@ -131,31 +332,38 @@ void pzc_smc_reset(pzc_smc_state_t *state)
 }
 
 /* Scaling and overflow: none, every word is set to 0 (see pzc_controller.h). */
-void pzc_smc_init(pzc_smc_state_t *state) { pzc_smc_reset(state); }
+void pzc_smc_init_with(pzc_smc_state_t *state, const pzc_smc_params_t *params)
+{
+    state->params = params;
+    pzc_smc_reset(state);
+}
+
+void pzc_smc_init(pzc_smc_state_t *state) { pzc_smc_init_with(state, &pzc_smc_params); }
 
 /* fixed-point.md "SMC step", its update part: the observer's prediction for the next
    sample, with the force held over this interval. Scaling and overflow: at the declaration. */
 void pzc_smc_update(pzc_smc_state_t *state)
 {
     int32_t acc32;
+    const pzc_smc_params_t *const prm = state->params;
     int32_t w;
     w = sub(state->u_prev, state->fe);
     /* obs_predict_x -> xp */
-    acc32 = PZC_OBS_PREDICT_X_BIAS;
+    acc32 = prm->obs_predict_x_bias;
     acc32 = pzc_add_s32(acc32, state->x);
-    acc32 = pzc_mlahr_s32(acc32, PZC_OBS_PREDICT_X_R0, state->x);
-    acc32 = pzc_mlahr_s32(acc32, PZC_OBS_PREDICT_X_R1, state->v);
-    acc32 = pzc_mlahr_s32(acc32, PZC_OBS_PREDICT_X_R2, state->d);
-    acc32 = pzc_mlahr_s32(acc32, PZC_OBS_PREDICT_X_R3, w);
+    acc32 = pzc_mlahr_s32(acc32, prm->obs_predict_x_r0, state->x);
+    acc32 = pzc_mlahr_s32(acc32, prm->obs_predict_x_r1, state->v);
+    acc32 = pzc_mlahr_s32(acc32, prm->obs_predict_x_r2, state->d);
+    acc32 = pzc_mlahr_s32(acc32, prm->obs_predict_x_r3, w);
     state->xp = acc32;
 
     /* obs_predict_v -> vp */
-    acc32 = PZC_OBS_PREDICT_V_BIAS;
-    acc32 = pzc_mlahr_s32(acc32, PZC_OBS_PREDICT_V_R0, state->x);
+    acc32 = prm->obs_predict_v_bias;
+    acc32 = pzc_mlahr_s32(acc32, prm->obs_predict_v_r0, state->x);
     acc32 = pzc_add_s32(acc32, state->v);
-    acc32 = pzc_mlahr_s32(acc32, PZC_OBS_PREDICT_V_R1, state->v);
-    acc32 = pzc_mlahr_s32(acc32, PZC_OBS_PREDICT_V_R2, state->d);
-    acc32 = pzc_mlahr_s32(acc32, PZC_OBS_PREDICT_V_R3, w);
+    acc32 = pzc_mlahr_s32(acc32, prm->obs_predict_v_r1, state->v);
+    acc32 = pzc_mlahr_s32(acc32, prm->obs_predict_v_r2, state->d);
+    acc32 = pzc_mlahr_s32(acc32, prm->obs_predict_v_r3, w);
     state->vp = acc32;
 
     /* obs_predict_d -> dp */
@@ -170,12 +378,13 @@ uint16_t pzc_smc_output(pzc_smc_state_t *state, uint16_t pos_code, uint16_t forc
 {
     int64_t acc;
     int32_t acc32;
+    const pzc_smc_params_t *const prm = state->params;
     const int32_t pos = (int32_t)pos_code;
     const int32_t force = (int32_t)force_code;
     /* the references, held to their declared ranges: every value below is then proven in range */
-    const int32_t xdc = clamp(xd, PZC_XD_MIN, PZC_XD_MAX);
-    const int32_t vdc = clamp(vd, PZC_VD_MIN, PZC_VD_MAX);
-    const int32_t adc = clamp(ad, PZC_AD_MIN, PZC_AD_MAX);
+    const int32_t xdc = clamp(xd, prm->xd_min, prm->xd_max);
+    const int32_t vdc = clamp(vd, prm->vd_min, prm->vd_max);
+    const int32_t adc = clamp(ad, prm->ad_min, prm->ad_max);
     int32_t y;
     int32_t fe_raw;
     int32_t fe;
@@ -193,14 +402,14 @@ uint16_t pzc_smc_output(pzc_smc_state_t *state, uint16_t pos_code, uint16_t forc
 
     /* converters */
     /* pos_adc -> y */
-    acc32 = PZC_POS_ADC_BIAS;
-    acc32 = pzc_mla_s32(acc32, PZC_POS_ADC_K0, pos);
-    acc32 = pzc_mlahr_s32(acc32, PZC_POS_ADC_R0, pos);
+    acc32 = prm->pos_adc_bias;
+    acc32 = pzc_mla_s32(acc32, prm->pos_adc_k0, pos);
+    acc32 = pzc_mlahr_s32(acc32, prm->pos_adc_r0, pos);
     y = acc32;
 
     /* force_adc -> fe_raw */
-    acc32 = PZC_FORCE_ADC_BIAS;
-    acc32 = pzc_mla_s32(acc32, PZC_FORCE_ADC_K0, force);
+    acc32 = prm->force_adc_bias;
+    acc32 = pzc_mla_s32(acc32, prm->force_adc_k0, force);
     fe_raw = acc32;
 
     if (state->first != 0) {
@@ -210,8 +419,8 @@ uint16_t pzc_smc_output(pzc_smc_state_t *state, uint16_t pos_code, uint16_t forc
         state->xp = y;
         state->vp = 0;
         /* obs_init_d -> d */
-        acc32 = PZC_OBS_INIT_D_BIAS;
-        acc32 = pzc_mlahr_s32(acc32, PZC_OBS_INIT_D_R0, y);
+        acc32 = prm->obs_init_d_bias;
+        acc32 = pzc_mlahr_s32(acc32, prm->obs_init_d_r0, y);
         acc32 = pzc_add_s32(acc32, fe_raw);
         state->dp = acc32;
 
@@ -219,10 +428,10 @@ uint16_t pzc_smc_output(pzc_smc_state_t *state, uint16_t pos_code, uint16_t forc
         state->first = 0;
     } else {
         /* force_filter -> fe */
-        acc32 = PZC_FORCE_FILTER_BIAS;
+        acc32 = prm->force_filter_bias;
         acc32 = pzc_add_s32(acc32, state->fe);
-        acc32 = pzc_mlahr_s32(acc32, PZC_FORCE_FILTER_R0, state->fe);
-        acc32 = pzc_mlahr_s32(acc32, PZC_FORCE_FILTER_R1, fe_raw);
+        acc32 = pzc_mlahr_s32(acc32, prm->force_filter_r0, state->fe);
+        acc32 = pzc_mlahr_s32(acc32, prm->force_filter_r1, fe_raw);
         fe = acc32;
 
     }
@@ -231,33 +440,33 @@ uint16_t pzc_smc_output(pzc_smc_state_t *state, uint16_t pos_code, uint16_t forc
     /* observer: correct the prediction (made by pzc_smc_update()) with the measurement */
     innov = sub(y, state->xp);
     /* obs_correct_x -> x */
-    acc32 = PZC_OBS_CORRECT_X_BIAS;
+    acc32 = prm->obs_correct_x_bias;
     acc32 = pzc_add_s32(acc32, state->xp);
-    acc32 = pzc_mlahr_s32(acc32, PZC_OBS_CORRECT_X_R1, innov);
+    acc32 = pzc_mlahr_s32(acc32, prm->obs_correct_x_r1, innov);
     state->x = acc32;
 
     /* obs_correct_v -> v */
-    acc32 = PZC_OBS_CORRECT_V_BIAS;
+    acc32 = prm->obs_correct_v_bias;
     acc32 = pzc_add_s32(acc32, state->vp);
-    acc32 = pzc_mlahr_s32(acc32, PZC_OBS_CORRECT_V_R1, innov);
+    acc32 = pzc_mlahr_s32(acc32, prm->obs_correct_v_r1, innov);
     state->v = acc32;
 
     /* obs_correct_d -> d */
-    acc32 = PZC_OBS_CORRECT_D_BIAS;
+    acc32 = prm->obs_correct_d_bias;
     acc32 = pzc_add_s32(acc32, state->dp);
-    acc32 = pzc_mlahr_s32(acc32, PZC_OBS_CORRECT_D_R1, innov);
+    acc32 = pzc_mlahr_s32(acc32, prm->obs_correct_d_r1, innov);
     state->d = acc32;
 
     wa = sub(state->u_prev, fe);
     /* obs_accel -> a */
-    acc32 = PZC_OBS_ACCEL_BIAS;
-    acc32 = pzc_mlahr_s32(acc32, PZC_OBS_ACCEL_R0, state->x);
-    acc32 = pzc_mla_s32(acc32, PZC_OBS_ACCEL_K1, state->v);
-    acc32 = pzc_mlahr_s32(acc32, PZC_OBS_ACCEL_R1, state->v);
-    acc32 = pzc_mla_s32(acc32, PZC_OBS_ACCEL_K2, state->d);
-    acc32 = pzc_mlahr_s32(acc32, PZC_OBS_ACCEL_R2, state->d);
-    acc32 = pzc_mla_s32(acc32, PZC_OBS_ACCEL_K3, wa);
-    acc32 = pzc_mlahr_s32(acc32, PZC_OBS_ACCEL_R3, wa);
+    acc32 = prm->obs_accel_bias;
+    acc32 = pzc_mlahr_s32(acc32, prm->obs_accel_r0, state->x);
+    acc32 = pzc_mla_s32(acc32, prm->obs_accel_k1, state->v);
+    acc32 = pzc_mlahr_s32(acc32, prm->obs_accel_r1, state->v);
+    acc32 = pzc_mla_s32(acc32, prm->obs_accel_k2, state->d);
+    acc32 = pzc_mlahr_s32(acc32, prm->obs_accel_r2, state->d);
+    acc32 = pzc_mla_s32(acc32, prm->obs_accel_k3, wa);
+    acc32 = pzc_mlahr_s32(acc32, prm->obs_accel_r3, wa);
     a = acc32;
 
 
@@ -266,61 +475,61 @@ uint16_t pzc_smc_output(pzc_smc_state_t *state, uint16_t pos_code, uint16_t forc
     de = sub(state->v, vdc);
     dde = sub(a, adc);
     /* sliding -> S_new */
-    acc32 = PZC_SLIDING_BIAS;
+    acc32 = prm->sliding_bias;
     acc32 = pzc_add_s32(acc32, state->S);
-    acc32 = pzc_mlahr_s32(acc32, PZC_SLIDING_R1, dde);
-    acc32 = pzc_mlahr_s32(acc32, PZC_SLIDING_R2, de);
-    acc32 = pzc_mlahr_s32(acc32, PZC_SLIDING_R3, e);
-    acc32 = pzc_mlahr_s32(acc32, PZC_SLIDING_R4, fe);
-    S_new = clamp(acc32, PZC_SLIDING_LO, PZC_SLIDING_HI);
+    acc32 = pzc_mlahr_s32(acc32, prm->sliding_r1, dde);
+    acc32 = pzc_mlahr_s32(acc32, prm->sliding_r2, de);
+    acc32 = pzc_mlahr_s32(acc32, prm->sliding_r3, e);
+    acc32 = pzc_mlahr_s32(acc32, prm->sliding_r4, fe);
+    S_new = clamp(acc32, prm->sliding_lo, prm->sliding_hi);
 
     /* ratio -> r */
-    acc = PZC_RATIO_BIAS;
-    acc += pzc_mul_s32_s32(PZC_RATIO_K0, S_new);
-    acc += (int64_t)pzc_mulhr_s32(PZC_RATIO_R0, S_new);
-    r = pzc_clamp_s64_s32(acc, PZC_RATIO_LO, PZC_RATIO_HI);
+    acc = prm->ratio_bias;
+    acc += pzc_mul_s32_s32(prm->ratio_k0, S_new);
+    acc += (int64_t)pzc_mulhr_s32(prm->ratio_r0, S_new);
+    r = pzc_clamp_s64_s32(acc, prm->ratio_lo, prm->ratio_hi);
 
     /* law -> u */
-    acc32 = PZC_LAW_BIAS;
+    acc32 = prm->law_bias;
     acc32 = pzc_add_s32(acc32, state->v);
-    acc32 = pzc_mlahr_s32(acc32, PZC_LAW_R0, state->v);
-    acc32 = pzc_mlahr_s32(acc32, PZC_LAW_R1, state->x);
-    acc32 = pzc_mla_s32(acc32, PZC_LAW_K2, fe);
-    acc32 = pzc_mlahr_s32(acc32, PZC_LAW_R2, fe);
+    acc32 = pzc_mlahr_s32(acc32, prm->law_r0, state->v);
+    acc32 = pzc_mlahr_s32(acc32, prm->law_r1, state->x);
+    acc32 = pzc_mla_s32(acc32, prm->law_k2, fe);
+    acc32 = pzc_mlahr_s32(acc32, prm->law_r2, fe);
     acc32 = pzc_sub_s32(acc32, state->d);
     acc32 = pzc_add_s32(acc32, adc);
-    acc32 = pzc_mlahr_s32(acc32, PZC_LAW_R4, adc);
+    acc32 = pzc_mlahr_s32(acc32, prm->law_r4, adc);
     acc32 = pzc_sub_s32(acc32, de);
-    acc32 = pzc_mlahr_s32(acc32, PZC_LAW_R5, de);
-    acc32 = pzc_mlahr_s32(acc32, PZC_LAW_R6, e);
-    acc32 = pzc_mlahr_s32(acc32, PZC_LAW_R7, S_new);
-    acc32 = pzc_mlahr_s32(acc32, PZC_LAW_R8, r);
+    acc32 = pzc_mlahr_s32(acc32, prm->law_r5, de);
+    acc32 = pzc_mlahr_s32(acc32, prm->law_r6, e);
+    acc32 = pzc_mlahr_s32(acc32, prm->law_r7, S_new);
+    acc32 = pzc_mlahr_s32(acc32, prm->law_r8, r);
     u = acc32;
 
-    if (u < PZC_U_MIN) {
+    if (u < prm->u_min) {
         dir = -1;
-    } else if (u > PZC_U_MAX) {
+    } else if (u > prm->u_max) {
         dir = 1;
     } else {
         dir = 0;
     }
     /* command -> x_app */
-    acc = PZC_COMMAND_BIAS;
-    acc += pzc_mul_s32_s32(PZC_COMMAND_K0, u);
-    acc += (int64_t)pzc_mulhr_s32(PZC_COMMAND_R0, u);
-    x_app = pzc_clamp_s64_s32(acc, PZC_COMMAND_LO, PZC_COMMAND_HI);
+    acc = prm->command_bias;
+    acc += pzc_mul_s32_s32(prm->command_k0, u);
+    acc += (int64_t)pzc_mulhr_s32(prm->command_r0, u);
+    x_app = pzc_clamp_s64_s32(acc, prm->command_lo, prm->command_hi);
 
     /* anti-windup: S may not deepen a saturation */
     if (!(((dir < 0) && (S_new > state->S)) || ((dir > 0) && (S_new < state->S)))) {
         state->S = S_new;
     }
     /* applied -> u_prev */
-    acc32 = PZC_APPLIED_BIAS;
-    acc32 = pzc_mlahr_s32(acc32, PZC_APPLIED_R0, x_app);
+    acc32 = prm->applied_bias;
+    acc32 = pzc_mlahr_s32(acc32, prm->applied_r0, x_app);
     state->u_prev = acc32;
 
     state->u = u;
-    return compensate(state->z, x_app);
+    return compensate(&prm->comp, state->z, x_app);
 }
 
 /* fixed-point.md "SMC step": the output, then the update. Scaling and overflow: as
@@ -358,7 +567,13 @@ void pzc_pid_reset(pzc_pid_state_t *state)
 }
 
 /* Scaling and overflow: none, every word is set to 0 (see pzc_controller.h). */
-void pzc_pid_init(pzc_pid_state_t *state) { pzc_pid_reset(state); }
+void pzc_pid_init_with(pzc_pid_state_t *state, const pzc_pid_params_t *params)
+{
+    state->params = params;
+    pzc_pid_reset(state);
+}
+
+void pzc_pid_init(pzc_pid_state_t *state) { pzc_pid_init_with(state, &pzc_pid_params); }
 
 /* fixed-point.md "PID step". Scaling and overflow: stated at the declaration in
    pzc_controller.h (every product rounds half up once, every clamp is declared, every other value is proven inside its word). */
@@ -366,9 +581,10 @@ uint16_t pzc_pid_step(pzc_pid_state_t *state, uint16_t pos_code, uint16_t force_
                           int32_t xd, int32_t vd, int32_t ad)
 {
     int32_t acc32;
+    const pzc_pid_params_t *const prm = state->params;
     const int32_t pos = (int32_t)pos_code;
     /* the reference, held to its declared range: every value below is then proven in range */
-    const int32_t xdc = clamp(xd, PZC_XD_MIN, PZC_XD_MAX);
+    const int32_t xdc = clamp(xd, prm->xd_min, prm->xd_max);
     int32_t y;
     int32_t e;
     int32_t de;
@@ -381,9 +597,9 @@ uint16_t pzc_pid_step(pzc_pid_state_t *state, uint16_t pos_code, uint16_t force_
     (void)ad;
 
     /* pos_adc -> y */
-    acc32 = PZC_POS_ADC_BIAS;
-    acc32 = pzc_mla_s32(acc32, PZC_POS_ADC_K0, pos);
-    acc32 = pzc_mlahr_s32(acc32, PZC_POS_ADC_R0, pos);
+    acc32 = prm->pos_adc_bias;
+    acc32 = pzc_mla_s32(acc32, prm->pos_adc_k0, pos);
+    acc32 = pzc_mlahr_s32(acc32, prm->pos_adc_r0, pos);
     y = acc32;
 
     e = sub(xdc, y);
@@ -394,44 +610,44 @@ uint16_t pzc_pid_step(pzc_pid_state_t *state, uint16_t pos_code, uint16_t force_
     de = sub(e, state->e_prev);
     state->e_prev = e;
     /* pid_deriv -> pid_D */
-    acc32 = PZC_PID_DERIV_BIAS;
+    acc32 = prm->pid_deriv_bias;
     acc32 = pzc_add_s32(acc32, state->D);
-    acc32 = pzc_mlahr_s32(acc32, PZC_PID_DERIV_R0, state->D);
-    acc32 = pzc_mlahr_s32(acc32, PZC_PID_DERIV_R1, de);
+    acc32 = pzc_mlahr_s32(acc32, prm->pid_deriv_r0, state->D);
+    acc32 = pzc_mlahr_s32(acc32, prm->pid_deriv_r1, de);
     state->D = acc32;
 
     /* pid_integral -> pid_I_new */
-    acc32 = PZC_PID_INTEGRAL_BIAS;
+    acc32 = prm->pid_integral_bias;
     acc32 = pzc_add_s32(acc32, state->I);
-    acc32 = pzc_mlahr_s32(acc32, PZC_PID_INTEGRAL_R1, e);
-    I_new = clamp(acc32, PZC_PID_INTEGRAL_LO, PZC_PID_INTEGRAL_HI);
+    acc32 = pzc_mlahr_s32(acc32, prm->pid_integral_r1, e);
+    I_new = clamp(acc32, prm->pid_integral_lo, prm->pid_integral_hi);
 
     /* pid_out -> pid_x_cmd */
-    acc32 = PZC_PID_OUT_BIAS;
+    acc32 = prm->pid_out_bias;
     acc32 = pzc_add_s32(acc32, xdc);
-    acc32 = pzc_mlahr_s32(acc32, PZC_PID_OUT_R1, e);
-    acc32 = pzc_mlahr_s32(acc32, PZC_PID_OUT_R2, I_new);
-    acc32 = pzc_mlahr_s32(acc32, PZC_PID_OUT_R3, state->D);
+    acc32 = pzc_mlahr_s32(acc32, prm->pid_out_r1, e);
+    acc32 = pzc_mlahr_s32(acc32, prm->pid_out_r2, I_new);
+    acc32 = pzc_mlahr_s32(acc32, prm->pid_out_r3, state->D);
     x_cmd = acc32;
 
-    if (x_cmd < PZC_X_APP_MIN) {
+    if (x_cmd < prm->x_app_min) {
         dir = -1;
-    } else if (x_cmd > PZC_X_APP_MAX) {
+    } else if (x_cmd > prm->x_app_max) {
         dir = 1;
     } else {
         dir = 0;
     }
-    x_app = clamp(x_cmd, PZC_X_APP_MIN, PZC_X_APP_MAX);
+    x_app = clamp(x_cmd, prm->x_app_min, prm->x_app_max);
     /* anti-windup: the integral may not deepen a saturation */
     if (!(((dir > 0) && (e > 0)) || ((dir < 0) && (e < 0)))) {
         state->I = I_new;
     }
     /* pid_applied -> pid_u */
-    acc32 = PZC_PID_APPLIED_BIAS;
-    acc32 = pzc_mlahr_s32(acc32, PZC_PID_APPLIED_R0, x_cmd);
+    acc32 = prm->pid_applied_bias;
+    acc32 = pzc_mlahr_s32(acc32, prm->pid_applied_r0, x_cmd);
     state->u = acc32;
 
-    return compensate(state->z, x_app);
+    return compensate(&prm->comp, state->z, x_app);
 }
 
 int32_t pzc_pid_s(const pzc_pid_state_t *state) { return state->I; }

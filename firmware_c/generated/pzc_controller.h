@@ -34,7 +34,168 @@ extern "C" {
 /** Number of state words pzc_smc_export_words() writes. */
 #define PZC_SMC_N_WORDS 21u
 /** Number of state words pzc_pid_export_words() writes. */
-#define PZC_PID_N_WORDS 15u
+#define PZC_PID_N_WORDS 15u/**
+ * Calibration block of the inverse hysteresis compensator, which both laws use: every constant
+ * the design made tunable (fixed-point.md, "Calibration block": what may change at run time,
+ * and what is structural and needs a regeneration). Each field is a word whose
+ * physical value is word * LSB in the unit given.
+ */
+typedef struct {
+    int32_t comp_in_bias; /**< comp_in: the constant term of yn (1, LSB 2^-27) */
+    int32_t comp_in_k0; /**< comp_in: the coefficient of x_app in yn, its whole part K (Q = K 2^32 + R) (1/m, LSB 2^14) */
+    int32_t comp_in_r0; /**< comp_in: the coefficient of x_app in yn, its residual R (Q = K 2^32 + R) (1/m, LSB 2^-18) */
+    int32_t comp_deadzone_bias; /**< comp_deadzone: the constant term of g (1, LSB 2^-27) */
+    int32_t comp_deadzone_r0; /**< comp_deadzone: the coefficient of dz0 in g, its residual R (Q = K 2^32 + R) (1, LSB 2^-32) */
+    int32_t comp_deadzone_r1; /**< comp_deadzone: the coefficient of dz1 in g, its residual R (Q = K 2^32 + R) (1, LSB 2^-32) */
+    int32_t comp_deadzone_r2; /**< comp_deadzone: the coefficient of dz2 in g, its residual R (Q = K 2^32 + R) (1, LSB 2^-32) */
+    int32_t comp_deadzone_r3; /**< comp_deadzone: the coefficient of dz3 in g, its residual R (Q = K 2^32 + R) (1, LSB 2^-32) */
+    int32_t comp_deadzone_r5; /**< comp_deadzone: the coefficient of dz5 in g, its residual R (Q = K 2^32 + R) (1, LSB 2^-32) */
+    int32_t comp_deadzone_r6; /**< comp_deadzone: the coefficient of dz6 in g, its residual R (Q = K 2^32 + R) (1, LSB 2^-32) */
+    int32_t comp_deadzone_r7; /**< comp_deadzone: the coefficient of dz7 in g, its residual R (Q = K 2^32 + R) (1, LSB 2^-32) */
+    int32_t comp_deadzone_r8; /**< comp_deadzone: the coefficient of dz8 in g, its residual R (Q = K 2^32 + R) (1, LSB 2^-32) */
+    int32_t comp_out_bias; /**< comp_out: the constant term of un (1, LSB 2^-26) */
+    int32_t comp_out_r0; /**< comp_out: the coefficient of z0 in un, its residual R (Q = K 2^32 + R) (1, LSB 2^-31) */
+    int32_t comp_out_r1; /**< comp_out: the coefficient of z1 in un, its residual R (Q = K 2^32 + R) (1, LSB 2^-31) */
+    int32_t comp_out_r2; /**< comp_out: the coefficient of z2 in un, its residual R (Q = K 2^32 + R) (1, LSB 2^-31) */
+    int32_t comp_out_r3; /**< comp_out: the coefficient of z3 in un, its residual R (Q = K 2^32 + R) (1, LSB 2^-31) */
+    int32_t comp_out_r4; /**< comp_out: the coefficient of z4 in un, its residual R (Q = K 2^32 + R) (1, LSB 2^-31) */
+    int32_t comp_out_r5; /**< comp_out: the coefficient of z5 in un, its residual R (Q = K 2^32 + R) (1, LSB 2^-31) */
+    int32_t comp_out_r6; /**< comp_out: the coefficient of z6 in un, its residual R (Q = K 2^32 + R) (1, LSB 2^-31) */
+    int32_t comp_out_r7; /**< comp_out: the coefficient of z7 in un, its residual R (Q = K 2^32 + R) (1, LSB 2^-31) */
+    int32_t comp_out_r8; /**< comp_out: the coefficient of z8 in un, its residual R (Q = K 2^32 + R) (1, LSB 2^-31) */
+    int32_t comp_out_r9; /**< comp_out: the coefficient of z9 in un, its residual R (Q = K 2^32 + R) (1, LSB 2^-31) */
+    int32_t dac_bias; /**< dac: the constant term of code (code, LSB 2^0) */
+    int32_t dac_r0; /**< dac: the coefficient of un in code, its residual R (Q = K 2^32 + R) (code, LSB 2^-6) */
+    int32_t dac_lo; /**< dac: the lower clamp of code (code, LSB 2^0) */
+    int32_t dac_hi; /**< dac: the upper clamp of code (code, LSB 2^0) */
+    int32_t play_r1; /**< the threshold r'_1 of play 1 (1, LSB 2^-27) */
+    int32_t play_r2; /**< the threshold r'_2 of play 2 (1, LSB 2^-27) */
+    int32_t play_r3; /**< the threshold r'_3 of play 3 (1, LSB 2^-27) */
+    int32_t play_r4; /**< the threshold r'_4 of play 4 (1, LSB 2^-27) */
+    int32_t play_r5; /**< the threshold r'_5 of play 5 (1, LSB 2^-27) */
+    int32_t play_r6; /**< the threshold r'_6 of play 6 (1, LSB 2^-27) */
+    int32_t play_r7; /**< the threshold r'_7 of play 7 (1, LSB 2^-27) */
+    int32_t play_r8; /**< the threshold r'_8 of play 8 (1, LSB 2^-27) */
+    int32_t play_r9; /**< the threshold r'_9 of play 9 (1, LSB 2^-27) */
+    int32_t deadzone_d0; /**< the threshold d'_0 of dead-zone feature 0 (1, LSB 2^-27) */
+    int32_t deadzone_d1; /**< the threshold d'_1 of dead-zone feature 1 (1, LSB 2^-27) */
+    int32_t deadzone_d2; /**< the threshold d'_2 of dead-zone feature 2 (1, LSB 2^-27) */
+    int32_t deadzone_d3; /**< the threshold d'_3 of dead-zone feature 3 (1, LSB 2^-27) */
+    int32_t deadzone_d5; /**< the threshold d'_5 of dead-zone feature 5 (1, LSB 2^-27) */
+    int32_t deadzone_d6; /**< the threshold d'_6 of dead-zone feature 6 (1, LSB 2^-27) */
+    int32_t deadzone_d7; /**< the threshold d'_7 of dead-zone feature 7 (1, LSB 2^-27) */
+    int32_t deadzone_d8; /**< the threshold d'_8 of dead-zone feature 8 (1, LSB 2^-27) */
+} pzc_compensator_params_t;
+
+/** Calibration block of the SMC law (its compensator first). */
+typedef struct {
+    pzc_compensator_params_t comp; /**< the compensator's block */
+    int32_t pos_adc_bias; /**< pos_adc: the constant term of y (m, LSB 2^-41) */
+    int32_t pos_adc_k0; /**< pos_adc: the coefficient of pos_code in y, its whole part K (Q = K 2^32 + R) (m/code, LSB 2^-41) */
+    int32_t pos_adc_r0; /**< pos_adc: the coefficient of pos_code in y, its residual R (Q = K 2^32 + R) (m/code, LSB 2^-73) */
+    int32_t force_adc_bias; /**< force_adc: the constant term of fe_raw (N, LSB 2^-20) */
+    int32_t force_adc_k0; /**< force_adc: the coefficient of force_code in fe_raw, its whole part K (Q = K 2^32 + R) (N/code, LSB 2^-20) */
+    int32_t obs_init_d_bias; /**< obs_init_d: the constant term of d (N, LSB 2^-20) */
+    int32_t obs_init_d_r0; /**< obs_init_d: the coefficient of y in d, its residual R (Q = K 2^32 + R) (N/m, LSB 2^-11) */
+    int32_t force_filter_bias; /**< force_filter: the constant term of fe (N, LSB 2^-20) */
+    int32_t force_filter_r0; /**< force_filter: the coefficient of fe in fe, its residual R (Q = K 2^32 + R) (1, LSB 2^-32) */
+    int32_t force_filter_r1; /**< force_filter: the coefficient of fe_raw in fe, its residual R (Q = K 2^32 + R) (1, LSB 2^-32) */
+    int32_t obs_correct_x_bias; /**< obs_correct_x: the constant term of x (m, LSB 2^-41) */
+    int32_t obs_correct_x_r1; /**< obs_correct_x: the coefficient of innov in x, its residual R (Q = K 2^32 + R) (1, LSB 2^-32) */
+    int32_t obs_correct_v_bias; /**< obs_correct_v: the constant term of v (m/s, LSB 2^-30) */
+    int32_t obs_correct_v_r1; /**< obs_correct_v: the coefficient of innov in v, its residual R (Q = K 2^32 + R) (m/s/m, LSB 2^-21) */
+    int32_t obs_correct_d_bias; /**< obs_correct_d: the constant term of d (N, LSB 2^-20) */
+    int32_t obs_correct_d_r1; /**< obs_correct_d: the coefficient of innov in d, its residual R (Q = K 2^32 + R) (N/m, LSB 2^-11) */
+    int32_t obs_accel_bias; /**< obs_accel: the constant term of a (m/s^2, LSB 2^-22) */
+    int32_t obs_accel_r0; /**< obs_accel: the coefficient of x in a, its residual R (Q = K 2^32 + R) (m/s^2/m, LSB 2^-13) */
+    int32_t obs_accel_k1; /**< obs_accel: the coefficient of v in a, its whole part K (Q = K 2^32 + R) (m/s^2/(m/s), LSB 2^8) */
+    int32_t obs_accel_r1; /**< obs_accel: the coefficient of v in a, its residual R (Q = K 2^32 + R) (m/s^2/(m/s), LSB 2^-24) */
+    int32_t obs_accel_k2; /**< obs_accel: the coefficient of d in a, its whole part K (Q = K 2^32 + R) (m/s^2/N, LSB 2^-2) */
+    int32_t obs_accel_r2; /**< obs_accel: the coefficient of d in a, its residual R (Q = K 2^32 + R) (m/s^2/N, LSB 2^-34) */
+    int32_t obs_accel_k3; /**< obs_accel: the coefficient of wa in a, its whole part K (Q = K 2^32 + R) (m/s^2/N, LSB 2^-2) */
+    int32_t obs_accel_r3; /**< obs_accel: the coefficient of wa in a, its residual R (Q = K 2^32 + R) (m/s^2/N, LSB 2^-34) */
+    int32_t sliding_bias; /**< sliding: the constant term of S_new (m/s, LSB 2^-27) */
+    int32_t sliding_r1; /**< sliding: the coefficient of dde in S_new, its residual R (Q = K 2^32 + R) (m/s/(m/s^2), LSB 2^-37) */
+    int32_t sliding_r2; /**< sliding: the coefficient of de in S_new, its residual R (Q = K 2^32 + R) (1, LSB 2^-29) */
+    int32_t sliding_r3; /**< sliding: the coefficient of e in S_new, its residual R (Q = K 2^32 + R) (m/s/m, LSB 2^-18) */
+    int32_t sliding_r4; /**< sliding: the coefficient of fe in S_new, its residual R (Q = K 2^32 + R) (m/s/N, LSB 2^-39) */
+    int32_t sliding_lo; /**< sliding: the lower clamp of S_new (m/s, LSB 2^-27) */
+    int32_t sliding_hi; /**< sliding: the upper clamp of S_new (m/s, LSB 2^-27) */
+    int32_t ratio_bias; /**< ratio: the constant term of r (1, LSB 2^-30) */
+    int32_t ratio_k0; /**< ratio: the coefficient of S_new in r, its whole part K (Q = K 2^32 + R) (1/(m/s), LSB 2^-3) */
+    int32_t ratio_r0; /**< ratio: the coefficient of S_new in r, its residual R (Q = K 2^32 + R) (1/(m/s), LSB 2^-35) */
+    int32_t ratio_lo; /**< ratio: the lower clamp of r (1, LSB 2^-30) */
+    int32_t ratio_hi; /**< ratio: the upper clamp of r (1, LSB 2^-30) */
+    int32_t law_bias; /**< law: the constant term of u (N, LSB 2^-20) */
+    int32_t law_r0; /**< law: the coefficient of v in u, its residual R (Q = K 2^32 + R) (N/(m/s), LSB 2^-22) */
+    int32_t law_r1; /**< law: the coefficient of x in u, its residual R (Q = K 2^32 + R) (N/m, LSB 2^-11) */
+    int32_t law_k2; /**< law: the coefficient of fe in u, its whole part K (Q = K 2^32 + R) (1, LSB 2^0) */
+    int32_t law_r2; /**< law: the coefficient of fe in u, its residual R (Q = K 2^32 + R) (1, LSB 2^-32) */
+    int32_t law_r4; /**< law: the coefficient of ad in u, its residual R (Q = K 2^32 + R) (N/(m/s^2), LSB 2^-30) */
+    int32_t law_r5; /**< law: the coefficient of de in u, its residual R (Q = K 2^32 + R) (N/(m/s), LSB 2^-22) */
+    int32_t law_r6; /**< law: the coefficient of e in u, its residual R (Q = K 2^32 + R) (N/m, LSB 2^-11) */
+    int32_t law_r7; /**< law: the coefficient of S_new in u, its residual R (Q = K 2^32 + R) (N/(m/s), LSB 2^-25) */
+    int32_t law_r8; /**< law: the coefficient of r in u, its residual R (Q = K 2^32 + R) (N, LSB 2^-22) */
+    int32_t command_bias; /**< command: the constant term of x_app (m, LSB 2^-41) */
+    int32_t command_k0; /**< command: the coefficient of u in x_app, its whole part K (Q = K 2^32 + R) (m/N, LSB 2^-21) */
+    int32_t command_r0; /**< command: the coefficient of u in x_app, its residual R (Q = K 2^32 + R) (m/N, LSB 2^-53) */
+    int32_t command_lo; /**< command: the lower clamp of x_app (m, LSB 2^-41) */
+    int32_t command_hi; /**< command: the upper clamp of x_app (m, LSB 2^-41) */
+    int32_t applied_bias; /**< applied: the constant term of u_prev (N, LSB 2^-20) */
+    int32_t applied_r0; /**< applied: the coefficient of x_app in u_prev, its residual R (Q = K 2^32 + R) (N/m, LSB 2^-11) */
+    int32_t obs_predict_x_bias; /**< obs_predict_x: the constant term of xp (m, LSB 2^-41) */
+    int32_t obs_predict_x_r0; /**< obs_predict_x: the coefficient of x in xp, its residual R (Q = K 2^32 + R) (1, LSB 2^-32) */
+    int32_t obs_predict_x_r1; /**< obs_predict_x: the coefficient of v in xp, its residual R (Q = K 2^32 + R) (m/(m/s), LSB 2^-43) */
+    int32_t obs_predict_x_r2; /**< obs_predict_x: the coefficient of d in xp, its residual R (Q = K 2^32 + R) (m/N, LSB 2^-53) */
+    int32_t obs_predict_x_r3; /**< obs_predict_x: the coefficient of w in xp, its residual R (Q = K 2^32 + R) (m/N, LSB 2^-53) */
+    int32_t obs_predict_v_bias; /**< obs_predict_v: the constant term of vp (m/s, LSB 2^-30) */
+    int32_t obs_predict_v_r0; /**< obs_predict_v: the coefficient of x in vp, its residual R (Q = K 2^32 + R) (m/s/m, LSB 2^-21) */
+    int32_t obs_predict_v_r1; /**< obs_predict_v: the coefficient of v in vp, its residual R (Q = K 2^32 + R) (1, LSB 2^-32) */
+    int32_t obs_predict_v_r2; /**< obs_predict_v: the coefficient of d in vp, its residual R (Q = K 2^32 + R) (m/s/N, LSB 2^-42) */
+    int32_t obs_predict_v_r3; /**< obs_predict_v: the coefficient of w in vp, its residual R (Q = K 2^32 + R) (m/s/N, LSB 2^-42) */
+    int32_t u_min; /**< u below it is a saturation (anti-windup) (N, LSB 2^-20) */
+    int32_t u_max; /**< u above it is a saturation (anti-windup) (N, LSB 2^-20) */
+    int32_t xd_min; /**< the lower end of xd's declared range (m, LSB 2^-41) */
+    int32_t xd_max; /**< the upper end of xd's declared range (m, LSB 2^-41) */
+    int32_t vd_min; /**< the lower end of vd's declared range (m/s, LSB 2^-30) */
+    int32_t vd_max; /**< the upper end of vd's declared range (m/s, LSB 2^-30) */
+    int32_t ad_min; /**< the lower end of ad's declared range (m/s^2, LSB 2^-22) */
+    int32_t ad_max; /**< the upper end of ad's declared range (m/s^2, LSB 2^-22) */
+} pzc_smc_params_t;
+
+/** Calibration block of the PID baseline (its compensator first). */
+typedef struct {
+    pzc_compensator_params_t comp; /**< the compensator's block */
+    int32_t pos_adc_bias; /**< pos_adc: the constant term of y (m, LSB 2^-41) */
+    int32_t pos_adc_k0; /**< pos_adc: the coefficient of pos_code in y, its whole part K (Q = K 2^32 + R) (m/code, LSB 2^-41) */
+    int32_t pos_adc_r0; /**< pos_adc: the coefficient of pos_code in y, its residual R (Q = K 2^32 + R) (m/code, LSB 2^-73) */
+    int32_t pid_deriv_bias; /**< pid_deriv: the constant term of pid_D (m/s, LSB 2^-30) */
+    int32_t pid_deriv_r0; /**< pid_deriv: the coefficient of pid_D in pid_D, its residual R (Q = K 2^32 + R) (1, LSB 2^-32) */
+    int32_t pid_deriv_r1; /**< pid_deriv: the coefficient of pid_de in pid_D, its residual R (Q = K 2^32 + R) (m/s/m, LSB 2^-21) */
+    int32_t pid_integral_bias; /**< pid_integral: the constant term of pid_I_new (m s, LSB 2^-49) */
+    int32_t pid_integral_r1; /**< pid_integral: the coefficient of pid_e in pid_I_new, its residual R (Q = K 2^32 + R) (m s/m, LSB 2^-40) */
+    int32_t pid_integral_lo; /**< pid_integral: the lower clamp of pid_I_new (m s, LSB 2^-49) */
+    int32_t pid_integral_hi; /**< pid_integral: the upper clamp of pid_I_new (m s, LSB 2^-49) */
+    int32_t pid_out_bias; /**< pid_out: the constant term of pid_x_cmd (m, LSB 2^-41) */
+    int32_t pid_out_r1; /**< pid_out: the coefficient of pid_e in pid_x_cmd, its residual R (Q = K 2^32 + R) (1, LSB 2^-32) */
+    int32_t pid_out_r2; /**< pid_out: the coefficient of pid_I_new in pid_x_cmd, its residual R (Q = K 2^32 + R) (m/(m s), LSB 2^-24) */
+    int32_t pid_out_r3; /**< pid_out: the coefficient of pid_D in pid_x_cmd, its residual R (Q = K 2^32 + R) (m/(m/s), LSB 2^-43) */
+    int32_t pid_applied_bias; /**< pid_applied: the constant term of pid_u (N, LSB 2^-20) */
+    int32_t pid_applied_r0; /**< pid_applied: the coefficient of pid_x_cmd in pid_u, its residual R (Q = K 2^32 + R) (N/m, LSB 2^-11) */
+    int32_t x_app_min; /**< the lowest displacement command (m, LSB 2^-41) */
+    int32_t x_app_max; /**< the highest displacement command (m, LSB 2^-41) */
+    int32_t xd_min; /**< the lower end of xd's declared range (m, LSB 2^-41) */
+    int32_t xd_max; /**< the upper end of xd's declared range (m, LSB 2^-41) */
+} pzc_pid_params_t;
+
+/**
+ * The design's calibration of each law: const data in the linker section .pzc_calibration
+ * (GCC and Clang ELF builds; see PZC_CALIBRATION_SECTION in pzc_controller.c). A state
+ * reads the block it was bound to by init; bind a copy (e.g. in calibration RAM) with
+ * pzc_smc_init_with() to run another stage, or tuned gains, from the same image.
+ */
+extern const pzc_smc_params_t pzc_smc_params;
+extern const pzc_pid_params_t pzc_pid_params;
 
 /** State of the sliding-mode impedance controller. */
 typedef struct {
@@ -50,6 +211,7 @@ typedef struct {
     int32_t vp;        /**< observer: velocity predicted for the next sample (m/s, Q1.30) */
     int32_t dp;        /**< observer: disturbance predicted for the next sample (N, Q11.20) */
     int32_t z[PZC_N_PLAY]; /**< compensator play states (normalised, Q4.27) */
+    const pzc_smc_params_t *params; /**< the calibration block the step reads (bound by init) */
 } pzc_smc_state_t;
 
 /** State of the PID baseline. */
@@ -60,6 +222,7 @@ typedef struct {
     int32_t I;         /**< integral of the error (m s, Q-18.49) */
     int32_t u;         /**< k times the last displacement command (N, Q11.20) */
     int32_t z[PZC_N_PLAY]; /**< compensator play states (normalised, Q4.27) */
+    const pzc_pid_params_t *params; /**< the calibration block the step reads (bound by init) */
 } pzc_pid_state_t;
 
 /** @brief sizeof(pzc_smc_state_t), for hosts that allocate the state (e.g. Python ctypes). */
@@ -81,7 +244,18 @@ uint32_t pzc_pid_state_bytes(void);
  * has swept the stroke from end to end.
  */
 void pzc_smc_init(pzc_smc_state_t *state);
-/** @brief Reset a state to rest (all words 0, first = 1). */
+/**
+ * @brief Initialise a state as pzc_smc_init() does, bound to another calibration block.
+ * @param state  the state to initialise
+ * @param params the block the step reads from now on (e.g. a tuned copy of pzc_smc_params);
+ *               it must outlive the state's use
+ *
+ * @par Scaling and overflow
+ * As pzc_smc_init(). The block's values are the step's constants: within the ranges of
+ * fixed-point.md "Calibration block", the step's rounding and saturation rules hold unchanged.
+ */
+void pzc_smc_init_with(pzc_smc_state_t *state, const pzc_smc_params_t *params);
+/** @brief Reset a state to rest (all words 0, first = 1), keeping its calibration block. */
 void pzc_smc_reset(pzc_smc_state_t *state);
 /**
  * @brief The output half of an SMC sample: the new measurements to the DAC code, with the
@@ -161,7 +335,18 @@ int32_t pzc_smc_u(const pzc_smc_state_t *state);
  * pzc_pid_state_t), and first to 1. No arithmetic: nothing rounds or saturates.
  */
 void pzc_pid_init(pzc_pid_state_t *state);
-/** @brief Reset a PID state to rest. */
+/**
+ * @brief Initialise a state as pzc_pid_init() does, bound to another calibration block.
+ * @param state  the state to initialise
+ * @param params the block the step reads from now on (e.g. a tuned copy of pzc_pid_params);
+ *               it must outlive the state's use
+ *
+ * @par Scaling and overflow
+ * As pzc_pid_init(). The block's values are the step's constants: within the ranges of
+ * fixed-point.md "Calibration block", the step's rounding and saturation rules hold unchanged.
+ */
+void pzc_pid_init_with(pzc_pid_state_t *state, const pzc_pid_params_t *params);
+/** @brief Reset a PID state to rest, keeping its calibration block. */
 void pzc_pid_reset(pzc_pid_state_t *state);
 /**
  * @brief One sample of the PID law (same arguments as pzc_smc_step(); force_code, vd and ad

@@ -16,8 +16,217 @@ static double max2(double a, double b) { return a > b ? a : b; }
 static double min2(double a, double b) { return a < b ? a : b; }
 static double clamp(double x, double lo, double hi) { return min2(max2(x, lo), hi); }
 
+/* The design's calibration blocks (fixed-point.md "Calibration block"), in the linker section
+   .pzc_calibration where the compiler is GCC or Clang on an ELF target other than the AVR (whose
+   const data needs PROGMEM): a calibration tool finds them there, and the A2L file describes them.
+   Define PZC_CALIBRATION_SECTION to place them elsewhere (e.g. empty, or another attribute). */
+#ifndef PZC_CALIBRATION_SECTION
+#if defined(__GNUC__) && defined(__ELF__) && !defined(__AVR__)
+#define PZC_CALIBRATION_SECTION __attribute__((section(".pzc_calibration")))
+#else
+#define PZC_CALIBRATION_SECTION
+#endif
+#endif
+
+const pzc_f64_smc_params_t pzc_f64_smc_params PZC_CALIBRATION_SECTION = {
+    .comp = {
+        .comp_in_bias = PZC_COMP_IN_BIAS,
+        .comp_in_c0 = PZC_COMP_IN_C0,
+        .comp_deadzone_bias = PZC_COMP_DEADZONE_BIAS,
+        .comp_deadzone_c0 = PZC_COMP_DEADZONE_C0,
+        .comp_deadzone_c1 = PZC_COMP_DEADZONE_C1,
+        .comp_deadzone_c2 = PZC_COMP_DEADZONE_C2,
+        .comp_deadzone_c3 = PZC_COMP_DEADZONE_C3,
+        .comp_deadzone_c4 = PZC_COMP_DEADZONE_C4,
+        .comp_deadzone_c5 = PZC_COMP_DEADZONE_C5,
+        .comp_deadzone_c6 = PZC_COMP_DEADZONE_C6,
+        .comp_deadzone_c7 = PZC_COMP_DEADZONE_C7,
+        .comp_deadzone_c8 = PZC_COMP_DEADZONE_C8,
+        .comp_out_bias = PZC_COMP_OUT_BIAS,
+        .comp_out_c0 = PZC_COMP_OUT_C0,
+        .comp_out_c1 = PZC_COMP_OUT_C1,
+        .comp_out_c2 = PZC_COMP_OUT_C2,
+        .comp_out_c3 = PZC_COMP_OUT_C3,
+        .comp_out_c4 = PZC_COMP_OUT_C4,
+        .comp_out_c5 = PZC_COMP_OUT_C5,
+        .comp_out_c6 = PZC_COMP_OUT_C6,
+        .comp_out_c7 = PZC_COMP_OUT_C7,
+        .comp_out_c8 = PZC_COMP_OUT_C8,
+        .comp_out_c9 = PZC_COMP_OUT_C9,
+        .dac_bias = PZC_DAC_BIAS,
+        .dac_c0 = PZC_DAC_C0,
+        .dac_lo = PZC_DAC_LO,
+        .dac_hi = PZC_DAC_HI,
+        .play_r0 = PZC_PLAY_R0,
+        .play_r1 = PZC_PLAY_R1,
+        .play_r2 = PZC_PLAY_R2,
+        .play_r3 = PZC_PLAY_R3,
+        .play_r4 = PZC_PLAY_R4,
+        .play_r5 = PZC_PLAY_R5,
+        .play_r6 = PZC_PLAY_R6,
+        .play_r7 = PZC_PLAY_R7,
+        .play_r8 = PZC_PLAY_R8,
+        .play_r9 = PZC_PLAY_R9,
+        .deadzone_d0 = PZC_DEADZONE_D0,
+        .deadzone_d1 = PZC_DEADZONE_D1,
+        .deadzone_d2 = PZC_DEADZONE_D2,
+        .deadzone_d3 = PZC_DEADZONE_D3,
+        .deadzone_d5 = PZC_DEADZONE_D5,
+        .deadzone_d6 = PZC_DEADZONE_D6,
+        .deadzone_d7 = PZC_DEADZONE_D7,
+        .deadzone_d8 = PZC_DEADZONE_D8,
+        .code_min = PZC_CODE_MIN,
+        .code_max = PZC_CODE_MAX,
+    },
+    .pos_adc_bias = PZC_POS_ADC_BIAS,
+    .pos_adc_c0 = PZC_POS_ADC_C0,
+    .force_adc_bias = PZC_FORCE_ADC_BIAS,
+    .force_adc_c0 = PZC_FORCE_ADC_C0,
+    .obs_init_d_bias = PZC_OBS_INIT_D_BIAS,
+    .obs_init_d_c0 = PZC_OBS_INIT_D_C0,
+    .obs_init_d_c1 = PZC_OBS_INIT_D_C1,
+    .force_filter_bias = PZC_FORCE_FILTER_BIAS,
+    .force_filter_c0 = PZC_FORCE_FILTER_C0,
+    .force_filter_c1 = PZC_FORCE_FILTER_C1,
+    .obs_correct_x_bias = PZC_OBS_CORRECT_X_BIAS,
+    .obs_correct_x_c0 = PZC_OBS_CORRECT_X_C0,
+    .obs_correct_x_c1 = PZC_OBS_CORRECT_X_C1,
+    .obs_correct_v_bias = PZC_OBS_CORRECT_V_BIAS,
+    .obs_correct_v_c0 = PZC_OBS_CORRECT_V_C0,
+    .obs_correct_v_c1 = PZC_OBS_CORRECT_V_C1,
+    .obs_correct_d_bias = PZC_OBS_CORRECT_D_BIAS,
+    .obs_correct_d_c0 = PZC_OBS_CORRECT_D_C0,
+    .obs_correct_d_c1 = PZC_OBS_CORRECT_D_C1,
+    .obs_accel_bias = PZC_OBS_ACCEL_BIAS,
+    .obs_accel_c0 = PZC_OBS_ACCEL_C0,
+    .obs_accel_c1 = PZC_OBS_ACCEL_C1,
+    .obs_accel_c2 = PZC_OBS_ACCEL_C2,
+    .obs_accel_c3 = PZC_OBS_ACCEL_C3,
+    .sliding_bias = PZC_SLIDING_BIAS,
+    .sliding_c0 = PZC_SLIDING_C0,
+    .sliding_c1 = PZC_SLIDING_C1,
+    .sliding_c2 = PZC_SLIDING_C2,
+    .sliding_c3 = PZC_SLIDING_C3,
+    .sliding_c4 = PZC_SLIDING_C4,
+    .sliding_lo = PZC_SLIDING_LO,
+    .sliding_hi = PZC_SLIDING_HI,
+    .ratio_bias = PZC_RATIO_BIAS,
+    .ratio_c0 = PZC_RATIO_C0,
+    .ratio_lo = PZC_RATIO_LO,
+    .ratio_hi = PZC_RATIO_HI,
+    .law_bias = PZC_LAW_BIAS,
+    .law_c0 = PZC_LAW_C0,
+    .law_c1 = PZC_LAW_C1,
+    .law_c2 = PZC_LAW_C2,
+    .law_c3 = PZC_LAW_C3,
+    .law_c4 = PZC_LAW_C4,
+    .law_c5 = PZC_LAW_C5,
+    .law_c6 = PZC_LAW_C6,
+    .law_c7 = PZC_LAW_C7,
+    .law_c8 = PZC_LAW_C8,
+    .command_bias = PZC_COMMAND_BIAS,
+    .command_c0 = PZC_COMMAND_C0,
+    .command_lo = PZC_COMMAND_LO,
+    .command_hi = PZC_COMMAND_HI,
+    .applied_bias = PZC_APPLIED_BIAS,
+    .applied_c0 = PZC_APPLIED_C0,
+    .obs_predict_x_bias = PZC_OBS_PREDICT_X_BIAS,
+    .obs_predict_x_c0 = PZC_OBS_PREDICT_X_C0,
+    .obs_predict_x_c1 = PZC_OBS_PREDICT_X_C1,
+    .obs_predict_x_c2 = PZC_OBS_PREDICT_X_C2,
+    .obs_predict_x_c3 = PZC_OBS_PREDICT_X_C3,
+    .obs_predict_v_bias = PZC_OBS_PREDICT_V_BIAS,
+    .obs_predict_v_c0 = PZC_OBS_PREDICT_V_C0,
+    .obs_predict_v_c1 = PZC_OBS_PREDICT_V_C1,
+    .obs_predict_v_c2 = PZC_OBS_PREDICT_V_C2,
+    .obs_predict_v_c3 = PZC_OBS_PREDICT_V_C3,
+    .obs_predict_d_bias = PZC_OBS_PREDICT_D_BIAS,
+    .obs_predict_d_c0 = PZC_OBS_PREDICT_D_C0,
+    .u_min = PZC_U_MIN,
+    .u_max = PZC_U_MAX,
+    .xd_min = PZC_F64_XD_MIN,
+    .xd_max = PZC_F64_XD_MAX,
+    .vd_min = PZC_F64_VD_MIN,
+    .vd_max = PZC_F64_VD_MAX,
+    .ad_min = PZC_F64_AD_MIN,
+    .ad_max = PZC_F64_AD_MAX,
+};
+
+const pzc_f64_pid_params_t pzc_f64_pid_params PZC_CALIBRATION_SECTION = {
+    .comp = {
+        .comp_in_bias = PZC_COMP_IN_BIAS,
+        .comp_in_c0 = PZC_COMP_IN_C0,
+        .comp_deadzone_bias = PZC_COMP_DEADZONE_BIAS,
+        .comp_deadzone_c0 = PZC_COMP_DEADZONE_C0,
+        .comp_deadzone_c1 = PZC_COMP_DEADZONE_C1,
+        .comp_deadzone_c2 = PZC_COMP_DEADZONE_C2,
+        .comp_deadzone_c3 = PZC_COMP_DEADZONE_C3,
+        .comp_deadzone_c4 = PZC_COMP_DEADZONE_C4,
+        .comp_deadzone_c5 = PZC_COMP_DEADZONE_C5,
+        .comp_deadzone_c6 = PZC_COMP_DEADZONE_C6,
+        .comp_deadzone_c7 = PZC_COMP_DEADZONE_C7,
+        .comp_deadzone_c8 = PZC_COMP_DEADZONE_C8,
+        .comp_out_bias = PZC_COMP_OUT_BIAS,
+        .comp_out_c0 = PZC_COMP_OUT_C0,
+        .comp_out_c1 = PZC_COMP_OUT_C1,
+        .comp_out_c2 = PZC_COMP_OUT_C2,
+        .comp_out_c3 = PZC_COMP_OUT_C3,
+        .comp_out_c4 = PZC_COMP_OUT_C4,
+        .comp_out_c5 = PZC_COMP_OUT_C5,
+        .comp_out_c6 = PZC_COMP_OUT_C6,
+        .comp_out_c7 = PZC_COMP_OUT_C7,
+        .comp_out_c8 = PZC_COMP_OUT_C8,
+        .comp_out_c9 = PZC_COMP_OUT_C9,
+        .dac_bias = PZC_DAC_BIAS,
+        .dac_c0 = PZC_DAC_C0,
+        .dac_lo = PZC_DAC_LO,
+        .dac_hi = PZC_DAC_HI,
+        .play_r0 = PZC_PLAY_R0,
+        .play_r1 = PZC_PLAY_R1,
+        .play_r2 = PZC_PLAY_R2,
+        .play_r3 = PZC_PLAY_R3,
+        .play_r4 = PZC_PLAY_R4,
+        .play_r5 = PZC_PLAY_R5,
+        .play_r6 = PZC_PLAY_R6,
+        .play_r7 = PZC_PLAY_R7,
+        .play_r8 = PZC_PLAY_R8,
+        .play_r9 = PZC_PLAY_R9,
+        .deadzone_d0 = PZC_DEADZONE_D0,
+        .deadzone_d1 = PZC_DEADZONE_D1,
+        .deadzone_d2 = PZC_DEADZONE_D2,
+        .deadzone_d3 = PZC_DEADZONE_D3,
+        .deadzone_d5 = PZC_DEADZONE_D5,
+        .deadzone_d6 = PZC_DEADZONE_D6,
+        .deadzone_d7 = PZC_DEADZONE_D7,
+        .deadzone_d8 = PZC_DEADZONE_D8,
+        .code_min = PZC_CODE_MIN,
+        .code_max = PZC_CODE_MAX,
+    },
+    .pos_adc_bias = PZC_POS_ADC_BIAS,
+    .pos_adc_c0 = PZC_POS_ADC_C0,
+    .pid_deriv_bias = PZC_PID_DERIV_BIAS,
+    .pid_deriv_c0 = PZC_PID_DERIV_C0,
+    .pid_deriv_c1 = PZC_PID_DERIV_C1,
+    .pid_integral_bias = PZC_PID_INTEGRAL_BIAS,
+    .pid_integral_c0 = PZC_PID_INTEGRAL_C0,
+    .pid_integral_c1 = PZC_PID_INTEGRAL_C1,
+    .pid_integral_lo = PZC_PID_INTEGRAL_LO,
+    .pid_integral_hi = PZC_PID_INTEGRAL_HI,
+    .pid_out_bias = PZC_PID_OUT_BIAS,
+    .pid_out_c0 = PZC_PID_OUT_C0,
+    .pid_out_c1 = PZC_PID_OUT_C1,
+    .pid_out_c2 = PZC_PID_OUT_C2,
+    .pid_out_c3 = PZC_PID_OUT_C3,
+    .pid_applied_bias = PZC_PID_APPLIED_BIAS,
+    .pid_applied_c0 = PZC_PID_APPLIED_C0,
+    .x_app_min = PZC_X_APP_MIN,
+    .x_app_max = PZC_X_APP_MAX,
+    .xd_min = PZC_F64_XD_MIN,
+    .xd_max = PZC_F64_XD_MAX,
+};
+
 /* Gamma^-1: target displacement x_app -> DAC code; advances the play states z. */
-static uint16_t compensate(double *z, double x_app)
+static uint16_t compensate(const pzc_f64_compensator_params_t *cp, double *z, double x_app)
 {
     double yn;
     double g;
@@ -33,36 +242,36 @@ static uint16_t compensate(double *z, double x_app)
     double dz7;
     double dz8;
     /* comp_in -> yn */
-    yn = PZC_COMP_IN_BIAS + PZC_COMP_IN_C0 * x_app;
+    yn = cp->comp_in_bias + cp->comp_in_c0 * x_app;
 
     /* inverse dead zone: one-sided features of yn */
-    dz0 = min2(sub(yn, PZC_DEADZONE_D0), 0.0);
-    dz1 = min2(sub(yn, PZC_DEADZONE_D1), 0.0);
-    dz2 = min2(sub(yn, PZC_DEADZONE_D2), 0.0);
-    dz3 = min2(sub(yn, PZC_DEADZONE_D3), 0.0);
+    dz0 = min2(sub(yn, cp->deadzone_d0), 0.0);
+    dz1 = min2(sub(yn, cp->deadzone_d1), 0.0);
+    dz2 = min2(sub(yn, cp->deadzone_d2), 0.0);
+    dz3 = min2(sub(yn, cp->deadzone_d3), 0.0);
     dz4 = yn;
-    dz5 = max2(sub(yn, PZC_DEADZONE_D5), 0.0);
-    dz6 = max2(sub(yn, PZC_DEADZONE_D6), 0.0);
-    dz7 = max2(sub(yn, PZC_DEADZONE_D7), 0.0);
-    dz8 = max2(sub(yn, PZC_DEADZONE_D8), 0.0);
+    dz5 = max2(sub(yn, cp->deadzone_d5), 0.0);
+    dz6 = max2(sub(yn, cp->deadzone_d6), 0.0);
+    dz7 = max2(sub(yn, cp->deadzone_d7), 0.0);
+    dz8 = max2(sub(yn, cp->deadzone_d8), 0.0);
     /* comp_deadzone -> g */
-    g = PZC_COMP_DEADZONE_BIAS + PZC_COMP_DEADZONE_C0 * dz0 + PZC_COMP_DEADZONE_C1 * dz1 + PZC_COMP_DEADZONE_C2 * dz2 + PZC_COMP_DEADZONE_C3 * dz3 + PZC_COMP_DEADZONE_C4 * dz4 + PZC_COMP_DEADZONE_C5 * dz5 + PZC_COMP_DEADZONE_C6 * dz6 + PZC_COMP_DEADZONE_C7 * dz7 + PZC_COMP_DEADZONE_C8 * dz8;
+    g = cp->comp_deadzone_bias + cp->comp_deadzone_c0 * dz0 + cp->comp_deadzone_c1 * dz1 + cp->comp_deadzone_c2 * dz2 + cp->comp_deadzone_c3 * dz3 + cp->comp_deadzone_c4 * dz4 + cp->comp_deadzone_c5 * dz5 + cp->comp_deadzone_c6 * dz6 + cp->comp_deadzone_c7 * dz7 + cp->comp_deadzone_c8 * dz8;
 
     /* inverse play operators */
-    z[0] = max2(sub(g, PZC_PLAY_R0), min2(add(g, PZC_PLAY_R0), z[0]));
-    z[1] = max2(sub(g, PZC_PLAY_R1), min2(add(g, PZC_PLAY_R1), z[1]));
-    z[2] = max2(sub(g, PZC_PLAY_R2), min2(add(g, PZC_PLAY_R2), z[2]));
-    z[3] = max2(sub(g, PZC_PLAY_R3), min2(add(g, PZC_PLAY_R3), z[3]));
-    z[4] = max2(sub(g, PZC_PLAY_R4), min2(add(g, PZC_PLAY_R4), z[4]));
-    z[5] = max2(sub(g, PZC_PLAY_R5), min2(add(g, PZC_PLAY_R5), z[5]));
-    z[6] = max2(sub(g, PZC_PLAY_R6), min2(add(g, PZC_PLAY_R6), z[6]));
-    z[7] = max2(sub(g, PZC_PLAY_R7), min2(add(g, PZC_PLAY_R7), z[7]));
-    z[8] = max2(sub(g, PZC_PLAY_R8), min2(add(g, PZC_PLAY_R8), z[8]));
-    z[9] = max2(sub(g, PZC_PLAY_R9), min2(add(g, PZC_PLAY_R9), z[9]));
+    z[0] = max2(sub(g, cp->play_r0), min2(add(g, cp->play_r0), z[0]));
+    z[1] = max2(sub(g, cp->play_r1), min2(add(g, cp->play_r1), z[1]));
+    z[2] = max2(sub(g, cp->play_r2), min2(add(g, cp->play_r2), z[2]));
+    z[3] = max2(sub(g, cp->play_r3), min2(add(g, cp->play_r3), z[3]));
+    z[4] = max2(sub(g, cp->play_r4), min2(add(g, cp->play_r4), z[4]));
+    z[5] = max2(sub(g, cp->play_r5), min2(add(g, cp->play_r5), z[5]));
+    z[6] = max2(sub(g, cp->play_r6), min2(add(g, cp->play_r6), z[6]));
+    z[7] = max2(sub(g, cp->play_r7), min2(add(g, cp->play_r7), z[7]));
+    z[8] = max2(sub(g, cp->play_r8), min2(add(g, cp->play_r8), z[8]));
+    z[9] = max2(sub(g, cp->play_r9), min2(add(g, cp->play_r9), z[9]));
     /* comp_out -> un */
-    un = PZC_COMP_OUT_BIAS + PZC_COMP_OUT_C0 * z[0] + PZC_COMP_OUT_C1 * z[1] + PZC_COMP_OUT_C2 * z[2] + PZC_COMP_OUT_C3 * z[3] + PZC_COMP_OUT_C4 * z[4] + PZC_COMP_OUT_C5 * z[5] + PZC_COMP_OUT_C6 * z[6] + PZC_COMP_OUT_C7 * z[7] + PZC_COMP_OUT_C8 * z[8] + PZC_COMP_OUT_C9 * z[9];
+    un = cp->comp_out_bias + cp->comp_out_c0 * z[0] + cp->comp_out_c1 * z[1] + cp->comp_out_c2 * z[2] + cp->comp_out_c3 * z[3] + cp->comp_out_c4 * z[4] + cp->comp_out_c5 * z[5] + cp->comp_out_c6 * z[6] + cp->comp_out_c7 * z[7] + cp->comp_out_c8 * z[8] + cp->comp_out_c9 * z[9];
 
-    code = clamp(PZC_DAC_BIAS + PZC_DAC_C0 * un, PZC_CODE_MIN, PZC_CODE_MAX);
+    code = clamp(cp->dac_bias + cp->dac_c0 * un, cp->code_min, cp->code_max);
     return (uint16_t)(code + 0.5); /* code >= 0: truncation of code + 1/2 is floor(code + 1/2) */
 }
 
@@ -96,22 +305,29 @@ void pzc_f64_smc_reset(pzc_f64_smc_state_t *state)
 }
 
 /* Scaling and overflow: none, every value is set to 0.0 (see pzc_controller_f64.h). */
-void pzc_f64_smc_init(pzc_f64_smc_state_t *state) { pzc_f64_smc_reset(state); }
+void pzc_f64_smc_init_with(pzc_f64_smc_state_t *state, const pzc_f64_smc_params_t *params)
+{
+    state->params = params;
+    pzc_f64_smc_reset(state);
+}
+
+void pzc_f64_smc_init(pzc_f64_smc_state_t *state) { pzc_f64_smc_init_with(state, &pzc_f64_smc_params); }
 
 /* fixed-point.md "SMC step", its update part: the observer's prediction for the next
    sample, with the force held over this interval. Scaling and overflow: at the declaration. */
 void pzc_f64_smc_update(pzc_f64_smc_state_t *state)
 {
+    const pzc_f64_smc_params_t *const prm = state->params;
     double w;
     w = sub(state->u_prev, state->fe);
     /* obs_predict_x -> xp */
-    state->xp = PZC_OBS_PREDICT_X_BIAS + PZC_OBS_PREDICT_X_C0 * state->x + PZC_OBS_PREDICT_X_C1 * state->v + PZC_OBS_PREDICT_X_C2 * state->d + PZC_OBS_PREDICT_X_C3 * w;
+    state->xp = prm->obs_predict_x_bias + prm->obs_predict_x_c0 * state->x + prm->obs_predict_x_c1 * state->v + prm->obs_predict_x_c2 * state->d + prm->obs_predict_x_c3 * w;
 
     /* obs_predict_v -> vp */
-    state->vp = PZC_OBS_PREDICT_V_BIAS + PZC_OBS_PREDICT_V_C0 * state->x + PZC_OBS_PREDICT_V_C1 * state->v + PZC_OBS_PREDICT_V_C2 * state->d + PZC_OBS_PREDICT_V_C3 * w;
+    state->vp = prm->obs_predict_v_bias + prm->obs_predict_v_c0 * state->x + prm->obs_predict_v_c1 * state->v + prm->obs_predict_v_c2 * state->d + prm->obs_predict_v_c3 * w;
 
     /* obs_predict_d -> dp */
-    state->dp = PZC_OBS_PREDICT_D_BIAS + PZC_OBS_PREDICT_D_C0 * state->d;
+    state->dp = prm->obs_predict_d_bias + prm->obs_predict_d_c0 * state->d;
 
 }
 
@@ -120,12 +336,13 @@ void pzc_f64_smc_update(pzc_f64_smc_state_t *state)
 uint16_t pzc_f64_smc_output(pzc_f64_smc_state_t *state, uint16_t pos_code, uint16_t force_code,
                             double xd, double vd, double ad)
 {
+    const pzc_f64_smc_params_t *const prm = state->params;
     const double pos = (double)pos_code;
     const double force = (double)force_code;
     /* the references, held to their declared ranges: every value below is then proven in range */
-    const double xdc = clamp(xd, PZC_F64_XD_MIN, PZC_F64_XD_MAX);
-    const double vdc = clamp(vd, PZC_F64_VD_MIN, PZC_F64_VD_MAX);
-    const double adc = clamp(ad, PZC_F64_AD_MIN, PZC_F64_AD_MAX);
+    const double xdc = clamp(xd, prm->xd_min, prm->xd_max);
+    const double vdc = clamp(vd, prm->vd_min, prm->vd_max);
+    const double adc = clamp(ad, prm->ad_min, prm->ad_max);
     double y;
     double fe_raw;
     double fe;
@@ -143,10 +360,10 @@ uint16_t pzc_f64_smc_output(pzc_f64_smc_state_t *state, uint16_t pos_code, uint1
 
     /* converters */
     /* pos_adc -> y */
-    y = PZC_POS_ADC_BIAS + PZC_POS_ADC_C0 * pos;
+    y = prm->pos_adc_bias + prm->pos_adc_c0 * pos;
 
     /* force_adc -> fe_raw */
-    fe_raw = PZC_FORCE_ADC_BIAS + PZC_FORCE_ADC_C0 * force;
+    fe_raw = prm->force_adc_bias + prm->force_adc_c0 * force;
 
     if (state->first != 0) {
         /* start at rest at the first measurement, the disturbance holding the equilibrium:
@@ -155,13 +372,13 @@ uint16_t pzc_f64_smc_output(pzc_f64_smc_state_t *state, uint16_t pos_code, uint1
         state->xp = y;
         state->vp = 0.0;
         /* obs_init_d -> d */
-        state->dp = PZC_OBS_INIT_D_BIAS + PZC_OBS_INIT_D_C0 * y + PZC_OBS_INIT_D_C1 * fe_raw;
+        state->dp = prm->obs_init_d_bias + prm->obs_init_d_c0 * y + prm->obs_init_d_c1 * fe_raw;
 
         state->u_prev = 0.0;
         state->first = 0;
     } else {
         /* force_filter -> fe */
-        fe = PZC_FORCE_FILTER_BIAS + PZC_FORCE_FILTER_C0 * state->fe + PZC_FORCE_FILTER_C1 * fe_raw;
+        fe = prm->force_filter_bias + prm->force_filter_c0 * state->fe + prm->force_filter_c1 * fe_raw;
 
     }
     state->fe = fe;
@@ -169,17 +386,17 @@ uint16_t pzc_f64_smc_output(pzc_f64_smc_state_t *state, uint16_t pos_code, uint1
     /* observer: correct the prediction (made by pzc_f64_smc_update()) with the measurement */
     innov = sub(y, state->xp);
     /* obs_correct_x -> x */
-    state->x = PZC_OBS_CORRECT_X_BIAS + PZC_OBS_CORRECT_X_C0 * state->xp + PZC_OBS_CORRECT_X_C1 * innov;
+    state->x = prm->obs_correct_x_bias + prm->obs_correct_x_c0 * state->xp + prm->obs_correct_x_c1 * innov;
 
     /* obs_correct_v -> v */
-    state->v = PZC_OBS_CORRECT_V_BIAS + PZC_OBS_CORRECT_V_C0 * state->vp + PZC_OBS_CORRECT_V_C1 * innov;
+    state->v = prm->obs_correct_v_bias + prm->obs_correct_v_c0 * state->vp + prm->obs_correct_v_c1 * innov;
 
     /* obs_correct_d -> d */
-    state->d = PZC_OBS_CORRECT_D_BIAS + PZC_OBS_CORRECT_D_C0 * state->dp + PZC_OBS_CORRECT_D_C1 * innov;
+    state->d = prm->obs_correct_d_bias + prm->obs_correct_d_c0 * state->dp + prm->obs_correct_d_c1 * innov;
 
     wa = sub(state->u_prev, fe);
     /* obs_accel -> a */
-    a = PZC_OBS_ACCEL_BIAS + PZC_OBS_ACCEL_C0 * state->x + PZC_OBS_ACCEL_C1 * state->v + PZC_OBS_ACCEL_C2 * state->d + PZC_OBS_ACCEL_C3 * wa;
+    a = prm->obs_accel_bias + prm->obs_accel_c0 * state->x + prm->obs_accel_c1 * state->v + prm->obs_accel_c2 * state->d + prm->obs_accel_c3 * wa;
 
 
     /* impedance error, sliding variable, control law (DESIGN 3.4) */
@@ -187,36 +404,36 @@ uint16_t pzc_f64_smc_output(pzc_f64_smc_state_t *state, uint16_t pos_code, uint1
     de = sub(state->v, vdc);
     dde = sub(a, adc);
     /* sliding -> S_new */
-    S_new = PZC_SLIDING_BIAS + PZC_SLIDING_C0 * state->S + PZC_SLIDING_C1 * dde + PZC_SLIDING_C2 * de + PZC_SLIDING_C3 * e + PZC_SLIDING_C4 * fe;
-    S_new = clamp(S_new, PZC_SLIDING_LO, PZC_SLIDING_HI);
+    S_new = prm->sliding_bias + prm->sliding_c0 * state->S + prm->sliding_c1 * dde + prm->sliding_c2 * de + prm->sliding_c3 * e + prm->sliding_c4 * fe;
+    S_new = clamp(S_new, prm->sliding_lo, prm->sliding_hi);
 
     /* ratio -> r */
-    r = PZC_RATIO_BIAS + PZC_RATIO_C0 * S_new;
-    r = clamp(r, PZC_RATIO_LO, PZC_RATIO_HI);
+    r = prm->ratio_bias + prm->ratio_c0 * S_new;
+    r = clamp(r, prm->ratio_lo, prm->ratio_hi);
 
     /* law -> u */
-    u = PZC_LAW_BIAS + PZC_LAW_C0 * state->v + PZC_LAW_C1 * state->x + PZC_LAW_C2 * fe + PZC_LAW_C3 * state->d + PZC_LAW_C4 * adc + PZC_LAW_C5 * de + PZC_LAW_C6 * e + PZC_LAW_C7 * S_new + PZC_LAW_C8 * r;
+    u = prm->law_bias + prm->law_c0 * state->v + prm->law_c1 * state->x + prm->law_c2 * fe + prm->law_c3 * state->d + prm->law_c4 * adc + prm->law_c5 * de + prm->law_c6 * e + prm->law_c7 * S_new + prm->law_c8 * r;
 
-    if (u < PZC_U_MIN) {
+    if (u < prm->u_min) {
         dir = -1;
-    } else if (u > PZC_U_MAX) {
+    } else if (u > prm->u_max) {
         dir = 1;
     } else {
         dir = 0;
     }
     /* command -> x_app */
-    x_app = PZC_COMMAND_BIAS + PZC_COMMAND_C0 * u;
-    x_app = clamp(x_app, PZC_COMMAND_LO, PZC_COMMAND_HI);
+    x_app = prm->command_bias + prm->command_c0 * u;
+    x_app = clamp(x_app, prm->command_lo, prm->command_hi);
 
     /* anti-windup: S may not deepen a saturation */
     if (!(((dir < 0) && (S_new > state->S)) || ((dir > 0) && (S_new < state->S)))) {
         state->S = S_new;
     }
     /* applied -> u_prev */
-    state->u_prev = PZC_APPLIED_BIAS + PZC_APPLIED_C0 * x_app;
+    state->u_prev = prm->applied_bias + prm->applied_c0 * x_app;
 
     state->u = u;
-    return compensate(state->z, x_app);
+    return compensate(&prm->comp, state->z, x_app);
 }
 
 /* fixed-point.md "SMC step": the output, then the update. Scaling and overflow: as
@@ -254,16 +471,23 @@ void pzc_f64_pid_reset(pzc_f64_pid_state_t *state)
 }
 
 /* Scaling and overflow: none, every value is set to 0.0 (see pzc_controller_f64.h). */
-void pzc_f64_pid_init(pzc_f64_pid_state_t *state) { pzc_f64_pid_reset(state); }
+void pzc_f64_pid_init_with(pzc_f64_pid_state_t *state, const pzc_f64_pid_params_t *params)
+{
+    state->params = params;
+    pzc_f64_pid_reset(state);
+}
+
+void pzc_f64_pid_init(pzc_f64_pid_state_t *state) { pzc_f64_pid_init_with(state, &pzc_f64_pid_params); }
 
 /* fixed-point.md "PID step". Scaling and overflow: stated at the declaration in
    pzc_controller_f64.h (IEEE double; the DAC code is clamped to [PZC_CODE_MIN, PZC_CODE_MAX]). */
 uint16_t pzc_f64_pid_step(pzc_f64_pid_state_t *state, uint16_t pos_code, uint16_t force_code,
                           double xd, double vd, double ad)
 {
+    const pzc_f64_pid_params_t *const prm = state->params;
     const double pos = (double)pos_code;
     /* the reference, held to its declared range: every value below is then proven in range */
-    const double xdc = clamp(xd, PZC_F64_XD_MIN, PZC_F64_XD_MAX);
+    const double xdc = clamp(xd, prm->xd_min, prm->xd_max);
     double y;
     double e;
     double de;
@@ -276,7 +500,7 @@ uint16_t pzc_f64_pid_step(pzc_f64_pid_state_t *state, uint16_t pos_code, uint16_
     (void)ad;
 
     /* pos_adc -> y */
-    y = PZC_POS_ADC_BIAS + PZC_POS_ADC_C0 * pos;
+    y = prm->pos_adc_bias + prm->pos_adc_c0 * pos;
 
     e = sub(xdc, y);
     if (state->first != 0) {
@@ -286,31 +510,31 @@ uint16_t pzc_f64_pid_step(pzc_f64_pid_state_t *state, uint16_t pos_code, uint16_
     de = sub(e, state->e_prev);
     state->e_prev = e;
     /* pid_deriv -> pid_D */
-    state->D = PZC_PID_DERIV_BIAS + PZC_PID_DERIV_C0 * state->D + PZC_PID_DERIV_C1 * de;
+    state->D = prm->pid_deriv_bias + prm->pid_deriv_c0 * state->D + prm->pid_deriv_c1 * de;
 
     /* pid_integral -> pid_I_new */
-    I_new = PZC_PID_INTEGRAL_BIAS + PZC_PID_INTEGRAL_C0 * state->I + PZC_PID_INTEGRAL_C1 * e;
-    I_new = clamp(I_new, PZC_PID_INTEGRAL_LO, PZC_PID_INTEGRAL_HI);
+    I_new = prm->pid_integral_bias + prm->pid_integral_c0 * state->I + prm->pid_integral_c1 * e;
+    I_new = clamp(I_new, prm->pid_integral_lo, prm->pid_integral_hi);
 
     /* pid_out -> pid_x_cmd */
-    x_cmd = PZC_PID_OUT_BIAS + PZC_PID_OUT_C0 * xdc + PZC_PID_OUT_C1 * e + PZC_PID_OUT_C2 * I_new + PZC_PID_OUT_C3 * state->D;
+    x_cmd = prm->pid_out_bias + prm->pid_out_c0 * xdc + prm->pid_out_c1 * e + prm->pid_out_c2 * I_new + prm->pid_out_c3 * state->D;
 
-    if (x_cmd < PZC_X_APP_MIN) {
+    if (x_cmd < prm->x_app_min) {
         dir = -1;
-    } else if (x_cmd > PZC_X_APP_MAX) {
+    } else if (x_cmd > prm->x_app_max) {
         dir = 1;
     } else {
         dir = 0;
     }
-    x_app = clamp(x_cmd, PZC_X_APP_MIN, PZC_X_APP_MAX);
+    x_app = clamp(x_cmd, prm->x_app_min, prm->x_app_max);
     /* anti-windup: the integral may not deepen a saturation */
     if (!(((dir > 0) && (e > 0.0)) || ((dir < 0) && (e < 0.0)))) {
         state->I = I_new;
     }
     /* pid_applied -> pid_u */
-    state->u = PZC_PID_APPLIED_BIAS + PZC_PID_APPLIED_C0 * x_cmd;
+    state->u = prm->pid_applied_bias + prm->pid_applied_c0 * x_cmd;
 
-    return compensate(state->z, x_app);
+    return compensate(&prm->comp, state->z, x_app);
 }
 
 double pzc_f64_pid_s(const pzc_f64_pid_state_t *state) { return state->I; }

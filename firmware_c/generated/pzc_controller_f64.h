@@ -27,7 +27,172 @@ extern "C" {
 /** Number of state words pzc_f64_smc_export_words() writes. */
 #define PZC_F64_SMC_N_WORDS 21u
 /** Number of state words pzc_f64_pid_export_words() writes. */
-#define PZC_F64_PID_N_WORDS 15u
+#define PZC_F64_PID_N_WORDS 15u/**
+ * Calibration block of the inverse hysteresis compensator, which both laws use: every constant
+ * the design made tunable (fixed-point.md, "Calibration block": what may change at run time,
+ * and what is structural and needs a regeneration). Each field is in the unit given.
+ */
+typedef struct {
+    double comp_in_bias; /**< comp_in: the constant term of yn (1) */
+    double comp_in_c0; /**< comp_in: the coefficient of x_app in yn (1/m) */
+    double comp_deadzone_bias; /**< comp_deadzone: the constant term of g (1) */
+    double comp_deadzone_c0; /**< comp_deadzone: the coefficient of dz0 in g (1) */
+    double comp_deadzone_c1; /**< comp_deadzone: the coefficient of dz1 in g (1) */
+    double comp_deadzone_c2; /**< comp_deadzone: the coefficient of dz2 in g (1) */
+    double comp_deadzone_c3; /**< comp_deadzone: the coefficient of dz3 in g (1) */
+    double comp_deadzone_c4; /**< comp_deadzone: the coefficient of dz4 in g (1) */
+    double comp_deadzone_c5; /**< comp_deadzone: the coefficient of dz5 in g (1) */
+    double comp_deadzone_c6; /**< comp_deadzone: the coefficient of dz6 in g (1) */
+    double comp_deadzone_c7; /**< comp_deadzone: the coefficient of dz7 in g (1) */
+    double comp_deadzone_c8; /**< comp_deadzone: the coefficient of dz8 in g (1) */
+    double comp_out_bias; /**< comp_out: the constant term of un (1) */
+    double comp_out_c0; /**< comp_out: the coefficient of z0 in un (1) */
+    double comp_out_c1; /**< comp_out: the coefficient of z1 in un (1) */
+    double comp_out_c2; /**< comp_out: the coefficient of z2 in un (1) */
+    double comp_out_c3; /**< comp_out: the coefficient of z3 in un (1) */
+    double comp_out_c4; /**< comp_out: the coefficient of z4 in un (1) */
+    double comp_out_c5; /**< comp_out: the coefficient of z5 in un (1) */
+    double comp_out_c6; /**< comp_out: the coefficient of z6 in un (1) */
+    double comp_out_c7; /**< comp_out: the coefficient of z7 in un (1) */
+    double comp_out_c8; /**< comp_out: the coefficient of z8 in un (1) */
+    double comp_out_c9; /**< comp_out: the coefficient of z9 in un (1) */
+    double dac_bias; /**< dac: the constant term of code (code) */
+    double dac_c0; /**< dac: the coefficient of un in code (code) */
+    double dac_lo; /**< dac: the lower clamp of code (code) */
+    double dac_hi; /**< dac: the upper clamp of code (code) */
+    double play_r0; /**< the threshold r'_0 of play 0 (1) */
+    double play_r1; /**< the threshold r'_1 of play 1 (1) */
+    double play_r2; /**< the threshold r'_2 of play 2 (1) */
+    double play_r3; /**< the threshold r'_3 of play 3 (1) */
+    double play_r4; /**< the threshold r'_4 of play 4 (1) */
+    double play_r5; /**< the threshold r'_5 of play 5 (1) */
+    double play_r6; /**< the threshold r'_6 of play 6 (1) */
+    double play_r7; /**< the threshold r'_7 of play 7 (1) */
+    double play_r8; /**< the threshold r'_8 of play 8 (1) */
+    double play_r9; /**< the threshold r'_9 of play 9 (1) */
+    double deadzone_d0; /**< the threshold d'_0 of dead-zone feature 0 (1) */
+    double deadzone_d1; /**< the threshold d'_1 of dead-zone feature 1 (1) */
+    double deadzone_d2; /**< the threshold d'_2 of dead-zone feature 2 (1) */
+    double deadzone_d3; /**< the threshold d'_3 of dead-zone feature 3 (1) */
+    double deadzone_d5; /**< the threshold d'_5 of dead-zone feature 5 (1) */
+    double deadzone_d6; /**< the threshold d'_6 of dead-zone feature 6 (1) */
+    double deadzone_d7; /**< the threshold d'_7 of dead-zone feature 7 (1) */
+    double deadzone_d8; /**< the threshold d'_8 of dead-zone feature 8 (1) */
+    double code_min; /**< the lowest DAC code (code) */
+    double code_max; /**< the highest DAC code (code) */
+} pzc_f64_compensator_params_t;
+
+/** Calibration block of the SMC law (its compensator first). */
+typedef struct {
+    pzc_f64_compensator_params_t comp; /**< the compensator's block */
+    double pos_adc_bias; /**< pos_adc: the constant term of y (m) */
+    double pos_adc_c0; /**< pos_adc: the coefficient of pos_code in y (m/code) */
+    double force_adc_bias; /**< force_adc: the constant term of fe_raw (N) */
+    double force_adc_c0; /**< force_adc: the coefficient of force_code in fe_raw (N/code) */
+    double obs_init_d_bias; /**< obs_init_d: the constant term of d (N) */
+    double obs_init_d_c0; /**< obs_init_d: the coefficient of y in d (N/m) */
+    double obs_init_d_c1; /**< obs_init_d: the coefficient of fe_raw in d (1) */
+    double force_filter_bias; /**< force_filter: the constant term of fe (N) */
+    double force_filter_c0; /**< force_filter: the coefficient of fe in fe (1) */
+    double force_filter_c1; /**< force_filter: the coefficient of fe_raw in fe (1) */
+    double obs_correct_x_bias; /**< obs_correct_x: the constant term of x (m) */
+    double obs_correct_x_c0; /**< obs_correct_x: the coefficient of xp in x (1) */
+    double obs_correct_x_c1; /**< obs_correct_x: the coefficient of innov in x (1) */
+    double obs_correct_v_bias; /**< obs_correct_v: the constant term of v (m/s) */
+    double obs_correct_v_c0; /**< obs_correct_v: the coefficient of vp in v (1) */
+    double obs_correct_v_c1; /**< obs_correct_v: the coefficient of innov in v (m/s/m) */
+    double obs_correct_d_bias; /**< obs_correct_d: the constant term of d (N) */
+    double obs_correct_d_c0; /**< obs_correct_d: the coefficient of dp in d (1) */
+    double obs_correct_d_c1; /**< obs_correct_d: the coefficient of innov in d (N/m) */
+    double obs_accel_bias; /**< obs_accel: the constant term of a (m/s^2) */
+    double obs_accel_c0; /**< obs_accel: the coefficient of x in a (m/s^2/m) */
+    double obs_accel_c1; /**< obs_accel: the coefficient of v in a (m/s^2/(m/s)) */
+    double obs_accel_c2; /**< obs_accel: the coefficient of d in a (m/s^2/N) */
+    double obs_accel_c3; /**< obs_accel: the coefficient of wa in a (m/s^2/N) */
+    double sliding_bias; /**< sliding: the constant term of S_new (m/s) */
+    double sliding_c0; /**< sliding: the coefficient of S in S_new (1) */
+    double sliding_c1; /**< sliding: the coefficient of dde in S_new (m/s/(m/s^2)) */
+    double sliding_c2; /**< sliding: the coefficient of de in S_new (1) */
+    double sliding_c3; /**< sliding: the coefficient of e in S_new (m/s/m) */
+    double sliding_c4; /**< sliding: the coefficient of fe in S_new (m/s/N) */
+    double sliding_lo; /**< sliding: the lower clamp of S_new (m/s) */
+    double sliding_hi; /**< sliding: the upper clamp of S_new (m/s) */
+    double ratio_bias; /**< ratio: the constant term of r (1) */
+    double ratio_c0; /**< ratio: the coefficient of S_new in r (1/(m/s)) */
+    double ratio_lo; /**< ratio: the lower clamp of r (1) */
+    double ratio_hi; /**< ratio: the upper clamp of r (1) */
+    double law_bias; /**< law: the constant term of u (N) */
+    double law_c0; /**< law: the coefficient of v in u (N/(m/s)) */
+    double law_c1; /**< law: the coefficient of x in u (N/m) */
+    double law_c2; /**< law: the coefficient of fe in u (1) */
+    double law_c3; /**< law: the coefficient of d in u (1) */
+    double law_c4; /**< law: the coefficient of ad in u (N/(m/s^2)) */
+    double law_c5; /**< law: the coefficient of de in u (N/(m/s)) */
+    double law_c6; /**< law: the coefficient of e in u (N/m) */
+    double law_c7; /**< law: the coefficient of S_new in u (N/(m/s)) */
+    double law_c8; /**< law: the coefficient of r in u (N) */
+    double command_bias; /**< command: the constant term of x_app (m) */
+    double command_c0; /**< command: the coefficient of u in x_app (m/N) */
+    double command_lo; /**< command: the lower clamp of x_app (m) */
+    double command_hi; /**< command: the upper clamp of x_app (m) */
+    double applied_bias; /**< applied: the constant term of u_prev (N) */
+    double applied_c0; /**< applied: the coefficient of x_app in u_prev (N/m) */
+    double obs_predict_x_bias; /**< obs_predict_x: the constant term of xp (m) */
+    double obs_predict_x_c0; /**< obs_predict_x: the coefficient of x in xp (1) */
+    double obs_predict_x_c1; /**< obs_predict_x: the coefficient of v in xp (m/(m/s)) */
+    double obs_predict_x_c2; /**< obs_predict_x: the coefficient of d in xp (m/N) */
+    double obs_predict_x_c3; /**< obs_predict_x: the coefficient of w in xp (m/N) */
+    double obs_predict_v_bias; /**< obs_predict_v: the constant term of vp (m/s) */
+    double obs_predict_v_c0; /**< obs_predict_v: the coefficient of x in vp (m/s/m) */
+    double obs_predict_v_c1; /**< obs_predict_v: the coefficient of v in vp (1) */
+    double obs_predict_v_c2; /**< obs_predict_v: the coefficient of d in vp (m/s/N) */
+    double obs_predict_v_c3; /**< obs_predict_v: the coefficient of w in vp (m/s/N) */
+    double obs_predict_d_bias; /**< obs_predict_d: the constant term of dp (N) */
+    double obs_predict_d_c0; /**< obs_predict_d: the coefficient of d in dp (1) */
+    double u_min; /**< u below it is a saturation (anti-windup) (N) */
+    double u_max; /**< u above it is a saturation (anti-windup) (N) */
+    double xd_min; /**< the lower end of xd's declared range (m) */
+    double xd_max; /**< the upper end of xd's declared range (m) */
+    double vd_min; /**< the lower end of vd's declared range (m/s) */
+    double vd_max; /**< the upper end of vd's declared range (m/s) */
+    double ad_min; /**< the lower end of ad's declared range (m/s^2) */
+    double ad_max; /**< the upper end of ad's declared range (m/s^2) */
+} pzc_f64_smc_params_t;
+
+/** Calibration block of the PID baseline (its compensator first). */
+typedef struct {
+    pzc_f64_compensator_params_t comp; /**< the compensator's block */
+    double pos_adc_bias; /**< pos_adc: the constant term of y (m) */
+    double pos_adc_c0; /**< pos_adc: the coefficient of pos_code in y (m/code) */
+    double pid_deriv_bias; /**< pid_deriv: the constant term of pid_D (m/s) */
+    double pid_deriv_c0; /**< pid_deriv: the coefficient of pid_D in pid_D (1) */
+    double pid_deriv_c1; /**< pid_deriv: the coefficient of pid_de in pid_D (m/s/m) */
+    double pid_integral_bias; /**< pid_integral: the constant term of pid_I_new (m s) */
+    double pid_integral_c0; /**< pid_integral: the coefficient of pid_I in pid_I_new (1) */
+    double pid_integral_c1; /**< pid_integral: the coefficient of pid_e in pid_I_new (m s/m) */
+    double pid_integral_lo; /**< pid_integral: the lower clamp of pid_I_new (m s) */
+    double pid_integral_hi; /**< pid_integral: the upper clamp of pid_I_new (m s) */
+    double pid_out_bias; /**< pid_out: the constant term of pid_x_cmd (m) */
+    double pid_out_c0; /**< pid_out: the coefficient of xd in pid_x_cmd (1) */
+    double pid_out_c1; /**< pid_out: the coefficient of pid_e in pid_x_cmd (1) */
+    double pid_out_c2; /**< pid_out: the coefficient of pid_I_new in pid_x_cmd (m/(m s)) */
+    double pid_out_c3; /**< pid_out: the coefficient of pid_D in pid_x_cmd (m/(m/s)) */
+    double pid_applied_bias; /**< pid_applied: the constant term of pid_u (N) */
+    double pid_applied_c0; /**< pid_applied: the coefficient of pid_x_cmd in pid_u (N/m) */
+    double x_app_min; /**< the lowest displacement command (m) */
+    double x_app_max; /**< the highest displacement command (m) */
+    double xd_min; /**< the lower end of xd's declared range (m) */
+    double xd_max; /**< the upper end of xd's declared range (m) */
+} pzc_f64_pid_params_t;
+
+/**
+ * The design's calibration of each law: const data in the linker section .pzc_calibration
+ * (GCC and Clang ELF builds; see PZC_CALIBRATION_SECTION in pzc_controller_f64.c). A state
+ * reads the block it was bound to by init; bind a copy (e.g. in calibration RAM) with
+ * pzc_f64_smc_init_with() to run another stage, or tuned gains, from the same image.
+ */
+extern const pzc_f64_smc_params_t pzc_f64_smc_params;
+extern const pzc_f64_pid_params_t pzc_f64_pid_params;
 
 /** State of the sliding-mode impedance controller. */
 typedef struct {
@@ -43,6 +208,7 @@ typedef struct {
     double vp;        /**< observer: velocity predicted for the next sample (m/s) */
     double dp;        /**< observer: disturbance predicted for the next sample (N) */
     double z[PZC_F64_N_PLAY]; /**< compensator play states (normalised) */
+    const pzc_f64_smc_params_t *params; /**< the calibration block the step reads (bound by init) */
 } pzc_f64_smc_state_t;
 
 /** State of the PID baseline. */
@@ -53,6 +219,7 @@ typedef struct {
     double I;         /**< integral of the error (m s) */
     double u;         /**< k times the last displacement command (N) */
     double z[PZC_F64_N_PLAY]; /**< compensator play states (normalised) */
+    const pzc_f64_pid_params_t *params; /**< the calibration block the step reads (bound by init) */
 } pzc_f64_pid_state_t;
 
 /** @brief sizeof(pzc_f64_smc_state_t), for hosts that allocate the state (e.g. Python ctypes). */
@@ -73,7 +240,18 @@ uint32_t pzc_f64_pid_state_bytes(void);
  * has swept the stroke from end to end.
  */
 void pzc_f64_smc_init(pzc_f64_smc_state_t *state);
-/** @brief Reset a state to rest (all words 0, first = 1). */
+/**
+ * @brief Initialise a state as pzc_f64_smc_init() does, bound to another calibration block.
+ * @param state  the state to initialise
+ * @param params the block the step reads from now on (e.g. a tuned copy of pzc_f64_smc_params);
+ *               it must outlive the state's use
+ *
+ * @par Scaling and overflow
+ * As pzc_f64_smc_init(). The block's values are the step's constants: within the ranges of
+ * fixed-point.md "Calibration block", the step's rounding and saturation rules hold unchanged.
+ */
+void pzc_f64_smc_init_with(pzc_f64_smc_state_t *state, const pzc_f64_smc_params_t *params);
+/** @brief Reset a state to rest (all words 0, first = 1), keeping its calibration block. */
 void pzc_f64_smc_reset(pzc_f64_smc_state_t *state);
 /**
  * @brief The output half of an SMC sample: the new measurements to the DAC code, with the
@@ -150,7 +328,18 @@ double pzc_f64_smc_u(const pzc_f64_smc_state_t *state);
  * Sets every state value to 0.0 and first to 1. No arithmetic: nothing rounds.
  */
 void pzc_f64_pid_init(pzc_f64_pid_state_t *state);
-/** @brief Reset a PID state to rest. */
+/**
+ * @brief Initialise a state as pzc_f64_pid_init() does, bound to another calibration block.
+ * @param state  the state to initialise
+ * @param params the block the step reads from now on (e.g. a tuned copy of pzc_f64_pid_params);
+ *               it must outlive the state's use
+ *
+ * @par Scaling and overflow
+ * As pzc_f64_pid_init(). The block's values are the step's constants: within the ranges of
+ * fixed-point.md "Calibration block", the step's rounding and saturation rules hold unchanged.
+ */
+void pzc_f64_pid_init_with(pzc_f64_pid_state_t *state, const pzc_f64_pid_params_t *params);
+/** @brief Reset a PID state to rest, keeping its calibration block. */
 void pzc_f64_pid_reset(pzc_f64_pid_state_t *state);
 /**
  * @brief One sample of the PID law (same arguments as pzc_f64_smc_step(); force_code, vd and ad

@@ -36,6 +36,7 @@ class Firmware:
                 step.argtypes = [ctypes.c_void_p, ctypes.c_uint16, ctypes.c_uint16, ref, ref, ref]
                 step.restype = ctypes.c_uint16
                 getattr(self.lib, f"{prefix}_{law}_reset").argtypes = [ctypes.c_void_p]
+                getattr(self.lib, f"{prefix}_{law}_init").argtypes = [ctypes.c_void_p]
                 getattr(self.lib, f"{prefix}_{law}_state_bytes").restype = ctypes.c_uint32
             for name in ("smc_s", "smc_p_est", "smc_u", "pid_s", "pid_u"):
                 fn = getattr(self.lib, f"{prefix}_{name}")
@@ -47,7 +48,8 @@ class Firmware:
             fn.restype = ctypes.c_uint32
 
     def state(self, law: str, flavour: str = "fixed"):
-        """A zeroed buffer the size of one controller state (`pzc_<law>_state_bytes`).
+        """One controller state (`pzc_<law>_state_bytes` bytes), initialised by `pzc_<law>_init`:
+        at rest and bound to the design's calibration block.
 
         Parameters
         ----------
@@ -59,11 +61,13 @@ class Firmware:
         Returns
         -------
         ctypes.Array of ctypes.c_char
-            The buffer; pass it to the law's reset before stepping.
+            The state, ready to step (reset keeps its calibration block).
         """
         prefix = "pzc" if flavour == "fixed" else "pzc_f64"
         size = getattr(self.lib, f"{prefix}_{law}_state_bytes")()
-        return ctypes.create_string_buffer(size)
+        state = ctypes.create_string_buffer(size)
+        getattr(self.lib, f"{prefix}_{law}_init")(state)
+        return state
 
 
 class FirmwareController:

@@ -19,6 +19,11 @@ SECTIONS
     __init_array_start = .; KEEP(*(SORT(.init_array.*))) KEEP(*(.init_array)) __init_array_end = .;
     __fini_array_start = .; KEEP(*(SORT(.fini_array.*))) KEEP(*(.fini_array)) __fini_array_end = .;
   } > CODE
+  /* The controller's calibration blocks (const, pzc_controller.c): a section of their own, so a
+     calibration tool and the A2L file find them at one address range. */
+  .pzc_calibration : ALIGN(4) {
+    __pzc_calibration_start = .; KEEP(*(.pzc_calibration)) __pzc_calibration_end = .;
+  } > CODE
   .ARM.exidx : { *(.ARM.exidx* .gnu.linkonce.armexidx.*) } > CODE
   .data : { *(.data .data.*) . = ALIGN(4); } > RAM
   .bss (NOLOAD) : {
