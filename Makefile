@@ -84,6 +84,7 @@ fmu: setup
 
 bench: check-firmware library
 	$(PY) -m sim.verification.bench --out build/bench
+	$(PY) -m sim.verification.m4_figures  # the package README's Cortex-M4 table (firmware_c/targets/cortex-m4/figures.json)
 	$(PY) -m sim.experiments.campaign_bench --design build/design.json --library build/libpzc.so --out build/bench
 
 clean:

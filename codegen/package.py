@@ -8,7 +8,9 @@ directory):
     pzc_fixed.h                                  the runtime header (firmware_c/)
     pzc_fixed_armv7em.h                          its Armv7E-M target header (firmware_c/)
     fixed-point.md                               the step's specification (docs/fixed-point.md)
-    pzc_simulink.{c,h}, pzc_isr_example.c        the C code blocks of the README, written out
+    pzc_board.h                                  the design's constants for an ISR (templates/pzc_board.h.j2)
+    pzc_simulink.{c,h}, pzc_simulink_stages.{c,h},
+    pzc_isr_example.{c,h}                        the C code blocks of the README, written out
     README.md                                    templates/package_README.md.j2
     CMakeLists.txt, pzc_firmware.mk              templates/CMakeLists.txt.j2, pzc_firmware.mk.j2
     arm-none-eabi.cmake                          a CMake toolchain file for bare Cortex-M builds
@@ -26,9 +28,19 @@ from pathlib import Path
 
 from codegen.build import STANDARD, WARNINGS
 from codegen.fmu import RUNTIME_HEADER, _version, converters
-from codegen.generate import CodegenError, _environment, render, write_files
+from codegen.generate import CodegenError, _environment, c_double, render, write_files
 
-SPECIFICATION = Path(__file__).resolve().parents[1] / "docs/fixed-point.md"  # the step, in words
+ROOT = Path(__file__).resolve().parents[1]
+SPECIFICATION = ROOT / "docs/fixed-point.md"  # the step, in words
+# Cortex-M4 figures of the README (python -m sim.verification.m4_figures writes them): measured
+# on the sources whose digest they carry; the README says whether those are the package's.
+FIGURES = ROOT / "firmware_c/targets/cortex-m4/figures.json"
+MEASURED_FILES = ("pzc_controller.c", "pzc_controller.h", "pzc_params.h")
+README_FILES = ("pzc_simulink.c", "pzc_simulink.h", "pzc_simulink_stages.c", "pzc_simulink_stages.h",
+                "pzc_isr_example.c", "pzc_isr_example.h")
+# The compiler of make verify's big-endian PowerPC target (sim/verification/verify.py CROSS), as
+# its --version said when the package README's dSPACE notes were written.
+PPC_COMPILER = "powerpc-linux-gnu-gcc (Debian 12.2.0-13) 12.2.0"
 FILE_BLOCK = re.compile(r"<!-- file: (?P<name>[A-Za-z0-9_.]+) -->\n```c\n(?P<body>.*?)```\n", re.S)
 
 
@@ -38,6 +50,44 @@ def _q(word_bits: int, frac: int) -> str:
 
 def _range(fp: dict, frac: int) -> str:
     return f"{fp['word_min'] * 2.0 ** -frac:.6g} .. {fp['word_max'] * 2.0 ** -frac:.6g}"
+
+
+def sources_digest(files: dict[str, str]) -> str:
+    """The start (16 hex digits) of the sha256 of the generated fixed-point sources.
+
+    Parameters
+    ----------
+    files : dict
+        File name -> text; MEASURED_FILES must be among them.
+
+    Returns
+    -------
+    str
+        The digest of the files' UTF-8 bytes, in MEASURED_FILES order.
+    """
+    digest = hashlib.sha256()
+    for name in MEASURED_FILES:
+        digest.update(files[name].encode())
+    return digest.hexdigest()[:16]
+
+
+def sample_period_ns(ts: float) -> int:
+    """Ts in whole nanoseconds; CodegenError if Ts is not one (the timer constants need it).
+
+    Parameters
+    ----------
+    ts : float
+        Sample time (s).
+
+    Returns
+    -------
+    int
+        round(Ts * 1e9).
+    """
+    ns = round(ts * 1e9)
+    if ns <= 0 or abs(ts * 1e9 - ns) > 1e-6 * ns:
+        raise CodegenError(f"sample time {ts!r} s is not a whole number of nanoseconds: pzc_board.h needs one")
+    return ns
 
 
 def context(design: dict) -> dict:
@@ -67,6 +117,11 @@ def context(design: dict) -> dict:
         "v_code_min": volts(consts["code_min"]), "v_code_max": volts(consts["code_max"]),
         "voltage_min": f"{conv['voltage_min_V']:g}", "voltage_max": f"{conv['voltage_max_V']:g}",
         "c_standard": STANDARD, "c_warnings": " ".join(WARNINGS),  # codegen.build's strict list
+        "ts_ns": sample_period_ns(ts), "fs_hz_c": c_double(1 / ts), "ts_us_c": c_double(ts * 1e6),
+        "amp_gain_c": c_double(gain),
+        "dac_v_code_min": c_double(dac.low + consts["code_min"] * dac.lsb),
+        "dac_v_code_max": c_double(dac.low + consts["code_max"] * dac.lsb),
+        "ppc_compiler": PPC_COMPILER,
     }
 
 
@@ -78,11 +133,16 @@ def render_package(design: dict) -> dict[str, str]:
     files["fixed-point.md"] = SPECIFICATION.read_text()
     env = _environment()
     ctx = context(design)
-    readme = env.get_template("package_README.md.j2").render(**ctx)
+    figures = json.loads(FIGURES.read_text()) if FIGURES.is_file() else None
+    digest = sources_digest(files)
+    files["pzc_board.h"] = env.get_template("pzc_board.h.j2").render(**ctx)
+    readme = env.get_template("package_README.md.j2").render(
+        **ctx, figures=figures, sources_digest=digest,
+        figures_are_these=figures is not None and figures["sources_digest"] == digest)
     files["README.md"] = readme
     for block in FILE_BLOCK.finditer(readme):
         files[block["name"]] = block["body"]
-    for name in ("pzc_simulink.c", "pzc_simulink.h", "pzc_isr_example.c"):
+    for name in README_FILES:
         if name not in files:
             raise CodegenError(f"package_README.md.j2 lost the code block of {name}")
     headers = sorted(name for name in files if name.endswith(".h"))

@@ -41,7 +41,7 @@ from fmpy.validation import validate_fmu
 
 from codegen.fmu import FMI_HEADERS, MODEL_IDENTIFIER, SOURCE_FILES, build_fmu, converters, fmi_headers_dir, render_fmu
 from codegen.generate import generate
-from codegen.package import render_package, write_package
+from codegen.package import README_FILES, render_package, write_package
 from design.spec import load_spec
 from sim.loop.closed_loop import run_closed_loop
 from sim.loop.firmware import Firmware, FirmwareController, to_q
@@ -457,12 +457,14 @@ CONSUMER_MAIN = r"""
 int main(void)
 {
     char line[512];
+    pzc_sl_smc_t inst;
+    pzc_sl_smc_init(&inst);
     while (fgets(line, sizeof line, stdin) != NULL) {
         char *p = line;
         double v[5];
         int i;
         for (i = 0; i < 5; ++i) { v[i] = strtod(p, &p); }
-        printf("%u\n", (unsigned)pzc_sl_smc_step(v[0], v[1], v[2], v[3], v[4]));
+        printf("%u\n", (unsigned)pzc_sl_smc_step(&inst, v[0], v[1], v[2], v[3], v[4], NULL, NULL, NULL));
     }
     return 0;
 }
@@ -480,7 +482,8 @@ def test_package_contents(built, package):
     names = {p.name for p in package.iterdir()}
     for name in ("README.md", "CMakeLists.txt", "pzc_firmware.mk", "pzc_fixed.h", "pzc_controller.c",
                  "pzc_controller.h", "pzc_params.h", "pzc_controller_f64.c", "pzc_simulink.c", "pzc_simulink.h",
-                 "pzc_isr_example.c", "pzc_fixed_armv7em.h", "fixed-point.md"):
+                 "pzc_isr_example.c", "pzc_isr_example.h", "pzc_board.h", "pzc_simulink_stages.c",
+                 "pzc_simulink_stages.h", "pzc_fixed_armv7em.h", "fixed-point.md"):
         assert name in names, name
     # the package stands alone: the specification its sources cite is in it
     assert (package / "fixed-point.md").read_text() == (ROOT / "docs/fixed-point.md").read_text()
@@ -490,12 +493,13 @@ def test_package_contents(built, package):
     for needle in ("Ts = 100 us", "C Caller", "S-Function Builder", "dSPACE", f"Q{31 - f}.{f}",
                    f"floor(xd * 2^{f} + 1/2)", "0.7629 nm"):
         assert needle in readme, needle
-    for name in ("pzc_simulink.c", "pzc_simulink.h", "pzc_isr_example.c"):  # the README shows the very files
+    for name in README_FILES:  # the README shows the very files
         assert (package / name).read_text() in readme
     assert render_package(built.design) == render_package(built.design)
-    done = subprocess.run(["gcc", *STRICT, "-c", f"-I{package}", "-o", str(package.parent / "isr.o"),
-                           str(package / "pzc_isr_example.c")], capture_output=True, text=True)
-    assert done.returncode == 0 and not done.stderr, done.stderr
+    for name in ("pzc_isr_example.c", "pzc_simulink_stages.c"):
+        done = subprocess.run(["gcc", *STRICT, "-c", f"-I{package}", "-DPZC_ISR_TIMER_CLOCK_HZ=25000000",
+                               "-o", str(package.parent / "obj.o"), str(package / name)], capture_output=True, text=True)
+        assert done.returncode == 0 and not done.stderr, done.stderr
 
 
 SNIPPET_MAIN = r"""
