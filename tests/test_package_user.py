@@ -28,6 +28,7 @@ import numpy as np
 import pytest
 
 from codegen.fmu import converters
+from codegen.generate import parameters
 from codegen.package import FIGURES, render_package, sources_digest, write_package
 from design.spec import load_spec
 from sim.loop.plant_design import design_from_spec
@@ -156,6 +157,40 @@ def test_two_wrapper_instances_run_two_streams_without_sharing_state(design, sim
     # null pointers for the outputs a block does not use
     lib.pzc_sl_smc_init(insts["a"])
     assert lib.pzc_sl_smc_step(insts["a"], *si["a"][0], None, None, None) == first[0][0]
+
+
+LAW_R0_STEP = 1 << 24  # added to the law's first residual: a second stage, another gain
+
+
+def test_two_wrapper_instances_run_two_calibrations_from_one_build(design, simulink):
+    """Instance A on the design's block, instance B bound (init_with) to a copy whose law gain
+    differs, stepped in turn on one stream: each equals the bit-true model of its own
+    coefficients, the two differ, and A's block is untouched."""
+    lib, fp = simulink, design["fixed_point"]
+    blocks = parameters(design)
+    fields = [p.name for p in blocks["compensator"]] + [p.name for p in blocks["smc"]]
+    default = (ctypes.c_int32 * len(fields)).in_dll(lib, "pzc_smc_params")
+    before = list(default)
+    tuned = (ctypes.c_int32 * len(fields))(*default)
+    where = fields.index("law_r0")
+    tuned[where] += LAW_R0_STEP
+    lib.pzc_sl_smc_init_with.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
+    a, b = (ctypes.create_string_buffer(lib.pzc_sl_smc_bytes()) for _ in range(2))
+    lib.pzc_sl_smc_init(a)
+    lib.pzc_sl_smc_init_with(b, ctypes.byref(tuned))
+    tuned_fp = copy.deepcopy(fp)
+    tuned_fp["dots"]["law"]["terms"][0]["coef"] += LAW_R0_STEP
+    models = {"a": BitTrueSmc(fp), "b": BitTrueSmc(tuned_fp)}
+    rows = recorded_samples(design, 300, 0)
+    si = si_rows(design, rows)
+    differ = 0
+    for k in range(300):
+        got = {name: smc_call(lib.pzc_sl_smc_step, inst)(si[k]) for name, inst in (("a", a), ("b", b))}
+        for name, m in models.items():
+            assert got[name][0] == m.step(*map(int, rows[k])), (name, k)
+        differ += got["a"] != got["b"]
+    assert differ > 100  # another gain: another controller
+    assert list(default) == before  # the design's block is const: B's tuning did not touch it
 
 
 # ------------------------------------------------------------------------------ pzc_board.h
