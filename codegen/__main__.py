@@ -1,4 +1,4 @@
-"""python -m codegen DESIGN.json [-o DIR | --check DIR] [--flavour fixed|double|both] [--fmu FILE.fmu] [--package DIR]"""
+"""python -m codegen DESIGN.json [-o DIR | --check DIR] [--flavour fixed|double|float|both|all] [--fmu FILE.fmu] [--package DIR]"""
 from __future__ import annotations
 
 import argparse
@@ -6,7 +6,7 @@ import sys
 from pathlib import Path
 
 from codegen.fmu import build_fmu
-from codegen.generate import generate, render
+from codegen.generate import FLAVOURS, generate, render
 from codegen.package import write_package
 from design.errors import PzcError
 from design.pipeline import read_design
@@ -30,7 +30,8 @@ def main(argv=None) -> int:
     parser.add_argument("-o", "--out", help="output folder for the C sources (required unless --fmu or --package)")
     parser.add_argument("--check", metavar="DIR",
                         help="write nothing; fail (exit 1) if the C sources in DIR differ from what the design generates")
-    parser.add_argument("--flavour", choices=("fixed", "double", "both"), default="both")
+    parser.add_argument("--flavour", choices=("fixed", "double", "float", "both", "all"), default="all",
+                        help="all (default): fixed, double and float; both: fixed and double")
     # Issue 7: deliverables for target tools (codegen/fmu.py, codegen/package.py).
     parser.add_argument("--fmu", metavar="PATH", help="also write an FMI 2.0 co-simulation FMU of the fixed-point step")
     parser.add_argument("--package", metavar="DIR",
@@ -40,7 +41,7 @@ def main(argv=None) -> int:
         parser.error("give -o DIR, --check DIR, --fmu PATH or --package DIR")
     if args.out and args.check:
         parser.error("-o and --check exclude each other")
-    flavours = ("fixed", "double") if args.flavour == "both" else (args.flavour,)
+    flavours = {"both": ("fixed", "double"), "all": FLAVOURS}.get(args.flavour, (args.flavour,))
     try:
         design = read_design(args.design)
         if args.check:

@@ -22,6 +22,9 @@ from design.errors import PzcError
 STANDARD = "-std=c99"
 WARNINGS = ("-pedantic", "-Wall", "-Wextra", "-Wconversion", "-Wsign-conversion")
 STRICT_FLAGS = (STANDARD, *WARNINGS, "-Werror")
+# Floating-point code is bit-true only without contraction to fused multiply-adds (the double and
+# float flavours, docs/fixed-point.md); harmless for the integer step. Every library build adds it.
+FP_FLAGS = ("-ffp-contract=off",)
 RUNTIME_DIR = Path(__file__).resolve().parents[1] / "firmware_c"  # pzc_fixed.h
 
 
@@ -86,7 +89,7 @@ def main(argv=None) -> int:
         parser.error("give --shared OUT and the sources")
     try:
         Path(args.shared).parent.mkdir(parents=True, exist_ok=True)
-        print(CBuild(args.cc, (f"-O{args.opt}",), tuple(args.include)).build(args.sources, args.shared, "shared"))
+        print(CBuild(args.cc, (f"-O{args.opt}", *FP_FLAGS), tuple(args.include)).build(args.sources, args.shared, "shared"))
     except BuildError as err:
         print(f"codegen.build: error: {err}", file=sys.stderr)
         return 2

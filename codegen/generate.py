@@ -1,7 +1,9 @@
 """design.json -> C99 sources, through the Jinja2 templates in codegen/templates/.
 
-Two flavours from the same templates: `fixed` (the Q-format integer step of
-docs/fixed-point.md) and `double` (the same law in double precision, for targets with an FPU).
+Three flavours from the same templates: `fixed` (the Q-format integer step of
+docs/fixed-point.md), `double` (the same law in double precision, for targets with a double FPU)
+and `float` (the same law in single precision, one float32 operation per operation of
+docs/fixed-point.md's "float32 flavour" order, for cores with a single-precision FPU).
 Everything is rendered in memory and checked before a single file is written, so a bad design
 leaves no C behind. The output depends only on the design: same design, same bytes.
 """
@@ -12,12 +14,20 @@ from collections.abc import Mapping
 from pathlib import Path
 
 import jinja2
+import numpy as np
 
 from design.errors import CodegenError
 from design.typed import Design, Dot, as_design
 
 TEMPLATES = Path(__file__).parent / "templates"
-FLAVOURS = ("fixed", "double")
+FLAVOURS = ("fixed", "double", "float")
+# File suffix and C prefix (pzc{suffix}_*) of each flavour.
+SUFFIX = {"fixed": "", "double": "_f64", "float": "_f32"}
+# The C type, its literals and its name in comments, of the floating flavours.
+REAL = {"double": {"real_t": "double", "real_zero": "0.0", "real_half": "0.5", "real_name": "double",
+                   "ieee": "IEEE 754 binary64"},
+        "float": {"real_t": "float", "real_zero": "0.0f", "real_half": "0.5f", "real_name": "float",
+                  "ieee": "IEEE 754 binary32"}}
 
 
 def c_int(value: int, bits: int = 32) -> str:
@@ -32,6 +42,40 @@ def c_int(value: int, bits: int = 32) -> str:
 
 def c_double(value: float) -> str:
     return repr(float(value)) if math.isfinite(value) else "0.0"
+
+
+def float32_value(value: float) -> float:
+    """A design real rounded once to float32 (numpy, round to nearest even), as a Python float.
+
+    Parameters
+    ----------
+    value : float
+        The design's real value (SI units, or a plain number).
+
+    Returns
+    -------
+    float
+        The nearest float32, exactly (0.0 for a value that is not finite, as `c_double`).
+    """
+    return float(np.float32(value)) if math.isfinite(value) else 0.0
+
+
+def c_float(value: float) -> str:
+    """A C99 hexadecimal float literal with the `f` suffix: the float32 `float32_value(value)` exactly.
+
+    Parameters
+    ----------
+    value : float
+        The design's real value.
+
+    Returns
+    -------
+    str
+        E.g. "0x1.99999ap-4f": the literal's value is the float32, so the compiler does no rounding.
+    """
+    mantissa, exponent = float32_value(value).hex().split("p")
+    mantissa = mantissa.rstrip("0").rstrip(".") if "." in mantissa else mantissa
+    return f"{mantissa}p{exponent}f"
 
 
 def q_comment(value: float, frac_bits: int, word_bits: int) -> str:
@@ -135,6 +179,7 @@ def _environment() -> jinja2.Environment:
     env.filters["c_int"] = c_int
     env.filters["c_int64"] = lambda v: c_int(v, 64)
     env.filters["c_double"] = c_double
+    env.filters["c_real"] = c_double  # the floating flavours' constants; render() sets c_float for "float"
     return env
 
 
@@ -236,8 +281,10 @@ def render(design: Design | Mapping, flavour: str = "fixed") -> dict[str, str]:
     design = validate(design)
     env = _environment()
     ctx = context(design, flavour)
-    suffix = "" if flavour == "fixed" else "_f64"
+    suffix = SUFFIX[flavour]
     ctx["suffix"] = suffix
+    ctx.update(REAL.get(flavour, REAL["double"]))  # the fixed flavour reads none of them
+    env.filters["c_real"] = c_float if flavour == "float" else c_double
     files = {}
     for template, name in (("pzc_controller.h.j2", f"pzc_controller{suffix}.h"),
                            ("pzc_params.h.j2", f"pzc_params{suffix}.h"),
@@ -246,7 +293,7 @@ def render(design: Design | Mapping, flavour: str = "fixed") -> dict[str, str]:
     return files
 
 
-def generate(design: Design | Mapping, out_dir: str | Path, flavours=("fixed", "double")) -> list[Path]:
+def generate(design: Design | Mapping, out_dir: str | Path, flavours=FLAVOURS) -> list[Path]:
     """Render every flavour, then write them all (nothing is written if any fails).
 
     `design` is a `Design` or design.json's dict, converted once here.

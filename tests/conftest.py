@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from codegen.build import STRICT_FLAGS, CBuild
+from codegen.build import FP_FLAGS, STRICT_FLAGS, CBuild
 
 ROOT = Path(__file__).resolve().parents[1]
 # The project's own measured record (MIT, see data/records/piezo_minor_loops_200Hz.LICENSE).
@@ -140,5 +140,6 @@ def firmware(tmp_path_factory):
     from sim.loop.firmware import Firmware
 
     out = tmp_path_factory.mktemp("fw") / "libpzc.so"
-    compile_library([GENERATED / "pzc_controller.c", GENERATED / "pzc_controller_f64.c"], out)
+    compile_library([GENERATED / "pzc_controller.c", GENERATED / "pzc_controller_f64.c", GENERATED / "pzc_controller_f32.c"], out,
+                    extra=FP_FLAGS)
     return Firmware(out)

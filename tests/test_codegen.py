@@ -14,7 +14,8 @@ from tests.conftest import GENERATED, ROOT, compile_library, require_tools
 
 
 def test_committed_firmware_is_what_the_default_design_generates(default_design):
-    for name, text in {**render(default_design, "fixed"), **render(default_design, "double")}.items():
+    for name, text in {**render(default_design, "fixed"), **render(default_design, "double"),
+                       **render(default_design, "float")}.items():
         assert (GENERATED / name).read_text() == text, f"{name} differs: run `make firmware` and commit"
 
 
@@ -50,13 +51,15 @@ def test_generation_is_deterministic(default_design):
 @pytest.mark.parametrize("compiler", ["gcc", "clang"])
 def test_strict_flags_compile_clean(tmp_path, compiler):
     require_tools(compiler)
-    compile_library([GENERATED / "pzc_controller.c", GENERATED / "pzc_controller_f64.c"], tmp_path / "lib.so", compiler)
+    compile_library([GENERATED / "pzc_controller.c", GENERATED / "pzc_controller_f64.c", GENERATED / "pzc_controller_f32.c"],
+                    tmp_path / "lib.so", compiler, extra=("-Wdouble-promotion", "-Wfloat-conversion", "-ffp-contract=off"))
 
 
 def test_generated_code_has_no_libm_heap_or_mutable_globals():
     for path in GENERATED.glob("*.[ch]"):
         text = path.read_text()
-        for token in ("malloc", "free(", "<math.h>", "static int32_t state", "float "):
+        tokens = ("malloc", "free(", "<math.h>", "static int32_t state") + (() if "_f32" in path.name else ("float ",))
+        for token in tokens:  # the float32 flavour is float throughout; the others have none
             assert token not in text, f"{path.name}: {token}"
     c = (GENERATED / "pzc_controller.c").read_text()
     for line in c.splitlines():  # file-scope statics are functions or const data only

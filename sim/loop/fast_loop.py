@@ -14,6 +14,7 @@ import numpy as np
 from numba import njit
 
 from sim.loop.closed_loop import SIGNALS
+from sim.loop.firmware import FLAVOURS
 from sim.plant.effects import _outputs_fx, _step_fx
 from sim.plant.model import Plant, _contact_force, _step
 from sim.plant.signals import reference, sample_times
@@ -21,7 +22,7 @@ from sim.plant.signals import reference, sample_times
 
 def _prototype(flavour: str, restype):
     """Entry points re-declared with the state pointer as uint64, so numba can pass an address."""
-    ref = ctypes.c_int32 if flavour == "fixed" else ctypes.c_double
+    ref = FLAVOURS[flavour][1]
     step = ctypes.CFUNCTYPE(ctypes.c_uint16, ctypes.c_uint64, ctypes.c_uint16, ctypes.c_uint16, ref, ref, ref)
     getter = ctypes.CFUNCTYPE(restype, ctypes.c_uint64)
     return step, getter
@@ -59,8 +60,7 @@ def run_firmware_loop(scenario, controller, stop_beyond_m: float | None = None, 
     plant = Plant(scenario)
     controller.reset()
     lib, law, flavour = controller.fw.lib, controller.law, controller.flavour
-    prefix = "pzc" if flavour == "fixed" else "pzc_f64"
-    ref = ctypes.c_int32 if flavour == "fixed" else ctypes.c_double
+    prefix, ref = FLAVOURS[flavour]
     step_t, get_t = _prototype(flavour, ref)
     step = step_t(ctypes.cast(getattr(lib, f"{prefix}_{law}_step"), ctypes.c_void_p).value)
     get_u = get_t(ctypes.cast(getattr(lib, f"{prefix}_{law}_u"), ctypes.c_void_p).value)

@@ -1,7 +1,8 @@
 """The compiled firmware (build/libpzc.so) through ctypes, as a closed-loop controller.
 
-The library holds both flavours: `pzc_*` (fixed point: Q-format references in, integers out)
-and `pzc_f64_*` (double precision: SI in). The adapter converts the harness's SI references
+The library holds the flavours: `pzc_*` (fixed point: Q-format references in, integers out),
+`pzc_f64_*` (double precision: SI in) and, when it was built with pzc_controller_f32.c,
+`pzc_f32_*` (single precision: SI in, rounded to float32 at the call). The adapter converts the harness's SI references
 with the design's formats (q = floor(value * 2^f + 1/2), saturated to the word) and reports
 u, S and P_est back in SI units.
 """
@@ -15,6 +16,8 @@ from design.errors import UsageError
 from design.typed import Design, as_design
 
 DEFAULT_LIBRARY = Path(__file__).resolve().parents[2] / "build" / "libpzc.so"
+# Flavour -> (C prefix, ctypes type of the references, u, S and P_est).
+FLAVOURS = {"fixed": ("pzc", ctypes.c_int32), "double": ("pzc_f64", ctypes.c_double), "float": ("pzc_f32", ctypes.c_float)}
 
 
 def to_q(value: float, frac_bits: int, word_min: int, word_max: int) -> int:
@@ -30,7 +33,9 @@ class Firmware:
         if not path.is_file():
             raise FileNotFoundError(f"{path}: no firmware library (run `make firmware`)")
         self.lib = ctypes.CDLL(str(path))
-        for prefix, ref in (("pzc", ctypes.c_int32), ("pzc_f64", ctypes.c_double)):
+        # The float flavour is optional: libraries built from the fixed and double sources only lack it.
+        self.flavours = tuple(f for f, (prefix, _) in FLAVOURS.items() if f != "float" or hasattr(self.lib, f"{prefix}_smc_step"))
+        for prefix, ref in (FLAVOURS[f] for f in self.flavours):
             for law in ("smc", "pid"):
                 step = getattr(self.lib, f"{prefix}_{law}_step")
                 step.argtypes = [ctypes.c_void_p, ctypes.c_uint16, ctypes.c_uint16, ref, ref, ref]
@@ -54,31 +59,33 @@ class Firmware:
         law : str
             "smc" or "pid".
         flavour : str
-            "fixed", or anything else for the double-precision `pzc_f64_*` state.
+            "fixed", "double" (`pzc_f64_*`) or "float" (`pzc_f32_*`).
 
         Returns
         -------
         ctypes.Array of ctypes.c_char
             The buffer; pass it to the law's reset before stepping.
         """
-        prefix = "pzc" if flavour == "fixed" else "pzc_f64"
+        prefix = FLAVOURS[flavour][0]
         size = getattr(self.lib, f"{prefix}_{law}_state_bytes")()
         return ctypes.create_string_buffer(size)
 
 
 class FirmwareController:
-    """Closed-loop adapter: law "smc" or "pid", flavour "fixed" or "double".
+    """Closed-loop adapter: law "smc" or "pid", flavour "fixed", "double" or "float" (float32).
 
     `design` is a `Design` or design.json's dict (converted once by `design.typed.as_design`;
     its `fixed_point` section is required).
     """
 
     def __init__(self, design: Design | dict, law: str, flavour: str = "fixed", library: Firmware | None = None):
-        if law not in ("smc", "pid") or flavour not in ("fixed", "double"):
-            raise UsageError(f"law must be smc or pid and flavour fixed or double, got {law!r}, {flavour!r}")
+        if law not in ("smc", "pid") or flavour not in FLAVOURS:
+            raise UsageError(f"law must be smc or pid and flavour fixed, double or float, got {law!r}, {flavour!r}")
         self.fw = library or Firmware()
+        if flavour not in self.fw.flavours:
+            raise UsageError(f"the firmware library has no {flavour} flavour (build it with pzc_controller_f32.c)")
         self.law, self.flavour = law, flavour
-        prefix = "pzc" if flavour == "fixed" else "pzc_f64"
+        prefix = FLAVOURS[flavour][0]
         self._state = self.fw.state(law, flavour)
         self._ptr = ctypes.cast(self._state, ctypes.c_void_p)
         self._step = getattr(self.fw.lib, f"{prefix}_{law}_step")
@@ -112,7 +119,8 @@ class FirmwareController:
         return list(buf[:n])
 
     def step(self, pos_code: int, force_code: int, xd: float, vd: float, ad: float) -> int:
-        """One firmware step: the SI references converted to Q words (fixed flavour) or passed as is.
+        """One firmware step: the SI references converted to Q words (fixed flavour) or passed as is
+        (double; float: rounded to float32 by ctypes).
 
         Parameters
         ----------

@@ -1,0 +1,152 @@
+"""The float32 flavour (issue 16, part 2): the generated C equals the independent numpy float32
+model (sim/verification/bittrue_f32.py) bit for bit, codes and state values, over a recorded
+closed-loop stream and the random/extreme stream, SMC and PID; seeded faults in a patched copy
+of the C are caught; it compiles clean under the strict flags, and refuses excess precision."""
+import re
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+from codegen.build import FP_FLAGS, STRICT_FLAGS, CBuild
+from codegen.generate import c_float, render
+from sim.loop.fast_loop import run_firmware_loop
+from sim.loop.firmware import Firmware, FirmwareController
+from sim.plant.scenario import load_scenario
+from sim.verification.bittrue_f32 import BitTruePid32, BitTrueSmc32, references_f32
+from sim.verification.vectors import closed_loop_records, random_extreme_records
+from tests.conftest import GENERATED, compile_library, require_tools
+
+SOURCES = [GENERATED / "pzc_controller.c", GENERATED / "pzc_controller_f64.c", GENERATED / "pzc_controller_f32.c"]
+MODELS = {"smc": BitTrueSmc32, "pid": BitTruePid32}
+
+
+def run_c(firmware: Firmware, law: str, records, refs):
+    """(codes, state bit patterns per step) of the C float32 flavour; the state read raw."""
+    state = firmware.state(law, "float")
+    getattr(firmware.lib, f"pzc_f32_{law}_reset")(state)
+    step = getattr(firmware.lib, f"pzc_f32_{law}_step")
+    n_values = (11 if law == "smc" else 5) + 10  # first, the law's values, the 10 plays (checked below)
+    codes, bits = [], []
+    for (pos, force), (xd, vd, ad) in zip(records[:, :2].tolist(), refs):
+        codes.append(step(state, pos, force, float(xd), float(vd), float(ad)))
+        bits.append(np.frombuffer(state.raw, dtype=np.uint32)[:n_values].copy())
+    return np.array(codes), np.array(bits)
+
+
+def run_model(design, law: str, records, refs):
+    model = MODELS[law](design)
+    codes, bits = [], []
+    for (pos, force), (xd, vd, ad) in zip(records[:, :2].tolist(), refs):
+        codes.append(model.step(pos, force, xd, vd, ad))
+        bits.append(model.bits())
+    return np.array(codes), np.array(bits)
+
+
+@pytest.fixture(scope="module")
+def streams(default_design, firmware):
+    """A recorded table2 stream (the fixed firmware in the loop, 0.6 s) and 8000 random/extreme steps."""
+    run = run_firmware_loop(load_scenario("table2").replace(run={"duration_s": 0.6}),
+                            FirmwareController(default_design, "smc", "fixed", firmware))
+    return {"table2": closed_loop_records(run, default_design), "random": random_extreme_records(default_design, 8000, seed=6)}
+
+
+def test_the_model_state_layout_is_the_structs(default_design, firmware):
+    for law in ("smc", "pid"):
+        model = MODELS[law](default_design)
+        assert getattr(firmware.lib, f"pzc_f32_{law}_state_bytes")() == 4 * len(model.bits()) == 4 * (len(model.values()))
+
+
+@pytest.mark.parametrize("law", ["smc", "pid"])
+@pytest.mark.parametrize("stream", ["table2", "random"])
+def test_c_float32_equals_the_numpy_model_bit_for_bit(default_design, firmware, streams, law, stream):
+    records = streams[stream]
+    refs = references_f32(default_design, records)
+    c_codes, c_bits = run_c(firmware, law, records, refs)
+    m_codes, m_bits = run_model(default_design, law, records, refs)
+    assert np.array_equal(c_codes, m_codes), f"first code difference at step {np.argmax(c_codes != m_codes)}"
+    differs = np.any(c_bits != m_bits, axis=1)
+    assert not differs.any(), f"first state difference at step {np.argmax(differs)}"
+    assert len(set(c_codes.tolist())) > 20  # the stream exercises the compensator
+
+
+def test_the_float32_loop_tracks_like_the_double_one(default_design, firmware, streams):
+    """Not a bit test: on the recorded stream the float32 and double codes stay close."""
+    records = streams["table2"]
+    refs = references_f32(default_design, records)
+    c32, _ = run_c(firmware, "smc", records, refs)
+    ctrl = FirmwareController(default_design, "smc", "double", firmware)
+    c64 = np.array([ctrl.step(p, f, float(x), float(v), float(a)) for (p, f), (x, v, a) in zip(records[:, :2].tolist(), refs)])
+    assert np.max(np.abs(c32 - c64)) <= 8
+
+
+def test_constants_are_float32_values_written_exactly(default_design):
+    params = render(default_design, "float")["pzc_params_f32.h"]
+    literals = re.findall(r"\((-?0x[0-9a-f.]+p[+-]\d+f)\)", params)
+    assert len(literals) > 100
+    for lit in literals:
+        value = float.fromhex(lit[:-1])
+        assert float(np.float32(value)) == value, lit
+    assert c_float(0.1) == "0x1.99999ap-4f" and c_float(-2.0) == "-0x1p+1f" and c_float(0.0) == "0x0p+0f"
+    assert float.fromhex(c_float(1e-7)[:-1]) == float(np.float32(1e-7)) != 1e-7
+    c = render(default_design, "float")["pzc_controller_f32.c"]
+    assert "double" not in c and "(float)pos_code" in c and "(uint16_t)(code + 0.5f)" in c
+
+
+def _patched_library(tmp_path, edit) -> Firmware:
+    folder = tmp_path / "gen"
+    shutil.copytree(GENERATED, folder)
+    for name, (old, new) in edit.items():
+        text = (folder / name).read_text()
+        assert old in text, (name, old)
+        (folder / name).write_text(text.replace(old, new, 1))
+    return Firmware(compile_library([folder / p.name for p in SOURCES], tmp_path / "lib.so", extra=FP_FLAGS))
+
+
+def _one_ulp_up(literal: str) -> str:
+    bits = np.array([float.fromhex(literal[:-1])], dtype=np.float32).view(np.uint32) + np.uint32(1)
+    return c_float(float(bits.view(np.float32)[0]))
+
+
+def seeded_faults():
+    params = (GENERATED / "pzc_params_f32.h").read_text()
+    c0 = re.search(r"#define PZC_OBS_CORRECT_V_C1 \((\S+)\)", params)[1]
+    c = (GENERATED / "pzc_controller_f32.c").read_text()
+    # the second and third terms: (b + t1) + t2 against (b + t2) + t1 (swapping the first two
+    # would change nothing, the bias being 0 and addition commutative)
+    law = "PZC_LAW_C1 * state->x + PZC_LAW_C2 * fe"
+    assert law in c
+    swapped = "PZC_LAW_C2 * fe + PZC_LAW_C1 * state->x"
+    return {"one constant one ulp off": {"pzc_params_f32.h": (f"PZC_OBS_CORRECT_V_C1 ({c0})", f"PZC_OBS_CORRECT_V_C1 ({_one_ulp_up(c0)})")},
+            "two terms summed in another order": {"pzc_controller_f32.c": (law, swapped)},
+            "the DAC rounding as truncation": {"pzc_controller_f32.c": ("(uint16_t)(code + 0.5f)", "(uint16_t)(code)")}}
+
+
+@pytest.mark.parametrize("fault", list(seeded_faults()))
+def test_a_seeded_fault_is_caught(default_design, streams, tmp_path, fault):
+    patched = _patched_library(tmp_path, seeded_faults()[fault])
+    records = streams["random"][:3000]
+    refs = references_f32(default_design, records)
+    c_codes, c_bits = run_c(patched, "smc", records, refs)
+    m_codes, m_bits = run_model(default_design, "smc", records, refs)
+    assert not (np.array_equal(c_codes, m_codes) and np.array_equal(c_bits, m_bits))
+
+
+@pytest.mark.parametrize("compiler", ["gcc", "clang"])
+@pytest.mark.parametrize("opt", ["-O0", "-O2", "-O3", "-Os"])
+def test_the_float32_flavour_compiles_clean_under_the_strict_flags(tmp_path, compiler, opt):
+    require_tools(compiler)
+    CBuild(compiler, (opt, "-ffp-contract=off", "-Wdouble-promotion", "-Wfloat-conversion", "-Wfloat-equal"), (GENERATED,)).build(
+        [GENERATED / "pzc_controller_f32.c"], tmp_path / "f32.o", "object")
+
+
+def test_excess_precision_is_refused_at_compile_time(tmp_path):
+    """x87 arithmetic (FLT_EVAL_METHOD 2) would not round each operation to float32: #error."""
+    require_tools("gcc")
+    cmd = ["gcc", *STRICT_FLAGS, "-mfpmath=387", f"-I{GENERATED}", "-c", str(GENERATED / "pzc_controller_f32.c"),
+           "-o", str(tmp_path / "x87.o")]
+    done = subprocess.run(cmd, capture_output=True, text=True)
+    assert done.returncode != 0 and "FLT_EVAL_METHOD must be 0" in done.stderr
+    done = subprocess.run([c for c in cmd if c != "-mfpmath=387"], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
