@@ -16,7 +16,9 @@ from sim.loop.firmware import Firmware, FirmwareController
 from sim.plant.scenario import load_scenario
 from sim.verification.bittrue_f32 import BitTruePid32, BitTrueSmc32, references_f32
 from sim.verification.vectors import closed_loop_records, random_extreme_records
-from tests.conftest import GENERATED, compile_library, require_tools
+from sim.verification.verify import (F32_RULE, M4_CC, M4_LINK, M4F_FLAGS, M4F_SOURCES, failed_checks, float32_streams,
+                                     float32_target, semihosted_m4)
+from tests.conftest import GENERATED, compile_library, needs_tools, require_tools
 
 SOURCES = [GENERATED / "pzc_controller.c", GENERATED / "pzc_controller_f64.c", GENERATED / "pzc_controller_f32.c"]
 MODELS = {"smc": BitTrueSmc32, "pid": BitTruePid32}
@@ -150,3 +152,58 @@ def test_excess_precision_is_refused_at_compile_time(tmp_path):
     assert done.returncode != 0 and "FLT_EVAL_METHOD must be 0" in done.stderr
     done = subprocess.run([c for c in cmd if c != "-mfpmath=387"], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
+
+
+# make verify's float32 targets (sim/verification/verify.py), on a short stream
+@pytest.fixture(scope="module")
+def f32_streams(default_design, tmp_path_factory):
+    work = tmp_path_factory.mktemp("verify_f32")
+    return float32_streams(default_design, {"random": random_extreme_records(default_design, 1500, seed=6)}, work,
+                           log=lambda line: None), work
+
+
+def _seeded_gen(tmp_path, name, old, new):
+    gen = tmp_path / "gen"
+    shutil.copytree(GENERATED, gen)
+    text = (gen / name).read_text()
+    assert old in text
+    (gen / name).write_text(text.replace(old, new, 1))
+    return gen
+
+
+def _summary(targets):
+    """A summary whose other layers all passed: only the targets can fail it."""
+    return {"targets": targets, "sanitizers": {"clean_and_bit_exact": True}, "eva_alarms": {"x86_64": 0},
+            "misra_findings": 0, "fuzz_execs": 1, "fuzz": {"finding": False}}
+
+
+def test_a_float32_mismatch_fails_make_verify(f32_streams, tmp_path):
+    streams, work = f32_streams
+    good = float32_target("gcc", ["-O2", *F32_RULE], GENERATED, tmp_path / "good", streams, work)
+    assert good["bit_exact"] and good["vectors"] == 3000 and failed_checks(_summary({"float32-gcc": good})) == []
+    (name, (old, new)), = seeded_faults()["one constant one ulp off"].items()
+    gen = _seeded_gen(tmp_path, name, old, new)
+    bad = float32_target("gcc", ["-O2", *F32_RULE], gen, tmp_path / "bad", streams, work)
+    assert not bad["bit_exact"] and "differs from the bit-true model" in bad["problem"]
+    failures = failed_checks(_summary({"float32-gcc": good, "float32-gcc-seeded": bad}))
+    assert len(failures) == 1 and failures[0].startswith("float32-gcc-seeded:")
+
+
+@needs_tools("arm-none-eabi-gcc", "qemu-system-arm")
+def test_the_cortex_m4f_hard_float_target_is_bit_exact_and_needs_the_fpu_enabled(f32_streams, tmp_path):
+    streams, work = f32_streams
+    elf = tmp_path / "m4f.elf"
+    entry = float32_target(M4_CC, M4F_FLAGS, GENERATED, elf, streams, work, command=semihosted_m4, link=M4_LINK,
+                           sources=M4F_SOURCES, tools=("qemu-system-arm",))
+    assert entry["bit_exact"] and entry["vectors"] == 3000, entry.get("problem")
+    listing = subprocess.run([M4_CC[:-3] + "objdump", "-d", str(elf)], check=True, capture_output=True, text=True).stdout
+    assert "vmul.f32" in listing and "vadd.f32" in listing and "bl\t" not in listing.split("<pzc_f32_smc_output>:")[1].split("\n\n")[0]
+    assert "vfma" not in listing  # no fused multiply-add (vmla is VFP's chained, twice-rounded one)
+    # without the CPACR write the first float instruction faults (UsageFault, NOCP): the run fails
+    startup = tmp_path / "startup_no_fpu.c"
+    text = M4F_SOURCES[1].read_text()
+    assert "    PZC_CPACR |= 0xFu << 20;\n" in text
+    startup.write_text(text.replace("    PZC_CPACR |= 0xFu << 20;\n", "", 1))
+    no_fpu = float32_target(M4_CC, M4F_FLAGS, GENERATED, tmp_path / "nofpu.elf", streams, work, command=semihosted_m4,
+                            link=M4_LINK, sources=[M4F_SOURCES[0], startup], tools=("qemu-system-arm",))
+    assert not no_fpu["bit_exact"] and no_fpu["vectors"] == 0

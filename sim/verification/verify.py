@@ -13,6 +13,14 @@ once more with the Armv7E-M DSP target header pzc_fixed_armv7em.h, after its pri
 the 8-bit AVR under simavr (vectors in flash, outputs on the USART; a shortened set), the
 AddressSanitizer/UBSan build, Frama-C EVA (x86_64 and x86_16), cppcheck's MISRA addon and a
 bounded libFuzzer run.
+
+The float32 flavour (targets named float32-*): firmware_c/runner/pzc_runner_f32.c against the
+numpy float32 model (sim/verification/bittrue_f32.py), codes and state bit patterns, SMC and
+PID over the same two streams (the references rounded to float32), every build with
+-ffp-contract=off: host gcc and clang at -O0..-Os and at -O2 with FMA hardware (-march=haswell),
+PowerPC 603e and 32-bit ARM hard float under qemu-user, and the Cortex-M4F hard-float build
+(-mfpu=fpv4-sp-d16 -mfloat-abi=hard) under qemu-system-arm. `float32_without_the_rule` shows
+what the rule prevents: the FMA build with contraction allowed, against the same model.
 """
 from __future__ import annotations
 
@@ -38,6 +46,7 @@ from sim.loop.tuning import PID_KNOBS, SMC_KNOBS
 from sim.plant.identification import identify_plant_record
 from sim.plant.scenario import load_scenario
 from sim.verification.bittrue import BitTruePid, BitTrueSmc
+from sim.verification.bittrue_f32 import expected_outputs_f32, records_f32
 from sim.verification.vectors import closed_loop_records, random_extreme_records, write_vectors
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -72,6 +81,15 @@ DESIGN_VARIANTS = {
     "24_bit_words": {"fixed_point": {"word_bits": 24}},
 }
 GAIN_DRAWS = 2  # ... and gain sets drawn log-uniformly inside the tuner's bounds
+# The float32 flavour: its runner, the rule's flag (no contraction to FMA), the Cortex-M4F
+# hard-float build (the same startup, which enables the FPU, and newlib's v7e-m+fp/hard multilib).
+F32_RUNNER = ROOT / "firmware_c/runner/pzc_runner_f32.c"
+F32_CONTROLLER = "pzc_controller_f32.c"
+F32_RULE = ["-ffp-contract=off"]
+M4F_TARGET = ["-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard"]
+M4F_FLAGS = [*M4F_TARGET, *F32_RULE, "-O2"]
+M4F_SOURCES = [F32_RUNNER, M4_DIR / "pzc_startup_m4.c"]
+FMA_HOST = ["-march=haswell"]  # x86-64 with FMA3: what contraction would use
 
 
 def expected_outputs(design: dict, records: np.ndarray, law: str = "smc") -> np.ndarray:
@@ -87,9 +105,9 @@ def expected_outputs(design: dict, records: np.ndarray, law: str = "smc") -> np.
 
 
 def build_runner(compiler: str, flags: list[str], gen: Path, out: Path, sources=(ROOT / "firmware_c/runner/pzc_runner.c",),
-                 link=(), include=()) -> Path:
+                 link=(), include=(), controller: str = "pzc_controller.c") -> Path:
     """Compile a runner with the strict flags (codegen.build); any warning is a BuildError."""
-    return CBuild(compiler, tuple(flags), (*include, gen), link=tuple(link)).build([*sources, gen / "pzc_controller.c"], out)
+    return CBuild(compiler, tuple(flags), (*include, gen), link=tuple(link)).build([*sources, gen / controller], out)
 
 
 def sizes(compiler: str, flags: list[str], gen: Path, workdir: Path, source: str = "pzc_controller.c") -> dict:
@@ -377,6 +395,144 @@ def bare_metal_target(name: str, tools: list[str], compiler: str, flags: list[st
             "toolchain": [tool_version(t) for t in tools], **({"problem": why} if why else {})}
 
 
+def float32_streams(design: dict, records: dict, out_dir: Path, log=print) -> dict:
+    """The float32 runner's vector files and the model's expected outputs, SMC and PID.
+
+    Parameters
+    ----------
+    design : dict
+        The design.
+    records : dict
+        Stream name -> Q-format records (make verify's table2 and random streams).
+    out_dir : path
+        Where the vector files go.
+    log : callable
+        Progress lines.
+
+    Returns
+    -------
+    dict
+        "<stream>-<law>" -> (vector file, law, expected int32 output words), as `run_target` takes.
+    """
+    streams = {}
+    for name, rec in records.items():
+        vec = write_vectors(Path(out_dir) / f"{name}_f32.vec", records_f32(design, rec))
+        for law in ("smc", "pid"):
+            log(f"  expected float32 outputs from the numpy model: {name}, {law} ({len(rec)} steps)")
+            streams[f"{name}-{law}"] = (vec, law, expected_outputs_f32(design, rec, law))
+    return streams
+
+
+def float32_target(compiler: str, flags: list[str], gen: Path, out: Path, streams: dict, workdir: Path, prefix=(),
+                   command=None, link=(), sources=(F32_RUNNER,), tools=()) -> dict:
+    """One float32 target's summary entry: the runner built and run over every stream.
+
+    Parameters
+    ----------
+    compiler : str
+        The C compiler.
+    flags : list of str
+        Target and optimisation flags (the rule's -ffp-contract=off among them).
+    gen : path
+        The generated sources.
+    out : path
+        The runner to build.
+    streams : dict
+        `float32_streams`' result.
+    workdir : path
+        Where the outputs go.
+    prefix : sequence of str
+        An emulator to run a hosted runner under (qemu-user).
+    command : callable, optional
+        The command line of a run instead (`semihosted_m4`).
+    link : sequence of str
+        Link flags.
+    sources : sequence of path
+        The runner's own sources.
+    tools : sequence of str
+        Tools the target needs beyond the compiler (the entry says which are missing).
+
+    Returns
+    -------
+    dict
+        bit_exact, vectors (steps compared, over all streams and both laws), flavour, flags, the
+        controller object's sizes (bytes), toolchain, and the first difference as problem.
+    """
+    missing = [t for t in (compiler, *tools) if not shutil.which(t)]
+    if missing:
+        return {"bit_exact": False, "vectors": 0, "flavour": "float32", "problem": f"not installed: {', '.join(missing)}"}
+    try:
+        runner = build_runner(compiler, flags, gen, out, sources=sources, link=link, controller=F32_CONTROLLER)
+    except BuildError as err:
+        return {"bit_exact": False, "vectors": 0, "flavour": "float32", "problem": str(err)[:2000]}
+    ok, n, why = run_target(runner, streams, workdir, prefix=prefix, command=command)
+    return {"bit_exact": ok, "vectors": n, "flavour": "float32", "flags": " ".join(flags),
+            **sizes(compiler, flags, gen, workdir, F32_CONTROLLER), "toolchain": [tool_version(t) for t in (compiler, *tools)],
+            **({"problem": why} if why else {})}
+
+
+def float32_targets(design: dict, gen: Path, out_dir: Path, records: dict, log=print, host_opts=("-O0", "-O2", "-O3", "-Os"),
+                    cross: bool = True, m4f: bool = True) -> tuple[dict, dict]:
+    """The float32 flavour on every target, bit for bit against the numpy float32 model.
+
+    Parameters
+    ----------
+    design : dict
+        The design.
+    gen : path
+        The generated sources (pzc_controller_f32.c).
+    out_dir : path
+        Work folder.
+    records : dict
+        Stream name -> Q-format records.
+    log : callable
+        Progress lines.
+    host_opts : tuple of str
+        Optimisation levels of the host gcc and clang builds.
+    cross : bool
+        Also PowerPC 603e and 32-bit ARM under qemu-user.
+    m4f : bool
+        Also the Cortex-M4F hard-float build under qemu-system-arm.
+
+    Returns
+    -------
+    tuple of dict
+        (targets: name -> `float32_target` entry; without_the_rule: the FMA host build with
+        contraction allowed, -ffp-contract=fast, against the same model, and what differs).
+    """
+    streams = float32_streams(design, records, out_dir, log)
+    targets = {}
+
+    def record(name, entry):
+        targets[name] = entry
+        log(f"  {name}: {'bit-exact' if entry['bit_exact'] else 'FAILED ' + entry.get('problem', '')} over {entry['vectors']} steps")
+
+    builds = [(cc, [opt]) for cc in ("gcc", "clang") if shutil.which(cc) for opt in host_opts]
+    builds += [(cc, ["-O2", *FMA_HOST]) for cc in ("gcc", "clang") if shutil.which(cc)]
+    for cc, flags in builds:
+        name = f"float32-host-x86_64-{cc}{''.join(flags).replace('-march=', '-')}"
+        record(name, float32_target(cc, [*flags, *F32_RULE], gen, out_dir / f"runner_f32_{cc}{''.join(flags)}", streams, out_dir))
+    if cross:
+        for name, (cc, flags, prefix) in CROSS.items():
+            record(f"float32-{name}", float32_target(cc, [*flags, *F32_RULE], gen, out_dir / f"runner_f32_{name}", streams, out_dir,
+                                                     prefix=prefix, tools=(prefix[0],)))
+    if m4f:
+        record("float32-cortex-m4f-mps2-an386", float32_target(
+            M4_CC, M4F_FLAGS, gen, out_dir / "runner_f32_cortex-m4f.elf", streams, out_dir, command=semihosted_m4,
+            link=M4_LINK, sources=M4F_SOURCES, tools=("qemu-system-arm",)))
+    without = {}
+    if shutil.which("gcc"):
+        flags = ["-O2", *FMA_HOST, "-ffp-contract=fast"]
+        entry = float32_target("gcc", flags, gen, out_dir / "runner_f32_gcc_contracted", streams, out_dir)
+        without = {"flags": " ".join(flags), "bit_exact": entry["bit_exact"], "vectors": entry["vectors"],
+                   "problem": entry.get("problem", ""),
+                   "why": "with contraction allowed gcc fuses a product and the sum it enters into one FMA "
+                          "(vfmadd: one rounding instead of two), so the dots' bits depart from the model; "
+                          "the rule (-ffp-contract=off) is what makes the float32 flavour bit-true"}
+        log(f"  float32 without the rule (gcc {' '.join(flags)}): {'bit-exact' if entry['bit_exact'] else 'differs: ' + entry.get('problem', '')}")
+    return targets, without
+
+
 def verify(design: dict, gen: Path, out_dir: Path, random_steps: int = 200_000, log=print, fuzz_seconds: int = 60) -> dict:
     out_dir.mkdir(parents=True, exist_ok=True)
     lib = out_dir / "libpzc_verify.so"
@@ -426,6 +582,8 @@ def verify(design: dict, gen: Path, out_dir: Path, random_steps: int = 200_000, 
     targets[f"avr-{AVR_MCU}"] = bare_metal_target(
         f"avr-{AVR_MCU}", ["avr-gcc", "simavr"], "avr-gcc", AVR_FLAGS, gen, out_dir,
         lambda: run_avr(gen, avr_segments(design, records, streams["table2"][2]), out_dir), log)
+    float32, float32_without_rule = float32_targets(design, gen, out_dir, records, log)
+    targets.update(float32)
     sanitizer = {"built": False}
     san_flags = ["-O1", "-g", "-fsanitize=address,undefined", "-fno-sanitize-recover=all"]
     try:
@@ -449,7 +607,7 @@ def verify(design: dict, gen: Path, out_dir: Path, random_steps: int = 200_000, 
     analysers = {t: tool_version(t) for t in ("frama-c", "cppcheck", "clang") if shutil.which(t)}
     summary = {"targets": targets, "sanitizers": sanitizer, "analysers": analysers,
                "eva_alarms": eva, "misra_findings": misra["count"], "misra_by_rule": misra["by_rule"],
-               "fuzz_execs": fuzz["execs"], "fuzz": fuzz}
+               "fuzz_execs": fuzz["execs"], "fuzz": fuzz, "float32_without_the_rule": float32_without_rule}
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     return summary
 
