@@ -11,6 +11,7 @@ import pytest
 
 from codegen.build import FP_FLAGS, STRICT_FLAGS, CBuild
 from codegen.generate import c_float, render
+from sim.experiments.report import FLAVOUR_RUNS, PAPER, flavour_summary, run_one, table2_text
 from sim.loop.fast_loop import run_firmware_loop
 from sim.loop.firmware import Firmware, FirmwareController
 from sim.plant.scenario import load_scenario
@@ -207,3 +208,18 @@ def test_the_cortex_m4f_hard_float_target_is_bit_exact_and_needs_the_fpu_enabled
     no_fpu = float32_target(M4_CC, M4F_FLAGS, GENERATED, tmp_path / "nofpu.elf", streams, work, command=semihosted_m4,
                             link=M4_LINK, sources=[M4F_SOURCES[0], startup], tools=("qemu-system-arm",))
     assert not no_fpu["bit_exact"] and no_fpu["vectors"] == 0
+
+
+# Closed loop: Table 2 with the float32 flavour in the loop (sim/experiments/report.py)
+def test_table2_with_the_float32_flavour_is_within_1_percent_of_the_double_flavour(default_design, firmware):
+    """The full 75 s table2 run (a few seconds compiled), each flavour on the same plant and noise."""
+    library = firmware.lib._name
+    runs = {key: run_one(default_design, library, "table2", key)[2] for key in (*FLAVOUR_RUNS, "proposed_fixed", "pid_fixed")}
+    summary = flavour_summary(runs, runs)
+    for law in ("proposed", "pid"):
+        for metric, rel in summary[law]["float32_vs_double"].items():
+            assert abs(rel) < 0.01, (law, metric, summary[law])
+        assert summary[law]["float32"] != summary[law]["double"]  # a different step ran, not the double one again
+    lines = table2_text({**{k: runs[k] for k in ("proposed_fixed", "pid_fixed")}, "pid_float": runs["pid_fixed"],
+                         "proposed_float": runs["proposed_fixed"], "paper": PAPER, "firmware_flavours": summary}).splitlines()
+    assert any(line.startswith("Proposed, float32 C") for line in lines) and any(line.startswith("PID, double C") for line in lines)

@@ -4,7 +4,8 @@
 
 Runs table2 and fig11 with four controllers (proposed law and PID, each as fixed-point C
 firmware and as the float reference), all on the same plant with the same noise seeds, and
-writes table2.json, report.md and the figures into the output folder.
+writes table2.json, report.md and the figures into the output folder. Table 2 also gets the
+other two firmware flavours in the loop, double and float32 (`FLAVOUR_RUNS`), beside fixed.
 """
 from __future__ import annotations
 
@@ -33,6 +34,11 @@ from sim.verification.vectors import closed_loop_records
 PAPER = {"pid": {"e_max_um": 3.1, "rms_um": 1.76}, "proposed": {"e_max_um": 1.5, "rms_um": 0.35}}
 CONTROLLERS = {"proposed_fixed": ("smc", "fixed"), "proposed_float": ("smc", "float"),
                "pid_fixed": ("pid", "fixed"), "pid_float": ("pid", "float")}
+# Table 2's firmware flavours beside fixed: the double and float32 C steps in the loop (table2 only;
+# key -> (law, FirmwareController flavour)).
+FLAVOUR_RUNS = {"proposed_double": ("smc", "double"), "proposed_float32": ("smc", "float"),
+                "pid_double": ("pid", "double"), "pid_float32": ("pid", "float")}
+FLAVOUR_METRICS = ("e_max_um", "rms_um", "free_motion_rms_um", "impedance_realisation_rms_um", "peak_contact_force_N")
 SIGNALS_KEPT = ("time", "xd", "position", "contact_force", "temperature", "volts", "u", "s", "p_est", "dac_code")
 
 
@@ -42,11 +48,11 @@ def run_one(design: Design | dict, library: str, scenario_name: str, key: str) -
     `design` is a `Design` or design.json's dict (converted once by `design.typed.as_design`).
     """
     design = as_design(design)
-    law, flavour = CONTROLLERS[key]
+    law, flavour = {**CONTROLLERS, **FLAVOUR_RUNS}[key]
     scenario = load_scenario(scenario_name)
     start = time.perf_counter()
-    if flavour == "fixed":
-        run = run_firmware_loop(scenario, FirmwareController(design, law, "fixed", Firmware(library)))
+    if key in FLAVOUR_RUNS or flavour == "fixed":  # the C firmware: fixed, double or float32
+        run = run_firmware_loop(scenario, FirmwareController(design, law, flavour, Firmware(library)))
     else:
         controller = SmcFloat(design) if law == "smc" else PidFloat(design)
         run = run_closed_loop(scenario, controller, progress=False)
@@ -124,8 +130,9 @@ def build_report(design_path: str, library: str, out_dir: str, workers: int = 2,
     design = as_design(read_design(design_path), fixed_point_required=True)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    jobs = [(s, key) for s in ("table2", "fig11") for key in CONTROLLERS]
+    jobs = [(s, key) for s in ("table2", "fig11") for key in CONTROLLERS] + [("table2", key) for key in FLAVOUR_RUNS]
     results: dict[str, dict] = {"table2": {}, "fig11": {}}
+    flavour_results: dict[str, dict] = {}
     signals: dict[tuple[str, str], dict] = {}
     walls = {}
     start = time.perf_counter()
@@ -136,8 +143,11 @@ def build_report(design_path: str, library: str, out_dir: str, workers: int = 2,
         openloop_figures, openloop = openloop_report_figures(out, log=lambda line: None)
         for done, future in enumerate(futures, start=1):
             scenario, key, m, sig, wall = future.result()
-            results[scenario][key] = m
-            signals[(scenario, key)] = sig
+            if key in FLAVOUR_RUNS:  # Table 2's flavour columns only: not in the figures or the yield
+                flavour_results[key] = m
+            else:
+                results[scenario][key] = m
+                signals[(scenario, key)] = sig
             walls[f"{scenario}/{key}"] = round(wall, 2)
             log(f"  [{done}/{len(jobs)}] {scenario:6s} {key:15s} e_max {m['e_max_um']:.3f} um, "
                 f"RMS {m['rms_um']:.3f} um  ({wall:.1f} s)")
@@ -161,6 +171,7 @@ def build_report(design_path: str, library: str, out_dir: str, workers: int = 2,
         },
         "feedforward": feedforward,
         "openloop": openloop,
+        "firmware_flavours": flavour_summary(results["table2"], flavour_results),
     }
     (out / "table2.json").write_text(json.dumps(summary, indent=2) + "\n")
     figures = openloop_figures + report_figures(design, signals, out)
@@ -176,6 +187,33 @@ def build_report(design_path: str, library: str, out_dir: str, workers: int = 2,
     if campaign_dir is not None:
         log(summary["robustness"]["statement"])
     return summary
+
+
+def flavour_summary(table2: Mapping[str, dict], flavour_results: Mapping[str, dict]) -> dict:
+    """Table 2 per firmware flavour: fixed, double and float32 C in the loop, and float32 against double.
+
+    Parameters
+    ----------
+    table2 : mapping
+        Controller key -> the table2 run's `metrics` (the fixed runs: proposed_fixed, pid_fixed).
+    flavour_results : mapping
+        `FLAVOUR_RUNS` key -> the table2 run's `metrics` (um, N).
+
+    Returns
+    -------
+    dict
+        Per law ("proposed", "pid"): per flavour ("fixed", "double", "float32") the
+        `FLAVOUR_METRICS` (um, N), and "float32_vs_double": each metric's relative difference
+        float32 / double - 1 (0 where both are 0).
+    """
+    out = {}
+    for law in ("proposed", "pid"):
+        rows = {"fixed": table2[f"{law}_fixed"], "double": flavour_results[f"{law}_double"],
+                "float32": flavour_results[f"{law}_float32"]}
+        rows = {flavour: {k: m[k] for k in FLAVOUR_METRICS} for flavour, m in rows.items()}
+        rel = {k: (rows["float32"][k] / rows["double"][k] - 1 if rows["double"][k] else 0.0) for k in FLAVOUR_METRICS}
+        out[law] = {**rows, "float32_vs_double": rel}
+    return out
 
 
 def yield_summary(design: Design | dict, measured: Mapping[str, dict], signals: Mapping[str, dict]) -> dict:
@@ -226,6 +264,13 @@ def table2_text(summary: dict) -> str:
     for label, key, paper in rows:
         m, p = summary[key], summary["paper"][paper]
         lines.append(f"{label:30s} {m['e_max_um']:8.3f} {m['rms_um']:8.3f}   {p['e_max_um']:11.2f} {p['rms_um']:9.2f}")
+    for law, label in (("pid", "PID"), ("proposed", "Proposed")):
+        for flavour, name in (("double", "double C"), ("float32", "float32 C")):
+            m = summary.get("firmware_flavours", {}).get(law, {}).get(flavour)
+            if m:
+                p = summary["paper"][law]
+                lines.append(f"{label + ', ' + name:30s} {m['e_max_um']:8.3f} {m['rms_um']:8.3f}   "
+                             f"{p['e_max_um']:11.2f} {p['rms_um']:9.2f}")
     y = summary.get("proposed_yield_predicted")
     if y:
         lines.append(f"{'Proposed, designed yield only':30s} {y['e_max_um']:8.3f} {y['rms_um']:8.3f}   "
