@@ -16,6 +16,8 @@ from sim.loop.fast_loop import run_firmware_loop
 from sim.loop.firmware import Firmware, FirmwareController
 from sim.plant.scenario import load_scenario
 from sim.verification.bittrue_f32 import BitTruePid32, BitTrueSmc32, references_f32
+from sim.verification.m4_cost import M4F_FLAGS as M4F_ELF_FLAGS
+from sim.verification.m4_cost import M4Core, build_elf, float32_reference, input_streams, m4f_report, run_stream
 from sim.verification.vectors import closed_loop_records, random_extreme_records
 from sim.verification.verify import (F32_RULE, M4_CC, M4_LINK, M4F_FLAGS, M4F_SOURCES, failed_checks, float32_streams,
                                      float32_target, semihosted_m4)
@@ -223,3 +225,25 @@ def test_table2_with_the_float32_flavour_is_within_1_percent_of_the_double_flavo
     lines = table2_text({**{k: runs[k] for k in ("proposed_fixed", "pid_fixed")}, "pid_float": runs["pid_fixed"],
                          "proposed_float": runs["proposed_fixed"], "paper": PAPER, "firmware_flavours": summary}).splitlines()
     assert any(line.startswith("Proposed, float32 C") for line in lines) and any(line.startswith("PID, double C") for line in lines)
+
+
+# Cost: the Cortex-M4F hard-float image under Unicorn (sim/verification/m4_cost.py)
+@needs_tools("arm-none-eabi-gcc", "arm-none-eabi-objdump", "arm-none-eabi-nm")
+def test_the_m4f_float32_step_under_unicorn_gives_the_models_dac_codes(default_design):
+    report = m4f_report(default_design, GENERATED, steps=400, log=lambda line: None)
+    for law in ("smc", "pid"):
+        for flavour in ("fixed", "float"):
+            entry = report[law][flavour]
+            assert "shortest" in entry["static"], entry["static"]  # no loop, no soft-float helper: bounded
+            for stream in ("random_extreme", "triangle"):
+                assert entry[stream]["mismatches"] == 0 and entry[stream]["within_static_bounds"], (law, flavour, stream)
+    assert set(report["headline"]) == {f"{law}_{f}_instr_per_step" for law in ("smc", "pid") for f in ("fixed", "float32")}
+
+
+@needs_tools("arm-none-eabi-gcc", "arm-none-eabi-objdump", "arm-none-eabi-nm")
+def test_the_m4f_count_catches_a_seeded_fault(default_design, tmp_path):
+    (name, (old, new)), = seeded_faults()["one constant one ulp off"].items()
+    gen = _seeded_gen(tmp_path, name, old, new)
+    core = M4Core(build_elf(gen, tmp_path / "bad.elf", "-O2", ("float",), target=M4F_ELF_FLAGS))
+    rows = input_streams(default_design, 1500, 6)["float"]["random_extreme"]
+    assert run_stream(core, "smc", "float", rows, float32_reference(default_design, "smc"))["mismatches"] > 0

@@ -2,13 +2,14 @@
  * pzc_bench: N steps of the generated controller on a synthetic triangle-wave input, for
  * instruction counting under callgrind (--toggle-collect=<step function>).
  *
- *   pzc_bench smc|pid fixed|double N
+ *   pzc_bench smc|pid fixed|double|float N
  *
  * The inputs sweep the position code between 1/4 and 3/4 of full scale (a triangle, integer
  * arithmetic only) with the reference following it, so the step runs its ordinary paths.
  *
  * Built with -DPZC_BENCH_FIXED_ONLY it needs only the fixed flavour (pzc_controller.c), as the
- * frozen firmware_c/baseline/ has no double flavour; "double" is then refused.
+ * frozen firmware_c/baseline/ has no double flavour; "double" is then refused. Built with
+ * -DPZC_BENCH_F32 it also runs the float32 flavour (pzc_controller_f32.c), as "float".
  */
 #include <stdint.h>
 #include <stdio.h>
@@ -17,6 +18,9 @@
 #include "pzc_controller.h"
 #ifndef PZC_BENCH_FIXED_ONLY
 #include "pzc_controller_f64.h"
+#endif
+#ifdef PZC_BENCH_F32
+#include "pzc_controller_f32.h"
 #endif
 
 int main(int argc, char **argv)
@@ -27,6 +31,11 @@ int main(int argc, char **argv)
     pzc_f64_smc_state_t smc_f;
     pzc_f64_pid_state_t pid_f;
 #endif
+#ifdef PZC_BENCH_F32
+    pzc_f32_smc_state_t smc_s;
+    pzc_f32_pid_state_t pid_s;
+    const int is_float = (argc == 4) && (argv[2][0] == 'f') && (argv[2][1] == 'l');
+#endif
     long n;
     long k;
     uint32_t sink = 0u;
@@ -34,11 +43,11 @@ int main(int argc, char **argv)
     int is_fixed;
 
     if (argc != 4) {
-        fprintf(stderr, "usage: %s smc|pid fixed|double N\n", argv[0]);
+        fprintf(stderr, "usage: %s smc|pid fixed|double|float N\n", argv[0]);
         return 2;
     }
     is_smc = (argv[1][0] == 's');
-    is_fixed = (argv[2][0] == 'f');
+    is_fixed = (argv[2][0] == 'f') && (argv[2][1] == 'i');
     n = strtol(argv[3], NULL, 10);
     pzc_smc_init(&smc);
     pzc_pid_init(&pid);
@@ -51,6 +60,10 @@ int main(int argc, char **argv)
     pzc_f64_smc_init(&smc_f);
     pzc_f64_pid_init(&pid_f);
 #endif
+#ifdef PZC_BENCH_F32
+    pzc_f32_smc_init(&smc_s);
+    pzc_f32_pid_init(&pid_s);
+#endif
     for (k = 0; k < n; ++k) {
         const long phase = k % 20000L;
         const long tri = (phase < 10000L) ? phase : (20000L - phase);      /* 0 .. 10000 */
@@ -60,6 +73,14 @@ int main(int argc, char **argv)
         const double xd = 2e-6 + 1.6e-9 * (double)tri;                     /* 2 .. 18 um */
 #endif
         const int32_t xd_q = (int32_t)((double)tri * 7036.0) + 8796093;    /* about the same */
+#ifdef PZC_BENCH_F32
+        const float xd_s = 2e-6f + 1.6e-9f * (float)tri;
+        if (is_float) {
+            sink += is_smc ? pzc_f32_smc_step(&smc_s, pos, force, xd_s, 0.0f, 0.0f)
+                           : pzc_f32_pid_step(&pid_s, pos, force, xd_s, 0.0f, 0.0f);
+            continue;
+        }
+#endif
         if (is_fixed) {
             sink += is_smc ? pzc_smc_step(&smc, pos, force, xd_q, 0, 0) : pzc_pid_step(&pid, pos, force, xd_q, 0, 0);
         } else {

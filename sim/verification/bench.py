@@ -7,7 +7,9 @@ closed_loop.json: the controllers in the loop, side by side, and the 75 s table2
 firmware.json: callgrind instructions per step against the play count, and the worst case:
 instructions of every single step over the random and extreme stream, max / median; the
 Cortex-M4 instructions per step (executed in Unicorn, sim/verification/m4_cost.py) beside the
-x86-64 figures; the same for the frozen firmware_c/baseline/, and the goals as data.
+x86-64 figures; the same for the frozen firmware_c/baseline/, and the goals as data; the
+float32 flavour against the fixed one on the Cortex-M4F (hard float, `cortex_m4f_float32`) and
+on x86-64 (callgrind, `x86_64_float32`), each pair built with the same compiler and -O2.
 identification.json: wall time of `identify` with order selection (every candidate validated)
 on the shipped 8,000-sample record and on the plant's 100,000-sample record, best of 3.
 """
@@ -23,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from codegen.build import CBuild
+from codegen.build import FP_FLAGS, CBuild
 from codegen.generate import generate
 from design.laws import SmcFloat
 from design.pi_selection import identify_by_validation
@@ -40,7 +42,7 @@ from sim.plant.model import Plant
 from sim.plant.scenario import load_scenario
 from sim.plant.signals import excitation_voltage, sample_times
 from sim.verification.bittrue import BitTrueController
-from sim.verification.m4_cost import ARMV7EM, BASELINE, GENERATED, m4_report, m4_step_mean
+from sim.verification.m4_cost import ARMV7EM, BASELINE, GENERATED, m4_report, m4_step_mean, m4f_report
 from sim.verification.vectors import random_extreme_records, write_vectors
 from sim.verification.verify import build_runner
 
@@ -200,6 +202,33 @@ def bench_x86_fixed(gen: Path = GENERATED, steps: int = 2000) -> dict:
                 "pid_fixed_instr_per_step": _callgrind_per_step(exe, ["pid", "fixed"], "pzc_pid_step", steps, tmp)}
 
 
+def bench_x86_float32(gen: Path = GENERATED, steps: int = 2000) -> dict:
+    """Callgrind instructions per step of the float32 and the fixed-point SMC and PID (gcc -O2).
+
+    Parameters
+    ----------
+    gen : path
+        Folder of pzc_controller.c and pzc_controller_f32.c.
+    steps : int
+        Steps of pzc_bench.c's triangle stream.
+
+    Returns
+    -------
+    dict
+        smc_/pid_ fixed and float32 instructions per step (the mean per step), the flags.
+    """
+    root = Path(__file__).resolve().parents[2]
+    flags = ("-O2", *FP_FLAGS, "-DPZC_BENCH_F32")
+    with tempfile.TemporaryDirectory() as tmp:
+        exe = CBuild("gcc", flags, (gen,)).build([root / "firmware_c/runner/pzc_bench.c", Path(gen) / "pzc_controller.c",
+                                                  Path(gen) / "pzc_controller_f64.c", Path(gen) / "pzc_controller_f32.c"],
+                                                 Path(tmp) / "pzc_bench")
+        return {"compiler": f"gcc {' '.join(flags[:2])} (x86-64 baseline: SSE2, no FMA)", "steps_counted": steps,
+                "stream": "firmware_c/runner/pzc_bench.c's triangle",
+                **{f"{law}_{name}_instr_per_step": _callgrind_per_step(exe, [law, arg], f"{prefix}_{law}_step", steps, tmp)
+                   for law in ("smc", "pid") for name, arg, prefix in (("fixed", "fixed", "pzc"), ("float32", "float", "pzc_f32"))}}
+
+
 GOALS = {"x86_smc_fixed_instr_per_step": 300, "m4_smc_fixed_instr_per_step": 350, "m4_input_to_dac": 200,
          "m4_slope_per_play": 8, "max_over_median": 1.05, "pid_fixed_x86": 150}
 
@@ -223,13 +252,15 @@ def bench_side_by_side(design_path: str = "build/design.json", slope: dict | Non
     -------
     dict
         "x86_64", "cortex_m4" and "cortex_m4_armv7em" (with pzc_fixed_armv7em.h) of the current
-        firmware, "baseline" with the first two,
+        firmware, "cortex_m4f_float32" (`m4f_report`: fixed and float32 on the hard-float M4F)
+        and "x86_64_float32" (`bench_x86_float32`), "baseline" with the first two,
         "goals" (instructions per step, instructions per play operator, ratios) and
         "against_goals": each goal beside the figure it is about.
     """
     design = read_design(design_path)
     current = {"x86_64": bench_x86_fixed(GENERATED), "cortex_m4": m4_report(design, GENERATED, log=log),
-               "cortex_m4_armv7em": m4_report(design, GENERATED, flavours=("fixed",), log=log, defines=ARMV7EM)}
+               "cortex_m4_armv7em": m4_report(design, GENERATED, flavours=("fixed",), log=log, defines=ARMV7EM),
+               "cortex_m4f_float32": m4f_report(design, GENERATED, log=log), "x86_64_float32": bench_x86_float32(GENERATED)}
     baseline = {"sources": "firmware_c/baseline (the fixed-point step as of commit 5b839fd)",
                 "x86_64": bench_x86_fixed(BASELINE),
                 "cortex_m4": m4_report(design, BASELINE, flavours=("fixed",), reference="host", log=log)}

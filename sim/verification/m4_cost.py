@@ -14,6 +14,11 @@ gives the shortest and the longest path in instructions; every measured step mus
 them. Code with a loop or an indirect branch has no such bound and is reported as skipped (the
 double flavour's soft-float helpers normalise in a loop).
 
+The Cortex-M4F build (`m4f_report`): the same counting on a hard-float image
+(-mfpu=fpv4-sp-d16 -mfloat-abi=hard, -ffp-contract=off, the same compiler and -O2), the fixed
+and float32 flavours side by side; the float32 flavour's DAC codes are compared with the numpy
+float32 model (sim/verification/bittrue_f32.py). Its references go in s0-s2 (AAPCS-VFP).
+
     python -m sim.verification.m4_cost [--design build/design.json] [--gen DIR] [--steps N]
 """
 from __future__ import annotations
@@ -29,16 +34,18 @@ from pathlib import Path
 import numpy as np
 import unicorn
 from unicorn import UC_ARCH_ARM, UC_HOOK_CODE, UC_MODE_MCLASS, UC_MODE_THUMB, Uc
-from unicorn.arm_const import (UC_ARM_REG_LR, UC_ARM_REG_R0, UC_ARM_REG_R1, UC_ARM_REG_R2, UC_ARM_REG_R3,
-                               UC_ARM_REG_PC, UC_ARM_REG_SP, UC_CPU_ARM_CORTEX_M4)
+from unicorn.arm_const import (UC_ARM_REG_FPEXC, UC_ARM_REG_LR, UC_ARM_REG_R0, UC_ARM_REG_R1, UC_ARM_REG_R2,
+                               UC_ARM_REG_R3, UC_ARM_REG_PC, UC_ARM_REG_S0, UC_ARM_REG_S1, UC_ARM_REG_S2, UC_ARM_REG_SP,
+                               UC_CPU_ARM_CORTEX_M4)
 
 from codegen.build import CBuild
 from design.pipeline import read_design
 from design.typed import as_design
 from sim.verification.bittrue import BitTruePid, BitTrueSmc, from_q
+from sim.verification.bittrue_f32 import BitTruePid32, BitTrueSmc32, references_f32
 from sim.verification.m4_static import StaticBoundsError, disassemble, static_bounds
 from sim.verification.vectors import random_extreme_records
-from sim.verification.verify import M4_CC, M4_DIR, M4_FLAGS, ROOT, sizes, tool_version
+from sim.verification.verify import F32_RULE, M4_CC, M4_DIR, M4_FLAGS, M4F_TARGET, ROOT, sizes, tool_version
 
 GENERATED = ROOT / "firmware_c/generated"
 BASELINE = ROOT / "firmware_c/baseline"
@@ -51,8 +58,11 @@ BARE_LINK = ("-nostartfiles", f"-T{M4_DIR / 'mps2_an386.ld'}", "-Wl,--entry=0", 
 CODE_BASE, RAM_BASE, REGION_BYTES = 0x0000_0000, 0x2000_0000, 4 << 20  # mps2_an386.ld
 RETURN_ADDR = 0x1000_0000  # LR of every call: a mapped page outside the image; reaching it ends the call
 STATE_BYTES = 4096  # room for any controller state, below the stack
-SOURCES = {"fixed": "pzc_controller.c", "double": "pzc_controller_f64.c"}
-PREFIX = {"fixed": "pzc", "double": "pzc_f64"}
+SOURCES = {"fixed": "pzc_controller.c", "double": "pzc_controller_f64.c", "float": "pzc_controller_f32.c"}
+PREFIX = {"fixed": "pzc", "double": "pzc_f64", "float": "pzc_f32"}
+# The Cortex-M4F build: hard float on the single-precision FPU, no contraction (the float32 rule).
+M4F_FLAGS = (*M4F_TARGET, *F32_RULE)
+FPEXC_EN = 1 << 30  # FPEXC.EN: the FPU enabled (what CPACR's CP10/CP11 full access gives on the core)
 MASK32 = 0xFFFF_FFFF
 # The runtime's primitives on the Armv7E-M DSP instructions (firmware_c/pzc_fixed_armv7em.h).
 ARMV7EM = ('-DPZC_FIXED_TARGET_HEADER="pzc_fixed_armv7em.h"',)
@@ -67,7 +77,7 @@ class M4CostError(RuntimeError):
 # Building
 
 
-def build_elf(gen: Path, out: Path, opt: str = "-O2", flavours=("fixed", "double"), defines=()) -> Path:
+def build_elf(gen: Path, out: Path, opt: str = "-O2", flavours=("fixed", "double"), defines=(), target=TARGET_FLAGS) -> Path:
     """Compile the controller of `gen` for the Cortex-M4 into a bare ELF.
 
     Parameters
@@ -83,17 +93,19 @@ def build_elf(gen: Path, out: Path, opt: str = "-O2", flavours=("fixed", "double
         "fixed" and/or "double": which sources go in.
     defines : tuple of str
         More compiler flags, e.g. ARMV7EM (the target header of the DSP instructions).
+    target : tuple of str
+        The target flags: TARGET_FLAGS (soft float) or M4F_FLAGS (the Cortex-M4F, hard float).
 
     Returns
     -------
     Path
         `out`.
     """
-    build = CBuild(M4_CC, (*TARGET_FLAGS, opt, *defines), (gen,), link=BARE_LINK)
+    build = CBuild(M4_CC, (*target, opt, *defines), (gen,), link=BARE_LINK)
     return build.build([Path(gen) / SOURCES[f] for f in flavours], out)
 
 
-def text_bytes(gen: Path, flavour: str, opt: str, workdir: Path, defines=()) -> int:
+def text_bytes(gen: Path, flavour: str, opt: str, workdir: Path, defines=(), target=TARGET_FLAGS) -> int:
     """Text size of one controller object for the Cortex-M4 (arm-none-eabi-size, bytes).
 
     Parameters
@@ -108,13 +120,15 @@ def text_bytes(gen: Path, flavour: str, opt: str, workdir: Path, defines=()) -> 
         Where the object goes.
     defines : tuple of str
         More compiler flags (as `build_elf`).
+    target : tuple of str
+        The target flags (as `build_elf`).
 
     Returns
     -------
     int
         The object's .text bytes (both laws and the compensator).
     """
-    return sizes(M4_CC, [*TARGET_FLAGS, opt, *defines], gen, workdir, SOURCES[flavour])["text"]
+    return sizes(M4_CC, [*target, opt, *defines], gen, workdir, SOURCES[flavour])["text"]
 
 
 def symbols(elf: Path) -> dict[str, int]:
@@ -185,6 +199,11 @@ class M4Core:
         self._weight = {a: 0 if i.in_it else 1 + i.it_covers for a, i in self.insns.items() if i.in_it or i.it_covers}
         self.uc = Uc(UC_ARCH_ARM, UC_MODE_THUMB | UC_MODE_MCLASS)
         self.uc.ctl_set_cpu_model(UC_CPU_ARM_CORTEX_M4)
+        # The FPU on, as the startup's CPACR write leaves it on the core. Unicorn maps no System
+        # Control Block to write CPACR through, and its M-profile model (2.1) starts with the FPU
+        # usable and does not check FPEXC (a hard-float step runs with FPEXC 0 too, same counts):
+        # FPEXC.EN is set so that the enabled state is stated, not assumed.
+        self.uc.reg_write(UC_ARM_REG_FPEXC, self.uc.reg_read(UC_ARM_REG_FPEXC) | FPEXC_EN)
         self.uc.mem_map(CODE_BASE, REGION_BYTES)
         self.uc.mem_map(RAM_BASE, REGION_BYTES)
         self.uc.mem_map(RETURN_ADDR, 0x1000)
@@ -233,8 +252,9 @@ class M4Core:
             return {"skipped": f"not acyclic or not analysable: {err}"}
         return {"shortest": shortest, "longest": longest}
 
-    def call(self, function: str, regs=(), stack: bytes = b"") -> tuple[int, int]:
-        """Call `function` with core registers r0.. = `regs` and `stack` at SP (AAPCS).
+    def call(self, function: str, regs=(), stack: bytes = b"", sregs=()) -> tuple[int, int]:
+        """Call `function` with core registers r0.. = `regs`, `stack` at SP and single-precision
+        registers s0.. = `sregs` (AAPCS, and AAPCS-VFP for float arguments).
 
         Parameters
         ----------
@@ -244,6 +264,8 @@ class M4Core:
             Values of r0, r1, ... (at most four; taken modulo 2^32).
         stack : bytes
             The stacked arguments, first at SP (8-byte aligned).
+        sregs : sequence of int
+            Bit patterns of s0, s1, s2 (float32 arguments of a hard-float call; at most three).
 
         Returns
         -------
@@ -256,6 +278,8 @@ class M4Core:
         uc.mem_write(sp, stack)
         for reg, value in zip((UC_ARM_REG_R0, UC_ARM_REG_R1, UC_ARM_REG_R2, UC_ARM_REG_R3), regs):
             uc.reg_write(reg, int(value) & MASK32)
+        for reg, value in zip((UC_ARM_REG_S0, UC_ARM_REG_S1, UC_ARM_REG_S2), sregs):
+            uc.reg_write(reg, int(value) & MASK32)
         uc.reg_write(UC_ARM_REG_SP, sp)
         uc.reg_write(UC_ARM_REG_LR, RETURN_ADDR | 1)
         self.count = self.executed = 0
@@ -265,26 +289,30 @@ class M4Core:
             raise M4CostError(f"{function} did not return (PC {pc:#x}, SP {sp_after:#x}, expected SP {sp:#x})")
         return uc.reg_read(UC_ARM_REG_R0), self.count
 
-    def step_args(self, flavour: str, pos_code: int, force_code: int, xd, vd, ad) -> tuple[tuple, bytes]:
+    def step_args(self, flavour: str, pos_code: int, force_code: int, xd, vd, ad) -> tuple:
         """Registers and stack of `pzc_*_step(state, pos_code, force_code, xd, vd, ad)`.
 
         Parameters
         ----------
         flavour : str
             "fixed": xd in r3, vd and ad (int32 words) on the stack; "double": the three
-            doubles on the stack (r3 stays unused: a double takes an even register pair).
+            doubles on the stack (r3 stays unused: a double takes an even register pair);
+            "float" (hard-float image): the three floats in s0-s2.
         pos_code, force_code : int
             ADC codes.
         xd, vd, ad : int or float
-            References: Q words (fixed) or SI values in m, m/s, m/s^2 (double).
+            References: Q words (fixed) or SI values in m, m/s, m/s^2 (double; float: rounded
+            to float32).
 
         Returns
         -------
         tuple
-            (registers r0.., stacked bytes).
+            (registers r0.., stacked bytes), and for "float" the bit patterns of s0-s2 third.
         """
         if flavour == "fixed":
             return (self.state, pos_code, force_code, xd), struct.pack("<ii", vd, ad)
+        if flavour == "float":
+            return (self.state, pos_code, force_code), b"", struct.unpack("<3I", struct.pack("<3f", xd, vd, ad))
         return (self.state, pos_code, force_code), struct.pack("<ddd", xd, vd, ad)
 
 
@@ -458,8 +486,7 @@ def run_stream(core: M4Core, law: str, flavour: str, rows, reference=None, split
     entry = f"{prefix}_{law}_{'output' if split else 'step'}"
     counts, update_counts, mismatches = [], [], 0
     for row in rows:
-        regs, stack = core.step_args(flavour, *row)
-        code, n = core.call(entry, regs, stack)
+        code, n = core.call(entry, *core.step_args(flavour, *row))
         counts.append(n)
         if split:
             update_counts.append(core.call(f"{prefix}_{law}_update", (core.state,))[1])
@@ -541,7 +568,8 @@ def input_streams(design, steps: int, seed: int) -> dict:
     dict
         flavour -> {"random_extreme": rows, "triangle": rows}: the first `steps` of make
         verify's random and extreme stream, the references converted to SI with from_q for the
-        double flavour; and pzc_bench.c's triangle (the callgrind figures' stream).
+        double flavour (and rounded to float32 for the float one); and pzc_bench.c's triangle
+        (the callgrind figures' stream).
     """
     records = random_extreme_records(design, steps, seed=seed)
     si = si_references(design, records)
@@ -550,7 +578,9 @@ def input_streams(design, steps: int, seed: int) -> dict:
     tri_codes = [tuple(r) for r in tri_fixed[:, :2].tolist()]
     return {"fixed": {"random_extreme": [tuple(r) for r in records.tolist()], "triangle": [tuple(r) for r in tri_fixed.tolist()]},
             "double": {"random_extreme": [(*c, *x) for c, x in zip(codes, si.tolist())],
-                       "triangle": [(*c, *x) for c, x in zip(tri_codes, tri_si.tolist())]}}
+                       "triangle": [(*c, *x) for c, x in zip(tri_codes, tri_si.tolist())]},
+            "float": {"random_extreme": [(*c, *x) for c, x in zip(codes, references_f32(design, records).tolist())],
+                      "triangle": [(*c, *x) for c, x in zip(tri_codes, tri_si.astype(np.float32).tolist())]}}
 
 
 def m4_report(design, gen: Path = GENERATED, steps: int = 2000, seed: int = 6, opt_levels=OPT_LEVELS,
@@ -612,6 +642,73 @@ def m4_report(design, gen: Path = GENERATED, steps: int = 2000, seed: int = 6, o
             "reference": {"bit-true": "the bit-true model (sim/verification/bittrue.py)",
                           "host": "the same sources built with the host's gcc -O2"}[reference],
             "levels": levels, "headline": headline(levels)}
+
+
+def float32_reference(design, law: str):
+    """The numpy float32 model of `law`, the reference for the float32 flavour's DAC codes.
+
+    Parameters
+    ----------
+    design : Design or dict
+        The design the firmware was generated from.
+    law : str
+        "smc" or "pid".
+
+    Returns
+    -------
+    BitTrueSmc32 or BitTruePid32
+        `reset()`, and `step(pos_code, force_code, xd, vd, ad)` (SI, float32) -> DAC code.
+    """
+    return (BitTrueSmc32 if law == "smc" else BitTruePid32)(design)
+
+
+def m4f_report(design, gen: Path = GENERATED, steps: int = 2000, seed: int = 6, opt: str = "-O2", log=print) -> dict:
+    """Cortex-M4F (hard float) instructions per step: the fixed and float32 flavours in one image.
+
+    Parameters
+    ----------
+    design : Design or dict
+        The design (streams, and both references).
+    gen : path
+        Folder of pzc_controller.c and pzc_controller_f32.c.
+    steps : int
+        Steps of each stream.
+    seed : int
+        Seed of the random and extreme stream.
+    opt : str
+        Optimisation flag (the same for both flavours).
+    log : callable
+        Progress lines.
+
+    Returns
+    -------
+    dict
+        target, compiler, per law and flavour the static bounds and per-stream summaries
+        (instructions per step; "mismatches" against the bit-true model, fixed, and the numpy
+        float32 model, float), the text bytes of each object, and "headline": the median
+        instructions per step on the random stream of each law and flavour.
+    """
+    streams = input_streams(design, steps, seed)
+    flavours = ("fixed", "float")
+    with tempfile.TemporaryDirectory() as tmp:
+        work = Path(tmp)
+        core = M4Core(build_elf(gen, work / "pzc_m4f.elf", opt, flavours, target=M4F_FLAGS))
+        out = {"text_bytes": {f: text_bytes(gen, f, opt, work, target=M4F_FLAGS) for f in flavours}}
+        for law in ("smc", "pid"):
+            refs = {"fixed": bit_true_reference(design, law), "float": float32_reference(design, law)}
+            out[law] = {f: measure_law(core, law, f, streams[f], refs[f]) for f in flavours}
+            log(f"  cortex-m4f {opt} {law}: " + ", ".join(f"{f} {out[law][f]['random_extreme']['median']:.0f}" for f in flavours)
+                + " instr/step (median, random stream)")
+    return {"target": f"Cortex-M4F, Unicorn {unicorn.__version__} (UC_CPU_ARM_CORTEX_M4, FPEXC.EN set)",
+            "compiler": f"{tool_version(M4_CC)}: {' '.join((*M4F_FLAGS, opt))}, strict flags",
+            "streams": {"random_extreme": f"first {steps} steps of random_extreme_records(design, {steps}, seed={seed}); "
+                                          "float32 flavour: the references converted with from_q and rounded to float32",
+                        "triangle": f"first {steps} steps of firmware_c/runner/pzc_bench.c's stream"},
+            "reference": {"fixed": "the bit-true model (sim/verification/bittrue.py)",
+                          "float32": "the numpy float32 model (sim/verification/bittrue_f32.py)"},
+            "opt": opt, **out,
+            "headline": {f"{law}_{name}_instr_per_step": out[law][f]["random_extreme"]["median"]
+                         for law in ("smc", "pid") for f, name in (("fixed", "fixed"), ("float", "float32"))}}
 
 
 def headline(levels: dict) -> dict:
