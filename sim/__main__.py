@@ -113,10 +113,10 @@ def main(argv=None) -> int:
     p = sub.add_parser("campaign", help="Monte Carlo robustness campaign over plant uncertainty, on Dask distributed")
     p.add_argument("campaign", help="campaign TOML file (or a name in sim/campaigns/, e.g. robustness)")
     p.add_argument("--design", required=True, help="design JSON of the controllers")
-    p.add_argument("--library", help="firmware shared library for the *-fixed and *-double controllers")
+    p.add_argument("--library", help="firmware shared library for the *-fixed, *-double and *-float32 controllers")
     p.add_argument("--controllers", default="smc-fixed,pid-fixed",
-                   help="comma-separated law-flavour names (smc-fixed, pid-fixed, smc-float, pid-float, smc-double, "
-                        "pid-double), or NAME=law-flavour@DESIGN.json,LIBRARY.so (default smc-fixed,pid-fixed)")
+                   help="comma-separated law-flavour names (smc-fixed, pid-fixed, smc-float, pid-float, smc-double, pid-double, "
+                        "smc-float32, pid-float32), or NAME=law-flavour@DESIGN.json,LIBRARY.so (default smc-fixed,pid-fixed)")
     p.add_argument("--out", required=True, help="output folder (rerun with the same folder to resume)")
     p.add_argument("--draws", type=_count(1), help="number of draws (default: the file's)")
     p.add_argument("--duration", type=float, help="run length in s (default: the base scenario's)")

@@ -11,6 +11,9 @@ import pytest
 
 from codegen.build import FP_FLAGS, STRICT_FLAGS, CBuild
 from codegen.generate import c_float, render
+from design.pipeline import write_design
+from sim.experiments.campaign import parse_controllers
+from sim.experiments.campaign_run import install, measure
 from sim.experiments.report import FLAVOUR_RUNS, PAPER, flavour_summary, run_one, table2_text
 from sim.loop.fast_loop import run_firmware_loop
 from sim.loop.firmware import Firmware, FirmwareController
@@ -247,3 +250,14 @@ def test_the_m4f_count_catches_a_seeded_fault(default_design, tmp_path):
     core = M4Core(build_elf(gen, tmp_path / "bad.elf", "-O2", ("float",), target=M4F_ELF_FLAGS))
     rows = input_streams(default_design, 1500, 6)["float"]["random_extreme"]
     assert run_stream(core, "smc", "float", rows, float32_reference(default_design, "smc"))["mismatches"] > 0
+
+
+def test_a_campaign_runs_the_float32_firmware(default_design, firmware, tmp_path):
+    """`python -m sim campaign --controllers smc-float32,...`: the float32 C step, not the Python float law."""
+    design_path = write_design(default_design, tmp_path / "design.json")
+    specs, payload = parse_controllers("smc-float32,smc-double", design_path, firmware.lib._name)
+    assert [(s.law, s.flavour) for s in specs] == [("smc", "float32"), ("smc", "double")] and specs[0].library_sha
+    install(payload)
+    scenario = load_scenario("table2").replace(run={"duration_s": 1.0})
+    rows = [measure(spec, scenario, 1000.0) for spec in specs]
+    assert rows[0]["rms_um"] != rows[1]["rms_um"] and abs(rows[0]["rms_um"] / rows[1]["rms_um"] - 1) < 0.01

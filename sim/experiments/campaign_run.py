@@ -41,7 +41,9 @@ from sim.plant.scenario import load_scenario
 from sim.plant.signals import sample_times
 
 LAWS = ("smc", "pid")
-FLAVOURS = ("fixed", "double", "float")  # C firmware fixed point / C firmware double / the Python float reference
+# C firmware fixed point / double / float32 / the Python float reference
+FLAVOURS = ("fixed", "double", "float32", "float")
+FIRMWARE_FLAVOUR = {"float32": "float"}  # a campaign flavour -> FirmwareController's name for it
 METRICS = ("e_max_um", "rms_um", "free_motion_rms_um", "free_motion_e_max_um", "impedance_realisation_rms_um",
            "impedance_realisation_max_um", "peak_contact_force_N", "contact_fraction", "voltage_saturated_fraction",
            "max_abs_s_over_phi", "max_abs_p_est_N", "clamped_steps")
@@ -241,7 +243,8 @@ def measure(spec: ControllerSpec, scenario, limit_um: float) -> dict:
     if spec.flavour == "float":
         run = run_closed_loop(scenario, SmcFloat(design) if spec.law == "smc" else PidFloat(design), progress=False)
     else:
-        controller = FirmwareController(design, spec.law, spec.flavour, firmware_of(spec.library_sha))
+        controller = FirmwareController(design, spec.law, FIRMWARE_FLAVOUR.get(spec.flavour, spec.flavour),
+                                        firmware_of(spec.library_sha))
         run = run_firmware_loop(scenario, controller, stop_beyond_m=limit_um * 1e-6, settle_s=SETTLE_S)
     with np.errstate(all="ignore"):
         m = metrics(run, design)
