@@ -19,7 +19,7 @@ The Cortex-M4F build (`m4f_report`): the same counting on a hard-float image
 and float32 flavours side by side; the float32 flavour's DAC codes are compared with the numpy
 float32 model (sim/verification/bittrue_f32.py). Its references go in s0-s2 (AAPCS-VFP).
 
-    python -m sim.verification.m4_cost [--design build/design.json] [--gen DIR] [--steps N]
+    python -m sim.verification.m4_cost [--design build/design.json] [--gen DIR] [--steps N] [--m4f]
 """
 from __future__ import annotations
 
@@ -770,10 +770,15 @@ def main(argv=None) -> int:
     parser.add_argument("--steps", type=int, default=2000)
     parser.add_argument("--fixed-only", action="store_true", help="leave the double flavour out (firmware_c/baseline has none)")
     parser.add_argument("--reference", choices=("bit-true", "host"), default="bit-true")
+    parser.add_argument("--m4f", action="store_true", help="the Cortex-M4F hard-float image: fixed against float32")
     parser.add_argument("--out", help="write the JSON here too")
     args = parser.parse_args(argv)
-    report = m4_report(read_design(args.design), Path(args.gen), args.steps,
-                       flavours=("fixed",) if args.fixed_only else ("fixed", "double"), reference=args.reference)
+    design = read_design(args.design)
+    if args.m4f:
+        report = m4f_report(design, Path(args.gen), args.steps)
+    else:
+        report = m4_report(design, Path(args.gen), args.steps,
+                           flavours=("fixed",) if args.fixed_only else ("fixed", "double"), reference=args.reference)
     text = json.dumps(report, indent=2) + "\n"
     if args.out:
         Path(args.out).write_text(text)
