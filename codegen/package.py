@@ -5,6 +5,7 @@ directory):
 
     pzc_controller.{c,h}, pzc_params.h           fixed-point firmware (generate.render "fixed")
     pzc_controller_f64.{c,h}, pzc_params_f64.h   double flavour (generate.render "double")
+    pzc_controller_f32.{c,h}, pzc_params_f32.h   float32 flavour (generate.render "float")
     pzc_fixed.h                                  the runtime header (firmware_c/)
     pzc_fixed_armv7em.h                          its Armv7E-M target header (firmware_c/)
     fixed-point.md                               the step's specification (docs/fixed-point.md)
@@ -127,7 +128,7 @@ def context(design: dict) -> dict:
 
 def render_package(design: dict) -> dict[str, str]:
     """{file name: text} of the whole package; CodegenError before anything is written."""
-    files = {**render(design, "fixed"), **render(design, "double")}
+    files = {**render(design, "fixed"), **render(design, "double"), **render(design, "float")}
     files["pzc_fixed.h"] = RUNTIME_HEADER.read_text()
     files["pzc_fixed_armv7em.h"] = (RUNTIME_HEADER.parent / "pzc_fixed_armv7em.h").read_text()
     files["fixed-point.md"] = SPECIFICATION.read_text()
