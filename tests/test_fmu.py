@@ -9,6 +9,11 @@
 - Wrong inputs (NaN, +-inf, huge, out-of-range codes) saturate as documented; wrong calls (step
   size, law, state, value references, foreign state bytes) are refused with fmi2Error; the host
   survives, also under UBSan.
+- The float32 flavour (parameter flavour = 1) gives the DAC codes, u, S and P_est of the numpy
+  float32 model (BitTrueSmc32, BitTruePid32) bit for bit on a recorded stream, and not the fixed
+  flavour's; a calibration parameter (cal.smc.*) set between two steps changes the following
+  codes exactly as the bit-true model of the tuned design predicts, survives a saved state moved
+  to another instance, and fmi2Reset restores the design's block; a wrong flavour is refused.
 - `make package`'s folder builds with cmake from an empty folder, as a subdirectory with -Werror
   and through the Makefile fragment; its Simulink wrapper converts SI inputs like the FMU.
 """
@@ -39,8 +44,17 @@ from fmpy.fmi2 import (
 )
 from fmpy.validation import validate_fmu
 
-from codegen.fmu import FMI_HEADERS, MODEL_IDENTIFIER, SOURCE_FILES, build_fmu, converters, fmi_headers_dir, render_fmu
-from codegen.generate import generate
+from codegen.fmu import (
+    FMI_HEADERS,
+    MODEL_IDENTIFIER,
+    SOURCE_FILES,
+    build_fmu,
+    calibration,
+    converters,
+    fmi_headers_dir,
+    render_fmu,
+)
+from codegen.generate import generate, parameters
 from codegen.package import README_FILES, render_package, write_package
 from design.spec import load_spec
 from sim.loop.closed_loop import run_closed_loop
@@ -49,7 +63,8 @@ from sim.loop.plant_design import design_from_spec
 from sim.plant.model import Plant
 from sim.plant.scenario import load_scenario
 from sim.plant.signals import reference, sample_times
-from sim.verification.bittrue import BitTrueSmc
+from sim.verification.bittrue import BitTrueController, BitTrueSmc
+from sim.verification.bittrue_f32 import BitTruePid32, BitTrueSmc32
 from tests.conftest import ROOT, STRICT, compile_library, missing_tool
 
 UBSAN = ["-fsanitize=undefined", "-fsanitize=float-cast-overflow", "-fno-sanitize-recover=all"]
@@ -94,19 +109,20 @@ class Log:
         return [m for s, _, m in self.messages if status is None or s == status]
 
 
-def open_slave(unzip, md, law=0, use_codes=False, log=None, library=None, instance="pzc"):
+def open_slave(unzip, md, law=0, use_codes=False, log=None, library=None, instance="pzc", flavour=0):
     slave = FMU2Slave(guid=md.guid, unzipDirectory=str(unzip), modelIdentifier=md.coSimulation.modelIdentifier,
                       instanceName=instance, libraryPath=None if library is None else str(library))
     slave.instantiate(callbacks=None if log is None else log.callbacks)
-    init_slave(slave, md, law, use_codes)
+    init_slave(slave, md, law, use_codes, flavour)
     return slave
 
 
-def init_slave(slave, md, law, use_codes):
+def init_slave(slave, md, law, use_codes, flavour=0):
     vr = {v.name: v.valueReference for v in md.modelVariables}
     slave.setupExperiment(startTime=0.0)
     slave.setInteger([vr["law"]], [law])
     slave.setBoolean([vr["use_codes"]], [use_codes])
+    slave.setInteger([vr["flavour"]], [flavour])
     slave.enterInitializationMode()
     slave.exitInitializationMode()
 
@@ -166,7 +182,8 @@ def test_fmpy_validation_is_clean_and_the_fmu_is_a_source_fmu(built):
     with zipfile.ZipFile(built.fmu) as zf:
         names = set(zf.namelist())
     assert f"binaries/linux64/{MODEL_IDENTIFIER}.so" in names
-    for name in (*SOURCE_FILES, "pzc_controller.h", "pzc_params.h", "pzc_fixed.h"):
+    for name in (*SOURCE_FILES, "pzc_controller.h", "pzc_params.h", "pzc_controller_f32.h", "pzc_params_f32.h",
+                 "pzc_fixed.h"):
         assert f"sources/{name}" in names, name
     for name in FMI_HEADERS:  # the importer's own (FMI 2.0); FMPy's are edited copies
         assert f"sources/{name}" not in names, name
@@ -373,11 +390,14 @@ def abuse(unzip, md, library=None):
 
     expect_error(slave.doStep, 0.0, ts)                   # before initialisation
     expect_error(slave.setInteger, [vr["law"]], [2])      # law must be 0 or 1
+    expect_error(slave.setInteger, [vr["flavour"]], [2])  # flavour must be 0 or 1
+    expect_error(slave.setInteger, [vr["flavour"]], [-1])
     expect_error(slave.setReal, [vr["voltage_V"]], [1.0])  # outputs are not settable
     expect_error(slave.getReal, [9999])                   # unknown value reference
     init_slave(slave, md, 0, False)
     expect_error(slave.setInteger, [vr["law"]], [1])      # fixed parameter after initialisation
     expect_error(slave.setBoolean, [vr["use_codes"]], [True])
+    expect_error(slave.setInteger, [vr["flavour"]], [1])  # fixed parameter after initialisation
     state = slave.getFMUstate()
     inputs = [vr[n] for n in ("position_m", "force_N", "xd_m", "vd_m_per_s", "ad_m_per_s2")]
     outputs = [vr[n] for n in ("voltage_V", "u_N", "S", "p_est_N")]
@@ -410,6 +430,13 @@ def abuse(unzip, md, library=None):
         expect_error(slave.deSerializeFMUstate, bad)
     slave.freeFMUstate(again)
     slave.freeFMUstate(state)
+    slave.reset()                                         # the same abuse, float32 flavour
+    init_slave(slave, md, 0, False, flavour=1)
+    state = slave.getFMUstate()
+    first = drive()
+    slave.setFMUstate(state)
+    assert drive() == first
+    slave.freeFMUstate(state)
     for step in (2 * ts, 0.0, -ts, NAN, INF):             # wrong step sizes
         slave.reset()
         init_slave(slave, md, 0, False)
@@ -423,6 +450,7 @@ def abuse(unzip, md, library=None):
     slave.freeInstance()
     assert refused and all(s == 3 for s in refused), refused
     assert any("communicationStepSize" in m and "refused" in m for m in log.texts(status=3)), log.messages
+    assert any("flavour must be 0 (fixed point) or 1 (float32)" in m for m in log.texts(status=3)), log.messages
 
 
 def test_wrong_calls_are_refused_and_the_host_survives(built):
@@ -445,6 +473,159 @@ def test_host_survives_under_ubsan(built, tmp_path):
             f"abuse({str(built.unzip)!r}, read_model_description({str(built.fmu)!r}), {str(library)!r})")
     done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert done.returncode == 0 and "runtime error" not in done.stderr, done.stderr[-3000:]
+
+
+# ------------------------------------------------------------------------------ float32 flavour, calibration
+SMC_STATE = ("first", "x", "v", "d", "fe", "u_prev", "S", "u", "xp", "vp", "dp")  # BitTrueSmc.words() order
+
+
+@pytest.fixture(scope="module")
+def stream(built):
+    """600 samples recorded in closed loop on table2 (the bit-true fixed SMC against the plant):
+    ADC codes and SI references, fed open loop below so that every controller sees the same."""
+    ts = built.design["sample_time_s"]
+    scenario = load_scenario("table2").replace(run={"duration_s": 0.06, "sample_time_s": ts})
+    run = run_closed_loop(scenario, BitTrueController(built.design, "smc"), progress=False)
+    rows = list(zip(run["pos_code"].tolist(), run["force_code"].tolist(), run["xd"].tolist(), run["vd"].tolist(),
+                    run["ad"].tolist()))
+    assert len(rows) >= 600
+    return [(int(p), int(f), float(x), float(v), float(a)) for p, f, x, v, a in rows[:600]]
+
+
+def fmu_step(slave, vr, ts, k, row):
+    """Feed one recorded sample (ADC codes, SI references), doStep; the outputs after it."""
+    pos, force, xd, vd, ad = row
+    slave.setInteger([vr["pos_code"], vr["force_code"]], [pos, force])
+    slave.setReal([vr["xd_m"], vr["vd_m_per_s"], vr["ad_m_per_s2"]], [xd, vd, ad])
+    slave.doStep(k * ts, ts)
+    return (slave.getInteger([vr["dac_code"]])[0], *slave.getReal([vr["u_N"], vr["S"], vr["p_est_N"]]))
+
+
+def test_modeldescription_carries_flavour_and_the_calibration_block(built):
+    variables = {v.name: v for v in built.md.modelVariables}
+    flavour = variables["flavour"]
+    assert (flavour.type, flavour.causality, flavour.variability, flavour.start) == ("Integer", "parameter", "fixed", "0")
+    cal = [v for v in built.md.modelVariables if v.name.startswith("cal.")]
+    blocks = parameters(built.design)
+    want = [("cal.smc.comp." + p.name, p.value) for p in blocks["compensator"]]
+    want += [("cal.smc." + p.name, p.value) for p in blocks["smc"]]
+    assert [(v.name, int(v.start)) for v in cal] == want  # every field of pzc_smc_params_t, in order
+    assert all((v.type, v.causality, v.variability) == ("Integer", "parameter", "tunable") for v in cal)
+    law_r0 = variables["cal.smc.law_r0"]
+    assert "2^-22" in law_r0.description and "N/(m/s)" in law_r0.description
+    assert len({v.valueReference for v in built.md.modelVariables}) == len(built.md.modelVariables)
+    assert [c["name"] for c in calibration(built.design)] == [n for n, _ in want]
+
+
+@pytest.mark.parametrize("law", ["smc", "pid"])
+def test_float32_flavour_is_the_float32_models_bit_for_bit(built, stream, law):
+    """flavour = 1: DAC codes, u, S and P_est are BitTrueSmc32's / BitTruePid32's (references as a
+    plain float cast, as numpy.float32 rounds); the fixed flavour gives other codes on the same stream."""
+    ts = built.design["sample_time_s"]
+    index = ("smc", "pid").index(law)
+    f32 = open_slave(built.unzip, built.md, law=index, use_codes=True, flavour=1, instance="f32")
+    fixed = open_slave(built.unzip, built.md, law=index, use_codes=True, flavour=0, instance="fixed")
+    assert f32.getInteger([built.vr["flavour"]]) == [1]
+    model = (BitTrueSmc32 if law == "smc" else BitTruePid32)(built.design)
+    got, want, fixed_codes = [], [], []
+    for k, row in enumerate(stream):
+        got.append(fmu_step(f32, built.vr, ts, k, row))
+        fixed_codes.append(fmu_step(fixed, built.vr, ts, k, row)[0])
+        code = model.step(*row)
+        if law == "smc":
+            want.append((code, float(model.u), float(model.S), float(model.d)))
+        else:
+            want.append((code, float(model.u), float(model.I), 0.0))
+    for slave in (f32, fixed):
+        slave.terminate()
+        slave.freeInstance()
+    mismatch = [k for k, (g, w) in enumerate(zip(got, want)) if g != w]
+    assert not mismatch, f"first mismatch at sample {mismatch[0]}: FMU {got[mismatch[0]]}, model {want[mismatch[0]]}"
+    codes = [g[0] for g in got]
+    assert len(set(codes)) > 50  # the stream moves the DAC
+    assert codes != fixed_codes  # the parameter selects another step
+
+
+def load_words(model, words):
+    """Put BitTrueSmc.words() of one model into another (the model reads its coefficients at construction)."""
+    for name, value in zip(SMC_STATE, words):
+        setattr(model, name, value)
+    model.z = list(words[len(SMC_STATE):])
+
+
+def test_calibration_parameter_changes_the_codes_as_the_model_predicts(built, stream):
+    """cal.smc.law_r0 + 2^24 set after K steps: the following codes are those of BitTrueSmc built on a
+    design whose law coefficient 0 is 2^24 larger, continued from the first model's state words.
+    The tuned copy is part of the FMU state (restored in another instance after this one is reset,
+    it still steps tuned), and fmi2Reset restores the design's block."""
+    d, vr, ts = built.design, built.vr, built.design["sample_time_s"]
+    name, delta, K = "cal.smc.law_r0", 1 << 24, 200
+    start = {p.name: p.value for p in parameters(d)["smc"]}["law_r0"]
+    tuned = copy.deepcopy(d)
+    tuned["fixed_point"]["dots"]["law"]["terms"][0]["coef"] += delta
+    assert {p.name: p.value for p in parameters(tuned)["smc"]}["law_r0"] == start + delta  # the field is that R
+    slave = open_slave(built.unzip, built.md, law=0, use_codes=True, instance="tuned")
+    assert slave.getInteger([vr[name]]) == [start]
+    before, after, untuned = BitTrueController(d), BitTrueController(tuned), BitTrueController(d)
+    got, want, plain, blob = [], [], [], None
+    for k, row in enumerate(stream):
+        if k == K:
+            slave.setInteger([vr[name]], [start + delta])  # tunable: during stepping
+            assert slave.getInteger([vr[name]]) == [start + delta]
+            load_words(after.model, before.model.words())
+            state = slave.getFMUstate()
+            blob = slave.serializeFMUstate(state)
+            slave.freeFMUstate(state)
+        got.append(fmu_step(slave, vr, ts, k, row)[0])
+        want.append((before if k < K else after).step(*row))
+        plain.append(untuned.step(*row))
+    assert got == want
+    assert got[:K] == plain[:K] and got[K:] != plain[K:]  # the change acts, from the step after it
+    slave.reset()  # back to the design's block
+    assert slave.getInteger([vr[name]]) == [start]
+    init_slave(slave, built.md, 0, True)
+    assert [fmu_step(slave, vr, ts, k, row)[0] for k, row in enumerate(stream[:K + 100])] == plain[:K + 100]
+    other = open_slave(built.unzip, built.md, law=0, use_codes=True, instance="other")
+    restored = other.deSerializeFMUstate(blob)
+    other.setFMUstate(restored)
+    other.freeFMUstate(restored)
+    assert other.getInteger([vr[name]]) == [start + delta]
+    assert [fmu_step(other, vr, ts, k, row)[0] for k, row in enumerate(stream) if k >= K] == want[K:]
+    for s in (slave, other):
+        s.terminate()
+        s.freeInstance()
+
+
+def test_a_calibration_set_in_initialization_acts_from_the_first_step(built, stream):
+    d, vr, ts = built.design, built.vr, built.design["sample_time_s"]
+    start = {p.name: p.value for p in parameters(d)["smc"]}["law_r0"]
+    tuned = copy.deepcopy(d)
+    tuned["fixed_point"]["dots"]["law"]["terms"][0]["coef"] += 1 << 24
+    slave = FMU2Slave(guid=built.md.guid, unzipDirectory=str(built.unzip), modelIdentifier=MODEL_IDENTIFIER)
+    slave.instantiate()
+    slave.setupExperiment(startTime=0.0)
+    slave.enterInitializationMode()
+    slave.setInteger([vr["cal.smc.law_r0"]], [start + (1 << 24)])
+    slave.setBoolean([vr["use_codes"]], [True])
+    slave.exitInitializationMode()
+    model = BitTrueController(tuned)
+    assert [fmu_step(slave, vr, ts, k, row)[0] for k, row in enumerate(stream[:300])] == [model.step(*r) for r in stream[:300]]
+    slave.terminate()
+    slave.freeInstance()
+
+
+def test_a_wrong_flavour_is_refused_and_logged(built):
+    log = Log()
+    slave = FMU2Slave(guid=built.md.guid, unzipDirectory=str(built.unzip), modelIdentifier=MODEL_IDENTIFIER)
+    slave.instantiate(callbacks=log.callbacks)
+    for value in (2, -1, 1 << 30):
+        with pytest.raises(FMICallException):
+            slave.setInteger([built.vr["flavour"]], [value])
+    assert slave.getInteger([built.vr["flavour"]]) == [0]  # unchanged
+    assert len([m for m in log.texts(status=3) if "flavour must be 0 (fixed point) or 1 (float32)" in m]) == 3
+    slave.setInteger([built.vr["flavour"]], [1])
+    assert slave.getInteger([built.vr["flavour"]]) == [1]
+    slave.freeInstance()
 
 
 # ------------------------------------------------------------------------------ the integration package
