@@ -546,6 +546,40 @@ def test_float32_flavour_is_the_float32_models_bit_for_bit(built, stream, law):
     assert codes != fixed_codes  # the parameter selects another step
 
 
+def f32_rule(value):
+    """The documented float32 reference conversion: a plain float cast; NaN -> 0, beyond FLT_MAX -> +-FLT_MAX."""
+    if math.isnan(value):
+        return np.float32(0.0)
+    top = float(np.finfo(np.float32).max)
+    return np.float32(min(max(value, -top), top))
+
+
+def test_float32_flavour_with_wrong_si_inputs_follows_the_documented_rules(built):
+    """Hostile SI inputs, flavour = 1: the ADC codes are the fixed flavour's rule, the references go in
+    as documented (f32_rule), and the DAC code is BitTrueSmc32's for those; each input is logged once."""
+    d = built.design
+    cv = converters(d)
+    log = Log()
+    slave = open_slave(built.unzip, built.md, law=0, use_codes=False, flavour=1, log=log, instance="hostile32")
+    vr, ts = built.vr, d["sample_time_s"]
+    si = [vr[n] for n in ("position_m", "force_N", "xd_m", "vd_m_per_s", "ad_m_per_s2")]
+    model = BitTrueSmc32(d)
+    consts = d["fixed_point"]["constants"]
+    for k, (p, fo, xd, vd, ad) in enumerate(hostile_records(d, n=1500, seed=5)):
+        slave.setReal(si, [p, fo, xd, vd, ad])
+        slave.doStep(k * ts, ts)
+        code, pos, force = slave.getInteger([vr["dac_code"], vr["adc_pos_code"], vr["adc_force_code"]])
+        assert (pos, force) == (adc_rule(p, cv["position_adc"]), adc_rule(fo, cv["force_adc"])), k
+        assert code == model.step(pos, force, f32_rule(xd), f32_rule(vd), f32_rule(ad)), (k, xd, vd, ad)
+        assert consts["code_min"] <= code <= consts["code_max"]
+    slave.terminate()
+    slave.freeInstance()
+    warnings = log.texts(status=1)
+    for name in ("xd_m", "vd_m_per_s", "ad_m_per_s2"):
+        assert len([m for m in warnings if m.startswith(f"input {name} is NaN")]) == 1, name
+        assert len([m for m in warnings if m.startswith(f"input {name} =") and "saturated" in m]) == 1, name
+
+
 def load_words(model, words):
     """Put BitTrueSmc.words() of one model into another (the model reads its coefficients at construction)."""
     for name, value in zip(SMC_STATE, words):
