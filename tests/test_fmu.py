@@ -520,17 +520,19 @@ def test_modeldescription_carries_flavour_and_the_calibration_block(built):
 @pytest.mark.parametrize("law", ["smc", "pid"])
 def test_float32_flavour_is_the_float32_models_bit_for_bit(built, stream, law):
     """flavour = 1: DAC codes, u, S and P_est are BitTrueSmc32's / BitTruePid32's (references as a
-    plain float cast, as numpy.float32 rounds); the fixed flavour gives other codes on the same stream."""
+    plain float cast, as numpy.float32 rounds); the fixed flavour gives other outputs on the same stream
+    (its u is a Q11.20 word: it differs from the float32 u almost everywhere; the DAC codes differ on
+    a few samples only, 18 of the SMC's and 1 of the PID's 600 when written)."""
     ts = built.design["sample_time_s"]
     index = ("smc", "pid").index(law)
     f32 = open_slave(built.unzip, built.md, law=index, use_codes=True, flavour=1, instance="f32")
     fixed = open_slave(built.unzip, built.md, law=index, use_codes=True, flavour=0, instance="fixed")
     assert f32.getInteger([built.vr["flavour"]]) == [1]
     model = (BitTrueSmc32 if law == "smc" else BitTruePid32)(built.design)
-    got, want, fixed_codes = [], [], []
+    got, want, fixed_out = [], [], []
     for k, row in enumerate(stream):
         got.append(fmu_step(f32, built.vr, ts, k, row))
-        fixed_codes.append(fmu_step(fixed, built.vr, ts, k, row)[0])
+        fixed_out.append(fmu_step(fixed, built.vr, ts, k, row))
         code = model.step(*row)
         if law == "smc":
             want.append((code, float(model.u), float(model.S), float(model.d)))
@@ -543,7 +545,7 @@ def test_float32_flavour_is_the_float32_models_bit_for_bit(built, stream, law):
     assert not mismatch, f"first mismatch at sample {mismatch[0]}: FMU {got[mismatch[0]]}, model {want[mismatch[0]]}"
     codes = [g[0] for g in got]
     assert len(set(codes)) > 50  # the stream moves the DAC
-    assert codes != fixed_codes  # the parameter selects another step
+    assert sum(g[1] != f[1] for g, f in zip(got, fixed_out)) > len(got) // 2  # the parameter selects another step
 
 
 def f32_rule(value):
