@@ -2,6 +2,7 @@
 model (sim/verification/bittrue_f32.py) bit for bit, codes and state values, over a recorded
 closed-loop stream and the random/extreme stream, SMC and PID; seeded faults in a patched copy
 of the C are caught; it compiles clean under the strict flags, and refuses excess precision."""
+import ctypes
 import re
 import shutil
 import subprocess
@@ -63,7 +64,11 @@ def streams(default_design, firmware):
 def test_the_model_state_layout_is_the_structs(default_design, firmware):
     for law in ("smc", "pid"):
         model = MODELS[law](default_design)
-        assert getattr(firmware.lib, f"pzc_f32_{law}_state_bytes")() == 4 * len(model.bits()) == 4 * (len(model.values()))
+        # the model's values, 4 bytes each, then the pointer to the calibration block (aligned)
+        assert len(model.bits()) == len(model.values())
+        ptr = ctypes.sizeof(ctypes.c_void_p)
+        values = 4 * len(model.values())
+        assert getattr(firmware.lib, f"pzc_f32_{law}_state_bytes")() == -(-values // ptr) * ptr + ptr
 
 
 @pytest.mark.parametrize("law", ["smc", "pid"])
@@ -123,9 +128,9 @@ def seeded_faults():
     c = (GENERATED / "pzc_controller_f32.c").read_text()
     # the second and third terms: (b + t1) + t2 against (b + t2) + t1 (swapping the first two
     # would change nothing, the bias being 0 and addition commutative)
-    law = "PZC_LAW_C1 * state->x + PZC_LAW_C2 * fe"
+    law = "prm->law_c1 * state->x + prm->law_c2 * fe"
     assert law in c
-    swapped = "PZC_LAW_C2 * fe + PZC_LAW_C1 * state->x"
+    swapped = "prm->law_c2 * fe + prm->law_c1 * state->x"
     return {"one constant one ulp off": {"pzc_params_f32.h": (f"PZC_OBS_CORRECT_V_C1 ({c0})", f"PZC_OBS_CORRECT_V_C1 ({_one_ulp_up(c0)})")},
             "two terms summed in another order": {"pzc_controller_f32.c": (law, swapped)},
             "the DAC rounding as truncation": {"pzc_controller_f32.c": ("(uint16_t)(code + 0.5f)", "(uint16_t)(code)")}}
