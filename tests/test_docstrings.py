@@ -42,6 +42,8 @@ SIM_ENTRY_POINTS = {
                                "plant_pid_margins", "TracedSmc"),
     "sim/loop/ranges.py": ("simulated_ranges",),
     "sim/verification/bittrue.py": ("BitTrueSmc.step", "BitTruePid.step", "BitTrueController.step"),
+    "sim/verification/a2l_check.py": ("check", "read_image", "field_format", "main"),
+    "sim/verification/a2l_image.py": ("build_image", "package_a2l", "main"),
     "sim/loop/firmware.py": ("Firmware", "FirmwareController"),
     "sim/loop/firmware_replay.py": ("clamped_steps", "state_word_limits"),
     "sim/experiments/campaign_file.py": ("load_campaign", "parse_distribution", "parse_vary", "draw_values", "key_seed",

@@ -1,0 +1,358 @@
+"""design.json + a linked ELF -> ASAM MCD-2 MC (A2L) description of the calibration blocks.
+
+    python -m codegen.a2l design.json --elf image.elf -o pzc_controller.a2l
+                          [--state-symbol pzc_stage] [--code-symbol pzc_dac_code]
+
+The A2L (ASAP2 1.71, templates/pzc_controller.a2l.j2) describes, for a calibration tool
+(ControlDesk, INCA, CANape):
+
+- one CHARACTERISTIC (VALUE, SLONG) per field of the calibration blocks `pzc_smc_params` and
+  `pzc_pid_params` (`generate.parameters`, struct order), named by its C access path, e.g.
+  `pzc_smc_params.comp.play_r1`, with its address, a `SYMBOL_LINK` to the block's symbol and the
+  field's offset (so a tool can re-read the addresses from the user's own ELF), its word's range
+  in physical units as limits, and a COMPU_METHOD per Q format: LINEAR, physical = raw * 2^-f;
+- one MEASUREMENT per observable signal of an SMC state instance (x, v, d = P_est, fe, u_prev,
+  S, u, xp, vp, dp and each z[i], in their signal classes' formats, docs/fixed-point.md) and the
+  last DAC code (UWORD, identity), at the addresses of the image's state and code symbols;
+- the calibration section (`.pzc_calibration`) as a MEMORY_SEGMENT, and the design id (the
+  start of the sha256 of design.json's canonical JSON, as the package's files carry it) as the
+  EPK, so that a tool tells this design's image from another's.
+
+Rendering and reading the ELF are two steps: `read_addresses` takes the few numbers the text
+needs from the ELF (symbol addresses from `.symtab`, the section header), `render_a2l` makes the
+text from the design and those numbers alone. So the text is a pure function of its inputs
+(same design and addresses, same bytes), can be rendered for an image one does not have (a
+tool's own map file, a test's seeded fault), and member offsets come from the struct layout rule
+(every field and state word is an int32_t, so member i is at 4 i), never from the ELF's DWARF:
+the checker (sim/verification/a2l_check.py) reads the DWARF, and is an independent check of
+both the rule and the addresses.
+"""
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import math
+import re
+import sys
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+from elftools.common.exceptions import ELFError
+from elftools.elf.elffile import ELFFile
+
+from codegen.fmu import _version
+from codegen.generate import CLASS_UNITS, _environment, _typed, parameters
+from design.errors import CodegenError, PzcError
+from design.pipeline import read_design
+
+ASAP2_VERSION = (1, 71)
+CALIBRATION_SECTION = ".pzc_calibration"
+BLOCKS = {"pzc_smc_params": "smc", "pzc_pid_params": "pid"}  # block symbol -> parameters() key
+STATE_SIGNALS = ("x", "v", "d", "fe", "u_prev", "S", "u", "xp", "vp", "dp")  # after `first`, then z[]
+WORD_BYTES = 4  # every block field and state word is an int32_t
+INT32 = (-(2**31), 2**31 - 1)
+STATE_DESCRIPTIONS = {
+    "x": "observer: position estimate", "v": "observer: velocity estimate",
+    "d": "observer: lumped disturbance estimate P_est", "fe": "low-passed contact force",
+    "u_prev": "force asked of the actuator by the last output", "S": "sliding variable",
+    "u": "force command of the last output", "xp": "observer: position predicted for the next sample",
+    "vp": "observer: velocity predicted for the next sample", "dp": "observer: disturbance predicted for the next sample",
+}
+
+
+@dataclass(frozen=True)
+class ImageAddresses:
+    """What the A2L needs from a linked image: addresses of the symbols and the calibration section.
+
+    Attributes
+    ----------
+    image : str
+        The ELF's file name, for the A2L's comments.
+    symbols : mapping of str to (int, int)
+        Symbol name -> (address, size in bytes): the two blocks, the state and the code symbol.
+    state_symbol, code_symbol : str
+        The SMC state instance and the last-DAC-code variable the MEASUREMENTs describe.
+    section_address, section_size : int
+        The calibration section's address and size (its section header).
+    little_endian : bool
+        The image's byte order (MOD_COMMON BYTE_ORDER).
+    """
+
+    image: str
+    symbols: Mapping[str, tuple[int, int]]
+    state_symbol: str = "pzc_stage"
+    code_symbol: str = "pzc_dac_code"
+    section_address: int = 0
+    section_size: int = 0
+    little_endian: bool = True
+
+
+def read_addresses(elf_path: str | Path, state_symbol: str = "pzc_stage", code_symbol: str = "pzc_dac_code") -> ImageAddresses:
+    """Read the addresses the A2L needs from a linked ELF (its `.symtab` and section headers).
+
+    Parameters
+    ----------
+    elf_path : str or Path
+        The linked image (e.g. the reference Cortex-M4 image, or the user's own).
+    state_symbol : str
+        The `pzc_smc_state_t` instance whose signals become MEASUREMENTs.
+    code_symbol : str
+        The `uint16_t` holding the last DAC code.
+
+    Returns
+    -------
+    ImageAddresses
+
+    Raises
+    ------
+    CodegenError
+        The file is missing or not an ELF, has no symbol table or no `.pzc_calibration`
+        section, or lacks one of the symbols (named, with the ELF).
+    """
+    path = Path(elf_path)
+    wanted = (*BLOCKS, state_symbol, code_symbol)
+    try:
+        with path.open("rb") as f:
+            elf = ELFFile(f)
+            symtab = elf.get_section_by_name(".symtab")
+            if symtab is None:
+                raise CodegenError(f"{path} has no symbol table (.symtab): link it without -s/--strip-all")
+            symbols = {}
+            for name in wanted:
+                found = [s for s in (symtab.get_symbol_by_name(name) or []) if s["st_shndx"] != "SHN_UNDEF"]
+                if not found:
+                    raise CodegenError(f"symbol {name} is not defined in {path}")
+                symbols[name] = (int(found[0]["st_value"]), int(found[0]["st_size"]))
+            section = elf.get_section_by_name(CALIBRATION_SECTION)
+            if section is None:
+                raise CodegenError(f"{path} has no {CALIBRATION_SECTION} section: link with a script that keeps it "
+                                   "(firmware_c/targets/cortex-m4/mps2_an386.ld)")
+            return ImageAddresses(path.name, symbols, state_symbol, code_symbol, int(section["sh_addr"]),
+                                  int(section["sh_size"]), elf.little_endian)
+    except FileNotFoundError:
+        raise CodegenError(f"no ELF file {path}") from None
+    except ELFError as err:
+        raise CodegenError(f"{path} is not an ELF file: {err}") from None
+
+
+def design_id(design: Mapping) -> str:
+    """The design id: the first 16 hex digits of the sha256 of design.json's canonical JSON, the
+    id the package's files carry (codegen/package.py; tests/test_a2l.py checks they agree).
+
+    Parameters
+    ----------
+    design : dict
+        design.json's dict.
+
+    Returns
+    -------
+    str
+    """
+    return hashlib.sha256(json.dumps(design, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def _slug(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9]+", "_", text).strip("_") or "1"
+
+
+def _a2l_string(text: str) -> str:
+    """A string literal's content: no double quotes or backslashes (A2L escapes them awkwardly)."""
+    return text.replace("\\", "/").replace('"', "'")
+
+
+def _conversion(frac_bits: int, unit: str) -> dict:
+    """A COMPU_METHOD: LINEAR, physical = raw * 2^-frac_bits (+ 0), in `unit`."""
+    decimals = max(0, math.ceil(frac_bits * math.log10(2)))  # enough to show one LSB
+    name = f"CM_F{'m' if frac_bits < 0 else ''}{abs(frac_bits)}_{_slug(unit)}"
+    return {"name": name, "frac_bits": frac_bits, "unit": unit, "factor": repr(2.0**-frac_bits),
+            "format": f"%{decimals + 12}.{decimals}", "what": f"raw * 2^{-frac_bits} {unit}"}
+
+
+def _limits(frac_bits: int, lo: int, hi: int) -> tuple[str, str]:
+    return repr(lo * 2.0**-frac_bits), repr(hi * 2.0**-frac_bits)
+
+
+def _word_fields(fp) -> set[str]:
+    """The block fields that are int32 words whatever the design's W: a normal-form dot's bias,
+    K and R (docs/fixed-point.md, normal form). Every other field (a clamp, a threshold, a limit,
+    a reference's end) is a value of its signal class, inside the W-bit word."""
+    return {field for name, dot in fp.dots.items()
+            for field in (f"{name}_bias", *(f"{name}_{part}{i}" for i in range(len(dot.terms)) for part in "kr"))}
+
+
+def characteristics(design, addresses: ImageAddresses) -> list[dict]:
+    """The CHARACTERISTICs of both blocks, in struct order (offset = field index * 4).
+
+    Parameters
+    ----------
+    design : Design or dict
+        The design the image was built from.
+    addresses : ImageAddresses
+        From `read_addresses`.
+
+    Returns
+    -------
+    list of dict
+        name, symbol, offset, address, value (the design's raw word), description, unit,
+        conversion (a `_conversion` dict), lower, upper.
+
+    Raises
+    ------
+    CodegenError
+        A block symbol whose size is not the design's block (the ELF is of another design).
+    """
+    typed = _typed(design)
+    fp = typed.fixed_point
+    params = parameters(typed, "fixed")
+    words = _word_fields(fp)
+    out = []
+    for symbol, law in BLOCKS.items():
+        fields = [(f"comp.{p.name}", p) for p in params["compensator"]] + [(p.name, p) for p in params[law]]
+        address, size = addresses.symbols[symbol]
+        if size != WORD_BYTES * len(fields):
+            raise CodegenError(f"{symbol} in {addresses.image} is {size} bytes, but the design's block has "
+                               f"{len(fields)} int32 fields ({WORD_BYTES * len(fields)} bytes): the image is not of this design")
+        for index, (path, p) in enumerate(fields):
+            lo, hi = INT32 if p.name in words else (fp.word_min, fp.word_max)
+            lower, upper = _limits(p.frac_bits, lo, hi)
+            out.append({"name": f"{symbol}.{path}", "symbol": symbol, "offset": WORD_BYTES * index,
+                        "address": address + WORD_BYTES * index, "value": int(p.value),
+                        "description": _a2l_string(p.description), "unit": p.unit,
+                        "conversion": _conversion(p.frac_bits, p.unit), "lower": lower, "upper": upper})
+    return out
+
+
+def measurements(design, addresses: ImageAddresses) -> list[dict]:
+    """The MEASUREMENTs: the SMC state's signals (offset = word index * 4, after `first`) and the
+    last DAC code.
+
+    Parameters
+    ----------
+    design : Design or dict
+        The design the image was built from.
+    addresses : ImageAddresses
+        From `read_addresses`.
+
+    Returns
+    -------
+    list of dict
+        name, symbol, offset, address, datatype, description, unit, conversion, lower, upper.
+    """
+    fp = _typed(design).fixed_point
+    state, _ = addresses.symbols[addresses.state_symbol]
+    signals = [(name, name, STATE_DESCRIPTIONS[name]) for name in STATE_SIGNALS]
+    signals += [(f"z[{i}]", f"z{i}", f"compensator: play state {i}") for i in range(len(fp.constants.play_r))]
+    out = []
+    for index, (member, signal, what) in enumerate(signals, start=1):  # word 0 is `first`
+        klass = fp.signal_class[signal]
+        frac = fp.formats[klass]
+        lower, upper = _limits(frac, fp.word_min, fp.word_max)
+        out.append({"name": f"{addresses.state_symbol}.{member}", "symbol": addresses.state_symbol,
+                    "offset": WORD_BYTES * index, "address": state + WORD_BYTES * index, "datatype": "SLONG",
+                    "description": f"{what} ({klass})", "unit": CLASS_UNITS[klass],
+                    "conversion": _conversion(frac, CLASS_UNITS[klass]), "lower": lower, "upper": upper})
+    code, _ = addresses.symbols[addresses.code_symbol]
+    out.append({"name": addresses.code_symbol, "symbol": addresses.code_symbol, "offset": 0, "address": code,
+                "datatype": "UWORD", "description": "the last DAC code (offset binary)", "unit": "code",
+                "conversion": {"name": "CM_IDENTICAL", "identical": True, "unit": "code", "format": "%5.0",
+                               "what": "the raw code"}, "lower": "0", "upper": "65535"})
+    return out
+
+
+def render_a2l(design: Mapping, addresses: ImageAddresses) -> str:
+    """The A2L text from the design and the image's addresses (no file is read).
+
+    Parameters
+    ----------
+    design : dict
+        design.json's dict, which the image was built from (the id is of that dict).
+    addresses : ImageAddresses
+        From `read_addresses`, or made by hand for an image one has only the map of.
+
+    Returns
+    -------
+    str
+        ASAP2 1.71 text.
+    """
+    if not isinstance(design, Mapping):
+        raise CodegenError("render_a2l needs design.json's dict (the design id is the hash of its JSON)")
+    chars = characteristics(design, addresses)
+    meas = measurements(design, addresses)
+    conversions, taken = {}, {}  # (frac_bits, unit) -> the method; name -> its key
+    for item in (*chars, *meas):
+        cm = item["conversion"]
+        key = (cm.get("frac_bits"), cm["unit"], cm.get("identical", False))
+        if key not in conversions:
+            base, n = cm["name"], 1
+            while cm["name"] in taken:  # two units with one slug (m/s^2, m s^2): a suffix
+                n += 1
+                cm["name"] = f"{base}_{n}"
+            taken[cm["name"]] = key
+            conversions[key] = cm
+        item["conversion"] = conversions[key]
+    groups = {symbol: [c["name"] for c in chars if c["symbol"] == symbol] for symbol in BLOCKS}
+    return _environment().get_template("pzc_controller.a2l.j2").render(
+        version=ASAP2_VERSION, design_id=design_id(design), tool_version=_version(), addresses=addresses,
+        section=CALIBRATION_SECTION, characteristics=chars, measurements=meas,
+        conversions=sorted(conversions.values(), key=lambda c: c["name"]), groups=groups)
+
+
+def write_a2l(design: Mapping, elf_path: str | Path, out: str | Path, state_symbol: str = "pzc_stage",
+              code_symbol: str = "pzc_dac_code") -> Path:
+    """Read the ELF's addresses, render, write `out`; nothing is written on an error.
+
+    Parameters
+    ----------
+    design : dict
+        design.json's dict, which the image was built from.
+    elf_path : str or Path
+        The linked image.
+    out : str or Path
+        The A2L file to write.
+    state_symbol, code_symbol : str
+        As `read_addresses`.
+
+    Returns
+    -------
+    Path
+        `out`.
+    """
+    text = render_a2l(design, read_addresses(elf_path, state_symbol, code_symbol))
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(text)
+    return out
+
+
+def main(argv=None) -> int:
+    """The command line (module docstring).
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Arguments (default: sys.argv[1:]).
+
+    Returns
+    -------
+    int
+        0 on success, 2 on an error (printed, naming the file, field or symbol).
+    """
+    parser = argparse.ArgumentParser(prog="python -m codegen.a2l", description="design.json + linked ELF -> A2L")
+    parser.add_argument("design", help="design JSON the image was built from")
+    parser.add_argument("--elf", required=True, help="linked ELF image holding pzc_smc_params and pzc_pid_params")
+    parser.add_argument("-o", "--out", required=True, help="A2L file to write")
+    parser.add_argument("--state-symbol", default="pzc_stage", help="the pzc_smc_state_t instance (default pzc_stage)")
+    parser.add_argument("--code-symbol", default="pzc_dac_code", help="the uint16_t last DAC code (default pzc_dac_code)")
+    args = parser.parse_args(argv)
+    try:
+        print(write_a2l(read_design(args.design), args.elf, args.out, args.state_symbol, args.code_symbol))
+    except PzcError as err:
+        print(f"codegen.a2l: error: {err}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

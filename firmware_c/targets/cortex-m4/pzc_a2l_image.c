@@ -1,0 +1,27 @@
+/*
+ * The reference Cortex-M4 image of the A2L file (codegen/a2l.py, sim/verification/a2l_image.py).
+ *
+ * It holds what a calibration tool reads and writes through the A2L: the calibration blocks
+ * pzc_smc_params and pzc_pid_params (defined in pzc_controller.c, in the linker section
+ * .pzc_calibration), one SMC state instance, pzc_stage, and the last DAC code, pzc_dac_code.
+ * Linked with mps2_an386.ld and pzc_startup_m4.c, built with -g: the A2L's addresses come from
+ * its symbol table, and the checker (sim/verification/a2l_check.py) compares them with its DWARF.
+ * main() initialises the state with the default block and steps the controller a few samples,
+ * as an ISR would, so that the image links and runs (under qemu-system-arm -M mps2-an386).
+ */
+#include <stdint.h>
+
+#include "pzc_controller.h"
+
+pzc_smc_state_t pzc_stage;       /* the SMC state the A2L's MEASUREMENTs describe */
+volatile uint16_t pzc_dac_code;  /* the last DAC code (a MEASUREMENT, UWORD) */
+
+int main(void)
+{
+    uint32_t k;
+    pzc_smc_init(&pzc_stage);  /* binds the default block, pzc_smc_params */
+    for (k = 0u; k < 64u; k++) {
+        pzc_dac_code = pzc_smc_step(&pzc_stage, (uint16_t)(32768u + 16u * k), (uint16_t)32768u, 0, 0, 0);
+    }
+    return 0;
+}

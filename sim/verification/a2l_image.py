@@ -1,0 +1,122 @@
+"""The reference Cortex-M4 image of the A2L file, and the checked A2L that `make package` ships.
+
+    python -m sim.verification.a2l_image design.json --out build/firmware [--workdir DIR]
+
+`build_image` renders the fixed-point sources of a design, and compiles and links them with
+firmware_c/targets/cortex-m4/pzc_a2l_image.c (a state `pzc_stage`, the last code
+`pzc_dac_code`, a main that steps the controller) for qemu's mps2-an386 (verify's M4_CC,
+M4_FLAGS and M4_LINK, plus -g), through codegen.build's strict builder. `package_a2l` writes
+`pzc_controller.a2l` from that image (codegen.a2l) after the independent checker
+(a2l_check) finds nothing in it; without arm-none-eabi-gcc the command says so and writes none.
+"""
+from __future__ import annotations
+
+import argparse
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+
+from codegen.a2l import read_addresses, render_a2l
+from codegen.build import CBuild
+from codegen.generate import render, write_files
+from design.errors import CodegenError, PzcError
+from design.pipeline import read_design
+from sim.verification.a2l_check import check
+from sim.verification.verify import M4_CC, M4_DIR, M4_FLAGS, M4_LINK
+
+IMAGE_SOURCE = M4_DIR / "pzc_a2l_image.c"
+A2L_NAME = "pzc_controller.a2l"
+
+
+def build_image(design: dict, workdir: str | Path, compiler: str = M4_CC) -> Path:
+    """Compile and link the reference image of a design, with debug information.
+
+    Parameters
+    ----------
+    design : dict
+        design.json's dict.
+    workdir : str or Path
+        Where the sources (`src/`) and the ELF go.
+    compiler : str
+        The Cortex-M4 cross compiler.
+
+    Returns
+    -------
+    Path
+        The ELF, `workdir/pzc_a2l_image.elf`.
+    """
+    workdir = Path(workdir)
+    src = workdir / "src"
+    write_files(render(design, "fixed"), src)
+    build = CBuild(compiler, (*M4_FLAGS, "-g"), (src,), link=tuple(M4_LINK))
+    return build.build([IMAGE_SOURCE, M4_DIR / "pzc_startup_m4.c", src / "pzc_controller.c"], workdir / "pzc_a2l_image.elf")
+
+
+def package_a2l(design: dict, out_dir: str | Path, workdir: str | Path) -> tuple[Path, int, int]:
+    """Build the image, render its A2L, check it, write `out_dir/pzc_controller.a2l`.
+
+    Parameters
+    ----------
+    design : dict
+        design.json's dict.
+    out_dir : str or Path
+        The package folder.
+    workdir : str or Path
+        For the image's build.
+
+    Returns
+    -------
+    tuple
+        (the A2L's path, CHARACTERISTICs, MEASUREMENTs).
+
+    Raises
+    ------
+    CodegenError
+        The checker found something (each finding listed); nothing is written.
+    """
+    elf = build_image(design, workdir)
+    text = render_a2l(design, read_addresses(elf))
+    findings = check(text, elf, design)
+    if findings:
+        raise CodegenError(f"the A2L of {elf} fails its check:\n" + "\n".join(map(str, findings)))
+    out = Path(out_dir) / A2L_NAME
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(text)
+    return out, text.count("/begin CHARACTERISTIC"), text.count("/begin MEASUREMENT")
+
+
+def main(argv=None) -> int:
+    """The command line (module docstring).
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Arguments (default: sys.argv[1:]).
+
+    Returns
+    -------
+    int
+        0 when written (or skipped without the cross compiler, saying so), 2 on an error.
+    """
+    parser = argparse.ArgumentParser(prog="python -m sim.verification.a2l_image", description=__doc__.split("\n")[0])
+    parser.add_argument("design", help="design JSON")
+    parser.add_argument("--out", required=True, help="folder to write pzc_controller.a2l into (the package)")
+    parser.add_argument("--workdir", help="build folder for the image (default: a temporary one)")
+    args = parser.parse_args(argv)
+    if shutil.which(M4_CC) is None:
+        print(f"a2l_image: no {M4_CC} on PATH: {A2L_NAME} not written (bash firmware_c/tools/install-verify-tools.sh)")
+        return 0
+    try:
+        design = read_design(args.design)
+        with tempfile.TemporaryDirectory() as tmp:
+            path, n_char, n_meas = package_a2l(design, args.out, args.workdir or tmp)
+    except PzcError as err:
+        print(f"a2l_image: error: {err}", file=sys.stderr)
+        return 2
+    print(f"{path} ({n_char} CHARACTERISTICs, {n_meas} MEASUREMENTs; checked against the image's DWARF: no findings)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
