@@ -70,12 +70,15 @@ verify: check-firmware library
 	bash firmware_c/tools/install-verify-tools.sh
 	$(PY) -m sim.verification.verify --design build/design.json --firmware $(GEN) --out build/verify
 
-# The integration package for DSP / dSPACE builds, and the FMI 2.0 co-simulation FMU.
+# The integration package for DSP / dSPACE builds, and the FMI 2.0 co-simulation FMU. Where
+# arm-none-eabi-gcc is installed, the package gets pzc_controller.a2l: the calibration blocks and
+# the SMC state of a reference Cortex-M4 image, checked against the image's DWARF (else it says so).
 package: setup
 	rm -rf build/firmware
 	mkdir -p build
 	$(PY) -m sim design default -o build/design.json
 	$(PY) -m codegen build/design.json --package build/firmware
+	$(PY) -m sim.verification.a2l_image build/design.json --out build/firmware
 
 fmu: setup
 	mkdir -p build

@@ -13,6 +13,8 @@ directory):
     CMakeLists.txt, pzc_firmware.mk              templates/CMakeLists.txt.j2, pzc_firmware.mk.j2
     arm-none-eabi.cmake                          a CMake toolchain file for bare Cortex-M builds
     design.json                                  the design, for provenance
+    pzc_controller.a2l                           the A2L file of a reference Cortex-M4 image, written
+                                                 after this by `make package` (sim/verification/a2l_image.py)
 
 The README's C blocks marked `<!-- file: NAME -->` are the files of that name, byte for byte:
 what the README shows is what is compiled (tests/test_fmu.py builds them).
