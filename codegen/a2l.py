@@ -78,6 +78,8 @@ class ImageAddresses:
         The calibration section's address and size (its section header).
     little_endian : bool
         The image's byte order (MOD_COMMON BYTE_ORDER).
+    epk_address : int or None
+        Where the image holds the design id as a string (symbol `pzc_epk`, ADDR_EPK), if it does.
     """
 
     image: str
@@ -87,6 +89,10 @@ class ImageAddresses:
     section_address: int = 0
     section_size: int = 0
     little_endian: bool = True
+    epk_address: int | None = None
+
+
+EPK_SYMBOL = "pzc_epk"  # optional: a char array holding the design id (the reference image has it)
 
 
 def read_addresses(elf_path: str | Path, state_symbol: str = "pzc_stage", code_symbol: str = "pzc_dac_code") -> ImageAddresses:
@@ -129,8 +135,9 @@ def read_addresses(elf_path: str | Path, state_symbol: str = "pzc_stage", code_s
             if section is None:
                 raise CodegenError(f"{path} has no {CALIBRATION_SECTION} section: link with a script that keeps it "
                                    "(firmware_c/targets/cortex-m4/mps2_an386.ld)")
+            epk = [s for s in (symtab.get_symbol_by_name(EPK_SYMBOL) or []) if s["st_shndx"] != "SHN_UNDEF"]
             return ImageAddresses(path.name, symbols, state_symbol, code_symbol, int(section["sh_addr"]),
-                                  int(section["sh_size"]), elf.little_endian)
+                                  int(section["sh_size"]), elf.little_endian, int(epk[0]["st_value"]) if epk else None)
     except FileNotFoundError:
         raise CodegenError(f"no ELF file {path}") from None
     except ELFError as err:

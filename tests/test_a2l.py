@@ -59,8 +59,15 @@ def test_the_a2l_parses_and_the_checker_finds_nothing(image):
     assert text.startswith("ASAP2_VERSION 1 71\n")
     assert len(module.CHARACTERISTIC) == 2 * len(params["compensator"]) + len(params["smc"]) + len(params["pid"])
     assert len(module.MEASUREMENT) == 10 + n_play + 1
-    assert module.MOD_PAR.EPK.Identifier.Value == design_id(design)
+    assert module.MOD_PAR.EPK.Identifier.Value == design_id(design) and len(module.MOD_PAR.ADDR_EPK) == 1
     assert check(text, elf, design) == []
+
+
+def test_an_epk_address_that_misses_the_id_is_caught(image):
+    design, elf, text = image
+    address = read_addresses(elf).epk_address
+    bad = text.replace(f"ADDR_EPK 0x{address:08X}", f"ADDR_EPK 0x{address + 1:08X}")
+    assert bad != text and found(check(bad, elf, design)) == [("MOD_PAR", "epk")]
 
 
 def test_the_design_id_is_the_packages(default_design):

@@ -16,7 +16,8 @@ is then checked against what the image and the design say, each from its own sou
   limit or threshold in its signal's class), and the limits the raw word's range times 2^-f;
 - value: the word the ELF holds at the member's address is the design's (the image is of it);
 - coverage: every member of the blocks and of the state (but `first` and the block pointer)
-  has exactly one object; the memory segment is the calibration section; the EPK is the design id.
+  has exactly one object; the memory segment is the calibration section; the EPK is the design id,
+  and the image holds it at ADDR_EPK.
 
 Nothing here comes from codegen: not the names of the fields' formats, not the layout rule. It
 returns findings; an empty list is a pass.
@@ -137,6 +138,14 @@ class Image:
     members: dict          # variable name -> {path: Member}
     section: tuple | None  # (address, size, bytes) of .pzc_calibration
     little_endian: bool
+    loaded: tuple = ()     # (address, bytes) of every section the image loads with contents
+
+    def read(self, address: int, size: int) -> bytes | None:
+        """`size` bytes of the image at `address`, or None outside its loaded sections."""
+        for start, data in self.loaded:
+            if start <= address and address + size <= start + len(data):
+                return data[address - start:address - start + size]
+        return None
 
     def word(self, address: int, size: int, signed: bool) -> int | None:
         """The initial value at `address` in the calibration section, or None outside it."""
@@ -182,7 +191,9 @@ def read_image(elf_path: str | Path, variables) -> Image:
                         members[name] = leaves
         sec = elf.get_section_by_name(SECTION)
         section = (int(sec["sh_addr"]), int(sec["sh_size"]), sec.data()) if sec is not None else None
-        return Image(symbols, members, section, elf.little_endian)
+        loaded = tuple((int(s["sh_addr"]), s.data()) for s in elf.iter_sections()
+                       if s["sh_type"] == "SHT_PROGBITS" and s["sh_flags"] & 0x2)  # SHF_ALLOC
+        return Image(symbols, members, section, elf.little_endian, loaded)
 
 
 def design_id(design: dict) -> str:
@@ -390,8 +401,13 @@ def check(a2l_text: str, elf_path: str | Path, design: dict, state_symbol: str =
     elif [(s.Address.Value, s.Size.Value) for s in segments] != [image.section[:2]]:
         add("MOD_PAR", "segment", f"A2L segments {[(hex(s.Address.Value), s.Size.Value) for s in segments]}, "
                                   f"ELF {SECTION} at 0x{image.section[0]:X}, {image.section[1]} bytes")
-    if module.MOD_PAR.EPK.Identifier.Value != design_id(design):
-        add("MOD_PAR", "epk", f"A2L EPK {module.MOD_PAR.EPK.Identifier.Value!r}, design id {design_id(design)!r}")
+    epk = module.MOD_PAR.EPK.Identifier.Value
+    if epk != design_id(design):
+        add("MOD_PAR", "epk", f"A2L EPK {epk!r}, design id {design_id(design)!r}")
+    for where in module.MOD_PAR.ADDR_EPK:  # the image holds the id there, as a C string
+        held = image.read(where.Address.Value, len(epk) + 1)
+        if held != epk.encode() + b"\0":
+            add("MOD_PAR", "epk", f"ADDR_EPK 0x{where.Address.Value:X} holds {held!r}, the A2L's EPK is {epk!r}")
     order = module.MOD_COMMON.BYTE_ORDER.ByteOrder
     if order != ("MSB_LAST" if image.little_endian else "MSB_FIRST"):
         add("MOD_COMMON", "byte_order", f"A2L {order}, the ELF is {'little' if image.little_endian else 'big'}-endian")

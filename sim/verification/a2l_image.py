@@ -4,7 +4,7 @@
 
 `build_image` renders the fixed-point sources of a design, and compiles and links them with
 firmware_c/targets/cortex-m4/pzc_a2l_image.c (a state `pzc_stage`, the last code
-`pzc_dac_code`, a main that steps the controller) for qemu's mps2-an386 (verify's M4_CC,
+`pzc_dac_code`, the design id `pzc_epk`, a main that steps the controller) for qemu's mps2-an386 (verify's M4_CC,
 M4_FLAGS and M4_LINK, plus -g), through codegen.build's strict builder. `package_a2l` writes
 `pzc_controller.a2l` from that image (codegen.a2l) after the independent checker
 (a2l_check) finds nothing in it; without arm-none-eabi-gcc the command says so and writes none.
@@ -17,7 +17,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from codegen.a2l import read_addresses, render_a2l
+from codegen.a2l import design_id, read_addresses, render_a2l
 from codegen.build import CBuild
 from codegen.generate import render, write_files
 from design.errors import CodegenError, PzcError
@@ -49,7 +49,7 @@ def build_image(design: dict, workdir: str | Path, compiler: str = M4_CC) -> Pat
     workdir = Path(workdir)
     src = workdir / "src"
     write_files(render(design, "fixed"), src)
-    build = CBuild(compiler, (*M4_FLAGS, "-g"), (src,), link=tuple(M4_LINK))
+    build = CBuild(compiler, (*M4_FLAGS, "-g", f'-DPZC_A2L_EPK="{design_id(design)}"'), (src,), link=tuple(M4_LINK))
     return build.build([IMAGE_SOURCE, M4_DIR / "pzc_startup_m4.c", src / "pzc_controller.c"], workdir / "pzc_a2l_image.elf")
 
 

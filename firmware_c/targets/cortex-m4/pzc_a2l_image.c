@@ -15,6 +15,9 @@
 
 pzc_smc_state_t pzc_stage;       /* the SMC state the A2L's MEASUREMENTs describe */
 volatile uint16_t pzc_dac_code;  /* the last DAC code (a MEASUREMENT, UWORD) */
+#ifdef PZC_A2L_EPK
+const char pzc_epk[] = PZC_A2L_EPK;  /* the design id, where the A2L's ADDR_EPK points (-D by the build) */
+#endif
 
 int main(void)
 {
