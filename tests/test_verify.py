@@ -1,5 +1,6 @@
 """Verification layers (issue 6, host part): each catches a deliberately broken firmware."""
 import shutil
+import subprocess
 
 import pytest
 
@@ -165,3 +166,15 @@ def test_the_fuzzer_finds_a_state_word_leaving_its_declared_range(tmp_path):
     result = run_fuzzer(gen, tmp_path, runs=300_000, seed=1, corpus=None)
     assert result["finding"] and "deadly signal" in result["problem"]
     assert list(tmp_path.glob("crash-*"))
+
+
+def test_the_calibration_constant_build_is_bit_exact_and_cannot_bind_a_block(streams, tmp_path):
+    """-DPZC_CALIBRATION_CONSTANT folds the design's block into the step: the same bits as the
+    bit-true model, and no init_with to bind another block with (a link error, not an ignore)."""
+    s, work = streams
+    runner = build_runner("gcc", ["-O2", "-DPZC_CALIBRATION_CONSTANT"], GENERATED, tmp_path / "r")
+    assert run_target(runner, s, work)[0]
+    symbols = subprocess.run(["nm", str(runner)], capture_output=True, text=True, check=True).stdout
+    assert " T pzc_smc_init\n" in symbols and "pzc_smc_init_with" not in symbols
+    default = build_runner("gcc", ["-O2"], GENERATED, tmp_path / "d")
+    assert "pzc_smc_init_with" in subprocess.run(["nm", str(default)], capture_output=True, text=True, check=True).stdout

@@ -222,6 +222,18 @@ const pzc_pid_params_t pzc_pid_params PZC_CALIBRATION_SECTION = {
     .xd_max = PZC_XD_MAX,
 };
 
+/* The block a step reads: the one its state is bound to, or, in a build with
+   -DPZC_CALIBRATION_CONSTANT, the design's block itself, whose values the compiler then folds
+   into the code as constants (fewer instructions; no calibration at run time, and
+   pzc_*_init_with is not defined, so a program that binds another block fails to link). */
+#ifdef PZC_CALIBRATION_CONSTANT
+#define PZC_SMC_BLOCK(state) (&pzc_smc_params)
+#define PZC_PID_BLOCK(state) (&pzc_pid_params)
+#else
+#define PZC_SMC_BLOCK(state) ((state)->params)
+#define PZC_PID_BLOCK(state) ((state)->params)
+#endif
+
 /* Gamma^-1: target displacement x_app -> DAC code; advances the play states z. */
 static uint16_t compensate(const pzc_compensator_params_t *cp, int32_t *z, int32_t x_app)
 {
@@ -332,20 +344,26 @@ void pzc_smc_reset(pzc_smc_state_t *state)
 }
 
 /* Scaling and overflow: none, every word is set to 0 (see pzc_controller.h). */
+#ifndef PZC_CALIBRATION_CONSTANT
 void pzc_smc_init_with(pzc_smc_state_t *state, const pzc_smc_params_t *params)
 {
     state->params = params;
     pzc_smc_reset(state);
 }
+#endif
 
-void pzc_smc_init(pzc_smc_state_t *state) { pzc_smc_init_with(state, &pzc_smc_params); }
+void pzc_smc_init(pzc_smc_state_t *state)
+{
+    state->params = &pzc_smc_params;
+    pzc_smc_reset(state);
+}
 
 /* fixed-point.md "SMC step", its update part: the observer's prediction for the next
    sample, with the force held over this interval. Scaling and overflow: at the declaration. */
 void pzc_smc_update(pzc_smc_state_t *state)
 {
     int32_t acc32;
-    const pzc_smc_params_t *const prm = state->params;
+    const pzc_smc_params_t *const prm = PZC_SMC_BLOCK(state);
     int32_t w;
     w = sub(state->u_prev, state->fe);
     /* obs_predict_x -> xp */
@@ -378,7 +396,7 @@ uint16_t pzc_smc_output(pzc_smc_state_t *state, uint16_t pos_code, uint16_t forc
 {
     int64_t acc;
     int32_t acc32;
-    const pzc_smc_params_t *const prm = state->params;
+    const pzc_smc_params_t *const prm = PZC_SMC_BLOCK(state);
     const int32_t pos = (int32_t)pos_code;
     const int32_t force = (int32_t)force_code;
     /* the references, held to their declared ranges: every value below is then proven in range */
@@ -567,13 +585,19 @@ void pzc_pid_reset(pzc_pid_state_t *state)
 }
 
 /* Scaling and overflow: none, every word is set to 0 (see pzc_controller.h). */
+#ifndef PZC_CALIBRATION_CONSTANT
 void pzc_pid_init_with(pzc_pid_state_t *state, const pzc_pid_params_t *params)
 {
     state->params = params;
     pzc_pid_reset(state);
 }
+#endif
 
-void pzc_pid_init(pzc_pid_state_t *state) { pzc_pid_init_with(state, &pzc_pid_params); }
+void pzc_pid_init(pzc_pid_state_t *state)
+{
+    state->params = &pzc_pid_params;
+    pzc_pid_reset(state);
+}
 
 /* fixed-point.md "PID step". Scaling and overflow: stated at the declaration in
    pzc_controller.h (every product rounds half up once, every clamp is declared, every other value is proven inside its word). */
@@ -581,7 +605,7 @@ uint16_t pzc_pid_step(pzc_pid_state_t *state, uint16_t pos_code, uint16_t force_
                           int32_t xd, int32_t vd, int32_t ad)
 {
     int32_t acc32;
-    const pzc_pid_params_t *const prm = state->params;
+    const pzc_pid_params_t *const prm = PZC_PID_BLOCK(state);
     const int32_t pos = (int32_t)pos_code;
     /* the reference, held to its declared range: every value below is then proven in range */
     const int32_t xdc = clamp(xd, prm->xd_min, prm->xd_max);

@@ -250,6 +250,9 @@ void pzc_smc_init(pzc_smc_state_t *state);
  * @param params the block the step reads from now on (e.g. a tuned copy of pzc_smc_params);
  *               it must outlive the state's use
  *
+ * Not defined when pzc_controller.c is built with -DPZC_CALIBRATION_CONSTANT (the
+ * step then reads the design's block as compile-time constants), so binding fails to link.
+ *
  * @par Scaling and overflow
  * As pzc_smc_init(). The block's values are the step's constants: within the ranges of
  * fixed-point.md "Calibration block", the step's rounding and saturation rules hold unchanged.
@@ -340,6 +343,9 @@ void pzc_pid_init(pzc_pid_state_t *state);
  * @param state  the state to initialise
  * @param params the block the step reads from now on (e.g. a tuned copy of pzc_pid_params);
  *               it must outlive the state's use
+ *
+ * Not defined when pzc_controller.c is built with -DPZC_CALIBRATION_CONSTANT (the
+ * step then reads the design's block as compile-time constants), so binding fails to link.
  *
  * @par Scaling and overflow
  * As pzc_pid_init(). The block's values are the step's constants: within the ranges of

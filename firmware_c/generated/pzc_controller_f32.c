@@ -225,6 +225,18 @@ const pzc_f32_pid_params_t pzc_f32_pid_params PZC_CALIBRATION_SECTION = {
     .xd_max = PZC_F32_XD_MAX,
 };
 
+/* The block a step reads: the one its state is bound to, or, in a build with
+   -DPZC_CALIBRATION_CONSTANT, the design's block itself, whose values the compiler then folds
+   into the code as constants (fewer instructions; no calibration at run time, and
+   pzc_f32_*_init_with is not defined, so a program that binds another block fails to link). */
+#ifdef PZC_CALIBRATION_CONSTANT
+#define PZC_SMC_BLOCK(state) (&pzc_f32_smc_params)
+#define PZC_PID_BLOCK(state) (&pzc_f32_pid_params)
+#else
+#define PZC_SMC_BLOCK(state) ((state)->params)
+#define PZC_PID_BLOCK(state) ((state)->params)
+#endif
+
 /* Gamma^-1: target displacement x_app -> DAC code; advances the play states z. */
 static uint16_t compensate(const pzc_f32_compensator_params_t *cp, float *z, float x_app)
 {
@@ -305,19 +317,25 @@ void pzc_f32_smc_reset(pzc_f32_smc_state_t *state)
 }
 
 /* Scaling and overflow: none, every value is set to 0.0f (see pzc_controller_f32.h). */
+#ifndef PZC_CALIBRATION_CONSTANT
 void pzc_f32_smc_init_with(pzc_f32_smc_state_t *state, const pzc_f32_smc_params_t *params)
 {
     state->params = params;
     pzc_f32_smc_reset(state);
 }
+#endif
 
-void pzc_f32_smc_init(pzc_f32_smc_state_t *state) { pzc_f32_smc_init_with(state, &pzc_f32_smc_params); }
+void pzc_f32_smc_init(pzc_f32_smc_state_t *state)
+{
+    state->params = &pzc_f32_smc_params;
+    pzc_f32_smc_reset(state);
+}
 
 /* fixed-point.md "SMC step", its update part: the observer's prediction for the next
    sample, with the force held over this interval. Scaling and overflow: at the declaration. */
 void pzc_f32_smc_update(pzc_f32_smc_state_t *state)
 {
-    const pzc_f32_smc_params_t *const prm = state->params;
+    const pzc_f32_smc_params_t *const prm = PZC_SMC_BLOCK(state);
     float w;
     w = sub(state->u_prev, state->fe);
     /* obs_predict_x -> xp */
@@ -336,7 +354,7 @@ void pzc_f32_smc_update(pzc_f32_smc_state_t *state)
 uint16_t pzc_f32_smc_output(pzc_f32_smc_state_t *state, uint16_t pos_code, uint16_t force_code,
                             float xd, float vd, float ad)
 {
-    const pzc_f32_smc_params_t *const prm = state->params;
+    const pzc_f32_smc_params_t *const prm = PZC_SMC_BLOCK(state);
     const float pos = (float)pos_code;
     const float force = (float)force_code;
     /* the references, held to their declared ranges: every value below is then proven in range */
@@ -471,20 +489,26 @@ void pzc_f32_pid_reset(pzc_f32_pid_state_t *state)
 }
 
 /* Scaling and overflow: none, every value is set to 0.0f (see pzc_controller_f32.h). */
+#ifndef PZC_CALIBRATION_CONSTANT
 void pzc_f32_pid_init_with(pzc_f32_pid_state_t *state, const pzc_f32_pid_params_t *params)
 {
     state->params = params;
     pzc_f32_pid_reset(state);
 }
+#endif
 
-void pzc_f32_pid_init(pzc_f32_pid_state_t *state) { pzc_f32_pid_init_with(state, &pzc_f32_pid_params); }
+void pzc_f32_pid_init(pzc_f32_pid_state_t *state)
+{
+    state->params = &pzc_f32_pid_params;
+    pzc_f32_pid_reset(state);
+}
 
 /* fixed-point.md "PID step". Scaling and overflow: stated at the declaration in
    pzc_controller_f32.h (IEEE float; the DAC code is clamped to [PZC_CODE_MIN, PZC_CODE_MAX]). */
 uint16_t pzc_f32_pid_step(pzc_f32_pid_state_t *state, uint16_t pos_code, uint16_t force_code,
                           float xd, float vd, float ad)
 {
-    const pzc_f32_pid_params_t *const prm = state->params;
+    const pzc_f32_pid_params_t *const prm = PZC_PID_BLOCK(state);
     const float pos = (float)pos_code;
     /* the reference, held to its declared range: every value below is then proven in range */
     const float xdc = clamp(xd, prm->xd_min, prm->xd_max);

@@ -258,6 +258,9 @@ void pzc_f32_smc_init(pzc_f32_smc_state_t *state);
  * @param params the block the step reads from now on (e.g. a tuned copy of pzc_f32_smc_params);
  *               it must outlive the state's use
  *
+ * Not defined when pzc_controller_f32.c is built with -DPZC_CALIBRATION_CONSTANT (the
+ * step then reads the design's block as compile-time constants), so binding fails to link.
+ *
  * @par Scaling and overflow
  * As pzc_f32_smc_init(). The block's values are the step's constants: within the ranges of
  * fixed-point.md "Calibration block", the step's rounding and saturation rules hold unchanged.
@@ -345,6 +348,9 @@ void pzc_f32_pid_init(pzc_f32_pid_state_t *state);
  * @param state  the state to initialise
  * @param params the block the step reads from now on (e.g. a tuned copy of pzc_f32_pid_params);
  *               it must outlive the state's use
+ *
+ * Not defined when pzc_controller_f32.c is built with -DPZC_CALIBRATION_CONSTANT (the
+ * step then reads the design's block as compile-time constants), so binding fails to link.
  *
  * @par Scaling and overflow
  * As pzc_f32_pid_init(). The block's values are the step's constants: within the ranges of

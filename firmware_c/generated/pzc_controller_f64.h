@@ -246,6 +246,9 @@ void pzc_f64_smc_init(pzc_f64_smc_state_t *state);
  * @param params the block the step reads from now on (e.g. a tuned copy of pzc_f64_smc_params);
  *               it must outlive the state's use
  *
+ * Not defined when pzc_controller_f64.c is built with -DPZC_CALIBRATION_CONSTANT (the
+ * step then reads the design's block as compile-time constants), so binding fails to link.
+ *
  * @par Scaling and overflow
  * As pzc_f64_smc_init(). The block's values are the step's constants: within the ranges of
  * fixed-point.md "Calibration block", the step's rounding and saturation rules hold unchanged.
@@ -333,6 +336,9 @@ void pzc_f64_pid_init(pzc_f64_pid_state_t *state);
  * @param state  the state to initialise
  * @param params the block the step reads from now on (e.g. a tuned copy of pzc_f64_pid_params);
  *               it must outlive the state's use
+ *
+ * Not defined when pzc_controller_f64.c is built with -DPZC_CALIBRATION_CONSTANT (the
+ * step then reads the design's block as compile-time constants), so binding fails to link.
  *
  * @par Scaling and overflow
  * As pzc_f64_pid_init(). The block's values are the step's constants: within the ranges of

@@ -46,6 +46,8 @@ from sim.verification.m4_cost import ARMV7EM, BASELINE, GENERATED, m4_report, m4
 from sim.verification.vectors import random_extreme_records, write_vectors
 from sim.verification.verify import build_runner
 
+# The build that folds the design's calibration block into the step as constants (pzc_controller.c).
+CALIBRATION_CONSTANT = ("-DPZC_CALIBRATION_CONSTANT",)
 
 def _rate(steps, fn, repeats=3):
     best = min(_timed(fn) for _ in range(repeats))
@@ -178,7 +180,7 @@ def _callgrind_per_step(binary, args, function: str, steps: int, workdir) -> flo
     raise RuntimeError(f"no totals in {out}")
 
 
-def bench_x86_fixed(gen: Path = GENERATED, steps: int = 2000) -> dict:
+def bench_x86_fixed(gen: Path = GENERATED, steps: int = 2000, defines: tuple = ()) -> dict:
     """Callgrind instructions per step of the fixed-point SMC and PID in `gen` (gcc -O2).
 
     Parameters
@@ -187,6 +189,8 @@ def bench_x86_fixed(gen: Path = GENERATED, steps: int = 2000) -> dict:
         Folder of pzc_controller.c (firmware_c/generated or firmware_c/baseline).
     steps : int
         Steps of pzc_bench.c's triangle stream.
+    defines : tuple of str
+        More compiler flags (e.g. CALIBRATION_CONSTANT).
 
     Returns
     -------
@@ -195,9 +199,9 @@ def bench_x86_fixed(gen: Path = GENERATED, steps: int = 2000) -> dict:
     """
     root = Path(__file__).resolve().parents[2]
     with tempfile.TemporaryDirectory() as tmp:
-        exe = CBuild("gcc", ("-O2", "-DPZC_BENCH_FIXED_ONLY"), (gen,)).build(
+        exe = CBuild("gcc", ("-O2", "-DPZC_BENCH_FIXED_ONLY", *defines), (gen,)).build(
             [root / "firmware_c/runner/pzc_bench.c", Path(gen) / "pzc_controller.c"], Path(tmp) / "pzc_bench")
-        return {"compiler": "gcc -O2", "steps_counted": steps, "stream": "firmware_c/runner/pzc_bench.c's triangle",
+        return {"compiler": " ".join(("gcc -O2", *defines)), "steps_counted": steps, "stream": "firmware_c/runner/pzc_bench.c's triangle",
                 "smc_fixed_instr_per_step": _callgrind_per_step(exe, ["smc", "fixed"], "pzc_smc_step", steps, tmp),
                 "pid_fixed_instr_per_step": _callgrind_per_step(exe, ["pid", "fixed"], "pzc_pid_step", steps, tmp)}
 
@@ -253,14 +257,18 @@ def bench_side_by_side(design_path: str = "build/design.json", slope: dict | Non
     dict
         "x86_64", "cortex_m4" and "cortex_m4_armv7em" (with pzc_fixed_armv7em.h) of the current
         firmware, "cortex_m4f_float32" (`m4f_report`: fixed and float32 on the hard-float M4F)
-        and "x86_64_float32" (`bench_x86_float32`), "baseline" with the first two,
+        and "x86_64_float32" (`bench_x86_float32`), "calibration_constant" (x86-64 and Cortex-M4
+        built with CALIBRATION_CONSTANT: the design's block folded in), "baseline" with the first two,
         "goals" (instructions per step, instructions per play operator, ratios) and
         "against_goals": each goal beside the figure it is about.
     """
     design = read_design(design_path)
     current = {"x86_64": bench_x86_fixed(GENERATED), "cortex_m4": m4_report(design, GENERATED, log=log),
                "cortex_m4_armv7em": m4_report(design, GENERATED, flavours=("fixed",), log=log, defines=ARMV7EM),
-               "cortex_m4f_float32": m4f_report(design, GENERATED, log=log), "x86_64_float32": bench_x86_float32(GENERATED)}
+               "cortex_m4f_float32": m4f_report(design, GENERATED, log=log), "x86_64_float32": bench_x86_float32(GENERATED),
+               "calibration_constant": {
+                   "x86_64": bench_x86_fixed(GENERATED, defines=CALIBRATION_CONSTANT),
+                   "cortex_m4": m4_report(design, GENERATED, flavours=("fixed",), log=log, defines=CALIBRATION_CONSTANT)}}
     baseline = {"sources": "firmware_c/baseline (the fixed-point step as of commit 5b839fd)",
                 "x86_64": bench_x86_fixed(BASELINE),
                 "cortex_m4": m4_report(design, BASELINE, flavours=("fixed",), reference="host", log=log)}

@@ -563,6 +563,17 @@ def verify(design: dict, gen: Path, out_dir: Path, random_steps: int = 200_000, 
         targets[name] = {"bit_exact": ok, "vectors": n, **sizes(cc, flags, gen, out_dir),
                          "toolchain": [tool_version(cc), tool_version(prefix[0])], **({"problem": why} if why else {})}
         log(f"  {name}: {'bit-exact' if ok else 'FAILED ' + why} over {n} steps")
+    constant = ["-O2", "-DPZC_CALIBRATION_CONSTANT"]  # the design's block folded in as constants
+    ok, n, why = run_target(build_runner("gcc", constant, gen, out_dir / "runner_gcc_constant"), streams, out_dir)
+    targets["host-x86_64-gcc-O2-calibration-constant"] = {
+        "bit_exact": ok, "vectors": n, **sizes("gcc", constant, gen, out_dir), "toolchain": [tool_version("gcc")],
+        **({"problem": why} if why else {})}
+    log(f"  host-x86_64-gcc-O2-calibration-constant: {'bit-exact' if ok else 'FAILED ' + why} over {n} steps")
+    m4_constant = [*M4_FLAGS, "-DPZC_CALIBRATION_CONSTANT"]
+    targets["cortex-m4-mps2-an386-calibration-constant"] = bare_metal_target(
+        "cortex-m4-mps2-an386-calibration-constant", [M4_CC, "qemu-system-arm"], M4_CC, m4_constant, gen, out_dir,
+        lambda: run_target(build_runner(M4_CC, m4_constant, gen, out_dir / "runner_cortex-m4-constant.elf", link=M4_LINK,
+                                        sources=M4_SOURCES), streams, out_dir, command=semihosted_m4), log)
     targets["cortex-m4-mps2-an386"] = bare_metal_target(
         "cortex-m4-mps2-an386", [M4_CC, "qemu-system-arm"], M4_CC, M4_FLAGS, gen, out_dir,
         lambda: run_target(build_runner(M4_CC, M4_FLAGS, gen, out_dir / "runner_cortex-m4.elf", link=M4_LINK,
