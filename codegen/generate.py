@@ -190,7 +190,8 @@ class Parameter:
     macro : str
         The pzc_params*.h macro holding the design's value (the block's initialiser).
     value : int or float
-        The design's value: the raw word (fixed flavour) or the real number (double flavour).
+        The design's value: the raw word (fixed flavour) or the real number (double and float
+        flavours; the float block holds it rounded once to float32).
     frac_bits : int or None
         Fixed flavour: the physical value is ``value * 2**-frac_bits`` in `unit`; None for double.
     unit : str

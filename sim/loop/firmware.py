@@ -12,12 +12,14 @@ import ctypes
 import math
 from pathlib import Path
 
+from codegen.generate import SUFFIX
 from design.errors import UsageError
 from design.typed import Design, as_design
 
 DEFAULT_LIBRARY = Path(__file__).resolve().parents[2] / "build" / "libpzc.so"
-# Flavour -> (C prefix, ctypes type of the references, u, S and P_est).
-FLAVOURS = {"fixed": ("pzc", ctypes.c_int32), "double": ("pzc_f64", ctypes.c_double), "float": ("pzc_f32", ctypes.c_float)}
+# Flavour -> (C prefix, codegen's pzc{suffix}_*; ctypes type of the references, u, S and P_est).
+FLAVOURS = {flavour: (f"pzc{SUFFIX[flavour]}", ref)
+            for flavour, ref in (("fixed", ctypes.c_int32), ("double", ctypes.c_double), ("float", ctypes.c_float))}
 
 
 def to_q(value: float, frac_bits: int, word_min: int, word_max: int) -> int:

@@ -39,6 +39,7 @@ from unicorn.arm_const import (UC_ARM_REG_FPEXC, UC_ARM_REG_LR, UC_ARM_REG_R0, U
                                UC_CPU_ARM_CORTEX_M4)
 
 from codegen.build import CBuild
+from codegen.generate import SUFFIX
 from design.pipeline import read_design
 from design.typed import as_design
 from sim.verification.bittrue import BitTruePid, BitTrueSmc, from_q
@@ -58,8 +59,8 @@ BARE_LINK = ("-nostartfiles", f"-T{M4_DIR / 'mps2_an386.ld'}", "-Wl,--entry=0", 
 CODE_BASE, RAM_BASE, REGION_BYTES = 0x0000_0000, 0x2000_0000, 4 << 20  # mps2_an386.ld
 RETURN_ADDR = 0x1000_0000  # LR of every call: a mapped page outside the image; reaching it ends the call
 STATE_BYTES = 4096  # room for any controller state, below the stack
-SOURCES = {"fixed": "pzc_controller.c", "double": "pzc_controller_f64.c", "float": "pzc_controller_f32.c"}
-PREFIX = {"fixed": "pzc", "double": "pzc_f64", "float": "pzc_f32"}
+SOURCES = {flavour: f"pzc_controller{suffix}.c" for flavour, suffix in SUFFIX.items()}
+PREFIX = {flavour: f"pzc{suffix}" for flavour, suffix in SUFFIX.items()}
 # The Cortex-M4F build: hard float on the single-precision FPU, no contraction (the float32 rule).
 M4F_FLAGS = (*M4F_TARGET, *F32_RULE)
 FPEXC_EN = 1 << 30  # FPEXC.EN: the FPU enabled (what CPACR's CP10/CP11 full access gives on the core)
