@@ -32,6 +32,7 @@ import math
 import numpy as np
 
 from design.errors import FixedPointError
+from design.numerics import ceil_log2, exp, floor_log2, matmul
 
 MAX_SHIFT = 62
 PRODUCT_SHIFT = 32  # every product term: a 32 x 32 -> high-32 multiply with rounding (SMMLAR)
@@ -78,7 +79,7 @@ def format_for(bound: float, word_bits: int, margin: float, name: str) -> int:
         raise FixedPointError(f"{name}: range {bound!r} is not a finite magnitude")
     exact = max(bound, 1e-300)
     bound = max(bound * margin, 1e-300)
-    f = (word_bits - 1) - math.ceil(math.log2(bound))
+    f = (word_bits - 1) - ceil_log2(bound)
     if -MAX_SHIFT < f < MAX_SHIFT and exact * 2.0**f > (1 << (word_bits - 1)) - 1:
         f -= 1
     if not -MAX_SHIFT < f < MAX_SHIFT:
@@ -362,7 +363,7 @@ class FixedDesigner:
             (q, f_c, shift): value ~ q * 2^-f_c, shift = f_c + f_signal - f_out.
         """
         lo, hi = word_limits(self.word_bits)
-        f_c = math.floor(math.log2(hi / abs(value)))
+        f_c = floor_log2(hi / abs(value))
         f_c = min(f_c, MAX_SHIFT + f_out - f_signal)  # the product's shift must stay within 62
         q = math.floor(value * 2.0**f_c + 0.5)
         while not lo <= q <= hi:  # rounding up to 2^(W-1): one bit less
@@ -556,8 +557,8 @@ def observer_bounds(obs: dict, y_bound: float, w_bound: float, init_bound: np.nd
     """
     ad, bd, L = np.array(obs["Ad"]), np.array(obs["Bd"]), np.array(obs["L"])
     c = np.array([1.0, 0.0, 0.0])
-    a_e = (np.eye(3) - np.outer(L, c)) @ ad
-    b_w = (np.eye(3) - np.outer(L, c)) @ bd
+    a_e = matmul(np.eye(3) - np.outer(L, c), ad)
+    b_w = matmul(np.eye(3) - np.outer(L, c), bd)
     h_y, h_w = L.copy(), b_w.copy()
     power = np.eye(3)
     l1_y, l1_w = np.zeros(3), np.zeros(3)
@@ -565,8 +566,8 @@ def observer_bounds(obs: dict, y_bound: float, w_bound: float, init_bound: np.nd
     for _ in range(steps):
         l1_y += np.abs(h_y)
         l1_w += np.abs(h_w)
-        init = np.maximum(init, np.abs(power) @ np.abs(init_bound))
-        h_y, h_w, power = a_e @ h_y, a_e @ h_w, a_e @ power
+        init = np.maximum(init, matmul(np.abs(power), np.abs(init_bound)))
+        h_y, h_w, power = matmul(a_e, h_y), matmul(a_e, h_w), matmul(a_e, power)
     if np.max(np.abs(power)) > 1e-9:
         raise FixedPointError("observer impulse response has not decayed: is the observer stable?")
     return l1_y * y_bound + l1_w * w_bound + init
@@ -614,20 +615,20 @@ def design_fixed_point(design: dict, spec_fixed, simulated: dict[str, float] | N
     init = np.array([y_max, 0.0, k * y_max + fe_max])
     sx, sv, sd = observer_bounds(obs, y_max, w_max, init)
     ad_m, bd_v = np.array(obs["Ad"]), np.array(obs["Bd"])
-    xp_max, vp_max, dp_max = np.abs(ad_m) @ [sx, sv, sd] + np.abs(bd_v) * w_max
+    xp_max, vp_max, dp_max = matmul(np.abs(ad_m), [sx, sv, sd]) + np.abs(bd_v) * w_max
     cz, dz = np.array(obs["Cz"]), np.array(obs["Dz"])
-    a_max = float(np.abs(cz[2]) @ [sx, sv, sd] + abs(dz[2]) * w_max)
+    a_max = float(matmul(np.abs(cz[2]), [sx, sv, sd]) + abs(dz[2]) * w_max)
     xd_max = max(map(abs, xd_iv))
     s_max = g["sliding_limit"]
     i_max = (x_hi - x_lo) / pid["ki_per_s"] if pid["ki_per_s"] > 0 else 1e-6
     # The two first-order recursions, declared at their invariant intervals (first_order_invariant),
     # each joined with its first value (fe = fe_raw; D = 0), so that the dot's one step stays inside.
     hull = lambda *ivs: (min(iv[0] for iv in ivs), max(iv[1] for iv in ivs))  # noqa: E731
-    alpha_f = math.exp(-2 * math.pi * g["force_filter_Hz"] * ts)
+    alpha_f = exp(-2 * math.pi * g["force_filter_Hz"] * ts)
     fe_filt_iv = hull(fe_iv, first_order_invariant(alpha_f, ((1 - alpha_f) * fe_iv[0], (1 - alpha_f) * fe_iv[1])))
     # PID: e = xd - y, so e(k) - e(k-1) spans (xd_hi - xd_lo) + (y_hi - y_lo), and
     # D = alpha_d D + (1 - alpha_d)/Ts de is bounded by max|de| / Ts.
-    alpha_d = math.exp(-2 * math.pi * pid["derivative_filter_Hz"] * ts)
+    alpha_d = exp(-2 * math.pi * pid["derivative_filter_Hz"] * ts)
     pid_e_iv = (xd_iv[0] - y_iv[1], xd_iv[1] - y_iv[0])
     pid_de_max = pid_e_iv[1] - pid_e_iv[0]
     pid_e_max = max(map(abs, pid_e_iv))

@@ -25,6 +25,7 @@ import math
 
 import numpy as np
 
+from design.numerics import exp
 from design.observer import ObserverFloat
 from design.pi_model import PIModel
 from design.typed import Converters as ConvertersSpec
@@ -186,7 +187,7 @@ class SmcFloat(_Law):
         self.mb, self.bb, self.kb = imp.mb, imp.bb, imp.kb
         self.lam, self.gamma, self.phi = g.lambda_, g.gamma, g.phi
         self.s_limit = g.sliding_limit  # S saturates at its declared range, as in the firmware
-        self.force_alpha = math.exp(-2 * math.pi * g.force_filter_Hz * self.ts)
+        self.force_alpha = exp(-2 * math.pi * g.force_filter_Hz * self.ts)
         self.observer = ObserverFloat(design.observer)
         self.reset()
 
@@ -253,7 +254,7 @@ class PidFloat(_Law):
         super().__init__(design)
         p = self.design.pid
         self.kp, self.ki, self.kd = p.kp, p.ki_per_s, p.kd_s
-        self.alpha = math.exp(-2 * math.pi * p.derivative_filter_Hz * self.ts)
+        self.alpha = exp(-2 * math.pi * p.derivative_filter_Hz * self.ts)
         self.reset()
 
     def reset(self) -> None:

@@ -24,20 +24,23 @@ Pest(k) = m a^ + b v^ + k x^ + Fe(k) - u(k-1) is exactly d^. Treating Fe as held
 the prediction is an approximation (Fe is measured, not commanded); what it misses lands in d^.
 
 Numerics: in SI units Ad spans 9 decades (2e-9 .. 1) and L 7-8 (L_x ~ 0.3, L_d up to ~3e7 N/m),
-so place_poles places only to ~1e-8 and a Lyapunov solve with Q = I is ill-conditioned
-(rcond ~ 1e-26, P spanning 13 decades).
-Pole placement and both Lyapunov solves therefore use the per-sample coordinates
-xi = T s, T = diag(1, Ts, Ts^2/m) (all entries of T Ad T^-1 are O(1)), and map back exactly.
+and a Lyapunov solve with Q = I is ill-conditioned (P spans 13 decades). Pole placement and both
+Lyapunov solves use the per-sample coordinates xi = T s, T = diag(1, Ts, Ts^2/m) (all entries of
+T Ad T^-1 are O(1)), and map back exactly. Every number here is computed in mpmath at
+design.numerics.MP_DIGITS digits and rounded once to double: the discretisation (expm), the
+placement (Ackermann's formula) and the report (eigenvalues, Lyapunov solves). BLAS and libm
+routes gave results that differed by up to 100 ulps from one CPU to another, and the firmware's
+constants must be the same on every machine (design/numerics.py).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+import mpmath
 import numpy as np
-from scipy.linalg import expm, solve_discrete_lyapunov
-from scipy.signal import place_poles
 
 from design.errors import DesignError
+from design.numerics import MP_DIGITS, matmul
 from design.typed import Observer as ObserverSection
 
 # Above this, |s|*Ts of a pole is too close to the Nyquist rate (pi rad per sample) for the
@@ -111,8 +114,45 @@ def discretise_zoh(A: np.ndarray, B: np.ndarray, Ts: float) -> tuple[np.ndarray,
     M = np.zeros((n + 1, n + 1))
     M[:n, :n] = A
     M[:n, n] = B
-    E = expm(M * Ts)
+    with mpmath.workdps(MP_DIGITS):
+        E = _to_float(mpmath.expm(_to_mp(M) * mpmath.mpf(float(Ts))))
     return E[:n, :n], E[:n, n]
+
+
+def _to_mp(a) -> mpmath.matrix:
+    """A float array (1-D as a column) as an mpmath matrix, exactly."""
+    a = np.asarray(a, dtype=float)
+    return mpmath.matrix(a.tolist() if a.ndim == 2 else [[v] for v in a.tolist()])
+
+
+def _to_float(a: mpmath.matrix) -> np.ndarray:
+    """An mpmath matrix as a float array, each entry rounded once."""
+    return np.array([[float(a[i, j]) for j in range(a.cols)] for i in range(a.rows)])
+
+
+def _place_current_mp(F: mpmath.matrix, H: list, z: list) -> mpmath.matrix:
+    """Ackermann's formula for the gain L with eig(F - L H) = z (3 states, one output row H).
+
+    L = p(F) O^-1 e_3, O = [H; H F; H F^2], p(s) = prod (s - z_i) (real coefficients: z holds
+    conjugate pairs). Called inside a workdps context; returns the (3, 1) mpmath gain.
+    """
+    c2 = mpmath.re(-(z[0] + z[1] + z[2]))
+    c1 = mpmath.re(z[0] * z[1] + z[0] * z[2] + z[1] * z[2])
+    c0 = mpmath.re(-(z[0] * z[1] * z[2]))
+    p_F = F ** 3 + c2 * F ** 2 + c1 * F + c0 * mpmath.eye(3)
+    row = mpmath.matrix([list(H)])                        # (1, 3)
+    rows = [row, row * F, row * F * F]
+    O = mpmath.matrix([[r[0, j] for j in range(3)] for r in rows])
+    return p_F * mpmath.lu_solve(O, mpmath.matrix([0, 0, 1]))
+
+
+def _poles_mp(omega_o: float, Ts: float, pattern: str) -> list:
+    """The discrete poles z = exp(s Ts) of `continuous_poles`, in mpmath (conjugates exact)."""
+    w, ts = mpmath.mpf(float(omega_o)), mpmath.mpf(float(Ts))
+    if pattern == "butterworth":
+        pair = mpmath.exp(w * mpmath.mpc(-0.5, mpmath.sqrt(0.75)) * ts)
+        return [mpmath.exp(-w * ts), pair, mpmath.conj(pair)]
+    return [mpmath.exp(-w * mpmath.mpf(f) * ts) for f in ("0.8", "1", "1.25")]
 
 
 def continuous_poles(omega_o: float, pattern: str = "butterworth") -> np.ndarray:
@@ -174,7 +214,7 @@ class ObserverDesign:
     @property
     def error_matrix(self) -> np.ndarray:
         """A_e = (I - L C) Ad: estimation error e(k) = A_e e(k-1) + L n(k)."""
-        return (np.eye(3) - np.outer(self.L, self.C)) @ self.Ad
+        return matmul(np.eye(3) - np.outer(self.L, self.C), self.Ad)
 
     def to_dict(self) -> dict:
         """JSON-ready design artefact (plain lists, SI units).
@@ -240,18 +280,21 @@ def design_observer(m: float, b: float, k: float, Ts: float = 1e-4,
 
     A, B, C = stage_model(m, b, k)
     Ad, Bd = discretise_zoh(A, B, Ts)
-    # place_poles wants conjugate pairs bit-exact, so map the upper half-plane and mirror it.
-    upper = np.exp(np.where(poles_s.imag < 0, poles_s.conj(), poles_s) * Ts)
-    poles_z = np.where(poles_s.imag < 0, upper.conj(), upper)
+    with mpmath.workdps(MP_DIGITS):
+        poles_mp = _poles_mp(omega_o, Ts, pattern)
+        poles_z = np.array([complex(z) for z in poles_mp])
 
-    # Current form: A_e = Ad - L (C Ad), the dual of state feedback on (Ad^T, (C Ad)^T).
-    # Placed in per-sample coordinates xi = T s, where T Ad T^-1 is O(1) (see module note).
-    T = np.diag([1.0, Ts, Ts**2 / m])
-    Ti = np.diag(1.0 / np.diag(T))
-    Ad_s = T @ Ad @ Ti
-    C_s = C @ Ti
-    L_s = place_poles(Ad_s.T, (C_s @ Ad_s)[:, None], poles_z).gain_matrix.ravel()
-    L = Ti @ L_s
+        # Current form: A_e = Ad - L (C Ad). Placed in per-sample coordinates xi = T s, where
+        # T Ad T^-1 is O(1) (see module note); the scalings are exact in mpmath, L rounded once.
+        t = [mpmath.mpf(1), mpmath.mpf(float(Ts)), mpmath.mpf(float(Ts)) ** 2 / mpmath.mpf(float(m))]
+        Ad_mp = _to_mp(Ad)
+        Ad_s = mpmath.matrix(3, 3)
+        for i in range(3):
+            for j in range(3):
+                Ad_s[i, j] = t[i] * Ad_mp[i, j] / t[j]
+        H_s = [Ad_s[0, j] for j in range(3)]               # C_s Ad_s, with C_s = C T^-1 = [1, 0, 0]
+        gains = _place_current_mp(Ad_s, H_s, poles_mp)
+        L = np.array([float(gains[i] / t[i]) for i in range(3)])
 
     # a^ = (w + d^ - b v^ - k x^) / m, with w = u(k-1) - Fe(k) passed through Dz.
     Cz = np.array([[1.0, 0.0, 0.0],
@@ -263,10 +306,28 @@ def design_observer(m: float, b: float, k: float, Ts: float = 1e-4,
                           Ad, Bd, C, L, Cz, Dz)
 
 
-def _scaled_error_matrix(design: ObserverDesign) -> np.ndarray:
-    """T A_e T^-1: the error matrix in per-sample coordinates xi = T e (well scaled)."""
-    t = design.scaling
-    return design.error_matrix * t[:, None] / t[None, :]
+def _error_matrix_mp(design: ObserverDesign, scaled: bool) -> mpmath.matrix:
+    """A_e = (I - L C) Ad from the design's doubles, exactly in mpmath; T A_e T^-1 if scaled."""
+    ad, el = _to_mp(design.Ad), [mpmath.mpf(float(v)) for v in design.L]
+    t = [mpmath.mpf(float(v)) for v in design.scaling] if scaled else [mpmath.mpf(1)] * 3
+    a_e = mpmath.matrix(3, 3)
+    for i in range(3):
+        for j in range(3):
+            a_e[i, j] = (ad[i, j] - el[i] * ad[0, j]) * t[i] / t[j]     # C = [1, 0, 0]
+    return a_e
+
+
+def _solve_stein(a: mpmath.matrix, q: mpmath.matrix) -> mpmath.matrix:
+    """X with a X a^T - X + q = 0 (3 x 3), by the Kronecker form, in mpmath."""
+    n = a.rows
+    big = mpmath.matrix(n * n, n * n)
+    for i in range(n):
+        for j in range(n):
+            for k in range(n):
+                for l in range(n):
+                    big[i * n + j, k * n + l] = a[i, k] * a[j, l] - (1 if (i, j) == (k, l) else 0)
+    vec = mpmath.lu_solve(big, mpmath.matrix([-q[i, j] for i in range(n) for j in range(n)]))
+    return mpmath.matrix([[vec[i * n + j] for j in range(n)] for i in range(n)])
 
 
 def noise_gains(design: ObserverDesign) -> dict[str, float]:
@@ -274,7 +335,8 @@ def noise_gains(design: ObserverDesign) -> dict[str, float]:
 
     With only measurement noise n(k), e(k) = A_e e(k-1) + L n(k); its covariance solves
     S = A_e S A_e^T + L L^T, and the estimates' std are sqrt(diag(Cz S Cz^T)).
-    Units per metre of noise: x^ m, v^ m/s, a^ m/s^2, d^ N.
+    Units per metre of noise: x^ m, v^ m/s, a^ m/s^2, d^ N. Solved in mpmath in per-sample
+    coordinates (see module note).
 
     Parameters
     ----------
@@ -286,15 +348,25 @@ def noise_gains(design: ObserverDesign) -> dict[str, float]:
     dict of str to float
         Keys x, v, a, d: std of x^ (m), v^ (m/s), a^ (m/s^2), d^ (N) per metre RMS of noise.
     """
-    t = design.scaling
-    Ls = design.L * t
-    S = solve_discrete_lyapunov(_scaled_error_matrix(design), np.outer(Ls, Ls)) / np.outer(t, t)
-    var = np.einsum("ij,jk,ik->i", design.Cz, S, design.Cz)
-    return {name: float(np.sqrt(v)) for name, v in zip(OUTPUTS, var)}
+    with mpmath.workdps(MP_DIGITS):
+        t = [mpmath.mpf(float(v)) for v in design.scaling]
+        ls = [mpmath.mpf(float(v)) * t[i] for i, v in enumerate(design.L)]
+        S_s = _solve_stein(_error_matrix_mp(design, scaled=True), mpmath.matrix([[a * b for b in ls] for a in ls]))
+        cz = _to_mp(design.Cz)
+        gains = {}
+        for r, name in enumerate(OUTPUTS):
+            row = [cz[r, i] / t[i] for i in range(3)]      # Cz T^-1: S = T^-1 S_s T^-T
+            var = mpmath.fsum(row[i] * S_s[i, j] * row[j] for i in range(3) for j in range(3))
+            gains[name] = float(mpmath.sqrt(var))
+    return gains
 
 
 def observer_report(design: ObserverDesign) -> dict:
     """Eigenvalues, Lyapunov certificate and noise gains, JSON-ready.
+
+    All computed in mpmath from the design's doubles (module note): the eigenvalues are those
+    of the A_e that the firmware's constants make, so the placement error is the one that
+    rounding L to double leaves.
 
     Parameters
     ----------
@@ -307,35 +379,37 @@ def observer_report(design: ObserverDesign) -> dict:
         Placed eigenvalues and their magnitudes, placement error, continuous equivalent poles
         (rad/s), the Lyapunov certificate's extreme eigenvalues and residual, and `noise_gains`.
     """
-    eig = np.linalg.eigvals(design.error_matrix)
-    # Match each placed pole with its nearest computed eigenvalue.
-    placed = np.array([eig[np.argmin(np.abs(eig - p))] for p in design.poles_z])
-
-    # Certificate V(e) = xi^T P xi, xi = T e: A_e^T P A_e - P = -I in per-sample coordinates
-    # (solve_discrete_lyapunov(a, q) solves a X a^T - X + q = 0, hence the transpose).
-    Ae_s = _scaled_error_matrix(design)
-    P = solve_discrete_lyapunov(Ae_s.T, np.eye(3))
-    residual = Ae_s.T @ P @ Ae_s - P + np.eye(3)
-    eig_P = np.linalg.eigvalsh(0.5 * (P + P.T))   # P is symmetric up to rounding
-    return {
-        "form": "current",
-        "omega_o": design.omega_o,
-        "Ts": design.Ts,
-        "pattern": design.pattern,
-        "L": design.L.tolist(),
-        "poles_s_target": _pairs(design.poles_s),
-        "eigenvalues": _pairs(placed),
-        "eigenvalue_magnitudes": [float(abs(z)) for z in placed],
-        "placement_error": float(np.max(np.abs(placed - design.poles_z))),
-        "continuous_equivalent_poles": _pairs(np.log(placed) / design.Ts),
-        "lyapunov": {
-            "coordinates": "xi = diag(1, Ts, Ts^2/m) e, Q = I",
-            "min_eig_P": float(eig_P[0]),
-            "max_eig_P": float(eig_P[-1]),
-            "residual_norm": float(np.linalg.norm(residual)),
-        },
-        "noise_gain_per_m": noise_gains(design),
-    }
+    with mpmath.workdps(MP_DIGITS):
+        eig = list(mpmath.eig(_error_matrix_mp(design, scaled=False), left=False, right=False))
+        # Match each placed pole with its nearest computed eigenvalue.
+        targets = [mpmath.mpc(complex(p)) for p in design.poles_z]
+        placed = [min(eig, key=lambda e, p=p: abs(e - p)) for p in targets]
+        # Certificate V(e) = xi^T P xi, xi = T e: A_e^T P A_e - P = -I in per-sample coordinates.
+        Ae_s = _error_matrix_mp(design, scaled=True)
+        P = _solve_stein(Ae_s.T, mpmath.eye(3))
+        residual = Ae_s.T * P * Ae_s - P + mpmath.eye(3)
+        eig_P = sorted(mpmath.eigsy(P, eigvals_only=True))
+        ts = mpmath.mpf(float(design.Ts))
+        report = {
+            "form": "current",
+            "omega_o": design.omega_o,
+            "Ts": design.Ts,
+            "pattern": design.pattern,
+            "L": design.L.tolist(),
+            "poles_s_target": _pairs(design.poles_s),
+            "eigenvalues": _pairs([complex(z) for z in placed]),
+            "eigenvalue_magnitudes": [float(abs(z)) for z in placed],
+            "placement_error": float(max(abs(z - p) for z, p in zip(placed, targets))),
+            "continuous_equivalent_poles": _pairs([complex(mpmath.log(z) / ts) for z in placed]),
+            "lyapunov": {
+                "coordinates": "xi = diag(1, Ts, Ts^2/m) e, Q = I",
+                "min_eig_P": float(eig_P[0]),
+                "max_eig_P": float(eig_P[-1]),
+                "residual_norm": float(mpmath.mnorm(residual, "f")),
+            },
+        }
+    report["noise_gain_per_m"] = noise_gains(design)
+    return report
 
 
 class ObserverFloat:

@@ -23,9 +23,11 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 from typing import NamedTuple
 
+import mpmath
 import numpy as np
 
 from design.errors import DataError, ModelError
+from design.numerics import MP_DIGITS, gram, least_squares, matmul
 from design.pi_model import PIModel, invert_deadzone
 from design.pi_operators import deadzone, play_response
 
@@ -287,12 +289,13 @@ class FitProblem:
             H, (dim, dim), and g, (dim,).
         """
         N, dim = self.A.shape
-        H = self.A.T @ self.A / N + self.ridge * np.eye(dim)
-        g = -self.A.T @ self.b / N
+        AtA, Atb = gram(self.A, self.b)   # not BLAS: the fit's ill-conditioning magnifies its last bits
+        H = AtA / N + self.ridge * np.eye(dim)
+        g = -Atb / N
         if self.smoothing:
             D, e = self.penalty_rows()
-            H = H + self.smoothing * D.T @ D
-            g = g - self.smoothing * D.T @ e
+            H = H + self.smoothing * matmul(D.T, D)
+            g = g - self.smoothing * matmul(D.T, e)
         return H, g
 
     def objective(self, theta) -> float:
@@ -308,10 +311,10 @@ class FitProblem:
         float
             The objective (normalised output units squared).
         """
-        value = float(np.mean((self.A @ theta - self.b) ** 2) + self.ridge * theta @ theta)
+        value = float(np.mean((matmul(self.A, theta) - self.b) ** 2) + self.ridge * matmul(theta, theta))
         if self.smoothing:
             D, e = self.penalty_rows()
-            value += self.smoothing * float(np.sum((D @ theta - e) ** 2))
+            value += self.smoothing * float(np.sum((matmul(D, theta) - e) ** 2))
         return value
 
 
@@ -438,7 +441,7 @@ def predict(Z, theta, n_deadzone: int, norm: Normalisation) -> np.ndarray:
         Output (the record's unit), (N,).
     """
     model = model_from_theta(theta, Z.shape[1], n_deadzone, norm)
-    v = Z @ model.w + model.play_offset
+    v = matmul(Z, model.w) + model.play_offset
     return norm.y0 + norm.ys * deadzone(v, model.d, model.s)
 
 
@@ -537,8 +540,8 @@ def estimate_turning_point(u, yt, n_play: int = 10) -> InitialState:
     best, best_cost = InitialState("rest"), np.inf
     for state in [InitialState("rest")] + [InitialState("estimated", 0, float(up)) for up in TURNING_POINTS]:
         A, b, _ = regressors(play_features(u, n_play, state), yt, 0)
-        theta, *_ = np.linalg.lstsq(A, b, rcond=None)
-        cost = float(np.mean((A @ theta - b) ** 2))
+        theta = least_squares(A, b)
+        cost = float(np.mean((matmul(A, theta) - b) ** 2))
         if cost < best_cost:
             best, best_cost = state, cost
     return best
@@ -594,6 +597,40 @@ def solve_normal(H, g, lower, solver: str = "casadi") -> np.ndarray:
             raise DataError(f"the scipy fit failed ({res.message}); try fewer play operators or dead zones")
         return res.x
     raise ModelError(f"solver must be one of {SOLVERS}, got {solver!r}")
+
+
+def polish(H, g, lower, theta) -> np.ndarray:
+    """The minimiser on `theta`'s active set, solved in mpmath: the same on every machine.
+
+    The fit is ill-conditioned: a solver's last-bit differences (another CPU, another build)
+    move the weights by about 1e-9. With the bounds that `theta` sits on held, the free unknowns
+    solve H_ff t_f = -(g_f + H_fa lower_a) exactly at design.numerics.MP_DIGITS digits, rounded
+    once, which depends on H, g and the active set alone.
+
+    Parameters
+    ----------
+    H, g, lower : numpy.ndarray
+        As for `solve_normal`.
+    theta : numpy.ndarray
+        A solver's minimiser, its active bounds exactly on `lower` (`solve_normal`).
+
+    Returns
+    -------
+    numpy.ndarray
+        The polished theta; `theta` itself if the stationary point would leave the bounds
+        (the active set was not the solution's).
+    """
+    free = np.flatnonzero(theta != lower)
+    active = np.flatnonzero(theta == lower)
+    if not len(free):
+        return theta
+    with mpmath.workdps(MP_DIGITS):
+        rhs = [-(mpmath.mpf(float(g[i])) + mpmath.fsum(mpmath.mpf(float(H[i, j])) * mpmath.mpf(float(lower[j])) for j in active))
+               for i in free]
+        solution = mpmath.lu_solve(mpmath.matrix(H[np.ix_(free, free)].tolist()), mpmath.matrix(rhs))
+        polished = theta.copy()
+        polished[free] = [float(v) for v in solution]
+    return polished if np.all(polished[free] >= lower[free]) else theta
 
 
 def solve(problem: FitProblem, solver: str = "casadi") -> np.ndarray:
@@ -720,7 +757,8 @@ def identify(record_input, record_output, n_play: int = 10, n_deadzone: int = 3,
     """
     problem, norm, state = fit_problem(record_input, record_output, n_play, n_deadzone, skip,
                                        smoothing=smoothing, initial_state=initial_state)
-    theta = solve(problem, solver)
+    H, g = problem.normal_equations()
+    theta = polish(H, g, problem.lower, solve_normal(H, g, problem.lower, solver))
     model = model_from_theta(theta, problem.n_play, problem.n_deadzone, norm)
     x, y = np.asarray(record_input, dtype=float), np.asarray(record_output, dtype=float)
     fit = prediction_error(model, x, y, state.skip, state.play_state(model.r))

@@ -29,6 +29,7 @@ import numpy as np
 from numba import njit
 
 from design.errors import ModelError
+from design.numerics import matmul
 from design.pi_operators import deadzone, play_response, play_update
 
 SCHEMA = "piezo-fw/pi-model/1"
@@ -238,7 +239,7 @@ class PIModel:
         z0 = np.zeros(len(self.r)) if play_state is None else np.asarray(play_state, dtype=float)
         if z0.shape != self.r.shape:
             raise ModelError(f"play_state has {z0.size} entries, the model has {self.r.size} plays")
-        v = play_response(u, self.r, z0) @ self.w + self.play_offset
+        v = matmul(play_response(u, self.r, z0), self.w) + self.play_offset
         return self.output_offset + self.output_scale * deadzone(v, self.d, self.s)
 
     def inverse_table(self) -> InverseTable:

@@ -11,6 +11,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from design.numerics import matmul
+
 
 @njit(cache=True)
 def play_update(z: np.ndarray, r: np.ndarray, x: float) -> None:
@@ -104,4 +106,4 @@ def deadzone(y: np.ndarray, d: np.ndarray, s: np.ndarray) -> np.ndarray:
     y = np.asarray(y, dtype=float)[..., None]
     d = np.asarray(d, dtype=float)
     parts = np.where(d > 0, np.maximum(y - d, 0.0), np.where(d < 0, np.minimum(y - d, 0.0), y))
-    return parts @ np.asarray(s, dtype=float)
+    return matmul(parts, np.asarray(s, dtype=float))

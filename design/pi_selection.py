@@ -19,6 +19,7 @@ from dataclasses import replace
 import numpy as np
 
 from design.errors import DataError, ModelError
+from design.numerics import gram, matmul
 from design.pi_identification import (RIDGE, FitProblem, check_data, check_orders, choose_initial_state, identify,
                                       input_reversals, normalisation, play_features, predict, regressors,
                                       solve_normal)
@@ -88,15 +89,15 @@ def _validate(Z, yt, y, norm, m, smoothings, blocks, solver):
     A, b, lower = regressors(Z, yt, m)
     first, end = blocks[0][0], blocks[-1][1]
     ridge = RIDGE * float(np.mean(A[first:] ** 2))
-    grams = [(A[i:j].T @ A[i:j], A[i:j].T @ b[i:j], j - i) for i, j in blocks]
+    grams = [(*gram(A[i:j], b[i:j]), j - i) for i, j in blocks]
     D, e = penalty_rows(Z.shape[1], m)
     span = float(np.ptp(y))
 
     def fit(leave_out, smoothing):
         kept = [g for q, g in enumerate(grams) if q != leave_out]
         n_fit = sum(g[2] for g in kept)
-        H = sum(g[0] for g in kept) / n_fit + ridge * np.eye(A.shape[1]) + smoothing * D.T @ D
-        g = -sum(g[1] for g in kept) / n_fit - smoothing * D.T @ e
+        H = sum(g[0] for g in kept) / n_fit + ridge * np.eye(A.shape[1]) + smoothing * matmul(D.T, D)
+        g = -sum(g[1] for g in kept) / n_fit - smoothing * matmul(D.T, e)
         return solve_normal(H, g, lower, solver)
 
     results = []

@@ -38,6 +38,12 @@ def build_design(spec: Spec, pi_model: PIModel, fixed_point: bool = True,
     -------
     dict
         The design (design.json's content), SI units throughout.
+
+    Notes
+    -----
+    Every real is computed by machine-independent operations (`design.numerics`), so the same
+    spec and model give the same design on every machine (docs/fixed-point.md, "Canonical design
+    numbers").
     """
     design = _float_design(spec, pi_model)
     if fixed_point:

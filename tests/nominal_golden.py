@@ -7,8 +7,14 @@ effects of issue 14 existed (commit 98588ce):
 
     .venv/bin/python -m tests.nominal_golden tests/data/nominal_plant.json
 
-A fingerprint is the SHA-256 of the array's bytes, with a few entries in float.hex form so that
-a mismatch shows how far off it is (a different libm can move the last bit of exp or cos).
+A fingerprint is the SHA-256 of the array's bytes, with entries (`SPOTS`, then `EVEN_SPOTS`
+evenly spaced ones), the array's largest magnitude and its sum in float.hex form. The SHA-256
+holds only on a machine whose BLAS and libm give the same last bits as the one that wrote it
+(the plant's closed forms use eigendecompositions and exp); elsewhere the test compares the
+entries and the sum within a tolerance stated in ulps (tests/test_plant_effects.py). The file was
+rewritten with the spots, scale and sum at issue 23, on this code (whose hysteresis sums its
+dead zones without BLAS); the earlier fingerprints of commit 98588ce agree with it within 3 ulps
+of each array's scale.
 """
 from __future__ import annotations
 
@@ -25,6 +31,7 @@ from sim.plant.scenario import load_scenario
 from sim.plant.signals import excitation_voltage, reference, sample_times
 
 SPOTS = (0, 1, 17, 500, 1234, -1)
+EVEN_SPOTS = 32
 
 
 class Integrator:
@@ -80,12 +87,23 @@ def nominal_runs() -> dict[str, np.ndarray]:
     return out
 
 
+def spot_indices(size: int) -> list[int]:
+    """The flat indices fingerprinted: SPOTS, then EVEN_SPOTS evenly spaced (none if empty)."""
+    if not size:
+        return []
+    return [i % size for i in SPOTS] + np.linspace(0, size - 1, EVEN_SPOTS).astype(int).tolist()
+
+
 def fingerprint(array: np.ndarray) -> dict:
-    """SHA-256 of an array's bytes (with its dtype and shape) and some entries in float.hex."""
+    """SHA-256 of an array's bytes (with its dtype and shape); entries, scale and sum in float.hex."""
     a = np.ascontiguousarray(array)
     flat = a.reshape(-1).astype(float)
+    finite = flat[np.isfinite(flat)]
     return {"sha256": hashlib.sha256(f"{a.dtype}{a.shape}".encode() + a.tobytes()).hexdigest(),
-            "spots": [float(flat[i]).hex() for i in SPOTS if flat.size]}
+            "spots": [float(flat[i]).hex() for i in spot_indices(flat.size)],
+            "scale": float(np.max(np.abs(finite), initial=0.0)).hex(),
+            "sum": float(np.sum(finite)).hex(), "size": int(flat.size),
+            "integral": bool(np.all(finite == np.round(finite)))}
 
 
 def main(path: str) -> None:

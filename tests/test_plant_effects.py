@@ -2,6 +2,7 @@
 error in it failing), each against its own physics, and every default against today's plant."""
 import itertools
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -56,14 +57,64 @@ def worst(ivp, record):
 
 
 # ------------------------------------------------------------------------------ defaults
-def test_defaults_reproduce_the_nominal_plant_bit_for_bit():
-    """Every new key at its default gives main's outputs (fingerprints written on main's code)."""
+# The stored fingerprints come from one machine; the plant's closed forms (eigendecompositions,
+# exp) move the last bits on another CPU or BLAS kernel: 3 to 5 ulps of the value were measured
+# (issue 23), and 3 ulps of the array's scale between the BLAS and the pairwise dead-zone sums.
+# The runs are stable or quantised (codes), so such differences do not grow. 64 ulps of the
+# array's scale (about 1e-14 relative) leaves a decade above that, while a change of the physics
+# moves them by millions (a 1e-9 relative change of a position is 2^22 ulps). Integer-valued
+# arrays (codes) must match exactly: a last-bit difference flips a code only at a rounding point.
+ULPS_OF_SCALE = 64
+
+
+def _same(stored: float, now: float, tolerance: float) -> bool:
+    return (math.isnan(stored) and math.isnan(now)) or abs(stored - now) <= tolerance
+
+
+def fingerprint_differences(stored: dict, now: dict) -> list[str]:
+    """How a fresh fingerprint differs from the stored one, beyond the stated tolerance."""
+    if now["sha256"] == stored["sha256"]:
+        return []
+    if now["size"] != stored["size"] or now["integral"] != stored["integral"]:
+        return [f"size or kind: {stored['size']}, {stored['integral']} stored, {now['size']}, {now['integral']} now"]
+    scale = float.fromhex(stored["scale"])
+    tolerance = 0.0 if stored["integral"] else ULPS_OF_SCALE * math.ulp(scale)
+    found = [f"spot {i}: {a} stored, {b} now" for i, (a, b) in enumerate(zip(stored["spots"], now["spots"]))
+             if not _same(float.fromhex(a), float.fromhex(b), tolerance)]
+    if not _same(float.fromhex(stored["scale"]), float.fromhex(now["scale"]), tolerance):
+        found.append(f"scale: {stored['scale']} stored, {now['scale']} now")
+    if not _same(float.fromhex(stored["sum"]), float.fromhex(now["sum"]), stored["size"] * (tolerance + math.ulp(scale))):
+        found.append(f"sum: {stored['sum']} stored, {now['sum']} now")
+    return found
+
+
+def test_defaults_reproduce_the_nominal_plant():
+    """Every new key at its default gives the stored outputs: bit for bit where the machine's last
+    bits agree with the writer's, else within ULPS_OF_SCALE (codes exactly)."""
     stored = json.loads(GOLDEN.read_text())
     runs = nominal_runs()
     assert set(stored) <= set(runs)
-    wrong = {name: (stored[name]["spots"], fingerprint(runs[name])["spots"]) for name in stored
-             if fingerprint(runs[name])["sha256"] != stored[name]["sha256"]}
-    assert not wrong, f"nominal outputs changed (stored spots, now): {wrong}"
+    wrong = {name: d for name in stored if (d := fingerprint_differences(stored[name], fingerprint(runs[name])))}
+    assert not wrong, f"nominal outputs changed: {wrong}"
+
+
+def test_the_fingerprint_check_fails_on_a_seeded_change():
+    """100 ulps of the scale on one float sample, a 1e-9 relative change, one code: each is caught;
+    a change within the tolerance is not."""
+    runs = nominal_runs()
+    position, codes = runs["closed.table2.position"], runs["closed.table2.dac_code"]
+    stored = fingerprint(position)
+    scale = float(np.max(np.abs(position)))
+    nudged = position.copy()
+    nudged[np.argmax(np.abs(position))] += 100 * math.ulp(scale)
+    assert fingerprint_differences(stored, fingerprint(nudged))
+    assert fingerprint_differences(stored, fingerprint(position * (1 + 1e-9)))
+    within = position.copy()
+    within[np.argmax(np.abs(position))] += 8 * math.ulp(scale)
+    assert not fingerprint_differences(stored, fingerprint(within))
+    flipped = codes.copy()
+    flipped[len(codes) // 2] += 1
+    assert fingerprint_differences(fingerprint(codes), fingerprint(flipped))
 
 
 @pytest.mark.parametrize("section,key", [(s, k) for s, keys in NEW_KEYS.items() for k in keys])

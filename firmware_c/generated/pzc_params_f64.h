@@ -37,7 +37,7 @@
 
 /* obs_predict_v: vp (velocity, 30 fractional bits) */
 #define PZC_OBS_PREDICT_V_BIAS (0.0)
-#define PZC_OBS_PREDICT_V_C0 (-13.484001563800616) /* x x */
+#define PZC_OBS_PREDICT_V_C0 (-13.484001563800614) /* x x */
 #define PZC_OBS_PREDICT_V_C1 (0.9508676271980507) /* x v */
 #define PZC_OBS_PREDICT_V_C2 (4.4946671879335384e-05) /* x d */
 #define PZC_OBS_PREDICT_V_C3 (4.4946671879335384e-05) /* x w */
@@ -49,17 +49,17 @@
 /* obs_correct_x: x (position, 41 fractional bits) */
 #define PZC_OBS_CORRECT_X_BIAS (0.0)
 #define PZC_OBS_CORRECT_X_C0 (1.0) /* x xp */
-#define PZC_OBS_CORRECT_X_C1 (0.223818895910763) /* x innov */
+#define PZC_OBS_CORRECT_X_C1 (0.22381889591076312) /* x innov */
 
 /* obs_correct_v: v (velocity, 30 fractional bits) */
 #define PZC_OBS_CORRECT_V_BIAS (0.0)
 #define PZC_OBS_CORRECT_V_C0 (1.0) /* x vp */
-#define PZC_OBS_CORRECT_V_C1 (281.7684435413575) /* x innov */
+#define PZC_OBS_CORRECT_V_C1 (281.76844354135864) /* x innov */
 
 /* obs_correct_d: d (force, 20 fractional bits) */
 #define PZC_OBS_CORRECT_D_BIAS (0.0)
 #define PZC_OBS_CORRECT_D_C0 (1.0) /* x dp */
-#define PZC_OBS_CORRECT_D_C1 (665098.3430163385) /* x innov */
+#define PZC_OBS_CORRECT_D_C1 (665098.3430163417) /* x innov */
 
 /* obs_accel: a (acceleration, 22 fractional bits) */
 #define PZC_OBS_ACCEL_BIAS (0.0)
@@ -99,8 +99,8 @@
 /* command: x_app (position, 41 fractional bits), clamped */
 #define PZC_COMMAND_BIAS (0.0)
 #define PZC_COMMAND_C0 (3.3333333333333333e-06) /* x u */
-#define PZC_COMMAND_LO (-3.5750886953370218e-06)
-#define PZC_COMMAND_HI (2.7284674359174755e-05)
+#define PZC_COMMAND_LO (-3.575088695338011e-06)
+#define PZC_COMMAND_HI (2.728467435917393e-05)
 
 /* applied: u_prev (force, 20 fractional bits) */
 #define PZC_APPLIED_BIAS (0.0)
@@ -115,8 +115,8 @@
 #define PZC_PID_INTEGRAL_BIAS (0.0)
 #define PZC_PID_INTEGRAL_C0 (1.0) /* x pid_I */
 #define PZC_PID_INTEGRAL_C1 (0.0001) /* x pid_e */
-#define PZC_PID_INTEGRAL_LO (-1.1990753548300174e-06)
-#define PZC_PID_INTEGRAL_HI (1.1990753548300174e-06)
+#define PZC_PID_INTEGRAL_LO (-1.1990753548300237e-06)
+#define PZC_PID_INTEGRAL_HI (1.1990753548300237e-06)
 
 /* pid_out: pid_x_cmd (position, 41 fractional bits) */
 #define PZC_PID_OUT_BIAS (0.0)
@@ -134,29 +134,29 @@
 #define PZC_COMP_IN_C0 (78845.04331087584) /* x x_app */
 
 /* comp_deadzone: g (normalised, 27 fractional bits) */
-#define PZC_COMP_DEADZONE_BIAS (1.1660548177060472)
-#define PZC_COMP_DEADZONE_C0 (-0.07357569286859977) /* x dz0 */
-#define PZC_COMP_DEADZONE_C1 (0.06460550739955417) /* x dz1 */
-#define PZC_COMP_DEADZONE_C2 (0.07387666337988552) /* x dz2 */
-#define PZC_COMP_DEADZONE_C3 (0.13834869378742853) /* x dz3 */
+#define PZC_COMP_DEADZONE_BIAS (1.1660548176992183)
+#define PZC_COMP_DEADZONE_C0 (-0.07357569285905942) /* x dz0 */
+#define PZC_COMP_DEADZONE_C1 (0.06460550739049808) /* x dz1 */
+#define PZC_COMP_DEADZONE_C2 (0.07387666338636478) /* x dz2 */
+#define PZC_COMP_DEADZONE_C3 (0.13834869377609516) /* x dz3 */
 #define PZC_COMP_DEADZONE_C4 (1.0) /* x dz4 */
-#define PZC_COMP_DEADZONE_C5 (0.06291311532197574) /* x dz5 */
-#define PZC_COMP_DEADZONE_C6 (-0.10067213968190912) /* x dz6 */
-#define PZC_COMP_DEADZONE_C7 (0.008788452932499302) /* x dz7 */
-#define PZC_COMP_DEADZONE_C8 (-0.011613253966826664) /* x dz8 */
+#define PZC_COMP_DEADZONE_C5 (0.06291311531469224) /* x dz5 */
+#define PZC_COMP_DEADZONE_C6 (-0.10067213967833134) /* x dz6 */
+#define PZC_COMP_DEADZONE_C7 (0.008788452930562077) /* x dz7 */
+#define PZC_COMP_DEADZONE_C8 (-0.011613253966030412) /* x dz8 */
 
 /* comp_out: un (voltage_normalised, 26 fractional bits) */
 #define PZC_COMP_OUT_BIAS (0.0)
-#define PZC_COMP_OUT_C0 (1.6612335838157128) /* x z0 */
-#define PZC_COMP_OUT_C1 (-0.35451954409926034) /* x z1 */
-#define PZC_COMP_OUT_C2 (-0.1423053832159335) /* x z2 */
-#define PZC_COMP_OUT_C3 (-0.06940347455105839) /* x z3 */
-#define PZC_COMP_OUT_C4 (-0.09732317100970139) /* x z4 */
-#define PZC_COMP_OUT_C5 (-0.053673421465407364) /* x z5 */
-#define PZC_COMP_OUT_C6 (-0.0030277223927637964) /* x z6 */
-#define PZC_COMP_OUT_C7 (-0.08672799489389608) /* x z7 */
-#define PZC_COMP_OUT_C8 (0.06093428224300616) /* x z8 */
-#define PZC_COMP_OUT_C9 (-0.07098037102124789) /* x z9 */
+#define PZC_COMP_OUT_C0 (1.6612335838217593) /* x z0 */
+#define PZC_COMP_OUT_C1 (-0.35451954410119735) /* x z1 */
+#define PZC_COMP_OUT_C2 (-0.14230538321712366) /* x z2 */
+#define PZC_COMP_OUT_C3 (-0.06940347454862808) /* x z3 */
+#define PZC_COMP_OUT_C4 (-0.09732317101187617) /* x z4 */
+#define PZC_COMP_OUT_C5 (-0.053673421463760834) /* x z5 */
+#define PZC_COMP_OUT_C6 (-0.003027722392198165) /* x z6 */
+#define PZC_COMP_OUT_C7 (-0.08672799489596464) /* x z7 */
+#define PZC_COMP_OUT_C8 (0.060934282245359773) /* x z8 */
+#define PZC_COMP_OUT_C9 (-0.07098037102214552) /* x z9 */
 
 /* dac: code (code, 0 fractional bits), clamped */
 #define PZC_DAC_BIAS (32768.0)
@@ -165,16 +165,16 @@
 #define PZC_DAC_HI (65535.0)
 
 /* Limits and tables */
-#define PZC_X_APP_MIN (-3.5750886953370218e-06)
-#define PZC_X_APP_MAX (2.7284674359174755e-05)
-#define PZC_U_MIN (-1.0725266086011065)
-#define PZC_U_MAX (8.185402307752426)
+#define PZC_X_APP_MIN (-3.575088695338011e-06)
+#define PZC_X_APP_MAX (2.728467435917393e-05)
+#define PZC_U_MIN (-1.0725266086014034)
+#define PZC_U_MAX (8.18540230775218)
 #define PZC_SLIDING_MAX (6.111496)
 #define PZC_RATIO_ONE (1.0)
-#define PZC_INTEGRAL_MAX (1.1990753548300174e-06)
+#define PZC_INTEGRAL_MAX (1.1990753548300237e-06)
 #define PZC_CODE_MIN (26215.0)
 #define PZC_CODE_MAX (65535.0)
-#define PZC_PLAY_STATE_MAX (5.212595331870592)
+#define PZC_PLAY_STATE_MAX (5.21259533178305)
 #define PZC_F64_XD_MIN (-4.9999999999999996e-06) /* xd's declared range */
 #define PZC_F64_XD_MAX (2.9999999999999997e-05)
 #define PZC_F64_VD_MIN (-0.002) /* vd's declared range */
@@ -182,15 +182,15 @@
 #define PZC_F64_AD_MIN (-1.0) /* ad's declared range */
 #define PZC_F64_AD_MAX (1.0)
 #define PZC_PLAY_R0 (0.0)
-#define PZC_PLAY_R1 (0.060196230665111206)
-#define PZC_PLAY_R2 (0.13672406840204965)
-#define PZC_PLAY_R3 (0.22260457044206122)
-#define PZC_PLAY_R4 (0.3139283391770803)
-#define PZC_PLAY_R5 (0.4141606766387989)
-#define PZC_PLAY_R6 (0.5200919161582216)
-#define PZC_PLAY_R7 (0.6263640025505259)
-#define PZC_PLAY_R8 (0.7434253590361131)
-#define PZC_PLAY_R9 (0.8526926269559802)
+#define PZC_PLAY_R1 (0.0601962306648921)
+#define PZC_PLAY_R2 (0.13672406840158985)
+#define PZC_PLAY_R3 (0.22260457044138612)
+#define PZC_PLAY_R4 (0.313928339175959)
+#define PZC_PLAY_R5 (0.41416067663735867)
+#define PZC_PLAY_R6 (0.5200919161562404)
+#define PZC_PLAY_R7 (0.6263640025479363)
+#define PZC_PLAY_R8 (0.7434253590330687)
+#define PZC_PLAY_R9 (0.8526926269522587)
 #define PZC_DEADZONE_D0 (-0.8)
 #define PZC_DEADZONE_D1 (-0.6)
 #define PZC_DEADZONE_D2 (-0.4)
@@ -199,6 +199,6 @@
 #define PZC_DEADZONE_D5 (0.2)
 #define PZC_DEADZONE_D6 (0.4)
 #define PZC_DEADZONE_D7 (0.6)
-#define PZC_DEADZONE_D8 (0.8)
+#define PZC_DEADZONE_D8 (0.7999999999999999)
 
 #endif

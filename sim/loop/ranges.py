@@ -7,9 +7,13 @@ run the plant.
 from __future__ import annotations
 
 from design.laws import PidFloat, SmcFloat
+from design.numerics import round_up
 from design.typed import Design, as_design
 from sim.loop.closed_loop import run_closed_loop
 from sim.plant.scenario import load_scenario
+
+
+SIMULATED_BITS = 24  # significand bits of a simulated maximum (see the end of simulated_ranges)
 
 
 def simulated_ranges(design: Design | dict, seconds: float) -> dict[str, float]:
@@ -51,4 +55,7 @@ def simulated_ranges(design: Design | dict, seconds: float) -> dict[str, float]:
 
     run_closed_loop(scenario, Recording(design), progress=False)
     run_closed_loop(scenario, RecordingPid(design), progress=False)
-    return seen
+    # The plant's integration (eigendecompositions, libm) moves a maximum's last bits from one
+    # CPU to another; rounded up to 24 bits it stays a bound and is the same on every machine
+    # unless the noise (~1e-15 relative) straddles a grid point 6e-8 apart (odds ~1e-8 each).
+    return {name: round_up(value, SIMULATED_BITS) for name, value in seen.items()}
