@@ -16,6 +16,9 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 GEN     := firmware_c/generated
+# Installs the named tools where they are missing (Debian packages, apt-get; root), or stops with
+# one line naming the tool and the command that installs it. With no names: all make verify uses.
+TOOLS   := bash firmware_c/tools/install-verify-tools.sh
 
 # Design the default stage, regenerate its firmware (committed under firmware_c/generated/, so
 # every change shows in review) and compile both flavours into build/libpzc.so.
@@ -67,25 +70,30 @@ test: setup
 # -O0..-Os), PowerPC 603e, 32-bit ARM, Cortex-M4 and AVR, under ASan+UBSan, with Frama-C EVA,
 # cppcheck's MISRA addon and libFuzzer -> build/verify/summary.json. Fails on any shortfall.
 verify: check-firmware library
-	bash firmware_c/tools/install-verify-tools.sh
+	$(TOOLS)
 	$(PY) -m sim.verification.verify --design build/design.json --firmware $(GEN) --out build/verify
 
-# The integration package for DSP / dSPACE builds, and the FMI 2.0 co-simulation FMU. Where
-# arm-none-eabi-gcc is installed, the package gets pzc_controller.a2l: the calibration blocks and
-# the SMC state of a reference Cortex-M4 image, checked against the image's DWARF (else it says so).
+# The integration package for DSP / dSPACE builds, with pzc_controller.a2l: the calibration blocks
+# and the SMC state of a reference Cortex-M4 image, checked against the image's DWARF. Installs
+# arm-none-eabi-gcc with newlib (the image's compiler) if it is missing.
 package: setup
+	$(TOOLS) arm-none-eabi-gcc
 	rm -rf build/firmware
 	mkdir -p build
 	$(PY) -m sim design default -o build/design.json
 	$(PY) -m codegen build/design.json --package build/firmware
 	$(PY) -m sim.verification.a2l_image build/design.json --out build/firmware
 
+# The FMI 2.0 co-simulation FMU (host gcc and FMPy's headers, from .venv: nothing to install).
 fmu: setup
 	mkdir -p build
 	$(PY) -m sim design default -o build/design.json
 	$(PY) -m codegen build/design.json --fmu build/pzc.fmu
 
+# Benchmarks -> build/bench/*.json (below in README.md). Installs valgrind (callgrind's counts) and
+# arm-none-eabi-gcc with newlib (the Cortex-M4 counts, in Unicorn) if they are missing.
 bench: check-firmware library
+	$(TOOLS) valgrind arm-none-eabi-gcc
 	$(PY) -m sim.verification.bench --out build/bench
 	$(PY) -m sim.verification.m4_figures  # the package README's Cortex-M4 table (firmware_c/targets/cortex-m4/figures.json)
 	$(PY) -m sim.experiments.campaign_bench --design build/design.json --library build/libpzc.so --out build/bench
@@ -96,6 +104,8 @@ clean:
 
 # libFuzzer alone for FUZZ_S seconds on the default design's committed firmware (checked first, as
 # for verify) -> build/fuzz/summary.json; prints executions and execs/s, fails on a finding.
+# Installs clang with libFuzzer's runtime (libclang-rt-14-dev) if they are missing.
 FUZZ_S ?= 60
 fuzz: check-firmware
+	$(TOOLS) clang
 	$(PY) -m sim.verification.fuzz --seconds $(FUZZ_S) --firmware $(GEN) --out build/fuzz
