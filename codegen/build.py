@@ -65,9 +65,12 @@ class CBuild:
                 "-o", str(output), *map(str, sources), *(self.link if kind != "object" else ())]
 
     def build(self, sources, output: str | Path, kind: str = "executable") -> Path:
-        """Compile; any warning is an error. Returns the output path."""
+        """Compile; any warning is an error, and so is a compiler not on PATH. Returns the output path."""
         cmd = self.command(sources, output, kind)
-        done = subprocess.run(cmd, capture_output=True, text=True)
+        try:
+            done = subprocess.run(cmd, capture_output=True, text=True)
+        except FileNotFoundError:
+            raise BuildError(f"{self.compiler} is not installed (not on PATH)") from None
         if done.returncode != 0 or done.stderr.strip():
             raise BuildError(f"{' '.join(cmd)} {'failed' if done.returncode else 'warned'}:\n{done.stderr}")
         return Path(output)

@@ -7,12 +7,12 @@ firmware_c/targets/cortex-m4/pzc_a2l_image.c (a state `pzc_stage`, the last code
 `pzc_dac_code`, the design id `pzc_epk`, a main that steps the controller) for qemu's mps2-an386 (verify's M4_CC,
 M4_FLAGS and M4_LINK, plus -g), through codegen.build's strict builder. `package_a2l` writes
 `pzc_controller.a2l` from that image (codegen.a2l) after the independent checker
-(a2l_check) finds nothing in it; without arm-none-eabi-gcc the command says so and writes none.
+(a2l_check) finds nothing in it; without arm-none-eabi-gcc (and newlib) the command stops with
+one line naming the install command, status 1, and writes none.
 """
 from __future__ import annotations
 
 import argparse
-import shutil
 import sys
 import tempfile
 from pathlib import Path
@@ -23,6 +23,7 @@ from codegen.generate import render, write_files
 from design.errors import CodegenError, PzcError
 from design.pipeline import read_design
 from sim.verification.a2l_check import check
+from sim.verification.tools import require
 from sim.verification.verify import M4_CC, M4_DIR, M4_FLAGS, M4_LINK
 
 IMAGE_SOURCE = M4_DIR / "pzc_a2l_image.c"
@@ -97,16 +98,14 @@ def main(argv=None) -> int:
     Returns
     -------
     int
-        0 when written (or skipped without the cross compiler, saying so), 2 on an error.
+        0 when written, 2 on an error (status 1, one line, without the cross compiler).
     """
     parser = argparse.ArgumentParser(prog="python -m sim.verification.a2l_image", description=__doc__.split("\n")[0])
     parser.add_argument("design", help="design JSON")
     parser.add_argument("--out", required=True, help="folder to write pzc_controller.a2l into (the package)")
     parser.add_argument("--workdir", help="build folder for the image (default: a temporary one)")
     args = parser.parse_args(argv)
-    if shutil.which(M4_CC) is None:
-        print(f"a2l_image: no {M4_CC} on PATH: {A2L_NAME} not written (bash firmware_c/tools/install-verify-tools.sh)")
-        return 0
+    require(parser.prog, M4_CC)  # with newlib (the image links rdimon.specs); else one line and status 1
     try:
         design = read_design(args.design)
         with tempfile.TemporaryDirectory() as tmp:

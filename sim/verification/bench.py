@@ -43,6 +43,7 @@ from sim.plant.scenario import load_scenario
 from sim.plant.signals import excitation_voltage, sample_times
 from sim.verification.bittrue import BitTrueController
 from sim.verification.m4_cost import ARMV7EM, BASELINE, GENERATED, m4_report, m4_step_mean, m4f_report
+from sim.verification.tools import require
 from sim.verification.vectors import random_extreme_records, write_vectors
 from sim.verification.verify import build_runner
 
@@ -146,6 +147,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m sim.verification.bench")
     parser.add_argument("--out", default="build/bench")
     args = parser.parse_args(argv)
+    require(parser.prog, "valgrind", "arm-none-eabi-gcc")  # callgrind; the Cortex-M4 builds (with newlib)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     identification = bench_identification()

@@ -13,6 +13,7 @@ import datetime
 import json
 from pathlib import Path
 
+from sim.verification.tools import require
 from sim.verification.verify import ROOT, run_fuzzer, tool_version
 
 
@@ -24,6 +25,7 @@ def main(argv=None) -> int:
     parser.add_argument("--firmware", default=str(ROOT / "firmware_c" / "generated"), help="generated sources")
     parser.add_argument("--out", default=str(ROOT / "build" / "fuzz"))
     args = parser.parse_args(argv)
+    require(parser.prog, "clang")  # with libFuzzer's runtime
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     limit = {"runs": args.runs} if args.runs is not None else {"seconds": args.seconds}

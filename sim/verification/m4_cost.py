@@ -45,6 +45,7 @@ from design.typed import as_design
 from sim.verification.bittrue import BitTruePid, BitTrueSmc, from_q
 from sim.verification.bittrue_f32 import BitTruePid32, BitTrueSmc32, references_f32
 from sim.verification.m4_static import StaticBoundsError, disassemble, static_bounds
+from sim.verification.tools import require
 from sim.verification.vectors import random_extreme_records
 from sim.verification.verify import F32_RULE, M4_CC, M4_DIR, M4_FLAGS, M4F_TARGET, ROOT, sizes, tool_version
 
@@ -774,6 +775,7 @@ def main(argv=None) -> int:
     parser.add_argument("--m4f", action="store_true", help="the Cortex-M4F hard-float image: fixed against float32")
     parser.add_argument("--out", help="write the JSON here too")
     args = parser.parse_args(argv)
+    require(parser.prog, M4_CC)
     design = read_design(args.design)
     if args.m4f:
         report = m4f_report(design, Path(args.gen), args.steps)

@@ -26,6 +26,7 @@ from codegen.build import CBuild
 from codegen.package import FIGURES, MEASURED_FILES
 from codegen.package import sources_digest as package_digest
 from sim.verification.m4_cost import TARGET_FLAGS, m4_step_mean, text_bytes
+from sim.verification.tools import require
 from sim.verification.verify import M4_CC, ROOT, tool_version
 
 GENERATED = ROOT / "firmware_c/generated"
@@ -202,6 +203,7 @@ def main(argv=None) -> int:
     parser.add_argument("--src", default=str(GENERATED), help="generated sources (default firmware_c/generated)")
     parser.add_argument("--out", default=str(FIGURES), help="JSON to write (default: the one the package README reads)")
     args = parser.parse_args(argv)
+    require(parser.prog, "arm-none-eabi-gcc")
     text = json.dumps(package_figures(Path(args.src)), indent=2) + "\n"
     Path(args.out).write_text(text)
     print(text, end="")
