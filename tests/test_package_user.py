@@ -524,25 +524,14 @@ target_link_options(isr PRIVATE -nostdlib -T${{CMAKE_CURRENT_SOURCE_DIR}}/m4.ld)
 README_ROW = re.compile(r"^\| (?P<what>[^|]+?) \| (?P<o2>[\d.]+)(?: B)? \| (?P<os>[\d.]+)(?: B)? \|$", re.M)
 
 
-def test_the_readme_figures_are_a_fresh_measurement(default_design):
-    """The committed figures (python -m sim.verification.m4_figures) are those of today's
-    firmware_c/generated: text and stack exactly, instructions per step within 0.5 %; the
-    README of the design that generated those sources shows them as its own, and another
-    design's README says they were measured on other sources."""
-    if shutil.which(M4_CC) is None:
-        missing_tool(M4_CC)
+def test_the_readme_shows_the_committed_figures(default_design):
+    """The committed figures (python -m sim.verification.m4_figures) belong to today's
+    firmware_c/generated, the README of the design that generated those sources shows them as
+    its own, and another design's README says they were measured on other sources. No compiler
+    needed: this runs wherever the fresh measurement below cannot."""
     recorded = json.loads(FIGURES.read_text())
     assert recorded["sources_digest"] == folder_digest(GENERATED), \
         "firmware_c/generated changed since the figures: rerun python -m sim.verification.m4_figures"
-    if tool_version(M4_CC) != recorded["compiler"]:
-        pytest.skip(f"the figures were measured with {recorded['compiler']}, this machine has {tool_version(M4_CC)}")
-    fresh = package_figures(GENERATED)
-    for opt in OPT_LEVELS:
-        old, new = recorded["levels"][opt], fresh["levels"][opt]
-        assert new["text_bytes"] == old["text_bytes"], opt
-        assert new["stack"] == old["stack"], opt
-        for law in ("smc", "pid"):
-            assert new["instr_per_step"][law] == pytest.approx(old["instr_per_step"][law], rel=0.005), (opt, law)
     files = render_package(default_design)
     assert sources_digest(files) == recorded["sources_digest"]  # make package's design is the committed one
     readme = files["README.md"]
@@ -557,3 +546,21 @@ def test_the_readme_figures_are_a_fresh_measurement(default_design):
     moved["sample_time_s"] = 5e-5  # other sources (their comments and the f64 flavour's Ts)
     other = render_package(moved)["README.md"]
     assert "measured on **other sources**" in other and "measured\non these very sources" not in other
+
+
+def test_the_readme_figures_are_a_fresh_measurement():
+    """The committed figures are those of today's firmware_c/generated measured again: text and
+    stack exactly, instructions per step within 0.5 %. Only the compiler they were measured
+    with can repeat them, so another version counts as a missing tool (fails under CI=true)."""
+    if shutil.which(M4_CC) is None:
+        missing_tool(M4_CC)
+    recorded = json.loads(FIGURES.read_text())
+    if tool_version(M4_CC) != recorded["compiler"]:
+        missing_tool(recorded["compiler"], f"the figures' compiler; this machine has {tool_version(M4_CC)}")
+    fresh = package_figures(GENERATED)
+    for opt in OPT_LEVELS:
+        old, new = recorded["levels"][opt], fresh["levels"][opt]
+        assert new["text_bytes"] == old["text_bytes"], opt
+        assert new["stack"] == old["stack"], opt
+        for law in ("smc", "pid"):
+            assert new["instr_per_step"][law] == pytest.approx(old["instr_per_step"][law], rel=0.005), (opt, law)
