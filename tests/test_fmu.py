@@ -218,7 +218,8 @@ def test_sources_rebuild_the_binary(built, tmp_path):
                            *(str(sources / f) for f in SOURCE_FILES)], capture_output=True, text=True)
     assert done.returncode == 0 and not done.stderr, done.stderr
     binaries = [strict]
-    if shutil.which("cmake"):
+    cmake = shutil.which("cmake")
+    if cmake:
         from fmpy.build import build_platform_binary
 
         source_only = tmp_path / "source_only"
@@ -246,6 +247,8 @@ def test_sources_rebuild_the_binary(built, tmp_path):
     shipped = codes(None)
     for library in binaries:
         assert codes(library) == shipped, library
+    if cmake is None:  # the strict build was checked; say loudly that FMPy's CMake build was not
+        missing_tool("cmake", "FMPy's CMake build of the source FMU")
 
 
 # ------------------------------------------------------------------------------ bit for bit in closed loop
@@ -877,3 +880,5 @@ def test_package_as_subdirectory_and_make_fragment_agree_with_the_fmu(built, pac
     for how, exe in outputs.items():
         run = subprocess.run([str(exe)], input=text, capture_output=True, text=True, check=True)
         assert [int(x) for x in run.stdout.split()] == want, how
+    if cmake is None:  # the make fragment was checked; say loudly that the CMake subdirectory was not
+        missing_tool("cmake", "the package as a CMake subdirectory")
