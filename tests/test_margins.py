@@ -1,6 +1,7 @@
 """PID margins (design/margins.py): python-control and the frequency sweep against the closed
 form of a delayed discrete integrator, against each other on today's PID, and the loop's
 transfer function against the law's own difference equations."""
+import dataclasses
 import math
 
 import control
@@ -9,6 +10,7 @@ import pytest
 
 from scipy.signal import lsim
 
+import design.margins
 from design.margins import (
     LinearStage,
     PidGains,
@@ -26,6 +28,19 @@ TS = 1e-4
 NOMINAL = LinearStage(2.17, 1078.0, 3e5)
 # The PID tuned on the nominal plant alone (default.toml before ensemble tuning).
 TODAYS_PID = {"kp": 1.45623, "ki_per_s": 967.762, "kd_s": 1.53241e-06, "derivative_filter_Hz": 506.047}
+# Route 1 (python-control on the polynomial form) and route 2 (the sweep) compute the same margins:
+# measured within 8e-8 deg and 1.4e-7 dB on today's nominal loop, 4.3e-7 deg and 7.5e-5 dB on the
+# effects loops below (the polynomial's roots, LAPACK). The bounds leave over 100x for other
+# BLAS/LAPACK builds and still catch a 0.3 deg disagreement (which design.margins.AGREE_DEG passes).
+ROUTES_DEG = 1e-4
+ROUTES_DB = 1e-2
+
+
+def assert_routes_agree(first, second):
+    """Both routes' margins (Margins or their to_dict()) within ROUTES_DEG and ROUTES_DB."""
+    first, second = (m if isinstance(m, dict) else m.to_dict() for m in (first, second))
+    assert abs(first["phase_margin_deg"] - second["phase_margin_deg"]) <= ROUTES_DEG, (first, second)
+    assert abs(first["gain_margin_dB"] - second["gain_margin_dB"]) <= ROUTES_DB, (first, second)
 
 
 def _integrator_closed_form(k, delay):
@@ -62,11 +77,27 @@ def test_an_unstable_loop_is_seen_as_unstable():
 def test_todays_pid_has_the_fragile_margins_and_both_routes_agree():
     gains = PidGains(**TODAYS_PID)
     margins = {d: pid_margins(gains, NOMINAL, TS, d) for d in (0, 1)}
-    assert all(m["agree"] for m in margins.values())
+    for m in margins.values():  # the numbers themselves, not pid_margins' looser `agree`
+        assert_routes_agree(m["control"], m["sweep"])
     assert margins[0]["control"]["phase_margin_deg"] == pytest.approx(7.9, abs=0.1)
     assert margins[0]["control"]["gain_margin_dB"] == pytest.approx(5.0, abs=0.1)
     # one more sample of computation delay only takes margin away
     assert margins[1]["control"]["phase_margin_deg"] < margins[0]["control"]["phase_margin_deg"]
+
+
+def test_a_seeded_disagreement_of_the_routes_is_caught(monkeypatch):
+    """Route 2 off by 0.3 deg: pid_margins still says they agree (AGREE_DEG 0.5), the check above does not."""
+    sweep = design.margins.sweep_margins
+
+    def shifted(*args, **kwargs):
+        m = sweep(*args, **kwargs)
+        return dataclasses.replace(m, phase_margin_deg=m.phase_margin_deg + 0.3)
+
+    monkeypatch.setattr(design.margins, "sweep_margins", shifted)
+    m = pid_margins(PidGains(**TODAYS_PID), NOMINAL, TS, 0)
+    assert m["agree"]
+    with pytest.raises(AssertionError):
+        assert_routes_agree(m["control"], m["sweep"])
 
 
 def test_the_pid_loop_is_the_laws_difference_equations():
@@ -113,7 +144,8 @@ def test_the_effects_discretisation_matches_a_fine_time_integration(delay):
     whole = int(math.floor(delay))
     _, y = control.forced_response(sys, U=np.concatenate([np.zeros(whole), inputs])[:len(inputs)])
     got = np.asarray(y).ravel()  # y(t_k) from inputs up to k-1: the ZOH's own sample of delay
-    assert np.max(np.abs(got[1:] - expected[:-1])) <= 1e-6 * np.max(np.abs(expected))
+    # measured 1.4e-13 to 1.7e-13 of the peak (both exact up to rounding): 1e-10 leaves 500x
+    assert np.max(np.abs(got[1:] - expected[:-1])) <= 1e-10 * np.max(np.abs(expected))
 
 
 def test_margins_with_effects_agree_with_python_control_where_the_loop_is_well_conditioned():
@@ -124,8 +156,7 @@ def test_margins_with_effects_agree_with_python_control_where_the_loop_is_well_c
                   LinearStage(2.17, 107.8, 3e5, dac_delay_samples=1.0, amplifier_bandwidth_Hz=1000.0)):
         swept = loop_margins_with_effects(pid, stage, TS)
         by_control = loop_margins(pid_loop(pid, stage, TS))
-        assert swept.phase_margin_deg == pytest.approx(by_control.phase_margin_deg, abs=0.5)
-        assert swept.gain_margin_dB == pytest.approx(by_control.gain_margin_dB, abs=0.1)
+        assert_routes_agree(swept, by_control)
         assert swept.closed_loop_stable == by_control.closed_loop_stable
 
 
