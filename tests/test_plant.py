@@ -34,20 +34,39 @@ def quasi_static_loop(scenario, temperature, volts_high=None):
     return x.max() - x.min(), np.max(desc - asc)
 
 
-def test_free_response_matches_table1():
-    """Poles of the simulated free response give m, b, k of Table 1 to 1 %."""
-    s = bare()
-    plant = Plant(s)
+def free_response_poles(scenario):
+    """(wn, zeta) of the plant's simulated free response from x = 1 um at rest."""
+    plant = Plant(scenario)
     plant.state[:] = [1e-6, 0.0]
     x = plant.run_voltages(np.zeros(200))["position"]
     # A sampled free response of a 2nd-order system obeys x[n+1] = a1 x[n] + a2 x[n-1] exactly.
     a1, a2 = np.linalg.lstsq(np.column_stack([x[1:-1], x[:-2]]), x[2:], rcond=None)[0]
     z = np.roots([1.0, -a1, -a2])
-    p = np.log(z.astype(complex)) / s.run.sample_time_s
-    wn, zeta = abs(p[0]), -p[0].real / abs(p[0])
+    p = np.log(z.astype(complex)) / scenario.run.sample_time_s
+    return abs(p[0]), -p[0].real / abs(p[0])
+
+
+# The recursion is exact, so the poles come back to rounding: measured 7e-14 (wn) and 1.1e-13
+# (zeta) relative; 1e-10 leaves 1000x for another LAPACK's lstsq and roots, and a 2 % stiffness
+# error (1 % in wn, which rel=0.01 let through) fails.
+POLES_REL = 1e-10
+
+
+def test_free_response_matches_table1():
+    """Poles of the simulated free response give m, b, k of Table 1."""
+    s = bare()
+    wn, zeta = free_response_poles(s)
     m, b, k = s.stage.mass_kg, s.stage.damping_Ns_per_m, s.stage.stiffness_N_per_m
-    assert wn == pytest.approx(np.sqrt(k / m), rel=0.01)
-    assert zeta == pytest.approx(b / (2 * np.sqrt(k * m)), rel=0.01)
+    assert wn == pytest.approx(np.sqrt(k / m), rel=POLES_REL)
+    assert zeta == pytest.approx(b / (2 * np.sqrt(k * m)), rel=POLES_REL)
+
+
+def test_a_stiffness_two_percent_off_is_seen_in_the_free_response():
+    s = bare()
+    m, k = s.stage.mass_kg, s.stage.stiffness_N_per_m
+    wn, _ = free_response_poles(bare(stage={"stiffness_N_per_m": 1.02 * k}))
+    assert wn == pytest.approx(np.sqrt(k / m), rel=0.01)  # what the old bound let through
+    assert wn != pytest.approx(np.sqrt(k / m), rel=POLES_REL)
 
 
 def test_stroke_and_width_at_reference_temperature():
