@@ -125,8 +125,36 @@ def test_a_narrow_word_is_designed_and_its_bound_says_what_it_costs(plant_model,
     assert narrow["quantisation"]["u_N"] > 1000 * default_design["fixed_point"]["quantisation"]["u_N"]
 
 
+def worst_case_over_simulated(fp: dict) -> dict[str, float]:
+    """Per simulated class: the largest magnitude of the worst-case intervals of the class's
+    signals over the largest magnitude the float simulation saw (not the design's own ratios:
+    its class bounds already include the simulated range times the margin)."""
+    worst: dict[str, float] = {}
+    for signal, (lo, hi) in fp["intervals"].items():
+        klass = fp["signal_class"][signal]
+        worst[klass] = max(worst.get(klass, 0.0), abs(lo), abs(hi))
+    return {klass: worst[klass] / seen for klass, seen in fp["simulated_max"].items()}
+
+
 def test_worst_case_ranges_contain_the_simulated_ones(default_design):
+    """The worst-case analysis covers what the simulation saw, with the range margin to spare:
+    measured 14.9 (position) to 33,000 (sliding) against a margin of 2."""
     fp = default_design["fixed_point"]
     assert fp["simulated_max"]["force"] > 0.1  # the simulation really ran
-    for klass, ratio in fp["worst_case_vs_simulated"].items():
-        assert ratio >= fp["range_margin"], klass
+    ratios = worst_case_over_simulated(fp)
+    assert set(ratios) == {"position", "velocity", "acceleration", "force", "sliding", "integral"}
+    short = {klass: ratio for klass, ratio in ratios.items() if ratio < fp["range_margin"]}
+    assert not short, f"simulated ranges (x margin) outside the worst-case intervals: {short}"
+
+
+def test_a_simulated_range_beyond_the_worst_case_is_caught(default_design, default_spec):
+    """A simulation that saw 1 mm (four times the worst case of class position): the design
+    widens the class to cover it (its own ratio is then exactly the margin), the check above
+    sees the worst-case intervals fall short."""
+    from design.fixed_point import design_fixed_point
+
+    float_design = {k: v for k, v in copy.deepcopy(default_design).items() if k != "fixed_point"}
+    simulated = {**default_design["fixed_point"]["simulated_max"], "position": 1e-3}
+    fp = design_fixed_point(float_design, default_spec.fixed_point, simulated)
+    ratios = worst_case_over_simulated(fp)
+    assert ratios["position"] < 1 < fp["range_margin"] <= min(r for k, r in ratios.items() if k != "position")
