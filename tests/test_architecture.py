@@ -27,17 +27,30 @@ def lint_imports(root: Path) -> subprocess.CompletedProcess:
                           capture_output=True, text=True, env={"PYTHONPATH": str(root), "PATH": "/usr/bin:/bin"})
 
 
+def broke(done: subprocess.CompletedProcess, contract: str, edge: str) -> bool:
+    """Whether lint-imports failed on `contract`, naming the import `edge` ("a.b -> c.d")."""
+    return (done.returncode != 0 and f"\n{contract} BROKEN\n" in done.stdout
+            and f"\n- {edge} (l." in done.stdout)
+
+
 def test_the_layers_contract_holds():
     done = lint_imports(ROOT)
     assert done.returncode == 0 and "0 broken" in done.stdout, done.stdout[-3000:] + done.stderr[-2000:]
 
 
-@pytest.mark.parametrize("module, line", [
-    ("design/laws.py", "import sim.plant.model"),                       # design may not see the plant
-    ("codegen/generate.py", "from sim.loop import closed_loop"),        # nor codegen
-    ("sim/plant/model.py", "from sim.loop.closed_loop import SIGNALS"),  # nor the plant the loop
+LAYERS = "Layers: sim on codegen on design"
+INSIDE_SIM = "Layers inside sim: experiments on verification on loop on plant"
+
+
+@pytest.mark.parametrize("module, line, contract, edge", [
+    # design may not see the plant
+    ("design/laws.py", "import sim.plant.model", LAYERS, "design.laws -> sim.plant.model"),
+    # nor codegen
+    ("codegen/generate.py", "from sim.loop import closed_loop", LAYERS, "codegen.generate -> sim.loop.closed_loop"),
+    # nor the plant the loop
+    ("sim/plant/model.py", "from sim.loop.closed_loop import SIGNALS", INSIDE_SIM, "sim.plant.model -> sim.loop.closed_loop"),
 ])
-def test_a_seeded_upward_import_breaks_the_contract(tmp_path, module, line):
+def test_a_seeded_upward_import_breaks_the_contract(tmp_path, module, line, contract, edge):
     for name in PACKAGES:
         shutil.copytree(ROOT / name, tmp_path / name, ignore=shutil.ignore_patterns("__pycache__"))
     shutil.copy(ROOT / "pyproject.toml", tmp_path)
@@ -45,7 +58,20 @@ def test_a_seeded_upward_import_breaks_the_contract(tmp_path, module, line):
     path.write_text(path.read_text().replace("from __future__ import annotations\n",
                                              f"from __future__ import annotations\n\n{line}\n", 1))
     done = lint_imports(tmp_path)
-    assert done.returncode != 0 and "BROKEN" in done.stdout.upper(), done.stdout[-3000:]
+    assert broke(done, contract, edge), done.stdout[-3000:] + done.stderr[-2000:]
+
+
+def test_the_broken_contract_check_wants_the_contract_and_the_edge():
+    """A failed run that breaks nothing ("0 broken", which "BROKEN" in the upper-cased output
+    matched), or breaks another contract or edge, is not the seeded edge."""
+    def run(stdout):
+        return subprocess.CompletedProcess([], 1, stdout, "")
+
+    other = f"\n{INSIDE_SIM} BROKEN\n\n- sim.plant.model -> sim.loop.closed_loop (l.25)\n"
+    assert not broke(run(f"\n{LAYERS} KEPT\n\nContracts: 2 kept, 0 broken.\n"), LAYERS, "design.laws -> sim.plant.model")
+    assert not broke(run(other), LAYERS, "sim.plant.model -> sim.loop.closed_loop")
+    assert not broke(run(other), INSIDE_SIM, "design.laws -> sim.plant.model")
+    assert broke(run(other), INSIDE_SIM, "sim.plant.model -> sim.loop.closed_loop")
 
 
 def function_level_imports() -> set[tuple[str, str]]:
