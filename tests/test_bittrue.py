@@ -265,7 +265,10 @@ def test_closed_loop_rms_within_2_percent_of_float(law, dsg, short_table2, float
     rms_float = metrics(float_runs[law], dsg)["rms_um"]
     print(f"{law}: RMS fixed {rms_fixed:.6f} um, float {rms_float:.6f} um, "
           f"ratio - 1 = {rms_fixed / rms_float - 1:+.2e}")
-    assert abs(rms_fixed / rms_float - 1) <= 0.02
+    assert abs(rms_fixed / rms_float - 1) <= 0.02  # the requirement (issue 4)
+    # Regression: measured -7.7e-6 (SMC) and -3.4e-7 (PID); 1e-4 leaves 13x over the SMC's for
+    # other machines, and a position ADC reading one code off (5e-4) fails it, far inside 2 %.
+    assert abs(rms_fixed / rms_float - 1) <= 1e-4
 
 
 def test_controller_converts_its_words_back(dsg):

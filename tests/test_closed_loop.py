@@ -106,7 +106,12 @@ def test_fixed_firmware_tracks_like_the_float_reference_on_table2(default_design
     s = load_scenario("table2")
     fixed = metrics(run_firmware_loop(s, FirmwareController(default_design, "smc", "fixed", firmware)), default_design)
     ref = metrics(run_closed_loop(s, SmcFloat(default_design), progress=False), default_design)
-    assert fixed["rms_um"] == pytest.approx(ref["rms_um"], rel=0.02)
+    print(f"RMS fixed {fixed['rms_um']:.6f} um, float {ref['rms_um']:.6f} um, "
+          f"ratio - 1 = {fixed['rms_um'] / ref['rms_um'] - 1:+.2e}")
+    assert fixed["rms_um"] == pytest.approx(ref["rms_um"], rel=0.02)  # the requirement
+    # Regression: measured +1.0e-6; 1e-4 leaves 100x for other machines, and a position ADC
+    # reading one code off (4.8e-4) fails it, far inside 2 %.
+    assert fixed["rms_um"] == pytest.approx(ref["rms_um"], rel=1e-4)
     assert fixed["e_max_um"] <= 1.5 and fixed["rms_um"] <= 0.35  # the paper's figures (issue 5 goal)
 
 
