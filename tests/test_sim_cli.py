@@ -5,7 +5,10 @@ from pathlib import Path
 
 import numpy as np
 
-from design.records import RecordError, read_record
+import design.records
+from design.records import RecordError, read_record, write_record
+from sim.plant.identification import record_arrays
+from sim.plant.scenario import load_scenario
 from tests.conftest import MINOR_LOOPS_RECORD
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -31,6 +34,26 @@ def test_record_round_trips_through_the_reader(tmp_path):
     rec = read_record(out)
     assert len(rec.time) == 100_000 and abs(rec.sample_time - 1e-4) < 1e-12
     assert rec.input.max() > 90 and 20e-6 < rec.output.max() < 35e-6
+    # The writer promises the shortest repr, which reads back to the same double: bit for bit.
+    written = record_arrays(load_scenario("identification"))
+    assert not changed_columns(written, rec)
+
+
+def changed_columns(written, rec) -> list[str]:
+    """The columns whose values read back are not the doubles written."""
+    return [name for name, w, r in zip(("time_s", "input_V", "displacement_m"), written, (rec.time, rec.input, rec.output))
+            if not np.array_equal(w, r)]
+
+
+def test_a_lossy_writer_fails_the_round_trip(tmp_path, monkeypatch):
+    """Six significant digits instead of repr: close, but not the same doubles."""
+    rng = np.random.default_rng(5)
+    written = (np.arange(50) * 1e-4, rng.uniform(0, 100, 50), rng.uniform(0, 3e-5, 50))
+    assert not changed_columns(written, read_record(write_record(tmp_path / "exact.csv", *written)))
+    monkeypatch.setattr(design.records, "repr", lambda v: f"{v:.6g}", raising=False)
+    lossy = read_record(write_record(tmp_path / "lossy.csv", *written))
+    assert np.allclose(lossy.output, written[2], rtol=1e-5)
+    assert changed_columns(written, lossy) == ["time_s", "input_V", "displacement_m"]
 
 
 def test_reader_takes_the_measured_record_with_its_column_names():
