@@ -727,18 +727,39 @@ def test_words_layout_first_flag_and_reset(cls, fixed, dsg):
     assert m.words() == [1] + [0] * (fixed - 1 + n)
 
 
-def test_first_step_starts_the_observer_at_the_measurement(dsg):
-    """After the first SMC step from rest at y, fe: x^ ~ y, v^ ~ 0, d^ ~ k y + fe (doc's init)."""
+def first_step_errors(m, dsg, pos_code, force_code):
+    """After m's first SMC step from rest at (pos_code, force_code): x^ - y, v^ and fe - fe_raw
+    in words, and d^ - (k y + fe) in force LSBs, exactly (docs/fixed-point.md's init)."""
     fp = dsg["fixed_point"]
-    m = BitTrueSmc(fp)
-    y = dot_reference(fp["dots"]["pos_adc"], {"pos_code": 32000})
-    fe = dot_reference(fp["dots"]["force_adc"], {"force_code": 20000})
-    m.step(32000, 20000, 0, 0, 0)
-    assert m.fe == fe
-    k = dsg["stage"]["k"]
-    lsb_x, lsb_f = 2.0 ** -fp["formats"]["position"], 2.0 ** -fp["formats"]["force"]
-    assert abs(m.x - y) * lsb_x < 1e-9
-    assert abs(m.d * lsb_f - (k * y * lsb_x + fe * lsb_f)) < 1e-3
+    y = dot_reference(fp["dots"]["pos_adc"], {"pos_code": pos_code})
+    fe = dot_reference(fp["dots"]["force_adc"], {"force_code": force_code})
+    m.step(pos_code, force_code, 0, 0, 0)
+    f_x, f_f = fp["formats"]["position"], fp["formats"]["force"]
+    d_real = Fraction(dsg["stage"]["k"]) * Fraction(y, 2**f_x) + Fraction(fe, 2**f_f)
+    return m.x - y, m.v, m.fe - fe, float(m.d - d_real * 2**f_f)
+
+
+# The first step's innovation is 0, so x^ = y, v^ = 0 and fe = fe_raw exactly, and d^ is the
+# dot obs_init_d: one rounding (its k y term; fe's coefficient is 1, and k = 3e5 N/m is exact in
+# its Q11 coefficient) of at most half a force LSB. Measured: 0, 0, 0 and 0.06 to 0.09 LSB.
+FIRST_STEP_CODES = [(32000, 20000), (0, 0), (65535, 65535), (12345, 54321), (65535, 0), (0, 65535)]
+
+
+@pytest.mark.parametrize("pos_code, force_code", FIRST_STEP_CODES)
+def test_first_step_starts_the_observer_at_the_measurement(dsg, pos_code, force_code):
+    """After the first SMC step from rest at y, fe: x^ = y, v^ = 0, d^ = k y + fe (doc's init)."""
+    dx, v, dfe, dd = first_step_errors(BitTrueSmc(dsg["fixed_point"]), dsg, pos_code, force_code)
+    assert (dx, v, dfe) == (0, 0, 0)
+    assert abs(dd) <= 0.5
+
+
+def test_an_init_one_lsb_off_is_seen(dsg):
+    """obs_init_d one force LSB high (the old bound, 1e-3 N, let about 1,000 LSB through)."""
+    m = BitTrueSmc(dsg["fixed_point"])
+    init_d = m._obs_init_d
+    m._obs_init_d = lambda y, fe_raw: init_d(y, fe_raw) + 1
+    dx, v, dfe, dd = first_step_errors(m, dsg, 32000, 20000)
+    assert (dx, v, dfe) == (0, 0, 0) and abs(dd) > 0.5
 
 
 # ------------------------------------------------------------------------------ robustness
