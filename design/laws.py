@@ -4,7 +4,7 @@ Both laws share the signal chain and the hysteresis compensator, so Table 2 comp
 feedback laws alone:
 
     codes -> SI (position y, contact force Fe)
-    SMC:  observer -> x^, v^, a^, Pest = d^ (DESIGN 3.3-3.4), impedance error Ie, sliding S,
+    SMC:  observer -> x^, v^, a^, Pest = d^ (docs/laws.md, 2.7), impedance error Ie, sliding S,
           force command u (N), displacement asked of the actuator x_cmd = u / k
     PID:  x_cmd = xd + kp e + ki int(e) + kd de/dt (filtered),  e = xd - y
     both: clamp x_cmd to the actuator's displacement range, Gamma^-1 (inverse PI, per sample),
@@ -177,7 +177,7 @@ class _Law:
 
 
 class SmcFloat(_Law):
-    """Impedance sliding-mode control with perturbation estimation (DESIGN 3.4)."""
+    """Impedance sliding-mode control with perturbation estimation (docs/laws.md, 2; as implemented: 2.8)."""
 
     def __init__(self, design: Design | dict):
         super().__init__(design)

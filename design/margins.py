@@ -14,8 +14,8 @@ timing), cut at the actuator command:
 The ZOH model carries the firmware's one-sample delay: the code computed from y(k) is held over
 [t_k, t_k+1), so it first shows in y(k+1) (G is strictly proper). `delay_samples` = d adds whole
 samples of computation delay on top (d = 1: a target that writes the DAC one sample after it
-reads the ADC, the worst case of DESIGN 6's "part of a sample"). The feedforward xd is outside
-the loop and does not change it.
+reads the ADC, the worst case of a compute time that delays the DAC write by part of a sample:
+docs/plant.md, 7.2). The feedforward xd is outside the loop and does not change it.
 
 Route 1 (`loop_margins`): python-control builds L as a transfer function (`control.c2d`) and
 `control.stability_margins` (what `control.margin` returns) finds the crossings. Route 2

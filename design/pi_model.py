@@ -1,4 +1,4 @@
-"""Modified Prandtl-Ishlinskii (PI) model and its analytic inverse (DESIGN 3.1-3.2).
+"""Modified Prandtl-Ishlinskii (PI) model and its analytic inverse (docs/laws.md, 1).
 
 Model, from input voltage x to output y (any units, e.g. V -> m):
 
@@ -39,7 +39,7 @@ SCHEMA = "piezo-fw/pi-model/1"
 
 
 def invert_superposition(t, w) -> tuple[np.ndarray, np.ndarray]:
-    """Invert one side of a superposition (initial-loading-curve method, DESIGN 3.2).
+    """Invert one side of a superposition (initial-loading-curve method, docs/laws.md, 1.3).
 
     `t` are thresholds with t[0] = 0 and |t| increasing (all >= 0 for plays or the upper side of
     the dead zone, all <= 0 for its lower side), `w` the weights. The loading curve has slopes

@@ -1,8 +1,9 @@
 """Voltage/displacement records: CSV files with a header row, `#` comment lines allowed.
 
 The simulator writes `time_s,input_V,displacement_m`; measured records (such as
-`shared/data/piezo_loop_10Hz_10kHz.csv`) name their columns differently, so the reader
-takes the column names as arguments.
+data/records/piezo_minor_loops_200Hz.csv, or a second one not shipped with the repository for
+want of a licence) name their columns differently, so the reader takes the column names as
+arguments.
 """
 from __future__ import annotations
 

@@ -70,7 +70,7 @@ def test_inverse_table_matches_design_formula_and_is_an_involution(data):
     t, w = cumulative_table(data.draw, 1.0, data.draw(st.integers(0, 8)))
     t_inv, w_inv = invert_superposition(t, w)
     W = np.cumsum(w)
-    # DESIGN 3.2 literally
+    # docs/laws.md, 1.3, literally
     expected_t = [sum(w[j] * (t[i] - t[j]) for j in range(i + 1)) for i in range(len(t))]
     expected_w = [1 / w[0]] + [-w[i] / (W[i] * W[i - 1]) for i in range(1, len(w))]
     np.testing.assert_allclose(t_inv, expected_t, rtol=1e-12, atol=1e-15)

@@ -105,7 +105,7 @@ def test_the_report_draws_the_papers_open_loop_figures(tmp_path):
     assert "contact force" in captions["fig6_load_force.png"]
     # Fig. 3: creep amplified by temperature; Fig. 4: the loop changes with it.
     creep = summary["creep"]
-    assert 1.0 < creep["26degC"]["creep_pct_per_decade"] < 2.0  # DESIGN.md: 1-2 % of the step per decade
+    assert 1.0 < creep["26degC"]["creep_pct_per_decade"] < 2.0  # docs/plant.md, 3: 1-2 % of the step per decade
     assert creep["55degC"]["creep_pct"] > 1.5 * creep["26degC"]["creep_pct"]
     assert creep["26degC"]["hold_s"] == 240.0
     hyst = summary["hysteresis_temperature"]

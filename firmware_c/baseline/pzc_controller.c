@@ -258,7 +258,7 @@ uint16_t pzc_smc_step(pzc_smc_state_t *state, uint16_t pos_code, uint16_t force_
 
     state->fe_prev = fe;
 
-    /* impedance error, sliding variable, control law (DESIGN 3.4) */
+    /* impedance error, sliding variable, control law (docs/laws.md, 2.3-2.4) */
     e = sub(state->x, xd);
     de = sub(state->v, vd);
     dde = sub(a, ad);

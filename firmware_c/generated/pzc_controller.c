@@ -488,7 +488,7 @@ uint16_t pzc_smc_output(pzc_smc_state_t *state, uint16_t pos_code, uint16_t forc
     a = acc32;
 
 
-    /* impedance error, sliding variable, control law (DESIGN 3.4) */
+    /* impedance error, sliding variable, control law (docs/laws.md, 2.3-2.4) */
     e = sub(state->x, xdc);
     de = sub(state->v, vdc);
     dde = sub(a, adc);

@@ -417,7 +417,7 @@ uint16_t pzc_f64_smc_output(pzc_f64_smc_state_t *state, uint16_t pos_code, uint1
     a = prm->obs_accel_bias + prm->obs_accel_c0 * state->x + prm->obs_accel_c1 * state->v + prm->obs_accel_c2 * state->d + prm->obs_accel_c3 * wa;
 
 
-    /* impedance error, sliding variable, control law (DESIGN 3.4) */
+    /* impedance error, sliding variable, control law (docs/laws.md, 2.3-2.4) */
     e = sub(state->x, xdc);
     de = sub(state->v, vdc);
     dde = sub(a, adc);

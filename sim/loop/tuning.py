@@ -1,4 +1,4 @@
-"""Tuning both laws with the same optimiser, the same cost and the same budget (DESIGN 3.5).
+"""Tuning both laws with the same optimiser, the same cost and the same budget (docs/laws.md, 3).
 
 Cost of one run (the float reference controller in the loop), after the first 0.5 s:
 
@@ -6,7 +6,7 @@ Cost of one run (the float reference controller in the loop), after the first 0.
 
 e_own is the law's own error: for the PID x - xd (it is asked to track); for the SMC x - xd
 minus the deflection its target impedance mb x~'' + bb x~' + kb x~ = -Fe prescribes for the
-measured contact force (DESIGN 3.4: in contact it is asked to yield). In free motion both are
+measured contact force (docs/laws.md, 2.2: in contact it is asked to yield). In free motion both are
 x - xd. The second term charges control chatter (noise pushed into the actuator), so neither
 law can buy tracking with a noisy command. A run that goes unstable (|x - xd| above 20 um, or
 not finite) is invalid and costs INVALID_COST times (1 + the fraction of its samples beyond
