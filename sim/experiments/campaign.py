@@ -52,8 +52,7 @@ from design.typed import as_design
 from sim.experiments.campaign_figures import campaign_figures
 from sim.experiments.campaign_file import Campaign, draw_scenario, draw_values, load_campaign, write_draw
 from sim.experiments.campaign_run import (
-    FLAVOURS,
-    LAWS,
+    CONTROLLER_KINDS,
     METRICS,
     SETTLE_S,
     UNITS,
@@ -90,7 +89,7 @@ def parse_controllers(text: str, design: str | Path, library: str | Path | None)
         sha256 -> the bytes of each design and library named, to ship to the workers.
     """
     tokens = [t.strip() for t in text.split(",")]
-    kinds = {f"{law}-{flavour}" for law in LAWS for flavour in FLAVOURS}
+    kinds = set(CONTROLLER_KINDS)
     specs, payload, i = [], {}, 0
     while i < len(tokens):
         token = tokens[i]

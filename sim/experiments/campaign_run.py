@@ -44,6 +44,8 @@ LAWS = ("smc", "pid")
 # C firmware fixed point / double / float32 / the Python float reference
 FLAVOURS = ("fixed", "double", "float32", "float")
 FIRMWARE_FLAVOUR = {"float32": "float"}  # a campaign flavour -> FirmwareController's name for it
+# Every law-flavour name, in `python -m sim campaign --controllers` and `python -m sim run --controller`
+CONTROLLER_KINDS = tuple(f"{law}-{flavour}" for law in LAWS for flavour in FLAVOURS)
 METRICS = ("e_max_um", "rms_um", "free_motion_rms_um", "free_motion_e_max_um", "impedance_realisation_rms_um",
            "impedance_realisation_max_um", "peak_contact_force_N", "contact_fraction", "voltage_saturated_fraction",
            "max_abs_s_over_phi", "max_abs_p_est_N", "clamped_steps")

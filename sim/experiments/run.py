@@ -8,6 +8,7 @@ from design.errors import UsageError
 from design.laws import LAWS
 from design.pipeline import read_design
 from design.typed import Design, as_design
+from sim.experiments.campaign_run import CONTROLLER_KINDS, FIRMWARE_FLAVOUR
 from sim.experiments.figures import closed_loop_figures
 from sim.loop.closed_loop import metrics as loop_metrics
 from sim.loop.closed_loop import run_closed_loop
@@ -16,20 +17,22 @@ from sim.loop.firmware import DEFAULT_LIBRARY, Firmware, FirmwareController
 from sim.plant.scenario import load_scenario
 from sim.verification.bittrue import BitTrueController
 
-FIRMWARE = {"smc-fixed": "smc", "pid-fixed": "pid"}
-CONTROLLER_NAMES = ("smc-fixed", "smc-float", "pid-fixed", "pid-float", "smc-bittrue", "pid-bittrue")
+# The campaign's law-flavour names (the C firmware's fixed, double and float32 flavours and the
+# Python float reference), and the bit-true model of the fixed-point firmware.
+CONTROLLER_NAMES = (*CONTROLLER_KINDS, "smc-bittrue", "pid-bittrue")
 
 
 def controller_for(design: Design | dict, name: str, library=None):
-    """A controller adapter by name: the C firmware, the bit-true model or the float reference.
+    """A controller adapter by name (CONTROLLER_NAMES): the C firmware, the bit-true model or the float reference.
 
     `design` is a `Design` or design.json's dict (converted once by `design.typed.as_design`).
     """
     design = as_design(design)
-    if name in FIRMWARE:
-        return FirmwareController(design, FIRMWARE[name], "fixed", Firmware(library or DEFAULT_LIBRARY))
-    if name.endswith("-bittrue"):
-        return BitTrueController(design, name.split("-")[0])
+    law, _, flavour = name.partition("-")
+    if name in CONTROLLER_KINDS and name not in LAWS:
+        return FirmwareController(design, law, FIRMWARE_FLAVOUR.get(flavour, flavour), Firmware(library or DEFAULT_LIBRARY))
+    if flavour == "bittrue" and name in CONTROLLER_NAMES:
+        return BitTrueController(design, law)
     if name not in LAWS:
         raise UsageError(f"unknown controller {name!r}: choose one of {', '.join(CONTROLLER_NAMES)}")
     return LAWS[name](design)
@@ -45,14 +48,15 @@ def run_command(design_path, scenario_path, controller: str, out_dir, progress: 
     scenario_path : str or Path
         Scenario TOML file, or a bare name such as "table2".
     controller : str
-        One of CONTROLLER_NAMES: smc-fixed, pid-fixed (the C firmware), smc-float, pid-float,
-        smc-bittrue, pid-bittrue.
+        One of CONTROLLER_NAMES: smc-fixed, pid-fixed, smc-double, pid-double, smc-float32,
+        pid-float32 (the C firmware, as in a campaign), smc-float, pid-float (the Python float
+        reference), smc-bittrue, pid-bittrue.
     out_dir : str or Path
         Folder for metrics.json and the figures; made if missing.
     progress : bool
         Show a progress bar (the Python harness only; the firmware loop is compiled).
     library : str or Path, optional
-        Firmware library for the -fixed controllers; build/libpzc.so if None.
+        Firmware library for the C firmware's controllers; build/libpzc.so if None.
 
     Returns
     -------
@@ -62,7 +66,7 @@ def run_command(design_path, scenario_path, controller: str, out_dir, progress: 
     design = as_design(read_design(design_path))
     scenario = load_scenario(scenario_path)
     ctrl = controller_for(design, controller, library)
-    if controller in FIRMWARE:
+    if isinstance(ctrl, FirmwareController):
         run = run_firmware_loop(scenario, ctrl)
     else:
         run = run_closed_loop(scenario, ctrl, progress=progress, label=f"{scenario.run.name} {controller}")
