@@ -37,7 +37,7 @@ check-firmware: setup
 
 library: setup
 	mkdir -p build
-	$(PY) -m codegen.build --shared build/libpzc.so -I $(GEN) $(GEN)/pzc_controller.c $(GEN)/pzc_controller_f64.c $(GEN)/pzc_controller_f32.c
+	$(PY) -m codegen.build -o build/libpzc.so -I $(GEN) $(GEN)/pzc_controller.c $(GEN)/pzc_controller_f64.c $(GEN)/pzc_controller_f32.c
 
 # The main job on the built-in default stage: identify the PI model from the plant's record,
 # design, generate, compile, then Table 2 and the figures with the firmware in the loop, and a
@@ -49,11 +49,11 @@ run: setup
 	$(PY) -m design identify build/run/identification.csv --skip 0 -o build/run/model.json
 	$(PY) -m sim design default --model build/run/model.json -o build/run/design.json
 	$(PY) -m codegen build/run/design.json -o build/run/firmware
-	$(PY) -m codegen.build --shared build/run/libpzc.so -I build/run/firmware \
+	$(PY) -m codegen.build -o build/run/libpzc.so -I build/run/firmware \
 		build/run/firmware/pzc_controller.c build/run/firmware/pzc_controller_f64.c build/run/firmware/pzc_controller_f32.c
 	$(PY) -m sim design pid_nominal --model build/run/model.json -o build/run/design_pid_nominal.json
 	$(PY) -m codegen build/run/design_pid_nominal.json -o build/run/firmware_pid_nominal
-	$(PY) -m codegen.build --shared build/run/libpzc_pid_nominal.so -I build/run/firmware_pid_nominal \
+	$(PY) -m codegen.build -o build/run/libpzc_pid_nominal.so -I build/run/firmware_pid_nominal \
 		build/run/firmware_pid_nominal/pzc_controller.c build/run/firmware_pid_nominal/pzc_controller_f64.c
 	rm -rf build/report/robustness
 	$(PY) -m sim campaign robustness --design build/run/design.json --library build/run/libpzc.so \

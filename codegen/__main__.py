@@ -8,7 +8,7 @@ from pathlib import Path
 from codegen.fmu import build_fmu
 from codegen.generate import FLAVOURS, generate, render
 from codegen.package import write_package
-from design.errors import PzcError
+from design.errors import run_cli
 from design.pipeline import read_design
 
 
@@ -24,8 +24,12 @@ def stale_files(design: dict, folder: str | Path, flavours) -> list[str]:
     return stale
 
 
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m codegen", description="design.json -> C99 firmware")
+def main(argv=None, prog: str = "python -m codegen") -> int:
+    """Run `python -m codegen` (module docstring); `prog` names it in usage and error lines.
+
+    Returns 0, 1 when --check finds stale files, 2 after a user error (`<prog>: error: ...`).
+    """
+    parser = argparse.ArgumentParser(prog=prog, description="design.json -> C99 firmware")
     parser.add_argument("design", help="design JSON (python -m design SPEC -o FILE)")
     parser.add_argument("-o", "--out", help="output folder for the C sources (required unless --fmu or --package)")
     parser.add_argument("--check", metavar="DIR",
@@ -42,26 +46,26 @@ def main(argv=None) -> int:
     if args.out and args.check:
         parser.error("-o and --check exclude each other")
     flavours = {"both": ("fixed", "double"), "all": FLAVOURS}.get(args.flavour, (args.flavour,))
-    try:
-        design = read_design(args.design)
-        if args.check:
-            stale = stale_files(design, args.check, flavours)
-            if stale:
-                print(f"codegen: {args.check} is stale: {', '.join(stale)} differ from what {args.design} generates; "
-                      "regenerate (make firmware) and commit", file=sys.stderr)
-                return 1
-            print(f"{args.check}: up to date with {args.design}")
-        if args.out:
-            for path in generate(design, args.out, flavours):
-                print(path)
-        if args.fmu:
-            print(build_fmu(design, args.fmu))
-        if args.package:
-            for path in write_package(design, args.package):
-                print(path)
-    except PzcError as err:
-        print(f"codegen: error: {err}", file=sys.stderr)
-        return 2
+    return run_cli(prog, lambda: _run(args, flavours, prog))
+
+
+def _run(args, flavours, prog: str) -> int:
+    design = read_design(args.design)
+    if args.check:
+        stale = stale_files(design, args.check, flavours)
+        if stale:
+            print(f"{prog}: {args.check} is stale: {', '.join(stale)} differ from what {args.design} generates; "
+                  "regenerate (make firmware) and commit", file=sys.stderr)
+            return 1
+        print(f"{args.check}: up to date with {args.design}")
+    if args.out:
+        for path in generate(design, args.out, flavours):
+            print(path)
+    if args.fmu:
+        print(build_fmu(design, args.fmu))
+    if args.package:
+        for path in write_package(design, args.package):
+            print(path)
     return 0
 
 

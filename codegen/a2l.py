@@ -44,7 +44,7 @@ from elftools.elf.elffile import ELFFile
 
 from codegen.fmu import _version
 from codegen.generate import CLASS_UNITS, _environment, _typed, parameters
-from design.errors import CodegenError, PzcError
+from design.errors import CodegenError, run_cli
 from design.pipeline import read_design
 
 ASAP2_VERSION = (1, 71)
@@ -333,32 +333,30 @@ def write_a2l(design: Mapping, elf_path: str | Path, out: str | Path, state_symb
     return out
 
 
-def main(argv=None) -> int:
+def main(argv=None, prog: str = "python -m codegen.a2l") -> int:
     """The command line (module docstring).
 
     Parameters
     ----------
     argv : list of str, optional
         Arguments (default: sys.argv[1:]).
+    prog : str
+        The program's name in usage and error lines (`<prog>: error: ...`).
 
     Returns
     -------
     int
         0 on success, 2 on an error (printed, naming the file, field or symbol).
     """
-    parser = argparse.ArgumentParser(prog="python -m codegen.a2l", description="design.json + linked ELF -> A2L")
+    parser = argparse.ArgumentParser(prog=prog, description="design.json + linked ELF -> A2L")
     parser.add_argument("design", help="design JSON the image was built from")
     parser.add_argument("--elf", required=True, help="linked ELF image holding pzc_smc_params and pzc_pid_params")
     parser.add_argument("-o", "--out", required=True, help="A2L file to write")
     parser.add_argument("--state-symbol", default="pzc_stage", help="the pzc_smc_state_t instance (default pzc_stage)")
     parser.add_argument("--code-symbol", default="pzc_dac_code", help="the uint16_t last DAC code (default pzc_dac_code)")
     args = parser.parse_args(argv)
-    try:
-        print(write_a2l(read_design(args.design), args.elf, args.out, args.state_symbol, args.code_symbol))
-    except PzcError as err:
-        print(f"codegen.a2l: error: {err}", file=sys.stderr)
-        return 2
-    return 0
+    return run_cli(prog, lambda: print(write_a2l(read_design(args.design), args.elf, args.out, args.state_symbol,
+                                                 args.code_symbol)))
 
 
 if __name__ == "__main__":

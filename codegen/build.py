@@ -5,8 +5,8 @@ compiler; `CBuild` compiles sources that exist. Every C build of the project goe
 the Makefile (`python -m codegen.build`), the FMU, target verification, the benchmarks and the
 tests; the integration package's CMake and make files are rendered from `STRICT_FLAGS`.
 
-    python -m codegen.build --shared OUT.so [-I DIR]... SOURCE.c...   # what make firmware runs
-    python -m codegen.build --print-flags                             # the strict list
+    python -m codegen.build -o OUT.so [-I DIR]... SOURCE.c...   # a shared library: what make firmware runs
+    python -m codegen.build --print-flags                       # the strict list
 """
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from design.errors import PzcError
+from design.errors import PzcError, run_cli
 
 # C99, and every warning that catches an implicit conversion, is an error.
 STANDARD = "-std=c99"
@@ -76,10 +76,14 @@ class CBuild:
         return Path(output)
 
 
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m codegen.build", description="compile generated C, strictly")
+def main(argv=None, prog: str = "python -m codegen.build") -> int:
+    """Run `python -m codegen.build` (module docstring); `prog` names it in usage and error lines.
+
+    Returns 0, or 2 after a user error (`<prog>: error: ...`, a compiler's diagnostics included).
+    """
+    parser = argparse.ArgumentParser(prog=prog, description="compile generated C into a shared library, strictly")
     parser.add_argument("sources", nargs="*", help="C sources")
-    parser.add_argument("--shared", metavar="OUT", help="build a shared library")
+    parser.add_argument("-o", "--out", metavar="OUT", help="shared library to write")
     parser.add_argument("-I", dest="include", action="append", default=[], help="include folder (repeatable)")
     parser.add_argument("--cc", default="gcc", help="compiler (default gcc)")
     parser.add_argument("-O", dest="opt", default="2", help="optimisation level (default 2)")
@@ -88,15 +92,14 @@ def main(argv=None) -> int:
     if args.print_flags:
         print(" ".join(STRICT_FLAGS))
         return 0
-    if not (args.shared and args.sources):
-        parser.error("give --shared OUT and the sources")
-    try:
-        Path(args.shared).parent.mkdir(parents=True, exist_ok=True)
-        print(CBuild(args.cc, (f"-O{args.opt}", *FP_FLAGS), tuple(args.include)).build(args.sources, args.shared, "shared"))
-    except BuildError as err:
-        print(f"codegen.build: error: {err}", file=sys.stderr)
-        return 2
-    return 0
+    if not (args.out and args.sources):
+        parser.error("give -o OUT and the sources")
+    return run_cli(prog, lambda: _build(args))
+
+
+def _build(args) -> None:
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    print(CBuild(args.cc, (f"-O{args.opt}", *FP_FLAGS), tuple(args.include)).build(args.sources, args.out, "shared"))
 
 
 if __name__ == "__main__":

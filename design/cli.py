@@ -1,13 +1,15 @@
 """Command line of the design package.
 
+    python -m design SPEC --model model.json -o design.json
     python -m design identify DATA.csv [--input-column C] [--output-column C] [--time-column C]
                               [--play N] [--deadzone M] [--skip K | --initial-state S]
                               [--validate OTHER.csv] -o model.json
     python -m design check-model model.json DATA.csv [--input-column C] [--output-column C]
-    python -m design SPEC --model model.json -o design.json
     python -m design schema
 
-User errors (bad files, bad data, bad models) print one line on stderr and exit with code 2.
+`piezo-fw identify`, `piezo-fw check-model` and `piezo-fw spec-schema` (sim/cli.py) run the same.
+User errors (bad files, bad data, bad models) print one line on stderr, `<prog>: error: ...`,
+and exit with code 2 (design.errors.run_cli).
 The steps that need the reference plant (identification from the plant's own record, simulated
 ranges, tuning) are `python -m sim design` and `python -m sim tune`: design/ does not run it.
 """
@@ -19,8 +21,7 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
-from design.errors import PzcError
-from design.errors import DataError, ModelError
+from design.errors import DataError, ModelError, PzcError, run_cli
 from design.pi_identification import INITIAL_STATES, record_prediction
 from design.pi_model import PIModel
 from design.pi_selection import DEADZONE_CANDIDATES, FOLDS, PLAY_CANDIDATES, identify_by_validation
@@ -28,10 +29,10 @@ from design.pipeline import build_design, design_summary, write_design
 from design.records import INPUT_COLUMN, OUTPUT_COLUMN, TIME_COLUMN, read_record
 from design.spec import load_spec, spec_markdown
 
-EXIT_USAGE = 2
+PROG = "python -m design"
 
 
-class CliError(Exception):
+class CliError(PzcError):
     """A user-facing error: its message is printed as is."""
 
 
@@ -50,9 +51,17 @@ def _columns(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--time-column", default=TIME_COLUMN, help=f"time column (default {TIME_COLUMN})")
 
 
-def _subcommand_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m design", description="piezo-fw design tools")
-    sub = parser.add_subparsers(dest="command", required=True)
+SUBCOMMANDS = ("identify", "check-model", "schema")
+
+
+def _subcommand_parser(prog: str) -> argparse.ArgumentParser:
+    # The help shows the main form first: it has no subcommand (any first word but these is a spec).
+    parser = argparse.ArgumentParser(
+        prog=prog, usage=f"%(prog)s SPEC --model MODEL.json -o DESIGN.json\n       %(prog)s {{{','.join(SUBCOMMANDS)}}} ...",
+        description="piezo-fw design tools. The main form designs from a spec (TOML, or a name in design/specs/) "
+                    "and a PI model (`identify`) into design.json, without the reference plant (`python -m sim design` "
+                    "runs it: simulated ranges, identification from the plant's record); its options: %(prog)s SPEC --help.")
+    sub = parser.add_subparsers(dest="command", required=True, title="subcommands", prog=prog)  # not the usage above
 
     p = sub.add_parser("identify", help="fit a modified Prandtl-Ishlinskii model to a record, its orders "
                        "chosen by validation")
@@ -71,7 +80,7 @@ def _subcommand_parser() -> argparse.ArgumentParser:
                        "is short, else estimated)")
     p.add_argument("--validate", metavar="OTHER.csv", default=None,
                    help="also report the model's prediction error on this record (same columns)")
-    p.add_argument("-o", "--output", required=True, help="model JSON to write")
+    p.add_argument("-o", "--out", required=True, help="model JSON to write")
     p.set_defaults(run=_identify)
 
     p = sub.add_parser("check-model", help="forward-prediction error of a model on another record")
@@ -85,14 +94,12 @@ def _subcommand_parser() -> argparse.ArgumentParser:
     return parser
 
 
-SUBCOMMANDS = ("identify", "check-model", "schema")
-
-
-def _spec_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m design", description="design from a spec (TOML)")
+def _spec_parser(prog: str) -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog=prog, description="design from a spec (TOML) and a PI model, "
+                                     f"without the reference plant; other forms: {prog} --help")
     parser.add_argument("spec", help="design spec (TOML), or a name in design/specs/")
     parser.add_argument("--model", required=True, help="PI model JSON (python -m design identify)")
-    parser.add_argument("-o", "--output", required=True, help="design JSON to write")
+    parser.add_argument("-o", "--out", required=True, help="design JSON to write")
     parser.set_defaults(run=_design_from_spec)
     return parser
 
@@ -124,9 +131,9 @@ def _identify(args) -> None:
         fit["other_record"] = dict(_prediction(model, other, args, args.validate), record=str(args.validate))
     model = replace(model, fit=fit)
     try:
-        Path(args.output).write_text(model.to_json())
+        Path(args.out).write_text(model.to_json())
     except OSError as exc:
-        raise CliError(f"{args.output}: cannot write the model: {exc.strerror}") from None
+        raise CliError(f"{args.out}: cannot write the model: {exc.strerror}") from None
     print(candidates_table(fit))
     summary = {k: fit[k] for k in ("n_play", "n_deadzone", "rms_pct", "max_pct", "validation_rms_pct",
                                     "validation_max_pct", "samples", "skipped")}
@@ -203,7 +210,7 @@ def read_model(path: str) -> PIModel:
         raise CliError(f"{path}: {exc}") from None
 
 
-def report_design(design: dict, path: str, prog: str = "design") -> None:
+def report_design(design: dict, path: str, prog: str = PROG) -> None:
     """Write design.json, its warnings on stderr and its one-line summary on stdout.
 
     Parameters
@@ -222,31 +229,30 @@ def report_design(design: dict, path: str, prog: str = "design") -> None:
 
 
 def _design_from_spec(args) -> None:
-    report_design(build_design(load_spec(args.spec), read_model(args.model)), args.output)
+    report_design(build_design(load_spec(args.spec), read_model(args.model)), args.out, prog=args.prog)
 
 
-def main(argv: list[str] | None = None) -> int:
+def main(argv: list[str] | None = None, prog: str = PROG) -> int:
     """Run `python -m design` with the given arguments.
 
     Parameters
     ----------
     argv : list of str, optional
         Command-line arguments without the program name; `sys.argv[1:]` if None.
+    prog : str
+        The program's name in usage and error lines ("piezo-fw" from sim/cli.py).
 
     Returns
     -------
     int
-        Exit status: 0, or 2 after a user error (printed on stderr as one line).
+        Exit status: 0, or 2 after a user error (printed on stderr as one line, `<prog>: error: ...`).
     """
     argv = sys.argv[1:] if argv is None else list(argv)
     # Known subcommands (and help) go to the subcommand parser; anything else is a spec path.
     if argv and argv[0] not in SUBCOMMANDS and argv[0] not in ("-h", "--help"):
-        args = _spec_parser().parse_args(argv)
+        args = _spec_parser(prog).parse_args(argv)
+        args.prog = prog
     else:
-        args = _subcommand_parser().parse_args(argv)
-    try:
-        args.run(args)
-    except (CliError, PzcError) as exc:
-        print(f"design: error: {exc}", file=sys.stderr)
-        return EXIT_USAGE
-    return 0
+        args = _subcommand_parser(prog).parse_args(argv)
+        args.prog = f"{prog} {args.command}"  # as argparse names the subcommand in its own errors
+    return run_cli(args.prog, lambda: args.run(args))

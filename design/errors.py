@@ -4,8 +4,16 @@ Every error a user can cause (a bad spec, scenario, record, PI model, design fil
 whose numbers cannot be represented or generated) derives from `PzcError`, itself a ValueError.
 The command lines catch `PzcError` alone, so a bug (a numpy error, say) still shows its
 traceback. Each message names the file, key or signal at fault.
+
+`run_cli` is that catch, the one every command line uses: it prints `<prog>: error: <message>`
+(argparse's own form for a usage error) as one line on stderr and returns EXIT_USAGE.
 """
 from __future__ import annotations
+
+import sys
+from collections.abc import Callable
+
+EXIT_USAGE = 2  # a user error: argparse's own status for a bad command line
 
 
 class PzcError(ValueError):
@@ -54,3 +62,29 @@ class UsageError(PzcError):
 
 class CampaignError(PzcError):
     """A Monte Carlo campaign file, or a campaign's output folder, that cannot be used: names the file and the key."""
+
+
+def run_cli(prog: str, action: Callable[[], int | None], catch: tuple[type[Exception], ...] = ()) -> int:
+    """Run a command line's work and turn a user error into one line and status 2.
+
+    Parameters
+    ----------
+    prog : str
+        The command as invoked (its argparse parser's `prog`, e.g. "python -m sim run" or
+        "piezo-fw run"): the line is `<prog>: error: <message>`, as argparse writes its own.
+    action : callable
+        The work; returns the exit status, or None for 0.
+    catch : tuple of exception classes
+        Other exceptions that are the user's fault here (besides PzcError).
+
+    Returns
+    -------
+    int
+        The action's status (0 if None), or EXIT_USAGE after a PzcError (or one of `catch`).
+    """
+    try:
+        status = action()
+    except (PzcError, *catch) as err:
+        print(f"{prog}: error: {err}", file=sys.stderr)
+        return EXIT_USAGE
+    return status or 0

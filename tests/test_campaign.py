@@ -173,7 +173,7 @@ def test_a_bad_campaign_file_is_one_clear_line_naming_file_and_key(tmp_path, cap
     rc = main(["campaign", str(path), "--design", "no-design.json", "--out", str(tmp_path / "out")])
     err = capsys.readouterr().err
     assert rc == 2
-    assert err.count("\n") == 1 and err.startswith("error: ") and "Traceback" not in err, err
+    assert err.count("\n") == 1 and err.startswith("python -m sim campaign: error: ") and "Traceback" not in err, err
     assert str(path) in err and key in err, err
     assert not (tmp_path / "out").exists()
 

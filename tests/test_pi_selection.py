@@ -189,7 +189,7 @@ def test_cli_bad_records_name_the_file_and_the_problem(tmp_path, capsys):
             write_record(path, *columns)
         code, out, err = _cli(capsys, "identify", path, "-o", tmp_path / "m.json")
         assert code == 2, (name, out)
-        assert err.startswith(f"design: error: {path}") and problem in err, (name, err)
+        assert err.startswith(f"python -m design identify: error: {path}") and problem in err, (name, err)
         assert err.count("\n") == 1 and "Traceback" not in err
         assert not (tmp_path / "m.json").exists()
 

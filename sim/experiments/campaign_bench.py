@@ -41,6 +41,7 @@ import numpy as np
 import psutil  # comes with distributed: CPU time of the executors' processes
 from distributed import Client, LocalCluster, as_completed
 
+from design.errors import run_cli
 from sim.experiments.campaign import parse_controllers, run_campaign
 from sim.experiments.campaign_file import draw_scenario, load_campaign
 from sim.experiments.campaign_run import FirmwarePlugin, install, run_row
@@ -236,7 +237,7 @@ def _strip(rows):
                   key=lambda r: (r[0][1], r[1][1]))
 
 
-def main(argv=None) -> int:
+def main(argv=None, prog: str = "python -m sim.experiments.campaign_bench") -> int:
     """Run the benchmark from the command line.
 
     Parameters
@@ -249,14 +250,18 @@ def main(argv=None) -> int:
     int
         0.
     """
-    parser = argparse.ArgumentParser(prog="python -m sim.experiments.campaign_bench")
+    parser = argparse.ArgumentParser(prog=prog)
     parser.add_argument("--design", default="build/design.json")
     parser.add_argument("--library", default="build/libpzc.so")
-    parser.add_argument("--out", default="build/bench")
+    parser.add_argument("-o", "--out", default="build/bench")
     parser.add_argument("--draws", type=int, default=4)
     parser.add_argument("--duration", type=float, default=75.0)
     parser.add_argument("--rounds", type=int, default=2)
     args = parser.parse_args(argv)
+    return run_cli(prog, lambda: _run(args))
+
+
+def _run(args) -> int:
     bench_campaign(args.design, args.library, args.out, args.draws, args.duration, args.rounds)
     return 0
 

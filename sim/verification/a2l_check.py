@@ -36,6 +36,8 @@ from elftools.dwarf.enums import ENUM_DW_ATE
 from elftools.elf.elffile import ELFFile
 from pya2l.parser import A2lError, A2lParser
 
+from design.errors import PzcError, run_cli
+
 BLOCK_SYMBOLS = ("pzc_smc_params", "pzc_pid_params")
 SECTION = ".pzc_calibration"
 INT32 = (-(2**31), 2**31 - 1)
@@ -414,32 +416,39 @@ def check(a2l_text: str, elf_path: str | Path, design: dict, state_symbol: str =
     return findings
 
 
-def main(argv=None) -> int:
+def main(argv=None, prog: str = "python -m sim.verification.a2l_check") -> int:
     """The command line (module docstring): prints the findings.
 
     Parameters
     ----------
     argv : list of str, optional
         Arguments (default: sys.argv[1:]).
+    prog : str
+        The program's name in usage and error lines (`<prog>: error: ...`, design.errors.run_cli).
 
     Returns
     -------
     int
-        0 if nothing was found, 1 on findings, 2 on an unreadable A2L.
+        0 if nothing was found, 1 on findings, 2 on an unreadable or unparsable file.
     """
-    parser = argparse.ArgumentParser(prog="python -m sim.verification.a2l_check", description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n")[0])
     parser.add_argument("a2l")
     parser.add_argument("--elf", required=True)
     parser.add_argument("--design", required=True)
     parser.add_argument("--state-symbol", default="pzc_stage")
     parser.add_argument("--code-symbol", default="pzc_dac_code")
     args = parser.parse_args(argv)
+    return run_cli(prog, lambda: _check_command(args))
+
+
+def _check_command(args) -> int:
     try:
         findings = check(Path(args.a2l).read_text(), args.elf, json.loads(Path(args.design).read_text()),
                          args.state_symbol, args.code_symbol)
     except A2lError as err:
-        print(f"a2l_check: {args.a2l} does not parse: {err}", file=sys.stderr)
-        return 2
+        raise PzcError(f"{args.a2l} does not parse: {err}") from None
+    except OSError as err:
+        raise PzcError(f"{err.filename}: cannot read: {err.strerror}") from None
     for finding in findings:
         print(finding)
     print(f"{args.a2l}: {len(findings)} finding(s)")

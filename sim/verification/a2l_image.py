@@ -1,6 +1,6 @@
 """The reference Cortex-M4 image of the A2L file, and the checked A2L that `make package` ships.
 
-    python -m sim.verification.a2l_image design.json --out build/firmware [--workdir DIR]
+    python -m sim.verification.a2l_image design.json -o build/firmware [--workdir DIR]
 
 `build_image` renders the fixed-point sources of a design, and compiles and links them with
 firmware_c/targets/cortex-m4/pzc_a2l_image.c (a state `pzc_stage`, the last code
@@ -20,7 +20,7 @@ from pathlib import Path
 from codegen.a2l import design_id, read_addresses, render_a2l
 from codegen.build import CBuild
 from codegen.generate import render, write_files
-from design.errors import CodegenError, PzcError
+from design.errors import CodegenError, run_cli
 from design.pipeline import read_design
 from sim.verification.a2l_check import check
 from sim.verification.tools import require
@@ -87,34 +87,35 @@ def package_a2l(design: dict, out_dir: str | Path, workdir: str | Path) -> tuple
     return out, text.count("/begin CHARACTERISTIC"), text.count("/begin MEASUREMENT")
 
 
-def main(argv=None) -> int:
+def main(argv=None, prog: str = "python -m sim.verification.a2l_image") -> int:
     """The command line (module docstring).
 
     Parameters
     ----------
     argv : list of str, optional
         Arguments (default: sys.argv[1:]).
+    prog : str
+        The program's name in usage and error lines (`<prog>: error: ...`, design.errors.run_cli).
 
     Returns
     -------
     int
         0 when written, 2 on an error (status 1, one line, without the cross compiler).
     """
-    parser = argparse.ArgumentParser(prog="python -m sim.verification.a2l_image", description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n")[0])
     parser.add_argument("design", help="design JSON")
-    parser.add_argument("--out", required=True, help="folder to write pzc_controller.a2l into (the package)")
+    parser.add_argument("-o", "--out", required=True, help="folder to write pzc_controller.a2l into (the package)")
     parser.add_argument("--workdir", help="build folder for the image (default: a temporary one)")
     args = parser.parse_args(argv)
     require(parser.prog, M4_CC)  # with newlib (the image links rdimon.specs); else one line and status 1
-    try:
-        design = read_design(args.design)
-        with tempfile.TemporaryDirectory() as tmp:
-            path, n_char, n_meas = package_a2l(design, args.out, args.workdir or tmp)
-    except PzcError as err:
-        print(f"a2l_image: error: {err}", file=sys.stderr)
-        return 2
+    return run_cli(prog, lambda: _package(args))
+
+
+def _package(args) -> None:
+    design = read_design(args.design)
+    with tempfile.TemporaryDirectory() as tmp:
+        path, n_char, n_meas = package_a2l(design, args.out, args.workdir or tmp)
     print(f"{path} ({n_char} CHARACTERISTICs, {n_meas} MEASUREMENTs; checked against the image's DWARF: no findings)")
-    return 0
 
 
 if __name__ == "__main__":

@@ -27,6 +27,7 @@ import numpy as np
 
 from codegen.build import FP_FLAGS, CBuild
 from codegen.generate import generate
+from design.errors import run_cli
 from design.laws import SmcFloat
 from design.pi_selection import identify_by_validation
 from design.records import read_record
@@ -143,11 +144,15 @@ def bench_identification(repeats: int = 3) -> dict:
     return {"rows": rows, "target_s_for_8000_samples": 15.0}
 
 
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m sim.verification.bench")
-    parser.add_argument("--out", default="build/bench")
+def main(argv=None, prog: str = "python -m sim.verification.bench") -> int:
+    parser = argparse.ArgumentParser(prog=prog)
+    parser.add_argument("-o", "--out", default="build/bench")
     args = parser.parse_args(argv)
     require(parser.prog, "valgrind", "arm-none-eabi-gcc")  # callgrind; the Cortex-M4 builds (with newlib)
+    return run_cli(prog, lambda: _run(args))
+
+
+def _run(args) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     identification = bench_identification()

@@ -13,19 +13,24 @@ import datetime
 import json
 from pathlib import Path
 
+from design.errors import run_cli
 from sim.verification.tools import require
 from sim.verification.verify import ROOT, run_fuzzer, tool_version
 
 
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m sim.verification.fuzz")
+def main(argv=None, prog: str = "python -m sim.verification.fuzz") -> int:
+    parser = argparse.ArgumentParser(prog=prog)
     parser.add_argument("--seconds", type=int, default=60, help="time limit (libFuzzer -max_total_time)")
     parser.add_argument("--runs", type=int, help="a run count (libFuzzer -runs) instead of the time limit")
     parser.add_argument("--seed", type=int, help="libFuzzer -seed (default: libFuzzer draws one)")
     parser.add_argument("--firmware", default=str(ROOT / "firmware_c" / "generated"), help="generated sources")
-    parser.add_argument("--out", default=str(ROOT / "build" / "fuzz"))
+    parser.add_argument("-o", "--out", default=str(ROOT / "build" / "fuzz"))
     args = parser.parse_args(argv)
     require(parser.prog, "clang")  # with libFuzzer's runtime
+    return run_cli(prog, lambda: _run(args))
+
+
+def _run(args) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     limit = {"runs": args.runs} if args.runs is not None else {"seconds": args.seconds}

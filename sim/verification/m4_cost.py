@@ -40,6 +40,7 @@ from unicorn.arm_const import (UC_ARM_REG_FPEXC, UC_ARM_REG_LR, UC_ARM_REG_R0, U
 
 from codegen.build import CBuild
 from codegen.generate import SUFFIX
+from design.errors import run_cli
 from design.pipeline import read_design
 from design.typed import as_design
 from sim.verification.bittrue import BitTruePid, BitTrueSmc, from_q
@@ -764,18 +765,22 @@ def m4_step_mean(gen: Path, steps: int = 2000, law: str = "smc", opt: str = "-O2
         return float(np.mean(run_stream(core, law, "fixed", rows)["counts"]))
 
 
-def main(argv=None) -> int:
+def main(argv=None, prog: str = "python -m sim.verification.m4_cost") -> int:
     """Command line: print (and with --out write) `m4_report`'s JSON; returns the exit status."""
-    parser = argparse.ArgumentParser(prog="python -m sim.verification.m4_cost", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
     parser.add_argument("--design", default="build/design.json")
     parser.add_argument("--gen", default=str(GENERATED), help="controller sources (default firmware_c/generated)")
     parser.add_argument("--steps", type=int, default=2000)
     parser.add_argument("--fixed-only", action="store_true", help="leave the double flavour out (firmware_c/baseline has none)")
     parser.add_argument("--reference", choices=("bit-true", "host"), default="bit-true")
     parser.add_argument("--m4f", action="store_true", help="the Cortex-M4F hard-float image: fixed against float32")
-    parser.add_argument("--out", help="write the JSON here too")
+    parser.add_argument("-o", "--out", help="write the JSON here too")
     args = parser.parse_args(argv)
     require(parser.prog, M4_CC)
+    return run_cli(prog, lambda: _run(args))
+
+
+def _run(args) -> int:
     design = read_design(args.design)
     if args.m4f:
         report = m4f_report(design, Path(args.gen), args.steps)

@@ -25,6 +25,7 @@ from pathlib import Path
 from codegen.build import CBuild
 from codegen.package import FIGURES, MEASURED_FILES
 from codegen.package import sources_digest as package_digest
+from design.errors import run_cli
 from sim.verification.m4_cost import TARGET_FLAGS, m4_step_mean, text_bytes
 from sim.verification.tools import require
 from sim.verification.verify import M4_CC, ROOT, tool_version
@@ -186,7 +187,7 @@ def package_figures(src: Path = GENERATED, steps: int = STEP_STREAM_STEPS) -> di
             "levels": levels}
 
 
-def main(argv=None) -> int:
+def main(argv=None, prog: str = "python -m sim.verification.m4_figures") -> int:
     """Command line: measure, print the JSON and write it to --out (FIGURES by default).
 
     Parameters
@@ -199,11 +200,15 @@ def main(argv=None) -> int:
     int
         Exit status.
     """
-    parser = argparse.ArgumentParser(prog="python -m sim.verification.m4_figures", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
     parser.add_argument("--src", default=str(GENERATED), help="generated sources (default firmware_c/generated)")
-    parser.add_argument("--out", default=str(FIGURES), help="JSON to write (default: the one the package README reads)")
+    parser.add_argument("-o", "--out", default=str(FIGURES), help="JSON to write (default: the one the package README reads)")
     args = parser.parse_args(argv)
     require(parser.prog, "arm-none-eabi-gcc")
+    return run_cli(prog, lambda: _run(args))
+
+
+def _run(args) -> int:
     text = json.dumps(package_figures(Path(args.src)), indent=2) + "\n"
     Path(args.out).write_text(text)
     print(text, end="")

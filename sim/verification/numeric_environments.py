@@ -23,6 +23,8 @@ import sys
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+from design.errors import run_cli
+
 ROOT = Path(__file__).resolve().parents[2]
 COMMITTED = ROOT / "firmware_c" / "generated"
 ENVIRONMENTS = {
@@ -100,11 +102,16 @@ def check(out: Path) -> list[str]:
     return found
 
 
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m sim.verification.numeric_environments", description=__doc__.split("\n")[0])
+def main(argv=None, prog: str = "python -m sim.verification.numeric_environments") -> int:
+    """The command line (module docstring); `prog` names it in usage and error lines. Returns 1 on a difference."""
+    parser = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n")[0])
     parser.add_argument("-o", "--out", type=Path, default=ROOT / "build" / "numeric_environments",
                         help="folder for each environment's design.json and firmware")
-    found = check(parser.parse_args(argv).out)
+    args = parser.parse_args(argv)
+    return run_cli(prog, lambda: _report(check(args.out)))
+
+
+def _report(found: list[str]) -> int:
     for line in found:
         print(line)
     print(f"numeric environments: {', '.join(ENVIRONMENTS)}: "

@@ -36,6 +36,7 @@ import numpy as np
 
 from codegen.build import BuildError, CBuild
 from codegen.generate import generate
+from design.errors import run_cli
 from design.fixed_point import FixedPointError
 from design.pipeline import read_design
 from design.spec import load_spec
@@ -638,14 +639,18 @@ def failed_checks(summary: dict, fuzz_expected: bool = True) -> list[str]:
     return failures
 
 
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m sim.verification.verify")
+def main(argv=None, prog: str = "python -m sim.verification.verify") -> int:
+    parser = argparse.ArgumentParser(prog=prog)
     parser.add_argument("--design", default=str(ROOT / "build" / "design.json"))
     parser.add_argument("--firmware", default=str(ROOT / "firmware_c" / "generated"), help="generated sources")
-    parser.add_argument("--out", default=str(ROOT / "build" / "verify"))
+    parser.add_argument("-o", "--out", default=str(ROOT / "build" / "verify"))
     parser.add_argument("--random-steps", type=int, default=200_000)
     parser.add_argument("--fuzz-seconds", type=int, default=60)
     args = parser.parse_args(argv)
+    return run_cli(prog, lambda: _run(args))
+
+
+def _run(args) -> int:
     summary = verify(read_design(args.design), Path(args.firmware), Path(args.out), args.random_steps,
                      fuzz_seconds=args.fuzz_seconds)
     failures = failed_checks(summary, fuzz_expected=args.fuzz_seconds > 0)
