@@ -52,6 +52,7 @@ SIM_ENTRY_POINTS = {
     "sim/experiments/campaign.py": ("parse_controllers", "run_campaign", "dask_client", "read_journal", "write_results",
                                     "summarize", "summary_text"),
     "sim/experiments/campaign_figures.py": ("campaign_figures",),
+    "sim/cli.py": ("main", "parser"),
 }
 
 FUNCTIONS = (ast.FunctionDef, ast.AsyncFunctionDef)
