@@ -62,8 +62,10 @@ run: setup
 	$(PY) -m sim report --design build/run/design.json --library build/run/libpzc.so --out build/report \
 		--campaign build/report/robustness
 
+# worksteal: the bit-exact runs take a minute or two each; idle workers take queued tests from
+# busy ones, so the two cores finish together.
 test: setup
-	$(PY) -m pytest -q -n 2
+	$(PY) -m pytest -q -n 2 --dist worksteal
 
 # Target verification: installs the cross toolchains and simulators it lacks (Debian packages),
 # then checks the firmware bit-exact against the bit-true model on host builds (gcc, clang,
