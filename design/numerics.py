@@ -9,9 +9,9 @@ digits before this module existed:
 - libm (`math.exp`, `np.exp`, `math.log2`): glibc picks FMA variants by CPU feature;
 - numpy's own SIMD loops, picked at run time (transcendental ufuncs on AVX-512, for example).
 
-So the design keeps to operations whose result IEEE 754 fixes: the elementwise + - * / and sqrt,
-numpy's sums (`np.sum` along an axis: its pairwise order is fixed by the array's shape, not by
-the CPU), Python's correctly rounded float formatting, and mpmath's arbitrary-precision
+So the design keeps to operations whose result IEEE 754 fixes: the elementwise + - * / and sqrt
+(products as multiply-adds in index order, `matmul`), numpy's sums (`np.sum` along an axis: its
+pairwise order is fixed by the array's shape, not by the CPU), Python's correctly rounded float formatting, and mpmath's arbitrary-precision
 arithmetic (pure Python integers) for the few small problems that need a transcendental
 function, a matrix function or a linear solve: the observer (design/observer.py), the PI fit's
 final solve (`design.pi_identification.polish`) and `exp` below. The values are not rounded
@@ -58,7 +58,7 @@ def round_up(value: float, bits: int) -> float:
 
 
 def matmul(a, b) -> np.ndarray | float:
-    """a @ b without BLAS: elementwise products summed by numpy along the contracted axis.
+    """a @ b without BLAS: the products of each contracted index added in index order.
 
     Parameters
     ----------
@@ -71,13 +71,20 @@ def matmul(a, b) -> np.ndarray | float:
         The product; a float for two vectors.
     """
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    rows = a if a.ndim == 2 else a[None, :]
+    cols = b if b.ndim == 2 else b[:, None]
+    # One elementwise multiply-add per contracted index, over whole columns: a fixed order, and
+    # fast for the tall, narrow products of the PI fit (100,000 samples x a few weights).
+    out = np.zeros((rows.shape[0], cols.shape[1]))
+    if rows.shape[1]:
+        out = rows[:, 0:1] * cols[0:1, :]
+    for j in range(1, rows.shape[1]):
+        out = out + rows[:, j:j + 1] * cols[j:j + 1, :]
     if a.ndim == 1 and b.ndim == 1:
-        return float(np.sum(a * b))
-    if b.ndim == 1:
-        return np.sum(a * b, axis=-1)
+        return float(out[0, 0])
     if a.ndim == 1:
-        return np.sum(a[:, None] * b, axis=0)
-    return np.sum(a[:, :, None] * b[None, :, :], axis=1)
+        return out[0]
+    return out[:, 0] if b.ndim == 1 else out
 
 
 def gram(A, b) -> tuple[np.ndarray, np.ndarray]:

@@ -99,8 +99,8 @@
 /* command: x_app (position, 41 fractional bits), clamped */
 #define PZC_COMMAND_BIAS (0.0)
 #define PZC_COMMAND_C0 (3.3333333333333333e-06) /* x u */
-#define PZC_COMMAND_LO (-3.575088695338011e-06)
-#define PZC_COMMAND_HI (2.728467435917393e-05)
+#define PZC_COMMAND_LO (-3.5750886953380145e-06)
+#define PZC_COMMAND_HI (2.7284674359173925e-05)
 
 /* applied: u_prev (force, 20 fractional bits) */
 #define PZC_APPLIED_BIAS (0.0)
@@ -165,16 +165,16 @@
 #define PZC_DAC_HI (65535.0)
 
 /* Limits and tables */
-#define PZC_X_APP_MIN (-3.575088695338011e-06)
-#define PZC_X_APP_MAX (2.728467435917393e-05)
-#define PZC_U_MIN (-1.0725266086014034)
-#define PZC_U_MAX (8.18540230775218)
+#define PZC_X_APP_MIN (-3.5750886953380145e-06)
+#define PZC_X_APP_MAX (2.7284674359173925e-05)
+#define PZC_U_MIN (-1.0725266086014043)
+#define PZC_U_MAX (8.185402307752177)
 #define PZC_SLIDING_MAX (6.111496)
 #define PZC_RATIO_ONE (1.0)
 #define PZC_INTEGRAL_MAX (1.1990753548300237e-06)
 #define PZC_CODE_MIN (26215.0)
 #define PZC_CODE_MAX (65535.0)
-#define PZC_PLAY_STATE_MAX (5.21259533178305)
+#define PZC_PLAY_STATE_MAX (5.212595331783051)
 #define PZC_F64_XD_MIN (-4.9999999999999996e-06) /* xd's declared range */
 #define PZC_F64_XD_MAX (2.9999999999999997e-05)
 #define PZC_F64_VD_MIN (-0.002) /* vd's declared range */
