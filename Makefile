@@ -92,7 +92,7 @@ fmu: setup
 	$(PY) -m sim design default -o build/design.json
 	$(PY) -m codegen build/design.json --fmu build/pzc.fmu
 
-# Benchmarks -> build/bench/*.json (below in README.md). Installs valgrind (callgrind's counts) and
+# Benchmarks -> build/bench/*.json (docs/commands.md, The other make targets). Installs valgrind (callgrind's counts) and
 # arm-none-eabi-gcc with newlib (the Cortex-M4 counts, in Unicorn) if they are missing.
 bench: check-firmware library
 	$(TOOLS) valgrind arm-none-eabi-gcc
