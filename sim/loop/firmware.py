@@ -34,7 +34,8 @@ class Firmware:
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"{path}: no firmware library (run `make firmware`)")
-        self.lib = ctypes.CDLL(str(path))
+        # Resolved: dlopen looks a bare name ("libpzc.so") up on the library path, not here.
+        self.lib = ctypes.CDLL(str(path.resolve()))
         # The float flavour is optional: libraries built from the fixed and double sources only lack it.
         self.flavours = tuple(f for f, (prefix, _) in FLAVOURS.items() if f != "float" or hasattr(self.lib, f"{prefix}_smc_step"))
         for prefix, ref in (FLAVOURS[f] for f in self.flavours):
