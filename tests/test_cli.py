@@ -145,3 +145,14 @@ def test_sim_run_takes_every_campaign_controller(controller, built, tmp_path, ca
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["controller"] == controller and metrics["steps"] == 8000
     assert 0 < metrics["e_max_um"] < 5 and np.isfinite(metrics["rms_um"]), metrics
+
+
+def test_a_library_named_without_a_folder_loads_from_the_current_one(firmware, tmp_path, monkeypatch):
+    """`--library libpzc.so` in the folder that holds it (dlopen alone would search the library path)."""
+    import shutil
+
+    from sim.loop.firmware import Firmware
+
+    shutil.copy(firmware.lib._name, tmp_path / "libpzc.so")
+    monkeypatch.chdir(tmp_path)
+    assert "fixed" in Firmware("libpzc.so").flavours
