@@ -28,11 +28,13 @@ recorded beside them and must lie inside.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
 from design.errors import FixedPointError
 from design.numerics import ceil_log2, exp, floor_log2, matmul
+from design.typed import Design, as_design
 
 MAX_SHIFT = 62
 PRODUCT_SHIFT = 32  # every product term: a 32 x 32 -> high-32 multiply with rounding (SMMLAR)
@@ -573,8 +575,548 @@ def observer_bounds(obs: dict, y_bound: float, w_bound: float, init_bound: np.nd
     return l1_y * y_bound + l1_w * w_bound + init
 
 
+def _hull(*intervals: tuple[float, float]) -> tuple[float, float]:
+    """The smallest interval holding all of `intervals`."""
+    return min(iv[0] for iv in intervals), max(iv[1] for iv in intervals)
+
+
+def _sym(bound: float) -> tuple[float, float]:
+    """The interval [-bound, bound]."""
+    return -bound, bound
+
+
+def _largest(interval: tuple[float, float]) -> float:
+    """The largest magnitude in an interval."""
+    return max(map(abs, interval))
+
+
+def _lsb(converter) -> float:
+    """One code's step of a converter (`design.typed.ConverterSpec`), in its unit (m, N, V)."""
+    return (converter.max - converter.min) / 2 ** converter.bits
+
+
+@dataclass(frozen=True)
+class InputRanges:
+    """Worst-case ranges of the converters, the references and the force filter (SI units).
+
+    Attributes
+    ----------
+    y, fe_raw : tuple of float
+        Position ADC's (m) and force ADC's (N) ranges.
+    xd : tuple of float
+        Reference position's range (m).
+    vd_max, ad_max : float
+        Largest |reference velocity| (m/s) and |reference acceleration| (m/s^2).
+    x_app : tuple of float
+        The compensator's displacement range, the commanded displacement's clamp (m).
+    u_prev_max, w_max : float
+        Largest |u_prev| = k max|x_app| and |w| = |u_prev - fe| (N).
+    alpha_f : float
+        Pole of the force filter fe = alpha_f fe + (1 - alpha_f) fe_raw (dimensionless).
+    fe : tuple of float
+        The filtered force's declared interval (N): the filter's invariant interval joined with
+        its first value fe = fe_raw.
+    """
+    y: tuple[float, float]
+    fe_raw: tuple[float, float]
+    xd: tuple[float, float]
+    vd_max: float
+    ad_max: float
+    x_app: tuple[float, float]
+    u_prev_max: float
+    w_max: float
+    alpha_f: float
+    fe: tuple[float, float]
+
+
+def input_ranges(d: Design) -> InputRanges:
+    """The converters', the references' and the force filter's worst-case ranges.
+
+    Parameters
+    ----------
+    d : design.typed.Design
+        The float design (SI units).
+
+    Returns
+    -------
+    InputRanges
+        Intervals and magnitudes in SI units (m, m/s, m/s^2, N).
+    """
+    conv, rng = d.converters, d.ranges
+    x_app = (d.compensator.displacement_min_m, d.compensator.displacement_max_m)
+    fe_raw = (conv.force_adc.min, conv.force_adc.max)
+    u_prev_max = d.stage.k * max(abs(x_app[0]), abs(x_app[1]))
+    # The force filter, declared at its invariant interval (first_order_invariant) joined with
+    # its first value (fe = fe_raw), so that the dot's one step stays inside.
+    alpha_f = exp(-2 * math.pi * d.smc.force_filter_Hz * d.sample_time_s)
+    fe = _hull(fe_raw, first_order_invariant(alpha_f, ((1 - alpha_f) * fe_raw[0], (1 - alpha_f) * fe_raw[1])))
+    return InputRanges(y=(conv.position_adc.min, conv.position_adc.max), fe_raw=fe_raw,
+                       xd=(rng.position_min_m, rng.position_max_m), vd_max=rng.velocity_max_m_per_s,
+                       ad_max=rng.acceleration_max_m_per_s2, x_app=x_app, u_prev_max=u_prev_max,
+                       w_max=u_prev_max + _largest(fe_raw), alpha_f=alpha_f, fe=fe)
+
+
+@dataclass(frozen=True)
+class ObserverRanges:
+    """Worst-case magnitudes of the observer's signals (observer_bounds; SI units).
+
+    Attributes
+    ----------
+    x, v, d : float
+        Largest |x^| (m), |v^| (m/s), |d^| (N) at every step.
+    xp, vp, dp : float
+        Largest |prediction| of each (m, m/s, N).
+    a : float
+        Largest |a^|, the estimated acceleration (m/s^2).
+    """
+    x: float
+    v: float
+    d: float
+    xp: float
+    vp: float
+    dp: float
+    a: float
+
+
+def observer_ranges(d: Design, inputs: InputRanges) -> ObserverRanges:
+    """The observer's l1 bounds from the position's and the force's worst cases.
+
+    Parameters
+    ----------
+    d : design.typed.Design
+        The float design (its observer's Ad, Bd, L, Cz, Dz; stage stiffness k in N/m).
+    inputs : InputRanges
+        The converters' ranges and |w|'s bound (SI units).
+
+    Returns
+    -------
+    ObserverRanges
+        Magnitudes in m, m/s, m/s^2 and N.
+    """
+    obs, y_max, w_max = d.observer, _largest(inputs.y), inputs.w_max
+    init = np.array([y_max, 0.0, d.stage.k * y_max + _largest(inputs.fe_raw)])
+    sx, sv, sd = observer_bounds({"Ad": obs.Ad, "Bd": obs.Bd, "L": obs.L}, y_max, w_max, init)
+    xp, vp, dp = matmul(np.abs(np.array(obs.Ad)), [sx, sv, sd]) + np.abs(np.array(obs.Bd)) * w_max
+    a = float(matmul(np.abs(np.array(obs.Cz)[2]), [sx, sv, sd]) + abs(np.array(obs.Dz)[2]) * w_max)
+    return ObserverRanges(x=sx, v=sv, d=sd, xp=xp, vp=vp, dp=dp, a=a)
+
+
+@dataclass(frozen=True)
+class PidRanges:
+    """Worst-case ranges of the PID law's signals (SI units).
+
+    Attributes
+    ----------
+    e : tuple of float
+        pid_e = xd - y (m).
+    de_max : float
+        Largest |pid_e(k) - pid_e(k-1)| (m).
+    alpha_d : float
+        Pole of the derivative filter D = alpha_d D + c_d de (dimensionless).
+    c_d : float
+        Its input gain (1 - alpha_d) / Ts (1/s).
+    D : tuple of float
+        The derivative's declared interval (m/s): the filter's invariant interval joined with 0.
+    i_max : float
+        The integral's clamp (m s).
+    cmd_max : float
+        Largest |x_cmd| = |xd + kp e + ki I + kd D| (m).
+    """
+    e: tuple[float, float]
+    de_max: float
+    alpha_d: float
+    c_d: float
+    D: tuple[float, float]
+    i_max: float
+    cmd_max: float
+
+
+def pid_ranges(d: Design, inputs: InputRanges) -> PidRanges:
+    """The PID's worst-case ranges: e = xd - y, so e(k) - e(k-1) spans (xd_hi - xd_lo) + (y_hi -
+    y_lo), and D = alpha_d D + (1 - alpha_d)/Ts de is bounded by max|de| / Ts (its invariant
+    interval, with D = 0 at first).
+
+    Parameters
+    ----------
+    d : design.typed.Design
+        The float design (PID gains, sample time in s, the displacement range in m).
+    inputs : InputRanges
+        The position ADC's and the reference's ranges (m).
+
+    Returns
+    -------
+    PidRanges
+        Intervals and magnitudes in m, m/s and m s.
+    """
+    pid, ts, (x_lo, x_hi) = d.pid, d.sample_time_s, inputs.x_app
+    i_max = (x_hi - x_lo) / pid.ki_per_s if pid.ki_per_s > 0 else 1e-6
+    alpha_d = exp(-2 * math.pi * pid.derivative_filter_Hz * ts)
+    e = (inputs.xd[0] - inputs.y[1], inputs.xd[1] - inputs.y[0])
+    de_max = e[1] - e[0]
+    c_d = (1 - alpha_d) / ts
+    D = _hull((0.0, 0.0), first_order_invariant(alpha_d, (-c_d * de_max, c_d * de_max)))
+    # The command x_cmd = xd + kp e + ki I + kd D (class position, and k x_cmd of class force):
+    # its worst case sizes the classes too, so a derivative gain cannot overflow them.
+    cmd_max = _largest(inputs.xd) + pid.kp * _largest(e) + pid.ki_per_s * i_max + pid.kd_s * _largest(D)
+    return PidRanges(e=e, de_max=de_max, alpha_d=alpha_d, c_d=c_d, D=D, i_max=i_max, cmd_max=cmd_max)
+
+
+def add_loop_classes(fx: FixedDesigner, d: Design, inputs: InputRanges, est: ObserverRanges, pid: PidRanges) -> None:
+    """The loop's classes, each sized for its largest worst-case magnitude.
+
+    Force holds the measurement, the observer's d^, u_prev and the SMC law's output u (the sum
+    of its terms' bounds) and the PID's k x_cmd.
+
+    Parameters
+    ----------
+    fx : FixedDesigner
+        The designer the classes are added to.
+    d : design.typed.Design
+        The float design (stage m in kg, b in N s/m, k in N/m; impedance; SMC gains).
+    inputs, est, pid : InputRanges, ObserverRanges, PidRanges
+        The worst-case ranges (SI units).
+    """
+    m, b, k = d.stage.m, d.stage.b, d.stage.k
+    imp, smc, x_lo, x_hi = d.impedance, d.smc, *inputs.x_app
+    y_max, xd_max = _largest(inputs.y), _largest(inputs.xd)
+    fx.add_class("position", max(y_max, xd_max, est.xp, est.x, y_max + est.xp, est.x + xd_max, abs(x_lo), abs(x_hi),
+                                 _largest(pid.e), pid.de_max, pid.cmd_max))
+    fx.add_class("velocity", max(est.v, est.vp, est.v + inputs.vd_max, _largest(pid.D)))
+    fx.add_class("acceleration", max(est.a, est.a + inputs.ad_max))
+    fx.add_class("sliding", smc.sliding_limit)
+    fx.add_class("ratio", 1.0)
+    fx.add_class("integral", pid.i_max)
+    fx.add_class("code", 2.0 ** 16, frac_bits=0)  # converter codes: integers, always held in 32 bits
+    law_terms = [b * est.v, k * est.x, abs(1 - m / imp.mb) * _largest(inputs.fe_raw), est.d, m * inputs.ad_max,
+                 (m / imp.mb) * imp.bb * (est.v + inputs.vd_max), (m / imp.mb) * imp.kb * (est.x + xd_max),
+                 smc.lambda_ * smc.sliding_limit, smc.gamma]
+    fx.add_class("force", max(_largest(inputs.fe_raw), est.d, est.dp, inputs.w_max, inputs.u_prev_max, sum(law_terms),
+                              k * pid.cmd_max))
+
+
+def declare_loop_signals(fx: FixedDesigner, d: Design, inputs: InputRanges, est: ObserverRanges) -> None:
+    """Declare the SMC loop's signals with their classes and, where known beforehand, intervals.
+
+    Parameters
+    ----------
+    fx : FixedDesigner
+        The designer, its classes added (`add_loop_classes`).
+    d : design.typed.Design
+        The float design (converter bits, sliding limit in m/s).
+    inputs, est : InputRanges, ObserverRanges
+        The worst-case ranges (SI units).
+    """
+    conv, s_max, xd_max = d.converters, d.smc.sliding_limit, _largest(inputs.xd)
+    for name, klass, iv in [
+            ("pos_code", "code", (0, 2 ** conv.position_adc.bits - 1)), ("force_code", "code", (0, 2 ** conv.force_adc.bits - 1)),
+            ("xd", "position", inputs.xd), ("vd", "velocity", _sym(inputs.vd_max)), ("ad", "acceleration", _sym(inputs.ad_max)),
+            ("y", "position", inputs.y), ("fe_raw", "force", inputs.fe_raw), ("fe", "force", inputs.fe),
+            ("w", "force", _sym(inputs.w_max)), ("wa", "force", _sym(inputs.w_max)), ("u_prev", "force", _sym(inputs.u_prev_max)),
+            ("x", "position", _sym(est.x)), ("v", "velocity", _sym(est.v)), ("d", "force", _sym(est.d)),
+            ("xp", "position", _sym(est.xp)), ("vp", "velocity", _sym(est.vp)), ("dp", "force", _sym(est.dp)),
+            ("innov", "position", _sym(_largest(inputs.y) + est.xp)), ("a", "acceleration", _sym(est.a)),
+            ("e", "position", _sym(est.x + xd_max)), ("de", "velocity", _sym(est.v + inputs.vd_max)),
+            ("dde", "acceleration", _sym(est.a + inputs.ad_max)), ("S", "sliding", _sym(s_max)),
+            ("r", "ratio", (-1.0, 1.0)), ("x_app", "position", inputs.x_app)]:
+        fx.signal(name, klass, iv)
+    for name, klass in [("S_new", "sliding"), ("u", "force")]:
+        fx.signal(name, klass)
+
+
+def converter_dots(fx: FixedDesigner, d: Design, inputs: InputRanges) -> None:
+    """The ADCs' scaling and the force filter (a recursion: checked invariant).
+
+    Parameters
+    ----------
+    fx : FixedDesigner
+        The designer, the loop's signals declared.
+    d : design.typed.Design
+        The float design (converters: m and N per code).
+    inputs : InputRanges
+        The force filter's pole (dimensionless).
+    """
+    pos_adc, force_adc, alpha_f = d.converters.position_adc, d.converters.force_adc, inputs.alpha_f
+    fx.dot("pos_adc", "y", [(_lsb(pos_adc), "pos_code")], bias=pos_adc.min)
+    fx.dot("force_adc", "fe_raw", [(_lsb(force_adc), "force_code")], bias=force_adc.min)
+    fx.dot("force_filter", "fe", [(alpha_f, "fe"), (1 - alpha_f, "fe_raw")])  # a recursion: checked invariant
+    fx.require("fe", fx.intervals["fe_raw"], "fe = fe_raw (first step)")
+
+
+def observer_dots(fx: FixedDesigner, d: Design, est: ObserverRanges) -> None:
+    """The observer's first state, prediction, correction and acceleration output.
+
+    Both laws read the position the same way. The states are a recursion through predict and
+    correct. A box is invariant under one step of it only if the spectral radius of |A_e| is
+    below 1, which it need not be (1.08 for the default design), so the states are declared at
+    their l1 bound (observer_bounds), which holds at every step of every trajectory from the
+    first step's state; each correction's one-step interval (wider) is only checked against its
+    class.
+
+    Parameters
+    ----------
+    fx : FixedDesigner
+        The designer, the converters' dots recorded (`converter_dots`).
+    d : design.typed.Design
+        The float design (observer matrices; stage stiffness k in N/m).
+    est : ObserverRanges
+        The states' l1 bounds (m, m/s, N).
+    """
+    obs = d.observer
+    ad_m, bd_v, cz, dz = np.array(obs.Ad), np.array(obs.Bd), np.array(obs.Cz), np.array(obs.Dz)
+    fx.dot("obs_init_d", "d", [(d.stage.k, "y"), (1.0, "fe_raw")])
+    fx.sub("w", "u_prev", "fe")  # w = sub(u_prev, fe) in the update, after the output
+    for j, (out, state) in enumerate((("xp", "x"), ("vp", "v"), ("dp", "d"))):
+        fx.dot(f"obs_predict_{state}", out, [(ad_m[j, 0], "x"), (ad_m[j, 1], "v"), (ad_m[j, 2], "d"), (bd_v[j], "w")])
+    # The first sample's prediction is the state at rest (docs/fixed-point.md, SMC step).
+    fx.require("xp", fx.intervals["y"], "xp = y (first step)")
+    fx.require("dp", tuple(fx.dots["obs_init_d"]["interval"]), "dp = obs_init_d (first step)")
+    fx.sub("innov", "y", "xp")
+    for j, (out, pred) in enumerate((("x", "xp"), ("v", "vp"), ("d", "dp"))):
+        fx.dot(f"obs_correct_{out}", out, [(1.0, pred), (obs.L[j], "innov")], bound=_sym((est.x, est.v, est.d)[j]))
+    fx.sub("wa", "u_prev", "fe")
+    fx.dot("obs_accel", "a", [(cz[2, 0], "x"), (cz[2, 1], "v"), (cz[2, 2], "d"), (dz[2], "wa")])
+
+
+def smc_dots(fx: FixedDesigner, d: Design, inputs: InputRanges) -> None:
+    """The SMC law: tracking errors, sliding variable, switching ratio, force, command.
+
+    Parameters
+    ----------
+    fx : FixedDesigner
+        The designer, the observer's dots recorded (`observer_dots`).
+    d : design.typed.Design
+        The float design (stage and impedance in kg, N s/m, N/m; SMC gains; Ts in s).
+    inputs : InputRanges
+        The commanded displacement's clamp (m).
+    """
+    m, b, k, ts = d.stage.m, d.stage.b, d.stage.k, d.sample_time_s
+    mb, bb, kb, smc = d.impedance.mb, d.impedance.bb, d.impedance.kb, d.smc
+    for out, minuend, subtrahend in (("e", "x", "xd"), ("de", "v", "vd"), ("dde", "a", "ad")):
+        fx.sub(out, minuend, subtrahend)
+    fx.dot("sliding", "S_new", [(1.0, "S"), (ts, "dde"), (ts * bb / mb, "de"), (ts * kb / mb, "e"), (ts / mb, "fe")],
+           clamp=_sym(smc.sliding_limit))
+    fx.assign("S", "S_new")
+    fx.dot("ratio", "r", [(1.0 / smc.phi, "S_new")], clamp=(-1.0, 1.0))
+    fx.dot("law", "u", [(b, "v"), (k, "x"), (1 - m / mb, "fe"), (-1.0, "d"), (m, "ad"), (-(m / mb) * bb, "de"),
+                        (-(m / mb) * kb, "e"), (-smc.lambda_, "S_new"), (-smc.gamma, "r")])
+    # x_cmd = u / k clamped to the actuator's range; the clamp direction is read off u itself.
+    fx.dot("command", "x_app", [(1.0 / k, "u")], clamp=inputs.x_app)
+    fx.dot("applied", "u_prev", [(k, "x_app")])  # u_prev is declared: checked inside
+
+
+def pid_dots(fx: FixedDesigner, d: Design, pid: PidRanges) -> None:
+    """The PID law: error, its difference, the filtered derivative (a recursion: checked
+    invariant), the clamped integral and the command.
+
+    Parameters
+    ----------
+    fx : FixedDesigner
+        The designer, the position and reference signals declared.
+    d : design.typed.Design
+        The float design (PID gains; Ts in s; stage stiffness k in N/m).
+    pid : PidRanges
+        The PID's worst-case ranges (m, m/s, m s).
+    """
+    gains, ts = d.pid, d.sample_time_s
+    fx.signal("pid_e", "position")
+    fx.sub("pid_e", "xd", "y")
+    fx.signal("pid_de", "position")
+    fx.sub("pid_de", "pid_e", "pid_e")  # pid_e - pid_e_prev, the previous sample's pid_e (0 at first)
+    fx.signal("pid_D", "velocity", pid.D)
+    fx.signal("pid_I", "integral", _sym(pid.i_max))
+    fx.signal("pid_I_new", "integral")
+    fx.dot("pid_deriv", "pid_D", [(pid.alpha_d, "pid_D"), (pid.c_d, "pid_de")])  # a recursion: checked invariant
+    fx.dot("pid_integral", "pid_I_new", [(1.0, "pid_I"), (ts, "pid_e")], clamp=_sym(pid.i_max))
+    fx.assign("pid_I", "pid_I_new")
+    fx.signal("pid_x_cmd", "position")
+    fx.dot("pid_out", "pid_x_cmd", [(1.0, "xd"), (gains.kp, "pid_e"), (gains.ki_per_s, "pid_I_new"), (gains.kd_s, "pid_D")])
+    fx.signal("pid_u", "force")
+    fx.dot("pid_applied", "pid_u", [(d.stage.k, "pid_x_cmd")])
+
+
+@dataclass(frozen=True)
+class CompensatorRanges:
+    """What the compensator's design leaves for the constants (PI model's inverse table).
+
+    Attributes
+    ----------
+    play_r, deadzone_d : numpy.ndarray
+        The inverse's play radii and dead-zone thresholds (normalised units).
+    play_state_max : float
+        Largest |z_i| of a play state (normalised units).
+    code_min, code_max : int
+        The DAC code clamp: the spec's voltage range, inside the DAC's codes.
+    """
+    play_r: np.ndarray
+    deadzone_d: np.ndarray
+    play_state_max: float
+    code_min: int
+    code_max: int
+
+
+def compensator_dots(fx: FixedDesigner, d: Design, x_app: tuple[float, float]) -> CompensatorRanges:
+    """The compensator Gamma^-1: target displacement -> dead zones -> plays -> DAC code.
+
+    Its input is clamped, so yn, the dead-zone features, g and the play states are bounded;
+    also checked: g +- r' and yn - d' stay inside the word, which lets the firmware skip those
+    saturations (docs/fixed-point.md).
+
+    Parameters
+    ----------
+    fx : FixedDesigner
+        The designer, the commanded displacement x_app declared.
+    d : design.typed.Design
+        The float design (its PI model's inverse table; converters: DAC in V, amplifier in V/V).
+    x_app : tuple of float
+        The commanded displacement's range (m).
+
+    Returns
+    -------
+    CompensatorRanges
+        The inverse's thresholds, the play states' bound and the DAC code clamp.
+    """
+    pm, conv = d.pi_model, d.converters
+    out_off, out_scale = pm["output"]["offset"], pm["output"]["scale"]
+    yn_lo, yn_hi = sorted(((x_app[0] - out_off) / out_scale, (x_app[1] - out_off) / out_scale))
+    d_inv, s_inv = np.array(pm["inverse"]["deadzone"]["d"]), np.array(pm["inverse"]["deadzone"]["s"])
+    r_inv, w_inv = np.array(pm["inverse"]["play"]["r"]), np.array(pm["inverse"]["play"]["w"])
+    yn_max = max(abs(yn_lo), abs(yn_hi))
+    feat_max = yn_max + float(np.max(np.abs(d_inv)))
+    g_max = abs(pm["play_offset"]) + float(np.sum(np.abs(s_inv))) * feat_max
+    z_max = g_max + float(np.max(r_inv))
+    fx.add_class("normalised", max(yn_max, feat_max, g_max, z_max, g_max + float(np.max(r_inv))))
+    fx.add_class("voltage_normalised", float(np.sum(np.abs(w_inv))) * z_max)
+    fx.signal("yn", "normalised", (yn_lo, yn_hi))
+    for j in range(len(d_inv)):
+        fx.signal(f"dz{j}", "normalised", _sym(feat_max))
+    fx.signal("g", "normalised")
+    for i in range(len(r_inv)):
+        fx.signal(f"z{i}", "normalised", _sym(z_max))
+    fx.signal("un", "voltage_normalised")
+    fx.signal("code", "code")
+    fx.dot("comp_in", "yn", [(1.0 / out_scale, "x_app")], bias=-out_off / out_scale)
+    for j, d_j in enumerate(d_inv):  # dz_j = max(yn - d_j, 0), min(yn - d_j, 0) or yn
+        fx.require(f"dz{j}", _hull((0.0, 0.0), (yn_lo - d_j, yn_hi - d_j)), f"dead zone {j}")
+    fx.dot("comp_deadzone", "g", [(s_inv[j], f"dz{j}") for j in range(len(d_inv))], bias=-pm["play_offset"])
+    for i, r_i in enumerate(r_inv):  # z_i = max(g - r_i, min(g + r_i, z_i)) from 0: an invariant interval
+        g_iv = fx.intervals["g"]
+        fx.require(f"z{i}", _hull((0.0, 0.0), (g_iv[0] - r_i, g_iv[1] + r_i)), f"play {i}")
+    fx.dot("comp_out", "un", [(w_inv[i], f"z{i}") for i in range(len(r_inv))])
+    code_of = lambda volts: (volts / conv.amplifier_gain - conv.dac.min) / _lsb(conv.dac)  # noqa: E731
+    code_min = max(0, math.ceil(code_of(conv.voltage_min_V) - 1e-9))
+    code_max = min(2 ** conv.dac.bits - 1, math.floor(code_of(conv.voltage_max_V) + 1e-9))
+    fx.dot("dac", "code", [(pm["input"]["scale"] / (conv.amplifier_gain * _lsb(conv.dac)), "un")],
+           bias=round(code_of(pm["input"]["offset"])), clamp=(code_min, code_max))
+    word_real = 2.0 ** (fx.word_bits - 1 - fx.formats["normalised"])
+    g_lo, g_hi = fx.dots["comp_deadzone"]["interval"]
+    if max(abs(g_lo), abs(g_hi)) + float(np.max(r_inv)) >= word_real or feat_max >= word_real:
+        raise FixedPointError("compensator: g +- r' or yn - d' could leave the word; widen the normalised class")
+    return CompensatorRanges(play_r=r_inv, deadzone_d=d_inv, play_state_max=z_max, code_min=code_min, code_max=code_max)
+
+
+def loop_constants(fx: FixedDesigner, d: Design, inputs: InputRanges, pid: PidRanges,
+                   comp: CompensatorRanges) -> tuple[dict, dict]:
+    """The clamps and thresholds the firmware reads, as integers and as real values.
+
+    Parameters
+    ----------
+    fx : FixedDesigner
+        The designer, every dot recorded.
+    d : design.typed.Design
+        The float design (stage stiffness k in N/m, sliding limit in m/s).
+    inputs, pid, comp : InputRanges, PidRanges, CompensatorRanges
+        The displacement clamp (m), the integral's clamp (m s), the compensator's constants.
+
+    Returns
+    -------
+    tuple of dict
+        (`constants`: integers in each signal's format; `constants_real`: the same in SI
+        units, codes as floats).
+    """
+    (x_lo, x_hi), k, s_max, r_inv, d_inv = inputs.x_app, d.stage.k, d.smc.sliding_limit, comp.play_r, comp.deadzone_d
+    constants = {
+        "x_app_min": fx.q("x_app", x_lo), "x_app_max": fx.q("x_app", x_hi),
+        "u_min": fx.q("u", k * x_lo), "u_max": fx.q("u", k * x_hi),
+        "sliding_max": fx.q("S", s_max), "ratio_one": fx.q("r", 1.0),
+        "integral_max": fx.q("pid_I", pid.i_max), "code_min": comp.code_min, "code_max": comp.code_max,
+        "play_state_max": fx.q("z0", comp.play_state_max) if len(r_inv) else 0,
+        "play_r": [fx.q("g", float(r)) for r in r_inv],
+        "deadzone_d": [fx.q("yn", float(thr)) for thr in d_inv],
+    }
+    constants_real = {
+        "x_app_min": x_lo, "x_app_max": x_hi, "u_min": k * x_lo, "u_max": k * x_hi,
+        "sliding_max": s_max, "ratio_one": 1.0, "integral_max": pid.i_max,
+        "code_min": float(comp.code_min), "code_max": float(comp.code_max),
+        "play_r": [float(r) for r in r_inv], "deadzone_d": [float(thr) for thr in d_inv],
+        "play_state_max": comp.play_state_max,
+    }
+    return constants, constants_real
+
+
+def fixed_point_section(fx: FixedDesigner, d: Design, inputs: InputRanges, pid: PidRanges, comp: CompensatorRanges,
+                        simulated: dict[str, float] | None) -> dict:
+    """Assemble design.json's `fixed_point` section from the finished designer.
+
+    Parameters
+    ----------
+    fx : FixedDesigner
+        The designer, every class, signal and dot recorded.
+    d : design.typed.Design
+        The float design (converters, for the DAC's volts per code).
+    inputs, pid, comp : InputRanges, PidRanges, CompensatorRanges
+        The worst-case ranges and the compensator's constants (SI units).
+    simulated : dict of str to float or None
+        Largest magnitude of each class in a float run (SI unit of the class).
+
+    Returns
+    -------
+    dict
+        The section (see `design_fixed_point`).
+    """
+    W, margin = fx.word_bits, fx.margin
+    constants, constants_real = loop_constants(fx, d, inputs, pid, comp)
+    word_lo, word_hi = word_limits(W)
+    result = {
+        "word_bits": W, "word_min": word_lo, "word_max": word_hi, "range_margin": margin,
+        "formats": fx.formats, "class_bounds": fx.bounds, "signal_class": fx.signal_class,
+        # each inverse dead-zone feature's branch (docs/fixed-point.md, Compensator): the sign of
+        # its real threshold, kept when a small threshold quantises to 0
+        "deadzone_side": [int(np.sign(thr)) for thr in comp.deadzone_d],
+        "dots": fx.dots, "constants": constants, "constants_real": constants_real,
+        "rounding": "round half up: every product term is floor(coef * s / 2^32 + 1/2)",
+        "saturation": (f"the references are clamped to their declared ranges; every subtraction and every dot with a "
+                       f"32-bit accumulator is proven inside the word [{word_lo}, {word_hi}] and taken modulo 2^32; a dot "
+                       f"with a 64-bit accumulator is clamped (its clamp, or the word)"),
+        # at W = 32 a subtraction's wrap is the word's; below, sat_W keeps a word in its W bits
+        "subtraction": "wrap" if W == 32 else "saturate",
+        "reference_clamp": {"xd": [fx.q("xd", inputs.xd[0]), fx.q("xd", inputs.xd[1])],
+                            "vd": [fx.q("vd", -inputs.vd_max), fx.q("vd", inputs.vd_max)],
+                            "ad": [fx.q("ad", -inputs.ad_max), fx.q("ad", inputs.ad_max)]},
+    }
+    result["intervals"] = {name: list(iv) for name, iv in fx.intervals.items()}
+    result["recursions"] = fx.recursions
+    result["quantisation"] = one_step_bounds(result, fx.intervals, _lsb(d.converters.dac) * d.converters.amplifier_gain)
+    result["quantisation"]["definition"] = (
+        "largest |fixed - float| after one SMC step from the same state and inputs (references unquantised)")
+    if simulated:
+        # Recorded beside the worst case; a simulated range above it would mean the worst-case
+        # analysis missed something, so the design stops rather than trust either.
+        result["simulated_max"] = simulated
+        worst = {c: fx.bounds[c] for c in simulated if c in fx.bounds}
+        result["worst_case_vs_simulated"] = {c: float(worst[c] / max(simulated[c], 1e-300)) for c in worst}
+        outside = {c: (simulated[c], worst[c]) for c in worst if simulated[c] * margin > worst[c] * (1 + 1e-12)}
+        if outside:
+            raise FixedPointError(f"simulated ranges (x margin) exceed the worst-case ranges: {outside}")
+    return result
+
+
 def design_fixed_point(design: dict, spec_fixed, simulated: dict[str, float] | None = None) -> dict:
     """The `fixed_point` section of design.json for both laws.
+
+    One function per block, in the order the firmware's step takes them, over the typed design
+    and one FixedDesigner: the worst-case ranges (input_ranges, observer_ranges, pid_ranges),
+    the classes and signals, then the dots of the converters, the observer, the SMC law, the
+    PID law and the compensator, and the section's assembly.
 
     Parameters
     ----------
@@ -593,228 +1135,18 @@ def design_fixed_point(design: dict, spec_fixed, simulated: dict[str, float] | N
         coefficients and shifts, integer `constants` (and their real values), the worst-case
         `intervals` (SI), the recursions' checks and the one-step `quantisation` bound.
     """
-    W, margin = spec_fixed.word_bits, spec_fixed.range_margin
-    st, imp, g, obs = design["stage"], design["impedance"], design["smc"], design["observer"]
-    conv, rng, comp, pid = design["converters"], design["ranges"], design["compensator"], design["pid"]
-    m, b, k, ts = st["m"], st["b"], st["k"], design["sample_time_s"]
-    mb, bb, kb = imp["mb"], imp["bb"], imp["kb"]
-    pos_adc, force_adc, dac = conv["position_adc"], conv["force_adc"], conv["dac"]
-    pos_lsb = (pos_adc["max"] - pos_adc["min"]) / 2 ** pos_adc["bits"]
-    force_lsb = (force_adc["max"] - force_adc["min"]) / 2 ** force_adc["bits"]
-    dac_lsb = (dac["max"] - dac["min"]) / 2 ** dac["bits"]
-    x_lo, x_hi = comp["displacement_min_m"], comp["displacement_max_m"]
-
-    # -- worst-case magnitudes of the inputs
-    y_iv = (pos_adc["min"], pos_adc["max"])
-    fe_iv = (force_adc["min"], force_adc["max"])
-    xd_iv = (rng["position_min_m"], rng["position_max_m"])
-    vd_max, ad_max = rng["velocity_max_m_per_s"], rng["acceleration_max_m_per_s2"]
-    y_max, fe_max = max(map(abs, y_iv)), max(map(abs, fe_iv))
-    u_prev_max = k * max(abs(x_lo), abs(x_hi))
-    w_max = u_prev_max + fe_max
-    init = np.array([y_max, 0.0, k * y_max + fe_max])
-    sx, sv, sd = observer_bounds(obs, y_max, w_max, init)
-    ad_m, bd_v = np.array(obs["Ad"]), np.array(obs["Bd"])
-    xp_max, vp_max, dp_max = matmul(np.abs(ad_m), [sx, sv, sd]) + np.abs(bd_v) * w_max
-    cz, dz = np.array(obs["Cz"]), np.array(obs["Dz"])
-    a_max = float(matmul(np.abs(cz[2]), [sx, sv, sd]) + abs(dz[2]) * w_max)
-    xd_max = max(map(abs, xd_iv))
-    s_max = g["sliding_limit"]
-    i_max = (x_hi - x_lo) / pid["ki_per_s"] if pid["ki_per_s"] > 0 else 1e-6
-    # The two first-order recursions, declared at their invariant intervals (first_order_invariant),
-    # each joined with its first value (fe = fe_raw; D = 0), so that the dot's one step stays inside.
-    hull = lambda *ivs: (min(iv[0] for iv in ivs), max(iv[1] for iv in ivs))  # noqa: E731
-    alpha_f = exp(-2 * math.pi * g["force_filter_Hz"] * ts)
-    fe_filt_iv = hull(fe_iv, first_order_invariant(alpha_f, ((1 - alpha_f) * fe_iv[0], (1 - alpha_f) * fe_iv[1])))
-    # PID: e = xd - y, so e(k) - e(k-1) spans (xd_hi - xd_lo) + (y_hi - y_lo), and
-    # D = alpha_d D + (1 - alpha_d)/Ts de is bounded by max|de| / Ts.
-    alpha_d = exp(-2 * math.pi * pid["derivative_filter_Hz"] * ts)
-    pid_e_iv = (xd_iv[0] - y_iv[1], xd_iv[1] - y_iv[0])
-    pid_de_max = pid_e_iv[1] - pid_e_iv[0]
-    pid_e_max = max(map(abs, pid_e_iv))
-    c_d = (1 - alpha_d) / ts
-    pid_d_iv = hull((0.0, 0.0), first_order_invariant(alpha_d, (-c_d * pid_de_max, c_d * pid_de_max)))
-    d_max_pid = max(map(abs, pid_d_iv))
-    # The PID's command x_cmd = xd + kp e + ki I + kd D (class position, and k x_cmd of class force):
-    # its worst case sizes the classes too, so a derivative gain cannot overflow them.
-    pid_cmd_max = xd_max + pid["kp"] * pid_e_max + pid["ki_per_s"] * i_max + pid["kd_s"] * d_max_pid
-
-    fx = FixedDesigner(W, margin, simulated)
-    fx.add_class("position", max(y_max, xd_max, xp_max, sx, y_max + xp_max, sx + xd_max, abs(x_lo), abs(x_hi),
-                                 pid_e_max, pid_de_max, pid_cmd_max))
-    fx.add_class("velocity", max(sv, vp_max, sv + vd_max, d_max_pid))
-    fx.add_class("acceleration", max(a_max, a_max + ad_max))
-    fx.add_class("sliding", s_max)
-    fx.add_class("ratio", 1.0)
-    fx.add_class("integral", i_max)
-    fx.add_class("code", 2.0 ** 16, frac_bits=0)  # converter codes: integers, always held in 32 bits
-    # Force: the measurement, the observer's d^, u_prev and the law's output u (bounded below).
-    law_terms = [b * sv, k * sx, abs(1 - m / mb) * fe_max, sd, m * ad_max, (m / mb) * bb * (sv + vd_max),
-                 (m / mb) * kb * (sx + xd_max), g["lambda"] * s_max, g["gamma"]]
-    u_max = sum(law_terms)
-    fx.add_class("force", max(fe_max, sd, dp_max, w_max, u_prev_max, u_max, k * pid_cmd_max))
-
-    sym = lambda v: (-v, v)  # noqa: E731
-    for name, klass, iv in [("pos_code", "code", (0, 2 ** pos_adc["bits"] - 1)), ("force_code", "code", (0, 2 ** force_adc["bits"] - 1)),
-                            ("xd", "position", xd_iv), ("vd", "velocity", sym(vd_max)), ("ad", "acceleration", sym(ad_max)),
-                            ("y", "position", y_iv), ("fe_raw", "force", fe_iv), ("fe", "force", fe_filt_iv),
-                            ("w", "force", sym(w_max)), ("wa", "force", sym(w_max)), ("u_prev", "force", sym(u_prev_max)),
-                            ("x", "position", sym(sx)), ("v", "velocity", sym(sv)), ("d", "force", sym(sd)),
-                            ("xp", "position", sym(xp_max)), ("vp", "velocity", sym(vp_max)), ("dp", "force", sym(dp_max)),
-                            ("innov", "position", sym(y_max + xp_max)), ("a", "acceleration", sym(a_max)),
-                            ("e", "position", sym(sx + xd_max)), ("de", "velocity", sym(sv + vd_max)),
-                            ("dde", "acceleration", sym(a_max + ad_max)), ("S", "sliding", sym(s_max)),
-                            ("r", "ratio", (-1.0, 1.0)), ("x_app", "position", (x_lo, x_hi))]:
-        fx.signal(name, klass, iv)
-    for name, klass in [("S_new", "sliding"), ("u", "force")]:
-        fx.signal(name, klass)
-
-    # -- converters and observer (both laws read the position the same way)
-    fx.dot("pos_adc", "y", [(pos_lsb, "pos_code")], bias=pos_adc["min"])
-    fx.dot("force_adc", "fe_raw", [(force_lsb, "force_code")], bias=force_adc["min"])
-    fx.dot("force_filter", "fe", [(alpha_f, "fe"), (1 - alpha_f, "fe_raw")])  # a recursion: checked invariant
-    fx.require("fe", fx.intervals["fe_raw"], "fe = fe_raw (first step)")
-    fx.dot("obs_init_d", "d", [(k, "y"), (1.0, "fe_raw")])
-    fx.sub("w", "u_prev", "fe")  # w = sub(u_prev, fe) in the update, after the output
-    for j, (out, klass_sig) in enumerate((("xp", "x"), ("vp", "v"), ("dp", "d"))):
-        fx.dot(f"obs_predict_{klass_sig}", out, [(ad_m[j, 0], "x"), (ad_m[j, 1], "v"), (ad_m[j, 2], "d"), (bd_v[j], "w")])
-    # The first sample's prediction is the state at rest (docs/fixed-point.md, SMC step).
-    fx.require("xp", fx.intervals["y"], "xp = y (first step)")
-    fx.require("dp", tuple(fx.dots["obs_init_d"]["interval"]), "dp = obs_init_d (first step)")
-    fx.sub("innov", "y", "xp")
-    L = obs["L"]
-    # The observer's states: a recursion through predict and correct. A box is invariant under
-    # one step of it only if the spectral radius of |A_e| is below 1, which it need not be (1.08
-    # for the default design), so the states are declared at their l1 bound (observer_bounds),
-    # which holds at every step of every trajectory from the first step's state; each
-    # correction's one-step interval (wider) is only checked against its class.
-    for j, (out, pred) in enumerate((("x", "xp"), ("v", "vp"), ("d", "dp"))):
-        fx.dot(f"obs_correct_{out}", out, [(1.0, pred), (L[j], "innov")], bound=sym((sx, sv, sd)[j]))
-    fx.sub("wa", "u_prev", "fe")
-    fx.dot("obs_accel", "a", [(cz[2, 0], "x"), (cz[2, 1], "v"), (cz[2, 2], "d"), (dz[2], "wa")])
-    for out, minuend, subtrahend in (("e", "x", "xd"), ("de", "v", "vd"), ("dde", "a", "ad")):
-        fx.sub(out, minuend, subtrahend)
-
-    # -- SMC law
-    fx.dot("sliding", "S_new", [(1.0, "S"), (ts, "dde"), (ts * bb / mb, "de"), (ts * kb / mb, "e"), (ts / mb, "fe")],
-           clamp=sym(s_max))
-    fx.assign("S", "S_new")
-    fx.dot("ratio", "r", [(1.0 / g["phi"], "S_new")], clamp=(-1.0, 1.0))
-    fx.dot("law", "u", [(b, "v"), (k, "x"), (1 - m / mb, "fe"), (-1.0, "d"), (m, "ad"), (-(m / mb) * bb, "de"),
-                        (-(m / mb) * kb, "e"), (-g["lambda"], "S_new"), (-g["gamma"], "r")])
-    # x_cmd = u / k clamped to the actuator's range; the clamp direction is read off u itself.
-    fx.dot("command", "x_app", [(1.0 / k, "u")], clamp=(x_lo, x_hi))
-    fx.dot("applied", "u_prev", [(k, "x_app")])  # u_prev is declared: checked inside
-
-    # -- PID law
-    fx.signal("pid_e", "position")
-    fx.sub("pid_e", "xd", "y")
-    fx.signal("pid_de", "position")
-    fx.sub("pid_de", "pid_e", "pid_e")  # pid_e - pid_e_prev, the previous sample's pid_e (0 at first)
-    fx.signal("pid_D", "velocity", pid_d_iv)
-    fx.signal("pid_I", "integral", sym(i_max))
-    fx.signal("pid_I_new", "integral")
-    fx.dot("pid_deriv", "pid_D", [(alpha_d, "pid_D"), (c_d, "pid_de")])  # a recursion: checked invariant
-    fx.dot("pid_integral", "pid_I_new", [(1.0, "pid_I"), (ts, "pid_e")], clamp=sym(i_max))
-    fx.assign("pid_I", "pid_I_new")
-    fx.signal("pid_x_cmd", "position")
-    fx.dot("pid_out", "pid_x_cmd", [(1.0, "xd"), (pid["kp"], "pid_e"), (pid["ki_per_s"], "pid_I_new"), (pid["kd_s"], "pid_D")])
-    fx.signal("pid_u", "force")
-    fx.dot("pid_applied", "pid_u", [(k, "pid_x_cmd")])
-
-    # -- compensator Gamma^-1: target displacement -> DAC code
-    pm = design["pi_model"]
-    inv = pm["inverse"]
-    out_off, out_scale = pm["output"]["offset"], pm["output"]["scale"]
-    in_off, in_scale = pm["input"]["offset"], pm["input"]["scale"]
-    yn_lo, yn_hi = sorted(((x_lo - out_off) / out_scale, (x_hi - out_off) / out_scale))
-    d_inv, s_inv = np.array(inv["deadzone"]["d"]), np.array(inv["deadzone"]["s"])
-    r_inv, w_inv = np.array(inv["play"]["r"]), np.array(inv["play"]["w"])
-    yn_max = max(abs(yn_lo), abs(yn_hi))
-    feat_max = yn_max + float(np.max(np.abs(d_inv)))
-    g_max = abs(pm["play_offset"]) + float(np.sum(np.abs(s_inv))) * feat_max
-    z_max = g_max + float(np.max(r_inv))
-    fx.add_class("normalised", max(yn_max, feat_max, g_max, z_max, g_max + float(np.max(r_inv))))
-    un_max = float(np.sum(np.abs(w_inv))) * z_max
-    fx.add_class("voltage_normalised", un_max)
-    fx.signal("yn", "normalised", (yn_lo, yn_hi))
-    for j in range(len(d_inv)):
-        fx.signal(f"dz{j}", "normalised", sym(feat_max))
-    fx.signal("g", "normalised")
-    for i in range(len(r_inv)):
-        fx.signal(f"z{i}", "normalised", sym(z_max))
-    fx.signal("un", "voltage_normalised")
-    fx.signal("code", "code")
-    fx.dot("comp_in", "yn", [(1.0 / out_scale, "x_app")], bias=-out_off / out_scale)
-    for j, d_j in enumerate(d_inv):  # dz_j = max(yn - d_j, 0), min(yn - d_j, 0) or yn
-        fx.require(f"dz{j}", hull((0.0, 0.0), (yn_lo - d_j, yn_hi - d_j)), f"dead zone {j}")
-    fx.dot("comp_deadzone", "g", [(s_inv[j], f"dz{j}") for j in range(len(d_inv))], bias=-pm["play_offset"])
-    for i, r_i in enumerate(r_inv):  # z_i = max(g - r_i, min(g + r_i, z_i)) from 0: an invariant interval
-        g_iv = fx.intervals["g"]
-        fx.require(f"z{i}", hull((0.0, 0.0), (g_iv[0] - r_i, g_iv[1] + r_i)), f"play {i}")
-    fx.dot("comp_out", "un", [(w_inv[i], f"z{i}") for i in range(len(r_inv))])
-    gain = conv["amplifier_gain"]
-    code_of = lambda volts: (volts / gain - dac["min"]) / dac_lsb  # noqa: E731
-    code_min = max(0, math.ceil(code_of(conv["voltage_min_V"]) - 1e-9))
-    code_max = min(2 ** dac["bits"] - 1, math.floor(code_of(conv["voltage_max_V"]) + 1e-9))
-    fx.dot("dac", "code", [(in_scale / (gain * dac_lsb), "un")], bias=round(code_of(in_off)), clamp=(code_min, code_max))
-
-    # The compensator's input is clamped, so yn, the dead-zone features, g and the play states
-    # are bounded; check that g +- r' and yn - d' stay inside the word, which lets the firmware
-    # skip those saturations (docs/fixed-point.md).
-    word_real = 2.0 ** (W - 1 - fx.formats["normalised"])
-    g_lo, g_hi = fx.dots["comp_deadzone"]["interval"]
-    if max(abs(g_lo), abs(g_hi)) + float(np.max(r_inv)) >= word_real or feat_max >= word_real:
-        raise FixedPointError("compensator: g +- r' or yn - d' could leave the word; widen the normalised class")
-
-    constants = {
-        "x_app_min": fx.q("x_app", x_lo), "x_app_max": fx.q("x_app", x_hi),
-        "u_min": fx.q("u", k * x_lo), "u_max": fx.q("u", k * x_hi),
-        "sliding_max": fx.q("S", s_max), "ratio_one": fx.q("r", 1.0),
-        "integral_max": fx.q("pid_I", i_max), "code_min": code_min, "code_max": code_max,
-        "play_state_max": fx.q("z0", z_max) if len(r_inv) else 0,
-        "play_r": [fx.q("g", float(r)) for r in r_inv],
-        "deadzone_d": [fx.q("yn", float(d)) for d in d_inv],
-    }
-    constants_real = {
-        "x_app_min": x_lo, "x_app_max": x_hi, "u_min": k * x_lo, "u_max": k * x_hi,
-        "sliding_max": s_max, "ratio_one": 1.0, "integral_max": i_max,
-        "code_min": float(code_min), "code_max": float(code_max),
-        "play_r": [float(r) for r in r_inv], "deadzone_d": [float(d) for d in d_inv], "play_state_max": z_max,
-    }
-    word_lo, word_hi = word_limits(W)
-    result = {
-        "word_bits": W, "word_min": word_lo, "word_max": word_hi, "range_margin": margin,
-        "formats": fx.formats, "class_bounds": fx.bounds, "signal_class": fx.signal_class,
-        # each inverse dead-zone feature's branch (docs/fixed-point.md, Compensator): the sign of
-        # its real threshold, kept when a small threshold quantises to 0
-        "deadzone_side": [int(np.sign(d)) for d in d_inv],
-        "dots": fx.dots, "constants": constants, "constants_real": constants_real,
-        "rounding": "round half up: every product term is floor(coef * s / 2^32 + 1/2)",
-        "saturation": (f"the references are clamped to their declared ranges; every subtraction and every dot with a "
-                       f"32-bit accumulator is proven inside the word [{word_lo}, {word_hi}] and taken modulo 2^32; a dot "
-                       f"with a 64-bit accumulator is clamped (its clamp, or the word)"),
-        # at W = 32 a subtraction's wrap is the word's; below, sat_W keeps a word in its W bits
-        "subtraction": "wrap" if W == 32 else "saturate",
-        "reference_clamp": {"xd": [fx.q("xd", xd_iv[0]), fx.q("xd", xd_iv[1])],
-                            "vd": [fx.q("vd", -vd_max), fx.q("vd", vd_max)],
-                            "ad": [fx.q("ad", -ad_max), fx.q("ad", ad_max)]},
-    }
-    result["intervals"] = {name: list(iv) for name, iv in fx.intervals.items()}
-    result["recursions"] = fx.recursions
-    result["quantisation"] = one_step_bounds(result, fx.intervals, dac_lsb * gain)
-    result["quantisation"]["definition"] = (
-        "largest |fixed - float| after one SMC step from the same state and inputs (references unquantised)")
-    if simulated:
-        # Recorded beside the worst case; a simulated range above it would mean the worst-case
-        # analysis missed something, so the design stops rather than trust either.
-        result["simulated_max"] = simulated
-        worst = {c: fx.bounds[c] for c in simulated if c in fx.bounds}
-        result["worst_case_vs_simulated"] = {c: float(worst[c] / max(simulated[c], 1e-300)) for c in worst}
-        outside = {c: (simulated[c], worst[c]) for c in worst if simulated[c] * margin > worst[c] * (1 + 1e-12)}
-        if outside:
-            raise FixedPointError(f"simulated ranges (x margin) exceed the worst-case ranges: {outside}")
-    return result
+    d = as_design(design)
+    inputs = input_ranges(d)
+    est, pid = observer_ranges(d, inputs), pid_ranges(d, inputs)
+    fx = FixedDesigner(spec_fixed.word_bits, spec_fixed.range_margin, simulated)
+    add_loop_classes(fx, d, inputs, est, pid)
+    declare_loop_signals(fx, d, inputs, est)
+    converter_dots(fx, d, inputs)
+    observer_dots(fx, d, est)
+    smc_dots(fx, d, inputs)
+    pid_dots(fx, d, pid)
+    comp = compensator_dots(fx, d, inputs.x_app)
+    return fixed_point_section(fx, d, inputs, pid, comp, simulated)
 
 
 def _dot_error(dot: dict, errors: dict[str, float], intervals: dict[str, tuple[float, float]], f_out: int) -> float:

@@ -60,6 +60,27 @@ def test_a_range_margin_near_one_still_gives_a_consistent_design(model, margin):
     assert iv["fe"] == pytest.approx((-2.0, 8.0), rel=1e-12)
 
 
+
+def test_one_block_designs_alone(model):
+    """design_fixed_point is one function per block over the typed design: the PID's, given only
+    its classes and the signals it reads (xd, y), records its own dots and its recursion, the
+    derivative declared at its invariant interval."""
+    from design.fixed_point import add_loop_classes, input_ranges, observer_ranges, pid_dots, pid_ranges
+    from design.typed import as_design
+
+    d = as_design(design_with(model))
+    inputs = input_ranges(d)
+    pid = pid_ranges(d, inputs)
+    fx = FixedDesigner(32, 2.0)
+    add_loop_classes(fx, d, inputs, observer_ranges(d, inputs), pid)
+    fx.signal("xd", "position", inputs.xd)
+    fx.signal("y", "position", inputs.y)
+    pid_dots(fx, d, pid)
+    assert list(fx.dots) == ["pid_deriv", "pid_integral", "pid_out", "pid_applied"]
+    assert [r["dot"] for r in fx.recursions] == ["pid_deriv"]
+    assert fx.intervals["pid_D"] == pytest.approx((-0.85, 0.85), rel=1e-12)
+    assert fx.intervals["pid_D"] == pytest.approx(tuple(fx.recursions[0]["invariant"]), rel=1e-12)
+
 def test_a_self_referencing_dot_with_a_non_invariant_interval_is_refused():
     fx = FixedDesigner(32, 2.0)
     fx.add_class("velocity", 2.0)
