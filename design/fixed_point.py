@@ -20,7 +20,9 @@ dot's output interval follows from its terms' intervals, and must lie inside the
 declared interval if it has one; S and the PID integral are clamped to declared ranges. A dot
 that reads its own output (the force filter, the PID derivative) is a recursion: its declared
 interval must be invariant (one step from it stays inside it), and is declared at the smallest
-invariant interval (first_order_invariant). Every signal's interval must lie inside its class's
+invariant interval (first_order_invariant). A second-order recursion (a notch, a biquad) has
+no invariant box in general; second_order_invariant bounds it over every step (its l1 bound),
+the tool a notch block will use. Every signal's interval must lie inside its class's
 range. Each class's format is chosen for its largest worst-case magnitude times `range_margin`.
 Ranges seen in a float simulation (given as data: sim/loop/ranges.py measures them) are
 recorded beside them and must lie inside.
@@ -154,6 +156,98 @@ def first_order_invariant(a: float, drive: tuple[float, float]) -> tuple[float, 
         return lo / (1 - a), hi / (1 - a)
     return (lo + a * hi) / (1 - a * a), (hi + a * lo) / (1 - a * a)
 
+
+SECOND_ORDER_TAIL = 1e-9  # second_order_invariant sums |h| until its tail's bound is below this fraction
+SECOND_ORDER_TERMS = 10**7  # ... and refuses a decay slower than this many terms
+
+
+def _impulse_l1(a1: float, a2: float) -> tuple[float, float]:
+    """(sum_{t <= T} |h(t)|, a bound on sum_{t > T} |h(t)|) of h = 1/(1 - a1 z^-1 - a2 z^-2),
+    the recursion stable (second_order_invariant proves the bound)."""
+    h = [1.0, a1]
+    m, q = 1, max(abs(a1) + abs(a2), 1.0)  # ||M^1||_inf
+    while q > 0.5:  # the first m with ||M^m||_inf <= 1/2, M^m read off h
+        if m >= SECOND_ORDER_TERMS:
+            raise FixedPointError(f"second-order recursion ({a1:.6g}, {a2:.6g}): its impulse response decays too slowly")
+        h.append(a1 * h[-1] + a2 * h[-2])
+        m += 1
+        q = max(abs(h[m]) + abs(a2 * h[m - 1]), abs(h[m - 1]) + abs(a2 * h[m - 2]))
+    total, end = sum(abs(v) for v in h), m
+    while True:
+        window = sum(max(abs(h[i]), abs(h[i - 1])) for i in range(end - m + 1, end + 1))
+        tail = q / (1 - q) * window
+        if tail <= SECOND_ORDER_TAIL * total or end >= SECOND_ORDER_TERMS:
+            return total, tail
+        for _ in range(m):
+            h.append(a1 * h[-1] + a2 * h[-2])
+            total += abs(h[-1])
+        end += m
+
+
+def second_order_invariant(a1: float, a2: float, drive: tuple[float, float],
+                           start: float | None = None) -> tuple[float, float] | None:
+    """The interval J that y(k) = a1 y(k-1) + a2 y(k-2) + s(k), s(k) anywhere in drive = [L, H],
+    never leaves, at every step: [c Sh - r S|h|, c Sh + r S|h|], c = (L + H)/2, r = (H - L)/2,
+    Sh and S|h| the sum and the l1 norm of the impulse response h of 1/(1 - a1 z^-1 - a2 z^-2).
+
+    What is invariant. The state is the pair (y(k-1), y(k-2)). Let X be the set of pairs
+    reachable from the infinite past: the pairs of the bounded solutions y(k) = sum_{t >= 0}
+    h(t) s(k - t) for drives s(j) in [L, H] at every j <= k. X is invariant: one step from a pair
+    in X, with any s in [L, H], gives a pair in X (a drive extended by one sample is a drive).
+    J is the closure of the values y of X (each coordinate of a pair ranges over it), so a
+    trajectory started in X stays in J x J at every step, and no smaller interval does. The box
+    J x J itself is in general not invariant under one step: one step from it reaches
+    a1 J + a2 J + [L, H], wider whenever |a1| + |a2| > 1 (every lightly damped pair, a notch's or
+    a resonant biquad's), so a dot declared at J is a bound over every step (`FixedDesigner.dot`
+    with `bound`, as the observer's corrections are), not a one-step check.
+
+    The bound. h(0) = 1, h(1) = a1, h(t) = a1 h(t-1) + a2 h(t-2). With s = c + e, |e| <= r,
+    y = c Sh + sum_t h(t) e(k - t), so |y - c Sh| <= r S|h|, and Sh = 1 / (1 - a1 - a2). It is
+    tight: e(k - t) = r sign(h(t)) (its negative) takes y to the upper (lower) end as k grows.
+    S|h| is summed up to a T and its tail bounded: with the companion matrix M = [[a1, a2], [1,
+    0]], (h(t+1), h(t)) = M (h(t), h(t-1)), and by induction M^m = [[h(m), a2 h(m-1)], [h(m-1),
+    a2 h(m-2)]] (h(-1) = 0), so q = ||M^m||_inf is read off h; m is the first index with q <= 1/2
+    (one exists: both roots inside the unit circle make M^m -> 0). Then |h(t + j m)| <=
+    q^j max(|h(t)|, |h(t-1)|), and each t > T is t' + j m with t' among the last m indices up to
+    T and j >= 1, so sum_{t > T} |h(t)| <= q / (1 - q) sum_{t' = T-m+1}^{T} max(|h(t')|,
+    |h(t'-1)|). T grows by m until that tail bound is below SECOND_ORDER_TAIL (1e-9) of the
+    sum, and the bound is added: J is sound and at most 1e-9 (relative to S|h|) wider than the
+    tight interval. Plain Python floats in a loop (machine-independent), rounding of order
+    T 2^-53 relative.
+
+    The first value. A trajectory started at y(-1) = y(-2) = y0 is the infinite-past solution
+    for the drive held at s0 = y0 (1 - a1 - a2) before the start, so its values lie in the
+    interval of the drive joined with s0: `start` = y0 does that join. It is the second-order
+    counterpart of a first-order recursion's join with its first value, taken on the drive:
+    joining J with y0 is not enough (a lightly damped step response from rest overshoots c Sh).
+    From rest (y0 = 0) with 0 in [L, H], the start is in X and the join changes nothing.
+
+    Parameters
+    ----------
+    a1, a2 : float
+        Coefficients of the recursion (dimensionless). Stable: both roots of z^2 - a1 z - a2
+        inside the unit circle, i.e. |a2| < 1 and |a1| < 1 - a2.
+    drive : tuple of float
+        (L, H), the range of the drive s (unit of y).
+    start : float, optional
+        The value y(-1) = y(-2) the recursion starts from (unit of y); None for a start in X
+        (rest when 0 is in [L, H]).
+
+    Returns
+    -------
+    tuple of float or None
+        (low, high) of J (unit of y), None when the recursion is not stable (no bounded
+        interval holds every trajectory).
+    """
+    a1, a2 = float(a1), float(a2)
+    if not (abs(a2) < 1 and abs(a1) < 1 - a2):
+        return None
+    lo, hi = drive
+    if start is not None:
+        lo, hi = min(lo, start * (1 - a1 - a2)), max(hi, start * (1 - a1 - a2))
+    partial, tail = _impulse_l1(a1, a2)
+    centre, radius = 0.5 * (lo + hi) / (1 - a1 - a2), 0.5 * (hi - lo) * (partial + tail)
+    return centre - radius, centre + radius
 
 class FixedDesigner:
     """Builds the formats and the dots, keeping track of worst-case intervals.

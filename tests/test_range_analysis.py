@@ -215,3 +215,141 @@ def test_the_observer_states_stay_inside_their_l1_bounds(model):
             assert peak <= declared[j]
             assert peak >= 0.5 * declared[j]  # the l1 part is reached; the start's part is loose
     assert np.allclose(declared, observer_bounds(obs, y_max, w_max, np.array([y_max, 0.0, k * y_max + fe_max])))
+
+
+# Second-order recursions y(k) = a1 y(k-1) + a2 y(k-2) + s(k) (a notch's, a biquad's): (a1, a2),
+# named by their roots. Lightly damped complex pairs, real pairs of either sign, a double root.
+def _pair(r, theta):
+    return 2 * r * np.cos(theta), -r * r
+
+
+SECOND_ORDER = {
+    "resonant r=0.99 at 0.3 rad": _pair(0.99, 0.3),
+    "resonant r=0.95 at 1.2 rad": _pair(0.95, 1.2),
+    "resonant r=0.9 at 2.6 rad (a1 < 0)": _pair(0.9, 2.6),
+    "real 0.9 and 0.5": (1.4, -0.45),
+    "real 0.8 and -0.6": (0.2, 0.48),
+    "double root 0.7": (1.4, -0.49),
+}
+DRIVE = (-0.3, 1.0)
+
+
+def impulse(a1, a2, n):
+    h = [1.0, a1]
+    while len(h) < n:
+        h.append(a1 * h[-1] + a2 * h[-2])
+    return np.array(h[:n])
+
+
+def run2(a1, a2, sequence, y1=0.0, y2=0.0):
+    """Every value of y(k) = a1 y(k-1) + a2 y(k-2) + s(k) from (y(-1), y(-2)) = (y1, y2)."""
+    seen = []
+    for s in sequence:
+        y1, y2 = a1 * y1 + a2 * y2 + s, y1
+        seen.append(y1)
+    return np.array(seen)
+
+
+def check_second_order_bound(a1, a2, drive, bound, n=6000, seed=2):
+    """The bound holds every trajectory from rest under random, bang-bang and worst-case
+    drives (sign(h) patterns), and the worst-case drives reach its ends."""
+    assert bound is not None, "no bound for a stable recursion"
+    lo, hi = bound
+    tol = 1e-12 * max(abs(lo), abs(hi))
+    rng = np.random.default_rng(seed)
+    c, r = 0.5 * (drive[0] + drive[1]), 0.5 * (drive[1] - drive[0])
+    sign = np.sign(impulse(a1, a2, n))[::-1]  # s(k) = c + r sign(h(n - 1 - k)): y(n - 1) at the upper end
+    worst_hi, worst_lo = c + r * sign, c - r * sign
+    for sequence in (rng.uniform(*drive, n), rng.choice(drive, n), np.resize(drive, n), np.full(n, drive[1]),
+                     np.full(n, drive[0]), worst_hi, worst_lo):
+        seen = run2(a1, a2, sequence)
+        assert lo - tol <= seen.min() and seen.max() <= hi + tol, (a1, a2, (seen.min(), seen.max()), bound)
+    assert run2(a1, a2, worst_hi)[-1] == pytest.approx(hi, rel=1e-8)
+    assert run2(a1, a2, worst_lo)[-1] == pytest.approx(lo, rel=1e-8)
+
+
+@pytest.mark.parametrize("name", SECOND_ORDER)
+def test_the_second_order_bound_holds_every_trajectory_and_is_reached(name):
+    from design.fixed_point import second_order_invariant
+
+    a1, a2 = SECOND_ORDER[name]
+    check_second_order_bound(a1, a2, DRIVE, second_order_invariant(a1, a2, DRIVE))
+
+
+def test_the_second_order_bound_of_a_slow_resonance_counts_its_long_tail():
+    """r = 0.999: the impulse response needs about 20,000 terms to decay to 1e-9."""
+    from design.fixed_point import second_order_invariant
+
+    a1, a2 = _pair(0.999, 0.05)
+    check_second_order_bound(a1, a2, DRIVE, second_order_invariant(a1, a2, DRIVE), n=40000)
+
+
+@pytest.mark.parametrize("a", [0.99, 0.7276, 0.3, 0.0, -0.5, -0.95])
+def test_the_second_order_bound_with_a2_zero_is_the_first_order_invariant(a):
+    from design.fixed_point import first_order_invariant, second_order_invariant
+
+    lo2, hi2 = second_order_invariant(a, 0.0, DRIVE)
+    lo1, hi1 = first_order_invariant(a, DRIVE)
+    assert lo2 <= lo1 and hi1 <= hi2  # sound: the tail's bound only widens it
+    assert (lo2, hi2) == pytest.approx((lo1, hi1), rel=1e-8)
+
+
+@pytest.mark.parametrize("a1, a2", [(1.0, 0.0), (0.5, 0.6), (-0.5, 0.6), (0.0, -1.0), _pair(1.0, 0.4), _pair(1.001, 1.0)])
+def test_an_unstable_second_order_recursion_has_no_bound(a1, a2):
+    from design.fixed_point import second_order_invariant
+
+    assert second_order_invariant(a1, a2, DRIVE) is None
+
+
+def test_a_second_order_start_is_joined_on_the_drive():
+    """From rest with a drive that excludes 0 (a step from 0 to [0.9, 1]), a resonant pair's
+    step response overshoots the drive's own interval: the start joins the drive (s0 = 0 before
+    the first step), and that interval holds the trajectories from rest, as it does from a start
+    y0 held before (s0 = y0 (1 - a1 - a2)). The box J x J is not one-step invariant."""
+    from design.fixed_point import second_order_invariant
+
+    a1, a2 = _pair(0.95, 0.3)
+    drive, n = (0.9, 1.0), 3000
+    _, hi_alone = second_order_invariant(a1, a2, drive)
+    assert run2(a1, a2, np.full(n, drive[1])).max() > 1.2 * hi_alone  # the overshoot
+    lo, hi = second_order_invariant(a1, a2, drive, start=0.0)
+    assert (lo, hi) == second_order_invariant(a1, a2, (0.0, 1.0))
+    rng = np.random.default_rng(3)
+    for sequence in (np.full(n, drive[1]), np.full(n, drive[0]), rng.uniform(*drive, n), rng.choice(drive, n)):
+        seen = run2(a1, a2, sequence)
+        assert lo <= seen.min() and seen.max() <= hi
+    y0 = 40.0
+    lo, hi = second_order_invariant(a1, a2, drive, start=y0)
+    for sequence in (np.full(n, drive[0]), np.full(n, drive[1]), rng.choice(drive, n)):
+        seen = run2(a1, a2, sequence, y0, y0)
+        assert lo <= seen.min() and seen.max() <= hi
+    # One step from the box J x J (a1 > 0 > a2) reaches a1 hi + a2 lo + H, beyond hi.
+    assert a1 * hi + a2 * lo + drive[1] > hi
+
+
+SEEDED_SECOND_ORDER_FAULTS = {  # _impulse_l1 -> its faulty replacement
+    # the l1 norm without its tail's bound: short by the tail it stopped at
+    "no tail bound": lambda l1: lambda a1, a2: (l1(a1, a2)[0], 0.0),
+    # sum(h) for sum|h|: the alternating part of h dropped
+    "sum h for sum |h|": lambda l1: lambda a1, a2: (abs(1 / (1 - a1 - a2)), 0.0),
+}
+
+
+@pytest.mark.parametrize("fault, pair", [("no tail bound", "resonant r=0.99 at 0.3 rad"),
+                                         ("sum h for sum |h|", "resonant r=0.99 at 0.3 rad"),
+                                         ("a2 sign flipped", "real 0.8 and -0.6"),  # still stable flipped
+                                         ("a2 sign flipped", "resonant r=0.99 at 0.3 rad")])  # unstable flipped: None
+def test_seeded_faults_in_the_second_order_bound_fail_its_check(fault, pair, monkeypatch):
+    """Each seeded fault in second_order_invariant makes check_second_order_bound fail (a
+    permanent form of the faults seeded by hand in its source). With real positive roots h >= 0,
+    so sum h is sum |h| there: that fault shows only on an oscillating response."""
+    import design.fixed_point as fp
+
+    a1, a2 = SECOND_ORDER[pair]
+    if fault == "a2 sign flipped":
+        bound = fp.second_order_invariant(a1, -a2, DRIVE)
+    else:
+        monkeypatch.setattr(fp, "_impulse_l1", SEEDED_SECOND_ORDER_FAULTS[fault](fp._impulse_l1))
+        bound = fp.second_order_invariant(a1, a2, DRIVE)
+    with pytest.raises(AssertionError):
+        check_second_order_bound(a1, a2, DRIVE, bound)
