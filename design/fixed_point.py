@@ -544,42 +544,10 @@ class FixedDesigner:
             (low, high) interval of out proven over every step by other means (out's SI unit).
         """
         f_out = self.f(out)
-        rows, lo, hi = [], bias, bias
-        a_self, d_lo, d_hi = 0.0, bias, bias  # a recursion: out = a_self * out + drive
-        terms = [(value, signal) for value, signal in terms if value != 0.0]  # an exact zero is dropped
-        normal = all(self._normal_fits(value, self.f(signal), f_out) for value, signal in terms)
-        choose = self.coefficient if normal else self.general_coefficient
-        for value, signal in terms:
-            q, f_c, shift = choose(value, self.f(signal), f_out, f"{name}: {signal}",
-                                   max(map(abs, self.intervals[signal])))
-            rows.append({"signal": signal, "coef": q, "coef_frac_bits": f_c, "shift": shift, "value": value})
-            s_lo, s_hi = self.intervals[signal]
-            lo += min(value * s_lo, value * s_hi)
-            hi += max(value * s_lo, value * s_hi)
-            if signal == out:
-                a_self += value
-            else:
-                d_lo += min(value * s_lo, value * s_hi)
-                d_hi += max(value * s_lo, value * s_hi)
+        rows, normal, one_step, a_self, drive = self._terms(name, out, terms, bias)
         recursive = any(row["signal"] == out for row in rows)
-        one_step = (lo, hi)
-        if clamp is not None:
-            lo, hi = max(lo, clamp[0]), min(hi, clamp[1])
-        bound_out = self.class_range(out)
-        if max(abs(lo), abs(hi)) > bound_out * (1 + REL_TOL) and clamp is None:
-            raise FixedPointError(f"{name}: worst-case range [{lo:.4g}, {hi:.4g}] of {out} exceeds its class "
-                                  f"{self.signal_class[out]} (+-{bound_out:.4g})")
-        declared = self.intervals.get(out)
-        if recursive and declared is None:
-            raise FixedPointError(f"{name}: reads its own output {out}, which has no declared interval")
-        if declared is not None and bound is None and not _inside((lo, hi), declared):
-            if recursive:
-                invariant = first_order_invariant(a_self, (d_lo, d_hi))
-                hint = (f"the invariant interval of {out} = {a_self:.6g} {out} + {_fmt((d_lo, d_hi))} is {_fmt(invariant)}"
-                        if invariant is not None else f"no bounded invariant interval exists (coefficient {a_self:.6g} on {out})")
-                raise FixedPointError(f"{name}: {out} is not invariant: one step from its declared interval {_fmt(declared)} "
-                                      f"reaches {_fmt((lo, hi))}; {hint}")
-            raise FixedPointError(f"{name}: computes {_fmt((lo, hi))} for {out}, outside its declared interval {_fmt(declared)}")
+        lo, hi = one_step if clamp is None else (max(one_step[0], clamp[0]), min(one_step[1], clamp[1]))
+        declared = self._checked(name, out, (lo, hi), clamp is not None, bound is None, a_self if recursive else None, drive)
         word = 32 if self.signal_class[out] == "code" else self.word_bits
         bias_q = int(math.floor(bias * 2.0**f_out + 0.5))
         entry = {"out": out, "out_frac_bits": f_out, "out_word_bits": word,
@@ -594,19 +562,72 @@ class FixedDesigner:
             entry["accumulator"] = self.accumulator(rows, bias_q, one_step, f_out, word)
         self.dots[name] = entry
         if recursive:
-            invariant = first_order_invariant(a_self, (d_lo, d_hi))
-            self.recursions.append({"dot": name, "out": out, "check": "one step from the declared interval stays inside",
-                                    "declared": list(declared), "one_step": list(one_step),
-                                    "clamp": None if clamp is None else [float(c) for c in clamp],
-                                    "invariant": None if invariant is None else list(invariant)})
+            invariant = first_order_invariant(a_self, drive)
+            self._record_recursion(name, out, "one step from the declared interval stays inside", declared, one_step,
+                                   None if clamp is None else [float(c) for c in clamp], invariant)
         elif bound is not None and declared is not None:
-            self.recursions.append({"dot": name, "out": out, "check": "bound over every step, proven outside the dot",
-                                    "declared": [float(bound[0]), float(bound[1])], "one_step": list(one_step),
-                                    "clamp": None, "invariant": None})
+            self._record_recursion(name, out, "bound over every step, proven outside the dot",
+                                   (float(bound[0]), float(bound[1])), one_step, None, None)
         if bound is not None:
             self._set_interval(out, bound, name)
         elif declared is None or clamp is not None:
             self._set_interval(out, (lo, hi), name)
+
+    def _record_recursion(self, name: str, out: str, check: str, declared, one_step, clamp, invariant) -> None:
+        """One entry of `recursions`: the dot, its check, and its intervals as lists."""
+        self.recursions.append({"dot": name, "out": out, "check": check, "declared": list(declared),
+                                "one_step": list(one_step), "clamp": clamp,
+                                "invariant": None if invariant is None else list(invariant)})
+
+    def _terms(self, name: str, out: str, terms: list[tuple[float, str]], bias: float):
+        """A dot's rows (exact zeros dropped), whether they take the normal form, its one-step
+        interval, and as a recursion out = a_self out + drive: a_self and the drive's interval."""
+        f_out = self.f(out)
+        rows, lo, hi = [], bias, bias
+        a_self, d_lo, d_hi = 0.0, bias, bias
+        terms = [(value, signal) for value, signal in terms if value != 0.0]
+        normal = all(self._normal_fits(value, self.f(signal), f_out) for value, signal in terms)
+        choose = self.coefficient if normal else self.general_coefficient
+        for value, signal in terms:
+            q, f_c, shift = choose(value, self.f(signal), f_out, f"{name}: {signal}",
+                                   max(map(abs, self.intervals[signal])))
+            rows.append({"signal": signal, "coef": q, "coef_frac_bits": f_c, "shift": shift, "value": value})
+            s_lo, s_hi = self.intervals[signal]
+            lo += min(value * s_lo, value * s_hi)
+            hi += max(value * s_lo, value * s_hi)
+            if signal == out:
+                a_self += value
+            else:
+                d_lo += min(value * s_lo, value * s_hi)
+                d_hi += max(value * s_lo, value * s_hi)
+        return rows, normal, (lo, hi), a_self, (d_lo, d_hi)
+
+    def _checked(self, name: str, out: str, computed, clamped: bool, one_step_check: bool, a_self: float | None, drive):
+        """out's declared interval (None if none), once the dot's computed interval is checked:
+        inside out's class (unless clamped) and, for a one-step check, inside the declared one
+        (a_self: the coefficient on out of a recursion, None otherwise)."""
+        bound_out = self.class_range(out)
+        if max(map(abs, computed)) > bound_out * (1 + REL_TOL) and not clamped:
+            raise FixedPointError(f"{name}: worst-case range [{computed[0]:.4g}, {computed[1]:.4g}] of {out} exceeds its class "
+                                  f"{self.signal_class[out]} (+-{bound_out:.4g})")
+        declared = self.intervals.get(out)
+        if a_self is not None and declared is None:
+            raise FixedPointError(f"{name}: reads its own output {out}, which has no declared interval")
+        if declared is not None and one_step_check and not _inside(computed, declared):
+            self._refuse(name, out, declared, computed, a_self, drive)
+        return declared
+
+    @staticmethod
+    def _refuse(name: str, out: str, declared, computed, a_self: float | None, drive) -> None:
+        """The FixedPointError of a dot whose interval leaves its declared one (a_self: the
+        coefficient on out of a recursion, None otherwise), naming the invariant interval."""
+        if a_self is None:
+            raise FixedPointError(f"{name}: computes {_fmt(computed)} for {out}, outside its declared interval {_fmt(declared)}")
+        invariant = first_order_invariant(a_self, drive)
+        hint = (f"the invariant interval of {out} = {a_self:.6g} {out} + {_fmt(drive)} is {_fmt(invariant)}"
+                if invariant is not None else f"no bounded invariant interval exists (coefficient {a_self:.6g} on {out})")
+        raise FixedPointError(f"{name}: {out} is not invariant: one step from its declared interval {_fmt(declared)} "
+                              f"reaches {_fmt(computed)}; {hint}")
 
     def q(self, signal: str, value: float) -> int:
         """A real value as an integer in a signal's format (a 32-bit word for codes).
