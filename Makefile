@@ -63,9 +63,9 @@ run: setup
 		--campaign build/report/robustness
 
 # worksteal: the bit-exact runs take a minute or two each; idle workers take queued tests from
-# busy ones, so the two cores finish together.
+# busy ones, so the two cores finish together. --durations=10: where the time goes, every run.
 test: setup
-	$(PY) -m pytest -q -n 2 --dist worksteal
+	$(PY) -m pytest -q -n 2 --dist worksteal --durations=10
 
 # Target verification: installs the cross toolchains and simulators it lacks (Debian packages),
 # then checks the firmware bit-exact against the bit-true model on host builds (gcc, clang,
