@@ -52,8 +52,38 @@ def build_design(spec: Spec, pi_model: PIModel, fixed_point: bool = True,
             raise DesignError(f"the spec asks for {seconds:g} s of simulated ranges (fixed_point.simulation_s): "
                               "build it with `python -m sim design`, which runs the plant, or set simulation_s = 0")
         simulated = simulate(design, seconds) if seconds > 0 else None
+        if simulated:
+            check_simulated_position(design, simulated)
         design["fixed_point"] = design_fixed_point(design, spec.fixed_point, simulated)
     return design
+
+
+def check_simulated_position(design: dict, simulated: dict[str, float]) -> None:
+    """Refuse a design whose simulated run leaves the position sensor's span.
+
+    A stage that moves beyond what its ADC can read (a spec's stage or PI model that is not the
+    stage's, say) gives firmware whose feedback saturates; nothing downstream would say so.
+
+    Parameters
+    ----------
+    design : dict
+        The float design (`converters.position_adc`: min and max, m).
+    simulated : dict of str to float
+        Largest magnitudes of the simulated run (`position`: |x^|, m).
+
+    Raises
+    ------
+    DesignError
+        |x^| beyond the larger magnitude of the ADC's ends, with both figures in um.
+    """
+    adc = design["converters"]["position_adc"]
+    reach, seen = max(abs(adc["min"]), abs(adc["max"])), simulated.get("position", 0.0)
+    if seen > reach:
+        raise DesignError(
+            f"the simulated table2 run reaches |x^| = {seen * 1e6:.3g} um, beyond the position ADC's "
+            f"span [{adc['min'] * 1e6:.3g}, {adc['max'] * 1e6:.3g}] um: the stage would leave its sensor's "
+            "range. Check [stage], [actuator] and [ranges] against [sensors] position_min_um/position_max_um, "
+            "and identify the PI model on this stage (--model)")
 
 
 def _float_design(spec: Spec, pi_model: PIModel) -> dict:

@@ -195,3 +195,17 @@ def test_sim_run_writes_metrics_and_figures(tmp_path, design):
 
 def test_spec_schema_doc_is_current():
     assert (ROOT / "docs" / "spec-schema.md").read_text() == spec_markdown()
+
+
+def test_a_simulated_run_beyond_the_position_adc_is_refused(spec, model):
+    """issue 26: a 15 um stage whose design simulated 106 um (ADC span 40 um) was accepted silently.
+    A simulation that leaves the position ADC's span now stops the design, naming both figures;
+    one inside it (the default's 17 um against 40 um) is accepted."""
+    from design.errors import DesignError
+    from design.pipeline import build_design
+
+    seen = {"position": 1.06e-4, "velocity": 1e-3, "acceleration": 1.0, "force": 1.0, "sliding": 1e-4, "integral": 1e-8}
+    with pytest.raises(DesignError, match=r"reaches \|x\^\| = 106 um, beyond the position ADC's span \[-10, 40\] um"):
+        build_design(spec, model, simulate=lambda design, seconds: seen)
+    inside = build_design(spec, model, simulate=lambda design, seconds: {**seen, "position": 1.7e-5})
+    assert inside["fixed_point"]["simulated_max"]["position"] == 1.7e-5
