@@ -1,7 +1,8 @@
 """Strict TOML files of frozen dataclass sections: shared by scenarios (sim) and specs (design).
 
 A file either states every key of every section, or starts with `extends = "defaults"` (the
-dataclass defaults) or `extends = "other.toml"` (relative to the file) and states only what
+dataclass defaults) or `extends = "other.toml"` (relative to the file; for a caller with
+built-in files, a bare name that is no file beside it names a built-in) and states only what
 differs. A missing key (without `extends`), an unknown or misspelled key, a wrong type or a
 non-physical value raises the caller's error class, naming the file and the key.
 """
@@ -59,7 +60,7 @@ def sections_of(top_cls) -> dict[str, type]:
     return {f.name: f.default_factory for f in dataclasses.fields(top_cls)}
 
 
-def load_sections(path: Path, top_cls, error_cls, what: str):
+def load_sections(path: Path, top_cls, error_cls, what: str, builtin_dir: Path | None = None):
     """Read, merge (`extends`) and validate one file into an instance of `top_cls`.
 
     Parameters
@@ -72,6 +73,9 @@ def load_sections(path: Path, top_cls, error_cls, what: str):
         Exception class raised for a bad file (SpecError, ScenarioError).
     what : str
         What the file is ("spec", "scenario"), for the messages.
+    builtin_dir : Path, optional
+        Folder of built-in files: `extends = "NAME"` (a bare name, with or without .toml) that
+        is not a file beside the one extending it names NAME.toml there. None: paths only.
 
     Returns
     -------
@@ -79,7 +83,7 @@ def load_sections(path: Path, top_cls, error_cls, what: str):
         An instance of `top_cls`.
     """
     sections = sections_of(top_cls)
-    reader = _Reader(sections, error_cls, what)
+    reader = _Reader(sections, error_cls, what, builtin_dir)
     data = reader.read_merged(Path(path), seen=())
     return top_cls(**{name: reader.build_section(path, name, cls, data.pop(name, None)) for name, cls in sections.items()})
 
@@ -198,8 +202,8 @@ def _toml_value(value) -> str:
 
 
 class _Reader:
-    def __init__(self, sections, error_cls, what):
-        self.sections, self.error, self.what = sections, error_cls, what
+    def __init__(self, sections, error_cls, what, builtin_dir=None):
+        self.sections, self.error, self.what, self.builtin_dir = sections, error_cls, what, builtin_dir
 
     def defaults_as_dict(self) -> dict[str, dict[str, Any]]:
         return {name: dataclasses.asdict(cls()) for name, cls in self.sections.items()}
@@ -223,12 +227,29 @@ class _Reader:
             return data
         if not isinstance(base_name, str):
             raise self.error(f"{path}: 'extends' must be a string")
-        base = self.defaults_as_dict() if base_name == "defaults" else self.read_merged((path.parent / base_name).resolve(), seen + (path,))
+        if base_name == "defaults":
+            base = self.defaults_as_dict()
+        else:
+            base = self.read_merged(self.base_path(path, base_name), seen + (path,))
         for key, table in data.items():
             self.reject_unknown(path, key, self.sections[key], table)
             base.setdefault(key, {}).update(table)
         return base
 
+
+    def base_path(self, path: Path, base_name: str) -> Path:
+        """The file `extends = base_name` names: a file beside `path` first; else, for a bare name
+        (no slash; with or without .toml), the built-in file of that name (if the caller has them)."""
+        beside = (path.parent / base_name).resolve()
+        if beside.exists() or self.builtin_dir is None or "/" in base_name or "\\" in base_name:
+            return beside
+        stem = base_name.removesuffix(".toml")
+        builtin = (self.builtin_dir / f"{stem}.toml").resolve()
+        if stem and builtin.is_file():
+            return builtin
+        names = ", ".join(["defaults", *sorted(p.stem for p in self.builtin_dir.glob("*.toml"))])
+        raise self.error(f"{path}: 'extends' names {base_name!r}: no such {self.what} file beside it ({beside}) and no built-in "
+                         f"{self.what} of that name (built-in: {names})")
 
     def reject_unknown(self, path, section, cls, table):
         known = {f.name for f in dataclasses.fields(cls)}

@@ -43,6 +43,34 @@ def test_extends_overrides_only_what_it_states(tmp_path):
     assert s.run.duration_s == 1.0 and s.stage.mass_kg == 2.17
 
 
+@pytest.mark.parametrize("base", ["table2", "table2.toml"])
+def test_extends_names_a_builtin_scenario(tmp_path, base):
+    """A user's scenario outside the checkout extends a built-in one by name (issue 26)."""
+    s = load_scenario(write(tmp_path, f'extends = "{base}"\n[run]\nsample_time_s = 5e-5\n', "mine.toml"))
+    assert s == load_scenario("table2").replace(run={"sample_time_s": 5e-5})
+
+
+def test_extends_prefers_a_file_beside_the_scenario(tmp_path):
+    write(tmp_path, 'extends = "defaults"\n[run]\nname = "beside"\n', "table2.toml")
+    s = load_scenario(write(tmp_path, 'extends = "table2.toml"\n', "mine.toml"))
+    assert s.run.name == "beside"  # the file beside, of exactly that name, wins over the built-in table2
+    assert load_scenario(write(tmp_path, 'extends = "table2"\n', "other.toml")).run.name == "table2"  # no file "table2"
+
+
+def test_extends_an_unknown_name_lists_the_builtin_scenarios(tmp_path):
+    path = write(tmp_path, 'extends = "tabel2"\n', "mine.toml")
+    with pytest.raises(ScenarioError) as err:
+        load_scenario(path)
+    builtin = ", ".join(["defaults", *sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))])
+    assert str(err.value) == (f"{path}: 'extends' names 'tabel2': no such scenario file beside it ({tmp_path / 'tabel2'}) "
+                              f"and no built-in scenario of that name (built-in: {builtin})")
+
+
+def test_extends_a_missing_path_is_still_no_such_file(tmp_path):
+    with pytest.raises(ScenarioError, match="no such scenario file"):
+        load_scenario(write(tmp_path, 'extends = "sub/table2.toml"\n', "mine.toml"))
+
+
 BAD = [
     ("missing key", "[run]\nname='x'\n", "missing key 'run.description'"),
     ("missing section", "\n".join(f"[{n}]" for n in ["run"]) + "\n", "missing key 'run.name'"),

@@ -2,8 +2,10 @@
 
 Every number the plant, the signal chain and the experiments use is a field below, with its
 unit and default. A scenario file either states every key, or starts with
-`extends = "defaults"` (the defaults below) or `extends = "other.toml"` (relative to the file)
-and states only what differs. Nothing is filled in silently: a missing key (without
+`extends = "defaults"` (the defaults below), `extends = "other.toml"` (relative to the file) or
+`extends = "table2"` (a built-in scenario of sim/plant/scenarios/, by name, with or without
+.toml) and states only what differs. A bare name (no slash) is a file beside the scenario if
+there is one (that file wins), else the built-in scenario of that name. Nothing is filled in silently: a missing key (without
 `extends`), an unknown or misspelled key, a wrong type or a non-physical value stops the load
 with a ScenarioError that names the file and the key.
 """
@@ -209,6 +211,11 @@ def defaults_as_dict() -> dict[str, dict[str, Any]]:
 def load_scenario(path: str | Path) -> Scenario:
     """Load and validate a scenario file; a bare name is looked up in sim/plant/scenarios/.
 
+    Its `extends` may name "defaults", a file relative to it, or a built-in scenario by name
+    (`extends = "table2"`): a bare name (no slash, with or without .toml) is the file beside
+    it when there is one (the file wins), else sim/plant/scenarios/NAME.toml; an unknown name
+    is a ScenarioError that lists the built-in names.
+
     Parameters
     ----------
     path : str or Path
@@ -222,7 +229,7 @@ def load_scenario(path: str | Path) -> Scenario:
     path = Path(path)
     if not path.exists() and not path.suffix and (SCENARIO_DIR / f"{path}.toml").exists():
         path = SCENARIO_DIR / f"{path}.toml"
-    scenario = load_sections(path, Scenario, ScenarioError, "scenario")
+    scenario = load_sections(path, Scenario, ScenarioError, "scenario", builtin_dir=SCENARIO_DIR)
     _check_consistency(scenario, path)
     return scenario
 
