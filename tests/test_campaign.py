@@ -187,6 +187,22 @@ def test_the_command_line_exits_2_without_a_traceback(tmp_path):
     assert f"{path}: 'vary.\"stage.mass_kg\"'" in done.stderr and "must be > 0" in done.stderr
 
 
+def test_a_design_for_another_sample_time_is_an_error_before_any_run(tmp_path, capsys, build):
+    """Issue 26: a 100 us design on a campaign whose base scenario runs at 50 us stops, status 2."""
+    design, library = build
+    fast = tmp_path / "fast.toml"
+    fast.write_text('extends = "table2"\n[run]\nsample_time_s = 5e-5\n')
+    assert 'base = "table2"' in CAMPAIGN
+    path = good(tmp_path, CAMPAIGN.replace('base = "table2"', f'base = "{fast}"'))
+    rc = main(["campaign", str(path), "--design", str(design), "--library", str(library), "--controllers", "smc-fixed,pid-float",
+               "--out", str(tmp_path / "out"), "--duration", str(DURATION)])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1, err
+    assert err.startswith("python -m sim campaign: error: the design and scenario 'table2-draw00000' disagree: sample time: "
+                          "design 0.0001 s, scenario run.sample_time_s = 5e-05 s. A design runs only at"), err
+    assert not (tmp_path / "out").exists()
+
+
 def test_bad_controllers_and_durations_are_usage_errors(tmp_path, capsys, build):
     design, library = build
     path = good(tmp_path)

@@ -61,6 +61,7 @@ from sim.experiments.campaign_run import (
     run_row,
     sha256,
 )
+from sim.loop.closed_loop import check_design_scenario
 from sim.loop.firmware import Firmware
 
 RESULTS, SUMMARY, JOURNAL, META, DRAWS, FIGURES = "results.parquet", "summary.json", "rows.jsonl", "campaign.json", "draws", "figures"
@@ -174,10 +175,14 @@ def run_campaign(campaign_file: str | Path, design: str | Path, library: str | P
     if not (math.isfinite(duration) and duration > SETTLE_S + campaign.base.run.sample_time_s):
         raise CampaignError(f"{campaign.path}: --duration must exceed the metrics' settling time {SETTLE_S} s, got {duration}")
     specs, payload = parse_controllers(controllers, design, library)
+    scenarios = {i: draw_scenario(campaign, i, duration) for i in range(n_draws)}
+    for spec in specs:  # before any run: a design made for another Ts or other converters than a draw's stops here
+        spec_design = as_design(read_design(spec.design_path))
+        for scenario in scenarios.values():
+            check_design_scenario(spec_design, scenario)
     out = Path(out)
     (out / DRAWS).mkdir(parents=True, exist_ok=True)
     meta = _claim(out, campaign, duration, specs)
-    scenarios = {i: draw_scenario(campaign, i, duration) for i in range(n_draws)}
     params = {i: draw_values(campaign, i) for i in range(n_draws)}
     for i, scenario in scenarios.items():
         write_draw(campaign, i, scenario, out / DRAWS / f"draw-{i:05d}.toml")

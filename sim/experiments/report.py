@@ -24,7 +24,7 @@ from sim.experiments.impedance_yield import designed_yield, yield_residual
 from sim.experiments.model_error import feedforward_error, feedforward_text
 from sim.experiments.report_figures import READING, openloop_report_figures, report_figures
 from sim.experiments.robustness_section import claim_statement, read_summary, robustness_markdown
-from sim.loop.closed_loop import metrics, run_closed_loop
+from sim.loop.closed_loop import check_design_scenario, metrics, run_closed_loop
 from sim.loop.fast_loop import run_firmware_loop
 from sim.loop.firmware import Firmware, FirmwareController
 from sim.plant.scenario import load_scenario
@@ -128,6 +128,8 @@ def build_report(design_path: str, library: str, out_dir: str, workers: int = 2,
         open-loop figures' summary (`openloop`: creep in um and %, loops in um and %, N).
     """
     design = as_design(read_design(design_path), fixed_point_required=True)
+    for name in ("table2", "fig11"):  # before any run: a design made for another Ts or other converters stops here
+        check_design_scenario(design, load_scenario(name))
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     jobs = [(s, key) for s in ("table2", "fig11") for key in CONTROLLERS] + [("table2", key) for key in FLAVOUR_RUNS]

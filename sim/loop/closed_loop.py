@@ -9,6 +9,7 @@ and the attributes `u`, `s` and `p_est` (recorded each sample).
 """
 from __future__ import annotations
 
+import math
 import sys
 import time
 
@@ -16,6 +17,7 @@ import numpy as np
 from numba import njit
 from scipy.signal import cont2discrete
 
+from design.errors import ScenarioError
 from design.typed import Design, as_design
 from sim.plant.model import Plant
 from sim.plant.scenario import Scenario
@@ -54,6 +56,103 @@ class Progress:
             print(file=sys.stderr, flush=True)
 
 
+# The converters a design is made for, against the scenario's signal chain: (what, the design's
+# converter and field, the scenario's [signal_chain] key, the factor from the scenario's unit
+# to SI, the unit). Bits compare exactly, reals to a relative 1e-12.
+_CONVERTERS = (
+    ("DAC bits", "dac", "bits", "dac_bits", None, "bit"),
+    ("DAC min", "dac", "min", "dac_min_V", 1.0, "V"),
+    ("DAC max", "dac", "max", "dac_max_V", 1.0, "V"),
+    ("amplifier gain", None, "amplifier_gain", "amplifier_gain", 1.0, "V/V"),
+    ("position ADC bits", "position_adc", "bits", "position_adc_bits", None, "bit"),
+    ("position ADC min", "position_adc", "min", "position_min_um", 1e-6, "um"),
+    ("position ADC max", "position_adc", "max", "position_max_um", 1e-6, "um"),
+    ("force ADC bits", "force_adc", "bits", "force_adc_bits", None, "bit"),
+    ("force ADC min", "force_adc", "min", "force_min_N", 1.0, "N"),
+    ("force ADC max", "force_adc", "max", "force_max_N", 1.0, "N"),
+)
+REL_TOL = 1e-12
+
+
+def _same(a: float, b: float) -> bool:
+    return math.isclose(a, b, rel_tol=REL_TOL, abs_tol=0.0)
+
+
+def _mismatches(design: Design, scenario: Scenario) -> list[tuple]:
+    """(what, the design's value in the scenario's unit, the scenario's key, its value, unit, SI value)."""
+    differ = []
+    if not _same(design.sample_time_s, scenario.run.sample_time_s):
+        differ.append(("sample time", design.sample_time_s, "run.sample_time_s", scenario.run.sample_time_s, "s",
+                       design.sample_time_s))
+    conv, chain = design.converters, scenario.signal_chain
+    for what, part, name, key, to_si, unit in _CONVERTERS:
+        mine, theirs = getattr(getattr(conv, part) if part else conv, name), getattr(chain, key)
+        if to_si is None and int(mine) != int(theirs):
+            differ.append((what, int(mine), f"signal_chain.{key}", theirs, unit, int(mine)))
+        elif to_si is not None and not _same(mine, theirs * to_si):
+            differ.append((what, mine / to_si, f"signal_chain.{key}", theirs, unit, mine))
+    return differ
+
+
+def check_design_scenario(design: Design | dict, scenario: Scenario) -> None:
+    """Stop a closed loop whose design was made for another sample time or other converters.
+
+    Every closed loop goes through here (`start_loop`, which `run_closed_loop` and
+    `sim.loop.fast_loop.run_firmware_loop` call; so `python -m sim run`, `sim campaign` and
+    `sim report` do): a design's gains, observer and fixed-point formats hold only at its own
+    sample time and on its own DAC, amplifier gain and ADCs, so a run on others is an error,
+    not a silently worse result. Reals agree to a relative 1e-12 (design.json is SI, the
+    scenario in its keys' units), bits exactly. The amplifier's saturation and the design's
+    voltage limits may differ (the design asks for at most its own range).
+
+    Parameters
+    ----------
+    design : Design or dict
+        The design (design.json).
+    scenario : Scenario
+        The scenario it is to run on.
+
+    Raises
+    ------
+    ScenarioError
+        Naming every value that differs, the design's and the scenario's, and what to do.
+    """
+    differ = _mismatches(as_design(design), scenario)
+    if differ:
+        parts = [f"{what}: design {mine!r} {unit}, scenario {key} = {theirs!r} {unit}"
+                 for what, mine, key, theirs, unit, _ in differ]
+        raise ScenarioError(
+            f"the design and scenario '{scenario.run.name}' disagree: {'; '.join(parts)}. A design runs only at "
+            "the sample time and on the converters it was made for: make a design for the scenario's values "
+            "(spec [sampling] sample_time_s, [actuator], [sensors]), or run this design on a scenario with its "
+            "values ([run] sample_time_s, [signal_chain])")
+
+
+def scenario_for_design(scenario: Scenario, design: Design | dict) -> Scenario:
+    """The scenario at the design's sample time and with its converters (values that agree kept).
+
+    For the callers that run a design on a built-in scenario on purpose, whatever sample time
+    or converters the design was made for (`sim.loop.ranges`, the verification's vectors):
+    the scenario's plant and reference, at the design's rate and through its converters.
+    """
+    run, chain = {}, {}
+    for _, mine, key, _, _, _ in _mismatches(as_design(design), scenario):
+        section, name = key.split(".")
+        (run if section == "run" else chain)[name] = mine
+    return scenario.replace(run=run, signal_chain=chain) if run or chain else scenario
+
+
+def start_loop(scenario: Scenario, controller) -> Plant:
+    """Set up a closed loop: the design check (`check_design_scenario`, for a controller with a
+    `design`), the plant, the controller's reset. Both loops start here."""
+    design = getattr(controller, "design", None)
+    if design is not None:
+        check_design_scenario(design, scenario)
+    plant = Plant(scenario)
+    controller.reset()
+    return plant
+
+
 def run_closed_loop(scenario: Scenario, controller, progress: bool = True, label: str = "") -> dict:
     """Run the whole scenario in closed loop; returns every signal per sample (SI units).
 
@@ -77,8 +176,7 @@ def run_closed_loop(scenario: Scenario, controller, progress: bool = True, label
         volts (V), and the controller's u (N), s (its unit: m/s for the SMC's S, m s for the
         PID's integral) and p_est (N).
     """
-    plant = Plant(scenario)
-    controller.reset()
+    plant = start_loop(scenario, controller)
     t = sample_times(scenario)
     xd, vd, ad = reference(scenario, t)
     n = len(t)

@@ -13,10 +13,10 @@ import math
 import numpy as np
 from numba import njit
 
-from sim.loop.closed_loop import SIGNALS
+from sim.loop.closed_loop import SIGNALS, start_loop
 from sim.loop.firmware import FLAVOURS
 from sim.plant.effects import _outputs_fx, _step_fx
-from sim.plant.model import Plant, _contact_force, _step
+from sim.plant.model import _contact_force, _step
 from sim.plant.signals import reference, sample_times
 
 
@@ -57,8 +57,7 @@ def run_firmware_loop(scenario, controller, stop_beyond_m: float | None = None, 
         converted from the firmware's words). A stopped run's signals end at the sample that
         stopped it; up to there they are the full run's, sample for sample.
     """
-    plant = Plant(scenario)
-    controller.reset()
+    plant = start_loop(scenario, controller)
     lib, law, flavour = controller.fw.lib, controller.law, controller.flavour
     prefix, ref = FLAVOURS[flavour]
     step_t, get_t = _prototype(flavour, ref)

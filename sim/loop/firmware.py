@@ -97,7 +97,8 @@ class FirmwareController:
         self._ptr = ctypes.cast(self._state, ctypes.c_void_p)
         self._step = getattr(self.fw.lib, f"{prefix}_{law}_step")
         self._reset = getattr(self.fw.lib, f"{prefix}_{law}_reset")
-        fp = as_design(design, fixed_point_required=True).fixed_point
+        self.design = as_design(design, fixed_point_required=True)  # the loop checks it against the scenario
+        fp = self.design.fixed_point
         f = fp.formats
         self._word = (fp.word_min, fp.word_max)
         self._f_ref = (f["position"], f["velocity"], f["acceleration"])

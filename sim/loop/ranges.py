@@ -9,7 +9,7 @@ from __future__ import annotations
 from design.laws import PidFloat, SmcFloat
 from design.numerics import round_up
 from design.typed import Design, as_design
-from sim.loop.closed_loop import run_closed_loop
+from sim.loop.closed_loop import run_closed_loop, scenario_for_design
 from sim.plant.scenario import load_scenario
 
 
@@ -17,7 +17,7 @@ SIMULATED_BITS = 24  # significand bits of a simulated maximum (see the end of s
 
 
 def simulated_ranges(design: Design | dict, seconds: float) -> dict[str, float]:
-    """Largest magnitudes per class seen in a float run of the table2 scenario.
+    """Largest magnitudes per class seen in a float run of the table2 scenario (made to match the design).
 
     Parameters
     ----------
@@ -34,7 +34,8 @@ def simulated_ranges(design: Design | dict, seconds: float) -> dict[str, float]:
         (N), sliding (m/s) from the SMC run, integral (m s) from the PID run.
     """
     design = as_design(design)
-    scenario = load_scenario("table2").replace(run={"duration_s": seconds, "sample_time_s": design.sample_time_s})
+    # table2's plant and reference at the design's sample time and through its converters
+    scenario = scenario_for_design(load_scenario("table2").replace(run={"duration_s": seconds}), design)
     seen = {"position": 0.0, "velocity": 0.0, "acceleration": 0.0, "force": 0.0, "sliding": 0.0, "integral": 0.0}
 
     class Recording(SmcFloat):

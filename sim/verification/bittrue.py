@@ -631,7 +631,8 @@ class BitTrueController:
     def __init__(self, design: Design | dict, law: str = "smc"):
         if law not in ("smc", "pid"):
             raise DesignError(f"law must be 'smc' or 'pid', got {law!r}")
-        fp = as_design(design, fixed_point_required=True).fixed_point
+        self.design = as_design(design, fixed_point_required=True)  # the loop checks it against the scenario
+        fp = self.design.fixed_point
         self.law = law
         self.model = BitTrueSmc(fp) if law == "smc" else BitTruePid(fp)
         fmt = fp.formats  # the classes the document names for the inputs and outputs

@@ -40,6 +40,7 @@ from design.errors import run_cli
 from design.fixed_point import FixedPointError
 from design.pipeline import read_design
 from design.spec import load_spec
+from sim.loop.closed_loop import scenario_for_design
 from sim.loop.fast_loop import run_firmware_loop
 from sim.loop.firmware import Firmware, FirmwareController
 from sim.loop.plant_design import design_from_spec
@@ -539,7 +540,8 @@ def verify(design: dict, gen: Path, out_dir: Path, random_steps: int = 200_000, 
     lib = out_dir / "libpzc_verify.so"
     CBuild("gcc", ("-O2",), (gen,)).build([gen / "pzc_controller.c", gen / "pzc_controller_f64.c"], lib, "shared")
     log("  vectors: table2 closed loop and random/extreme inputs")
-    run = run_firmware_loop(load_scenario("table2"), FirmwareController(design, "smc", "fixed", Firmware(lib)))
+    table2 = scenario_for_design(load_scenario("table2"), design)  # at the design's sample time and converters
+    run = run_firmware_loop(table2, FirmwareController(design, "smc", "fixed", Firmware(lib)))
     records = {"table2": closed_loop_records(run, design), "random": random_extreme_records(design, random_steps, seed=6)}
     streams = {}
     for name, rec in records.items():
