@@ -75,3 +75,14 @@ def test_cli_run_stops_with_status_2(tmp_path, capsys, default_design):
     assert err == ("python -m sim run: error: the design and scenario 'table2' disagree: sample time: design 0.0001 s, "
                    f"scenario run.sample_time_s = 5e-05 s. {ADVICE}\n")
     assert not (tmp_path / "out" / "metrics.json").exists()
+
+
+def test_tuning_a_spec_for_another_sample_time_stops_instead_of_refusing_every_candidate(default_spec, plant_model):
+    """The tuning scenario runs at 100 us: a 50 us spec's candidates could never run there, so the
+    mismatch stops the tuning with its message (it was counted as one refused candidate after
+    another, with no reason given)."""
+    from sim.loop.tuning import tune
+
+    spec = default_spec.replace(sampling={"sample_time_s": 5e-5})
+    with pytest.raises(ScenarioError, match="sample time: design 5e-05 s, scenario run.sample_time_s = 0.0001 s"):
+        tune(spec, plant_model, "smc", max_evaluations=2, log=lambda *a: None)

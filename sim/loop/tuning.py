@@ -64,7 +64,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import minimize
 
-from design.errors import PzcError
+from design.errors import PzcError, ScenarioError
 from design.laws import PidFloat, SmcFloat
 from design.margins import (MIN_GAIN_MARGIN_DB, MIN_PHASE_MARGIN_DEG, LinearStage, loop_margins,
                             loop_margins_with_effects, pid_loop)
@@ -442,6 +442,8 @@ def tune(spec: Spec, pi_model, law: str, max_evaluations: int = 60, scenarios=No
                 entry.update(ensemble_cost(candidate, pi_model, law, scenarios), ran=True)
                 entry["cost"] += MEMBER_MARGIN_PENALTY * plants_shortfall
                 entry["margin_shortfall"] = plants_shortfall
+        except ScenarioError:  # the spec's sample time or converters are not the scenarios': no candidate can run
+            raise
         except PzcError:  # e.g. an observer bandwidth the design refuses
             pass
         history.append(entry)
