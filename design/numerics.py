@@ -11,11 +11,11 @@ digits before this module existed:
 
 So the design keeps to operations whose result IEEE 754 fixes: the elementwise + - * / and sqrt
 (products as multiply-adds in index order, `matmul`), numpy's sums (`np.sum` along an axis: its
-pairwise order is fixed by the array's shape, not by the CPU), Python's correctly rounded float formatting, and mpmath's arbitrary-precision
+pairwise order is fixed by the array's shape, not by the CPU), and mpmath's arbitrary-precision
 arithmetic (pure Python integers) for the few small problems that need a transcendental
 function, a matrix function or a linear solve: the observer (design/observer.py), the PI fit's
 final solve (`design.pi_identification.polish`) and `exp` below. The values are not rounded
-further: the firmware's 64-bit dots hold coefficients of up to about 45 significant bits, so a
+further: the firmware's 64-bit dots hold coefficients of up to 44 significant bits, so a
 rounding far above what the firmware needs would lie within a few bits of double's own noise and
 could not absorb it (docs/fixed-point.md, "Canonical design numbers"). The one exception is a
 measured quantity, a simulated maximum (`round_up`).

@@ -35,8 +35,12 @@ ENVIRONMENTS = {
 
 
 def environment(overrides: dict[str, str]) -> dict[str, str]:
-    """This process's environment with `overrides`, one BLAS thread (so its order is fixed too)."""
-    env = {key: val for key, val in os.environ.items() if key not in ("OPENBLAS_CORETYPE", "GLIBC_TUNABLES")}
+    """This process's environment with `overrides`, one BLAS thread (so its order is fixed too).
+
+    Every variable that either environment sets is dropped first, so that neither inherits the
+    other's from the caller."""
+    chosen = {key for env in ENVIRONMENTS.values() for key in env}
+    env = {key: val for key, val in os.environ.items() if key not in chosen}
     return {**env, "OPENBLAS_NUM_THREADS": "1", **overrides}
 
 
