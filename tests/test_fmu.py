@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import copy
 import math
+import os
 import re
 import shutil
 import subprocess
@@ -769,6 +770,73 @@ def test_the_readmes_make_snippet_builds_as_written(built, package, tmp_path):
     model = BitTrueSmc(built.design["fixed_point"])
     want = [model.step(20000 + (k * 37) % 9000, 13107 + k % 5, 8796093 + 7036 * (k % 250), 0, 0) for k in range(400)]
     assert codes == want
+
+
+def readme_cmake_commands(readme: str) -> list[str]:
+    """The package README's CMake command lines, as written: every line of an indented block that
+    starts with `cmake `, a continuation (a trailing backslash) joined to it."""
+    commands, line_open = [], False
+    for line in readme.splitlines():
+        text = line[4:] if line.startswith("    ") else None
+        if line_open and text is not None:
+            commands[-1] += "\n" + text
+        elif text is not None and text.startswith("cmake "):
+            commands.append(text)
+        else:
+            line_open = False
+            continue
+        line_open = text.rstrip().endswith("\\")
+    return commands
+
+
+def _run_as_printed(command: str, where: Path) -> subprocess.CompletedProcess:
+    """A README command run by bash in `where`, as a user types it there (PWD is that folder)."""
+    env = {k: v for k, v in os.environ.items() if k != "PWD"}
+    return subprocess.run(["bash", "-c", command], cwd=where, env=env, capture_output=True, text=True)
+
+
+def test_the_readmes_cmake_commands_build_install_and_cross_compile_as_written(built, package, tmp_path):
+    """The README's CMake lines, word for word, from the folder that holds `firmware/`: the host
+    build, the install with its find_package route (a program linked to pzc::firmware whose DAC
+    codes are the bit-true model's), and the bare Cortex-M4 build with the shipped toolchain file
+    (which failed as printed before: CMake never resolves a relative toolchain path against the
+    folder it is run from)."""
+    readme = (package / "README.md").read_text()
+    commands = readme_cmake_commands(readme)
+    host = next(c for c in commands if c.startswith("cmake -S firmware -B build "))
+    m4 = [c for c in commands if "build-m4" in c]
+    install = re.search(r"`(cmake --install build --prefix P)`", readme)[1]
+    assert len(m4) == 2 and "CMAKE_TOOLCHAIN_FILE" in m4[0], commands
+    shutil.copytree(package, tmp_path / "firmware")
+    for command in (host, install.replace(" P", f" {tmp_path / 'prefix'}")):
+        done = _run_as_printed(command, tmp_path)
+        assert done.returncode == 0, (command, done.stdout[-2000:], done.stderr[-2000:])
+    assert (tmp_path / "build" / "libpzc_firmware.a").is_file()
+
+    user = tmp_path / "user"
+    user.mkdir()
+    (user / "main.c").write_text(SNIPPET_MAIN)
+    (user / "CMakeLists.txt").write_text("cmake_minimum_required(VERSION 3.13)\nproject(user C)\n"
+                                         "find_package(pzc_firmware REQUIRED)\nadd_executable(app main.c)\n"
+                                         "target_link_libraries(app PRIVATE pzc::firmware)\n")
+    for args in ([f"-DCMAKE_PREFIX_PATH={tmp_path / 'prefix'}", "-S", ".", "-B", "b"], ["--build", "b"]):
+        done = subprocess.run([shutil.which("cmake"), *args], cwd=user, capture_output=True, text=True)
+        assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
+    codes = [int(c) for c in subprocess.run([str(user / "b" / "app")], capture_output=True, text=True,
+                                            check=True).stdout.split()]
+    model = BitTrueSmc(built.design["fixed_point"])
+    assert codes == [model.step(20000 + (k * 37) % 9000, 13107 + k % 5, 8796093 + 7036 * (k % 250), 0, 0)
+                     for k in range(400)]
+
+    if shutil.which("arm-none-eabi-gcc") is None:
+        missing_tool("arm-none-eabi-gcc")
+    for command in m4:
+        done = _run_as_printed(command, tmp_path)
+        assert done.returncode == 0, (command, done.stdout[-2000:], done.stderr[-2000:])
+    archive = tmp_path / "build-m4" / "libpzc_firmware.a"
+    header = subprocess.run(["arm-none-eabi-readelf", "-h", str(archive)], capture_output=True, text=True,
+                            check=True).stdout
+    assert "Machine:                           ARM" in header
 
 
 @pytest.mark.parametrize("compiler", ["gcc", "arm-none-eabi-gcc"])
