@@ -2,6 +2,7 @@
 
     python -m design SPEC --model model.json -o design.json
     python -m design identify DATA.csv [--input-column C] [--output-column C] [--time-column C]
+                              [--columns TIME,INPUT,OUTPUT] [--time-unit U] [--input-unit U] [--output-unit U]
                               [--play N] [--deadzone M] [--skip K | --initial-state S]
                               [--validate OTHER.csv] -o model.json
     python -m design check-model model.json DATA.csv [--input-column C] [--output-column C]
@@ -26,7 +27,8 @@ from design.pi_identification import INITIAL_STATES, record_prediction
 from design.pi_model import PIModel
 from design.pi_selection import DEADZONE_CANDIDATES, FOLDS, PLAY_CANDIDATES, identify_by_validation
 from design.pipeline import build_design, design_summary, write_design
-from design.records import INPUT_COLUMN, OUTPUT_COLUMN, TIME_COLUMN, read_record
+from design.records import (INPUT_COLUMN, INPUT_UNITS, OUTPUT_COLUMN, OUTPUT_UNITS, TIME_COLUMN, TIME_UNITS,
+                            read_record, record_warnings)
 from design.spec import load_spec, spec_markdown
 
 PROG = "python -m design"
@@ -49,6 +51,20 @@ def _columns(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--input-column", default=INPUT_COLUMN, help=f"input column (default {INPUT_COLUMN})")
     parser.add_argument("--output-column", default=OUTPUT_COLUMN, help=f"output column (default {OUTPUT_COLUMN})")
     parser.add_argument("--time-column", default=TIME_COLUMN, help=f"time column (default {TIME_COLUMN})")
+    parser.add_argument("--columns", metavar="TIME,INPUT,OUTPUT", type=_column_triple, default=None,
+                        help="the three columns at once, each a name or a number counted from 1 (a headerless "
+                             "record needs numbers, e.g. 1,2,3); overrides the three options above")
+    parser.add_argument("--time-unit", choices=sorted(TIME_UNITS), default=None, help="unit of the time column (default s)")
+    parser.add_argument("--input-unit", choices=sorted(INPUT_UNITS), default=None, help="unit of the input column (default V)")
+    parser.add_argument("--output-unit", choices=sorted(OUTPUT_UNITS), default=None,
+                        help="unit of the output column (default m; raw: an uncalibrated sensor, taken as it is)")
+
+
+def _column_triple(text: str) -> tuple[str, str, str]:
+    parts = [part.strip() for part in text.split(",")]
+    if len(parts) != 3 or not all(parts):
+        raise argparse.ArgumentTypeError(f"three columns are needed, time,input,output; got {text!r}")
+    return tuple(parts)
 
 
 SUBCOMMANDS = ("identify", "check-model", "schema")
@@ -105,19 +121,36 @@ def _spec_parser(prog: str) -> argparse.ArgumentParser:
 
 
 def _read(args, path=None):
-    record = read_record(path or args.data, args.input_column, args.output_column, args.time_column)
+    time, inp, out = args.columns or (args.time_column, args.input_column, args.output_column)
+    record = read_record(path or args.data, inp, out, time, time_unit=args.time_unit, input_unit=args.input_unit,
+                         output_unit=args.output_unit)
+    return record
+
+
+def _say(args, record, path) -> None:
+    """The units assumed and the suspicious magnitudes, on stderr (after the record was usable)."""
+    for line in record.assumed:
+        print(f"{args.prog}: note: {path}: {line}", file=sys.stderr)
+    for line in record_warnings(record):
+        print(f"{args.prog}: warning: {path}: {line}", file=sys.stderr)
+
+
+def _xy(record):
     return record.input, record.output
 
 
 def _data_error(args, exc: DataError, path=None) -> CliError:
-    column = {"input": args.input_column, "output": args.output_column}.get(exc.column)
+    names = args.columns[1:] if args.columns else (args.input_column, args.output_column)
+    column = dict(zip(("input", "output"), names)).get(exc.column)
     where = f"{path or args.data}: column {column!r}" if column else f"{path or args.data}"
     return CliError(f"{where}: {exc}")
 
 
 def _identify(args) -> None:
-    x, y = _read(args)
-    other = _read(args, args.validate) if args.validate else None
+    record = _read(args)
+    x, y = record.input, record.output
+    other_record = _read(args, args.validate) if args.validate else None
+    other = _xy(other_record) if other_record else None
     plays = PLAY_CANDIDATES if args.play is None else (args.play,)
     deadzones = DEADZONE_CANDIDATES if args.deadzone is None else (args.deadzone,)
     try:
@@ -126,17 +159,24 @@ def _identify(args) -> None:
                                        progress=lambda line: print(line, file=sys.stderr))
     except DataError as exc:
         raise _data_error(args, exc) from None
-    fit = dict(model.fit, record=str(args.data), input_column=args.input_column, output_column=args.output_column)
+    fit = dict(model.fit, record=str(args.data), input_column=record.input_name, output_column=record.output_name,
+               record_units=record.units)
     if other is not None:
         fit["other_record"] = dict(_prediction(model, other, args, args.validate), record=str(args.validate))
     model = replace(model, fit=fit)
+    _say(args, record, args.data)
+    if other_record:
+        _say(args, other_record, args.validate)
     try:
         Path(args.out).write_text(model.to_json())
     except OSError as exc:
         raise CliError(f"{args.out}: cannot write the model: {exc.strerror}") from None
     print(candidates_table(fit))
-    summary = {k: fit[k] for k in ("n_play", "n_deadzone", "rms_pct", "max_pct", "validation_rms_pct",
-                                    "validation_max_pct", "samples", "skipped")}
+    # the same names as the table's columns: the fit's figures and the validation's (the one chosen by)
+    summary = {"n_play": fit["n_play"], "n_deadzone": fit["n_deadzone"], "fit_rms_pct": fit["rms_pct"],
+               "fit_max_pct": fit["max_pct"], "validation_rms_pct": fit["validation_rms_pct"],
+               "validation_max_pct": fit["validation_max_pct"], "chosen_by": "validation_rms_pct",
+               "initial_state": fit["initial_state"]["method"], "samples": fit["samples"], "skipped": fit["skipped"]}
     if other is not None:
         summary["other_record"] = {k: fit["other_record"][k] for k in ("record", "rms_pct", "max_pct", "samples", "skipped")}
     print(json.dumps(summary))
@@ -159,11 +199,11 @@ def candidates_table(fit: dict) -> str:
     if not selection["candidates"]:
         return f"chosen: {selection['reason']}"
     chosen = selection["chosen"]
-    lines = ["plays  dead zones  weights  smoothing  fit RMS %  validation RMS %  validation max %"]
+    lines = ["plays  dead zones  weights  smoothing  fit_rms_pct  validation_rms_pct  validation_max_pct"]
     for row in selection["candidates"]:
         mark = " <- chosen" if (row["n_play"], row["n_deadzone"]) == (chosen["n_play"], chosen["n_deadzone"]) else ""
         lines.append(f"{row['n_play']:5d}  {row['n_deadzone']:10d}  {row['weights']:7d}  {row['smoothing']:9.0e}  "
-                     f"{row['fit_rms_pct']:9.3f}  {row['validation_rms_pct']:16.3f}  {row['validation_max_pct']:16.3f}{mark}")
+                     f"{row['fit_rms_pct']:11.3f}  {row['validation_rms_pct']:18.3f}  {row['validation_max_pct']:18.3f}{mark}")
     lines.append(f"chosen: {selection['reason']}")
     return "\n".join(lines)
 
@@ -185,7 +225,9 @@ def _check_model(args) -> None:
     except ModelError as exc:
         raise CliError(f"{args.model}: {exc}") from None
     # Same rule as the fit: the warm-up from the unknown pre-record state is left out if short.
-    errors = _prediction(model, _read(args), args, args.data)
+    record = _read(args)
+    errors = _prediction(model, _xy(record), args, args.data)
+    _say(args, record, args.data)
     print(json.dumps({k: errors[k] for k in ("rms_pct", "max_pct", "samples", "skipped")}))
 
 

@@ -8,7 +8,8 @@ The record's initial state. The model's plays start at rest (design.pi_model); a
 usually starts somewhere in its history instead. Three ways are offered, and the model's `fit`
 says which was used (`initial_state`):
 
-- "rest": the record starts at rest at its first input (the plant's own records);
+- "rest": the record starts at rest at its first input (the plant's own records, and any record
+  whose input and output hold still at its start: `starts_at_rest`);
 - "warm-up": the leading samples until the input has been at both its maximum and its minimum
   are run but neither fitted nor scored. After them every play state is fixed by the input
   alone (all thresholds are below half the input's range), so nothing needs estimating;
@@ -16,7 +17,8 @@ says which was used (`initial_state`):
   of an earlier, larger excursion; u_p is estimated with the weights, by the fit's objective
   over the whole record, which is then fitted and scored from its first sample.
 
-The default is the warm-up if it is short (WARMUP_LIMIT of the record), else the estimate.
+The default is rest for a record that starts at rest (no prehistory is invented for it), else
+the warm-up if it is short (WARMUP_LIMIT of the record), else the estimate.
 """
 from __future__ import annotations
 
@@ -37,6 +39,8 @@ RIDGE = 1e-10  # relative Tikhonov weight: harmless, but makes the QP strictly c
 SOLVERS = ("casadi", "scipy")
 INITIAL_STATES = ("rest", "warm-up", "estimated")
 TURNING_POINTS = np.linspace(-2.0, 2.0, 81)  # candidate u_p (normalised input; the range is 2)
+REST_FRACTION = 0.01  # a record whose input and output hold still this long at its start is at rest
+REST_BAND = 0.02  # "holds still": within this fraction of the column's range of its first value
 MIN_FOLLOWING = 0.5  # least |correlation| between input and output of an identifiable record
 
 
@@ -194,6 +198,30 @@ def warmup_samples(x) -> int:
     """
     x = np.asarray(x)
     return int(max(np.argmax(x), np.argmin(x))) + 1
+
+
+def starts_at_rest(x, y) -> bool:
+    """Whether a record starts at rest: input and output hold their first values for a while.
+
+    Both stay within REST_BAND of their range of their first sample for at least REST_FRACTION
+    of the record (and 10 samples) before either moves. Such a record is fitted from rest: an
+    estimated turning point would be a prehistory the record gives no evidence of.
+
+    Parameters
+    ----------
+    x, y : array_like
+        Input and output sequences (any units).
+
+    Returns
+    -------
+    bool
+        True if both columns hold still at the start.
+    """
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    lead = max(10, int(np.ceil(REST_FRACTION * len(x))))
+    if len(x) <= lead:
+        return False
+    return all(float(np.max(np.abs(c[:lead] - c[0]))) <= REST_BAND * float(np.ptp(c)) for c in (x, y))
 
 
 def default_skip(x) -> int:
@@ -464,7 +492,7 @@ def fit_problem(record_input, record_output, n_play: int, n_deadzone: int, skip:
         at rest). If None, `initial_state` decides.
     smoothing : float
         Relative weight of the smoothing term (FitProblem), >= 0.
-    initial_state : str, optional
+    initial_state : str or InitialState, optional
         One of INITIAL_STATES; if None (and skip is None), the warm-up if it is short, else
         "estimated".
 
@@ -496,19 +524,25 @@ def choose_initial_state(u, yt, skip: int | None = None, method: str | None = No
         Normalised input and output.
     skip : int, optional
         An explicit warm-up length (0: rest); overrides `method`.
-    method : str, optional
-        One of INITIAL_STATES, or None for the default rule.
+    method : str or InitialState, optional
+        One of INITIAL_STATES, or None for the default rule (module docstring); an
+        InitialState is returned as it is (a refit keeps the state its selection used).
 
     Returns
     -------
     InitialState
         The method, the samples skipped and, if estimated, the turning point.
     """
+    if isinstance(method, InitialState):
+        return method
     if skip is not None:
         return InitialState("rest" if int(skip) == 0 else "warm-up", int(skip))
     if method is None:
         warmup = warmup_samples(u)
-        method = "warm-up" if warmup <= WARMUP_LIMIT * len(u) else "estimated"
+        if starts_at_rest(u, yt):
+            method = "rest"
+        else:
+            method = "warm-up" if warmup <= WARMUP_LIMIT * len(u) else "estimated"
     if method == "rest":
         return InitialState("rest")
     if method == "warm-up":
@@ -747,7 +781,7 @@ def identify(record_input, record_output, n_play: int = 10, n_deadzone: int = 3,
         Leading samples left out of the fit (0: the record starts at rest).
     smoothing : float
         Relative weight of the smoothing term (FitProblem).
-    initial_state : str, optional
+    initial_state : str or InitialState, optional
         One of INITIAL_STATES (`fit_problem`).
 
     Returns

@@ -185,8 +185,9 @@ def identify_by_validation(record_input, record_output, plays=PLAY_CANDIDATES, d
     chosen = min((row for row in fitted if row["validation_rms_pct"] <= limit),
                  key=lambda row: (row["weights"], row["validation_rms_pct"]))
 
-    model = identify(x, y, chosen["n_play"], chosen["n_deadzone"], solver=solver, skip=state.skip,
-                     smoothing=chosen["smoothing"])
+    # the refit keeps the selection's initial state (a bare skip would turn "estimated" into rest)
+    model = identify(x, y, chosen["n_play"], chosen["n_deadzone"], solver=solver, smoothing=chosen["smoothing"],
+                     initial_state=state)
     fit = dict(model.fit, initial_state=state.to_dict(norm),
                validation_rms_pct=chosen["validation_rms_pct"], validation_max_pct=chosen["validation_max_pct"])
     fit["selection"] = {
@@ -216,7 +217,7 @@ def _reason(chosen: dict, best: dict, tolerance: float) -> str:
 
 def _unvalidated(x, y, n, m, smoothing, state, norm, solver, why: str) -> PIModel:
     """Orders fixed by the caller on a record too short to validate: fitted, and said so."""
-    model = identify(x, y, n, m, solver=solver, skip=state.skip, smoothing=smoothing)
+    model = identify(x, y, n, m, solver=solver, smoothing=smoothing, initial_state=state)
     fit = dict(model.fit, initial_state=state.to_dict(norm), validation_rms_pct=None, validation_max_pct=None)
     fit["selection"] = {"method": "none", "candidates": [], "reason": f"orders fixed by the caller; not validated: {why}"}
     return replace(model, fit=fit)
