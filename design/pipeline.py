@@ -54,6 +54,7 @@ def build_design(spec: Spec, pi_model: PIModel, fixed_point: bool = True,
         simulated = simulate(design, seconds) if seconds > 0 else None
         if simulated:
             check_simulated_position(design, simulated)
+            check_simulated_travel(simulated, spec.stage.travel_um * 1e-6)
         design["fixed_point"] = design_fixed_point(design, spec.fixed_point, simulated)
     return design
 
@@ -84,6 +85,30 @@ def check_simulated_position(design: dict, simulated: dict[str, float]) -> None:
             f"span [{adc['min'] * 1e6:.3g}, {adc['max'] * 1e6:.3g}] um: the stage would leave its sensor's "
             "range. Check [stage], [actuator] and [ranges] against [sensors] position_min_um/position_max_um, "
             "and identify the PI model on this stage (--model)")
+
+
+def check_simulated_travel(simulated: dict[str, float], travel_m: float) -> None:
+    """Refuse a design whose simulated run moves the stage further than its travel.
+
+    Parameters
+    ----------
+    simulated : dict of str to float
+        Largest magnitudes of the simulated run (`position`: |x^|, m).
+    travel_m : float
+        The stage's travel (m), the spec's `stage.travel_um`.
+
+    Raises
+    ------
+    DesignError
+        |x^| above the travel, with both figures in um.
+    """
+    seen = simulated.get("position", 0.0)
+    if seen > travel_m:
+        raise DesignError(
+            f"the simulated table2 run reaches |x^| = {seen * 1e6:.3g} um, beyond the stage's travel "
+            f"stage.travel_um = {travel_m * 1e6:.3g} um: the reference or the gains ask for more than the stage "
+            "can move. Check stage.working_min_um/working_max_um, the gains, and the PI model (identify it on "
+            "this stage: python -m sim design without --model)")
 
 
 def _float_design(spec: Spec, pi_model: PIModel) -> dict:

@@ -22,6 +22,14 @@ class Stage:
     mass_kg: float = _p(2.17, "kg", "Nominal moving mass m (Table 1).", "pos")
     damping_Ns_per_m: float = _p(1078.0, "N s/m", "Nominal viscous coefficient b (Table 1).", "nonneg")
     stiffness_N_per_m: float = _p(3e5, "N/m", "Nominal stiffness k (Table 1); u = k * (displacement asked of the inverse).", "pos")
+    # The stage's travel and working range: the plant-side steps (`python -m sim design`, `sim tune`)
+    # build their reference plant and its runs from these (sim/plant/stage.py).
+    travel_um: float = _p(25.0, "um", "Displacement of the stage's major loop from 0 V to stroke_voltage_V (its travel): "
+                          "the reference plant of identification, simulated ranges and tuning is built with it.", "pos")
+    stroke_voltage_V: float = _p(100.0, "V", "Piezo voltage that gives travel_um (from 0 V).", "pos")
+    working_min_um: float = _p(2.0, "um", "Lowest position the stage is used at: the simulated-ranges and tuning "
+                               "references span working_min_um .. working_max_um.", "finite")
+    working_max_um: float = _p(18.0, "um", "Highest position the stage is used at (at most travel_um).", "finite")
 
 
 @dataclass(frozen=True)
@@ -200,12 +208,13 @@ def _check_consistency(s: Spec, path) -> None:
 
     pairs = [("actuator", "dac_min_V", "dac_max_V"), ("actuator", "voltage_min_V", "voltage_max_V"),
              ("sensors", "position_min_um", "position_max_um"), ("sensors", "force_min_N", "force_max_N"),
-             ("ranges", "position_min_um", "position_max_um")]
+             ("ranges", "position_min_um", "position_max_um"), ("stage", "working_min_um", "working_max_um")]
     for section, low, high in pairs:
         lo, hi = getattr(getattr(s, section), low), getattr(getattr(s, section), high)
         need(lo < hi, f"{section}.{high}", f"must be above {section}.{low} (inverted range {lo} .. {hi})")
     for section, bits in (("actuator", "dac_bits"), ("sensors", "position_adc_bits"), ("sensors", "force_adc_bits")):
         need(getattr(getattr(s, section), bits) <= 16, f"{section}.{bits}", "must be at most 16 (codes are uint16)")
+    _check_stage_travel(s, need)
     need(8 <= s.fixed_point.word_bits <= 32, "fixed_point.word_bits", "must be between 8 and 32")
     need(s.fixed_point.range_margin >= 1.0, "fixed_point.range_margin", "must be at least 1")
     nyquist = 0.5 / s.sampling.sample_time_s
@@ -215,6 +224,19 @@ def _check_consistency(s: Spec, path) -> None:
                     ("observer.force_filter_Hz", s.observer.force_filter_Hz),
                     ("tuned.force_filter_Hz", s.tuned.force_filter_Hz)):
         need(hz < 0.4 * nyquist, key, f"must be below 0.4 x Nyquist = {0.4 * nyquist:g} Hz for Ts = {s.sampling.sample_time_s} s")
+
+
+def _check_stage_travel(s: Spec, need) -> None:
+    """The working range lies within the travel, the declared position range and the position ADC's span."""
+    st, lo, hi = s.stage, s.stage.working_min_um, s.stage.working_max_um
+    need(hi <= st.travel_um, "stage.working_max_um",
+         f"({hi:g} um) is beyond the stage's travel, stage.travel_um = {st.travel_um:g} um")
+    need(s.ranges.position_min_um <= lo and hi <= s.ranges.position_max_um, "stage.working_min_um",
+         f".. working_max_um ({lo:g} .. {hi:g} um) must lie within ranges.position_min_um .. position_max_um "
+         f"({s.ranges.position_min_um:g} .. {s.ranges.position_max_um:g} um)")
+    need(s.sensors.position_min_um <= lo and hi <= s.sensors.position_max_um, "stage.working_min_um",
+         f".. working_max_um ({lo:g} .. {hi:g} um) must lie within the position ADC's span, sensors.position_min_um "
+         f".. position_max_um ({s.sensors.position_min_um:g} .. {s.sensors.position_max_um:g} um)")
 
 
 SPEC_INTRO = [

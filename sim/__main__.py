@@ -19,7 +19,7 @@ from sim.experiments.campaign import run_campaign
 from sim.experiments.openloop import record, run_openloop
 from sim.experiments.report import build_report
 from sim.experiments.run import CONTROLLER_NAMES, run_command
-from sim.loop.plant_design import design_from_spec
+from sim.loop.plant_design import design_from_spec, plant_notes
 from sim.loop.robustness import report_markdown, robustness_report
 from sim.loop.tuning import tune_both, tuned_spec_toml
 from sim.plant.identification import identify_plant_record
@@ -151,6 +151,8 @@ def _dispatch(args) -> None:
         print(record(load_scenario(args.scenario), args.out))
     elif args.command == "design":
         spec = load_spec(args.spec)
+        for line in plant_notes(spec, identified=not args.model):
+            print(f"{args.prog}: {line}", file=sys.stderr)
         report_design(design_from_spec(spec, _model(args, spec)), args.out, prog=args.prog)
     elif args.command == "tune":
         _tune(args)

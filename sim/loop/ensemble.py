@@ -274,3 +274,41 @@ def linear_stages(scenario: Scenario, identified_on: Scenario | None = None) -> 
                                         st.stiffness_N_per_m + ld.stiffness_N_per_m,
                                         gain * st.stiffness_N_per_m / (st.stiffness_N_per_m + ld.stiffness_N_per_m))
     return stages
+
+
+RELATIVE_KEYS = (("stage", "mass_kg"), ("stage", "damping_Ns_per_m"), ("stage", "stiffness_N_per_m"),
+                 ("hysteresis", "stroke_um"))  # perturbed as factors of the stage's own values
+
+
+def on_stage(overrides, nominal: Scenario, built_in: Scenario | None = None) -> list[dict]:
+    """The ensemble's perturbations carried onto another stage, as the same factors.
+
+    `TUNING_ENSEMBLE` states absolute values for the built-in stage; on a stage with other m, b,
+    k or travel each of those values becomes the same factor of the stage's own value. The other
+    keys (load stiffness, temperatures, loop width in %) are kept. A value of a stage equal to
+    the built-in one is kept as it is, so the built-in ensemble is unchanged.
+
+    Parameters
+    ----------
+    overrides : sequence of dict
+        `Scenario.replace` overrides for the built-in stage (`TUNING_ENSEMBLE`).
+    nominal : Scenario
+        The tuning scenario on the stage (`sim.plant.stage.stage_scenario`).
+    built_in : Scenario, optional
+        The scenario the overrides were drawn around; the "tuning" scenario if None.
+
+    Returns
+    -------
+    list of dict
+        One override per member, for `nominal`.
+    """
+    built_in = built_in or load_scenario(NOMINAL_SCENARIO)
+    carried = []
+    for override in overrides:
+        new = {section: dict(keys) for section, keys in override.items()}
+        for section, key in RELATIVE_KEYS:
+            mine, theirs = getattr(getattr(nominal, section), key), getattr(getattr(built_in, section), key)
+            if key in new.get(section, {}) and mine != theirs:
+                new[section][key] = _round(new[section][key] / theirs * mine)
+        carried.append(new)
+    return carried

@@ -11,6 +11,8 @@ from design.pipeline import build_design
 from design.spec import Spec
 from sim.loop.ranges import simulated_ranges
 from sim.plant.identification import identify_plant_record
+from sim.plant.scenario import load_scenario
+from sim.plant.stage import describe_stage, stage_scenario
 
 
 def design_from_spec(spec: Spec, pi_model: PIModel | None = None, fixed_point: bool = True) -> dict:
@@ -21,9 +23,10 @@ def design_from_spec(spec: Spec, pi_model: PIModel | None = None, fixed_point: b
     spec : Spec
         The design spec.
     pi_model : PIModel, optional
-        The hysteresis model; identified from the plant's identification record if None.
+        The hysteresis model; identified from the identification record of the plant built
+        from the spec's stage if None (`sim.plant.stage.stage_scenario`).
     fixed_point : bool
-        Also choose the fixed-point formats, with ranges simulated on the plant.
+        Also choose the fixed-point formats, with ranges simulated on table2 on the spec's stage.
 
     Returns
     -------
@@ -31,4 +34,28 @@ def design_from_spec(spec: Spec, pi_model: PIModel | None = None, fixed_point: b
         The design (design.json's content), SI units.
     """
     model = identify_plant_record(spec) if pi_model is None else pi_model
-    return build_design(spec, model, fixed_point, simulate=simulated_ranges)
+    table2 = stage_scenario(spec, load_scenario("table2"))
+    return build_design(spec, model, fixed_point, simulate=lambda design, seconds: simulated_ranges(design, seconds, table2))
+
+
+def plant_notes(spec: Spec, identified: bool) -> list[str]:
+    """What `design_from_spec` ran on, one line per plant-side step.
+
+    Parameters
+    ----------
+    spec : Spec
+        The design spec.
+    identified : bool
+        Whether the PI model was identified on the plant (no --model given).
+
+    Returns
+    -------
+    list of str
+        "PI model identified on ...", "simulated ranges on ..." (the latter if
+        `fixed_point.simulation_s` is above 0).
+    """
+    lines = [f"PI model identified on {describe_stage(spec, load_scenario('identification'))}"] if identified else []
+    if spec.fixed_point.simulation_s > 0:
+        lines.append(f"simulated ranges ({spec.fixed_point.simulation_s:g} s) on "
+                     f"{describe_stage(spec, load_scenario('table2'))}")
+    return lines

@@ -10,13 +10,13 @@ from design.laws import PidFloat, SmcFloat
 from design.numerics import round_up
 from design.typed import Design, as_design
 from sim.loop.closed_loop import run_closed_loop, scenario_for_design
-from sim.plant.scenario import load_scenario
+from sim.plant.scenario import Scenario, load_scenario
 
 
 SIMULATED_BITS = 24  # significand bits of a simulated maximum (see the end of simulated_ranges)
 
 
-def simulated_ranges(design: Design | dict, seconds: float) -> dict[str, float]:
+def simulated_ranges(design: Design | dict, seconds: float, scenario: Scenario | None = None) -> dict[str, float]:
     """Largest magnitudes per class seen in a float run of the table2 scenario (made to match the design).
 
     Parameters
@@ -26,6 +26,9 @@ def simulated_ranges(design: Design | dict, seconds: float) -> dict[str, float]:
         is converted once by `design.typed.as_design` (no `fixed_point` section needed).
     seconds : float
         Length of the table2 run (s).
+    scenario : Scenario, optional
+        The run's plant and reference: table2 if None; `python -m sim design` gives table2 on
+        the spec's stage (`sim.plant.stage.stage_scenario`).
 
     Returns
     -------
@@ -35,7 +38,8 @@ def simulated_ranges(design: Design | dict, seconds: float) -> dict[str, float]:
     """
     design = as_design(design)
     # table2's plant and reference at the design's sample time and through its converters
-    scenario = scenario_for_design(load_scenario("table2").replace(run={"duration_s": seconds}), design)
+    base = load_scenario("table2") if scenario is None else scenario
+    scenario = scenario_for_design(base.replace(run={"duration_s": seconds}), design)
     seen = {"position": 0.0, "velocity": 0.0, "acceleration": 0.0, "force": 0.0, "sliding": 0.0, "integral": 0.0}
 
     class Recording(SmcFloat):

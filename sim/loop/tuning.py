@@ -71,9 +71,10 @@ from design.margins import (MIN_GAIN_MARGIN_DB, MIN_PHASE_MARGIN_DEG, LinearStag
 from design.spec import Spec
 from design.typed import as_design
 from sim.loop.closed_loop import run_closed_loop, target_impedance_deflection
-from sim.loop.ensemble import effect_corners, ensemble_scenarios, linear_stages
+from sim.loop.ensemble import TUNING_ENSEMBLE, effect_corners, ensemble_scenarios, linear_stages, on_stage
 from sim.loop.plant_design import design_from_spec
 from sim.plant.scenario import load_scenario
+from sim.plant.stage import describe_stage, stage_scenario
 
 EFFORT_WEIGHT = 0.2
 INVALID_COST = 1e6
@@ -398,8 +399,8 @@ def tune(spec: Spec, pi_model, law: str, max_evaluations: int = 60, scenarios=No
         Budget of cost evaluations (calls of the objective: a closed-loop run of every
         scenario, or a refused candidate).
     scenarios : sequence of (str, Scenario), optional
-        The runs the cost is averaged over; the nominal "tuning" scenario alone if None
-        (`sim.loop.ensemble.ensemble_scenarios()` for the ensemble).
+        The runs the cost is averaged over; the nominal "tuning" scenario on the spec's stage
+        alone if None (`tuning_scenarios` for the ensemble).
     log : callable
         Takes a line (str) per evaluation; `print` by default.
 
@@ -415,7 +416,7 @@ def tune(spec: Spec, pi_model, law: str, max_evaluations: int = 60, scenarios=No
     """
     knobs = KNOBS[law]
     spec = spec.replace(controller={"gain_set": "tuned", "pid_gain_set": "robust"})
-    scenarios = list(scenarios) if scenarios is not None else [("nominal", load_scenario("tuning"))]
+    scenarios = list(scenarios) if scenarios is not None else [("nominal", stage_scenario(spec, load_scenario("tuning")))]
     lows = np.log([k.low for k in knobs])
     highs = np.log([k.high for k in knobs])
     start_values = np.array([min(max(getattr(getattr(spec, k.section), k.key), k.low), k.high) for k in knobs])
@@ -508,8 +509,8 @@ def tune_both(spec: Spec, pi_model, max_evaluations: int, ensemble: bool = True,
     max_evaluations : int
         Budget of cost evaluations, the same for each law.
     ensemble : bool
-        Average the cost over the ensemble (`sim.loop.ensemble.ensemble_scenarios`); the
-        nominal "tuning" scenario alone if False.
+        Average the cost over the ensemble on the spec's stage (`tuning_scenarios`); the
+        nominal "tuning" scenario on the spec's stage alone if False.
     log : callable
         Takes a line (str) per evaluation.
     laws : sequence of str
@@ -520,8 +521,32 @@ def tune_both(spec: Spec, pi_model, max_evaluations: int, ensemble: bool = True,
     list of dict
         `tune`'s result per law, in the order of `laws`.
     """
-    scenarios = ensemble_scenarios() if ensemble else None
+    scenarios = tuning_scenarios(spec, ensemble)
+    log(f"tune: on {describe_stage(spec, load_scenario('tuning'))}"
+        + (f", and the {len(scenarios) - 1} perturbed plants of sim/loop/ensemble.py as factors of it" if ensemble else ""))
     return [tune(spec, pi_model, law, max_evaluations, scenarios, log) for law in laws]
+
+
+def tuning_scenarios(spec: Spec, ensemble: bool = True) -> list:
+    """The scenarios tuning averages its cost over, on the spec's stage.
+
+    Parameters
+    ----------
+    spec : Spec
+        The design spec ([stage], [actuator], [sensors]: `sim.plant.stage.stage_scenario`).
+    ensemble : bool
+        The nominal tuning scenario and the ensemble's members (their perturbations as factors
+        of the spec's stage, `sim.loop.ensemble.on_stage`); the nominal one alone if False.
+
+    Returns
+    -------
+    list of (str, Scenario)
+        ("nominal", ...) first, then ("member 1", ...), ...
+    """
+    nominal = stage_scenario(spec, load_scenario("tuning"))
+    if not ensemble:
+        return [("nominal", nominal)]
+    return ensemble_scenarios(on_stage(TUNING_ENSEMBLE, nominal), nominal=nominal)
 
 
 def tuned_spec_toml(base_name: str, results: list[dict]) -> str:

@@ -15,6 +15,7 @@ from design.spec import Spec
 from sim.plant.model import Plant
 from sim.plant.scenario import Scenario, load_scenario
 from sim.plant.signals import excitation_voltage, sample_times
+from sim.plant.stage import stage_scenario
 
 
 def drive(plant: Plant, volts_asked) -> dict[str, np.ndarray]:
@@ -56,23 +57,26 @@ def record_arrays(scenario: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarra
 
 
 def identify_plant_record(spec: Spec) -> PIModel:
-    """Record the plant's identification scenario and fit a PI model to it.
+    """Record the plant's identification scenario on the spec's stage and fit a PI model to it.
 
-    The plant starts at rest, so the whole record is fitted (skip = 0), initial loading included.
-    The orders are chosen by validation (design.pi_selection), or fixed by the spec.
+    The identification scenario runs on the plant built from the spec's [stage] (m, b, k,
+    travel, stroke voltage) and converters (`sim.plant.stage.stage_scenario`; the default spec's
+    is the scenario itself). The plant starts at rest, so the whole record is fitted (skip = 0),
+    initial loading included. The orders are chosen by validation (design.pi_selection), or
+    fixed by the spec.
 
     Parameters
     ----------
     spec : Spec
-        `hysteresis_model.orders`: "validation", or "fixed" to `.play_operators` and
-        `.deadzone_operators`.
+        [stage], [actuator], [sensors]; `hysteresis_model.orders`: "validation", or "fixed" to
+        `.play_operators` and `.deadzone_operators`.
 
     Returns
     -------
     PIModel
         Voltage (V) to displacement (m).
     """
-    _, volts, displacement = record_arrays(load_scenario("identification"))
+    _, volts, displacement = record_arrays(stage_scenario(spec, load_scenario("identification")))
     hm = spec.hysteresis_model
     if hm.orders == "fixed":
         return identify(volts, displacement, hm.play_operators, hm.deadzone_operators, skip=0)
