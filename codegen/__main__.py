@@ -10,6 +10,7 @@ from codegen.generate import FLAVOURS, generate, render
 from codegen.package import write_package
 from design.errors import run_cli
 from design.pipeline import read_design
+from design.provenance import check_derived
 
 
 def stale_files(design: dict, folder: str | Path, flavours) -> list[str]:
@@ -51,6 +52,7 @@ def main(argv=None, prog: str = "python -m codegen") -> int:
 
 def _run(args, flavours, prog: str) -> int:
     design = read_design(args.design)
+    check_derived(design, args.design)  # an edited field would be ignored by the firmware: refuse
     if args.check:
         stale = stale_files(design, args.check, flavours)
         if stale:

@@ -11,6 +11,7 @@ from design.fixed_point import design_fixed_point
 from design.laws import displacement_range, impedance_facts
 from design.observer import design_observer, observer_report
 from design.pi_model import PIModel
+from design.provenance import derived_from
 from design.spec import Spec
 from design.typed import Design
 
@@ -56,6 +57,7 @@ def build_design(spec: Spec, pi_model: PIModel, fixed_point: bool = True,
             check_simulated_position(design, simulated)
             check_simulated_travel(simulated, spec.stage.travel_um * 1e-6)
         design["fixed_point"] = design_fixed_point(design, spec.fixed_point, simulated)
+        design["derived_from"] = derived_from(design)  # codegen refuses the design if a field is edited later
     return design
 
 

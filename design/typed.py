@@ -910,6 +910,10 @@ class Design(_Section):
     fixed_point : FixedPoint or None
         None only for a float-only design (`build_design(..., fixed_point=False)`), which
         `from_dict` accepts with `fixed_point_required=False`.
+    derived_from : dict or None
+        The digests of the fields `fixed_point` was computed from (design/provenance.py): a
+        plain dict, checked by codegen (`design.provenance.check_derived`); None in a
+        float-only design.
     """
     WHERE: ClassVar[str] = "design.json"
     schema: str = _field(_exact(SCHEMA))
@@ -924,6 +928,7 @@ class Design(_Section):
     converters: Converters = _field(_section(Converters))
     ranges: Ranges = _field(_section(Ranges))
     fixed_point: FixedPoint | None = _field(_section(FixedPoint), optional=True)
+    derived_from: dict | None = _field(_open_object, optional=True)
 
     @staticmethod
     def _child(where: str, key: str) -> str:
