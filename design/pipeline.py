@@ -115,7 +115,12 @@ def check_simulated_travel(simulated: dict[str, float], travel_m: float) -> None
 
 def _float_design(spec: Spec, pi_model: PIModel) -> dict:
     st, imp = spec.stage, spec.impedance
-    if spec.controller.gain_set == "table1":
+    mb, kb = imp.mass_kg, imp.stiffness_N_per_m
+    if spec.controller.gain_set == "stage":  # every value from the stage (design/scaling.py)
+        derived = spec.stage_gains
+        mb, bb, kb = (derived["impedance"][key] for key in ("mb", "bb", "kb"))
+        bandwidth, gains = derived["observer_bandwidth_Hz"], dict(derived["smc"])
+    elif spec.controller.gain_set == "table1":
         g, bb, bandwidth = spec.smc_table1, imp.damping_Ns_per_m, spec.observer.bandwidth_Hz
         gains = {"lambda": g.lambda_Ns_per_m, "gamma": g.gamma_N, "phi": g.phi_m_per_s,
                  "force_filter_Hz": spec.observer.force_filter_Hz}
@@ -133,13 +138,13 @@ def _float_design(spec: Spec, pi_model: PIModel) -> dict:
     act, sen = spec.actuator, spec.sensors
     model = pi_model.to_dict()
     x_lo, x_hi = displacement_range(model, act.voltage_min_V, act.voltage_max_V)
-    facts = impedance_facts(imp.mass_kg, bb, imp.stiffness_N_per_m)
+    facts = impedance_facts(mb, bb, kb)
     table1_facts = impedance_facts(imp.mass_kg, imp.damping_Ns_per_m, imp.stiffness_N_per_m)
     return {
         "schema": SCHEMA,
         "sample_time_s": ts,
         "stage": {"m": st.mass_kg, "b": st.damping_Ns_per_m, "k": st.stiffness_N_per_m},
-        "impedance": {"mb": imp.mass_kg, "bb": bb, "kb": imp.stiffness_N_per_m, **facts,
+        "impedance": {"mb": mb, "bb": bb, "kb": kb, **facts,
                       "table1": {"bb": imp.damping_Ns_per_m, **table1_facts}},
         "smc": {"gain_set": spec.controller.gain_set, **gains,
                 "sliding_limit": spec.fixed_point.sliding_limit_phi * gains["phi"]},

@@ -10,11 +10,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from design.errors import SpecError
+from design.scaling import stage_gains
 from design.toml_schema import load_sections, replace_sections, schema_markdown, sections_of
 from design.toml_schema import param as _p
 
 SPEC_DIR = Path(__file__).parent / "specs"
-PID_GAIN_SETS = ("robust", "nominal")
+PID_GAIN_SETS = ("robust", "nominal", "stage")
+GAIN_SETS = ("table1", "tuned", "stage")
 
 
 @dataclass(frozen=True)
@@ -64,9 +66,13 @@ class Tuned:
 
 @dataclass(frozen=True)
 class Controller:
-    gain_set: str = _p("tuned", "", "Which SMC gains the design uses: table1 or tuned.", choices=("table1", "tuned"))
-    pid_gain_set: str = _p("robust", "", "Which PID gains the design uses: robust ([pid], tuned on the ensemble "
-                           "with the margin constraint) or nominal ([pid_nominal], tuned on the nominal plant alone).",
+    gain_set: str = _p("stage", "", "Which SMC gains and target impedance the design uses: stage (derived from [stage], "
+                       "[sampling] and the working range by the rules of design/scaling.py; [impedance] and the gains "
+                       "below are then not used), table1 (the paper's Table 1: [impedance], [smc_table1], [observer]) "
+                       "or tuned ([tuned], with [impedance]'s mb and kb).", choices=GAIN_SETS)
+    pid_gain_set: str = _p("stage", "", "Which PID gains the design uses: stage (derived from the stage, "
+                           "design/scaling.py), robust ([pid], tuned on the paper stage's ensemble with the margin "
+                           "constraint) or nominal ([pid_nominal], tuned on its nominal plant alone).",
                            choices=PID_GAIN_SETS)
 
 
@@ -176,8 +182,17 @@ class Spec:
 
     @property
     def pid_gains(self) -> Pid | PidNominal:
-        """The PID gain set that `controller.pid_gain_set` selects: [pid] (robust) or [pid_nominal]."""
+        """The PID gain set that `controller.pid_gain_set` selects: [pid] (robust), [pid_nominal] or the stage's."""
+        if self.controller.pid_gain_set == "stage":
+            return Pid(**self.stage_gains["pid"])
         return self.pid_nominal if self.controller.pid_gain_set == "nominal" else self.pid
+
+    @property
+    def stage_gains(self) -> dict:
+        """The "stage" gain sets of this spec's stage (`design.scaling.stage_gains`, SI units)."""
+        st = self.stage
+        return stage_gains(st.mass_kg, st.damping_Ns_per_m, st.stiffness_N_per_m, self.sampling.sample_time_s,
+                           (st.working_max_um - st.working_min_um) * 1e-6)
 
 
 def load_spec(path: str | Path) -> Spec:

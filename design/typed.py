@@ -46,8 +46,8 @@ from design.pi_model import PIModel
 # The design file's schema string; the same as design.pipeline.SCHEMA (a test keeps them equal;
 # it is repeated here so that pipeline may import this module without an import cycle).
 SCHEMA = "piezo-fw/design/1"
-GAIN_SETS = ("table1", "tuned")
-PID_GAIN_SETS = ("robust", "nominal")  # design.spec.PID_GAIN_SETS (a test keeps them equal)
+GAIN_SETS = ("table1", "tuned", "stage")  # design.spec.GAIN_SETS
+PID_GAIN_SETS = ("robust", "nominal", "stage")  # design.spec.PID_GAIN_SETS (a test keeps them equal)
 OBSERVER_PATTERNS = ("butterworth", "spread")  # design.observer.PATTERNS (a test keeps them equal)
 OBSERVER_STATES = ("x", "v", "d")
 OBSERVER_OUTPUTS = ("x", "v", "a", "d")
@@ -391,7 +391,7 @@ class Smc(_Section):
     Attributes
     ----------
     gain_set : str
-        "table1" or "tuned".
+        "table1", "tuned" or "stage" (design/scaling.py).
     lambda_ : float
         Linear sliding gain lambda, N s/m (>= 0); JSON key "lambda".
     gamma : float

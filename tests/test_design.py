@@ -138,7 +138,7 @@ def test_bad_specs_are_rejected(tmp_path):
         ('extends = "defaults"\n[sampling]\nsample_time_s = 0.0\n', "'sampling.sample_time_s' [s] must be > 0"),
         ('extends = "defaults"\n[observer]\nbandwidth_Hz = 4000.0\n', "'observer.bandwidth_Hz' must be below"),
         ('extends = "defaults"\n[actuator]\nvoltage_min_V = 100.0\nvoltage_max_V = -20.0\n', "inverted range"),
-        ('extends = "defaults"\n[controller]\ngain_set = "best"\n', "must be one of ['table1', 'tuned']"),
+        ('extends = "defaults"\n[controller]\ngain_set = "best"\n', "must be one of ['table1', 'tuned', 'stage']"),
     ]
     for text, message in cases:
         path = tmp_path / "bad.toml"

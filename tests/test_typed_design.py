@@ -166,7 +166,7 @@ FAULTS = [
     ("inverted converter range", ("converters", "dac", "max"), -20.0, "converters.dac.max",
      "expected a number above converters.dac.min = -10.0, got -20.0"),
     ("non-invertible PI model", ("pi_model", "play", "w", 0), -0.5, "pi_model", "not invertible"),
-    ("unknown gain set", ("smc", "gain_set"), "paper", "smc.gain_set", "expected one of 'table1', 'tuned'"),
+    ("unknown gain set", ("smc", "gain_set"), "paper", "smc.gain_set", "expected one of 'table1', 'tuned', 'stage'"),
 ]
 
 

@@ -415,6 +415,11 @@ def tune(spec: Spec, pi_model, law: str, max_evaluations: int = 60, scenarios=No
         delay -> margins of the best, as dicts) and cost_definition. Costs are dimensionless.
     """
     knobs = KNOBS[law]
+    spec, pinned = stage_start(spec)
+    own = "gain_set" if law == "smc" else "pid_gain_set"  # each law pins only its own set
+    pinned = {section: {k: v for k, v in keys.items() if section != "controller" or k == own}
+              for section, keys in pinned.items() if law == "smc" or section == "controller"}
+    pinned = {section: keys for section, keys in pinned.items() if keys}
     spec = spec.replace(controller={"gain_set": "tuned", "pid_gain_set": "robust"})
     scenarios = list(scenarios) if scenarios is not None else [("nominal", stage_scenario(spec, load_scenario("tuning")))]
     lows = np.log([k.low for k in knobs])
@@ -483,6 +488,7 @@ def tune(spec: Spec, pi_model, law: str, max_evaluations: int = 60, scenarios=No
         "refused": sum(not h["ran"] for h in history),
         "at_bounds": at_bounds(values, law),
         "scenarios": [name for name, _ in scenarios],
+        "pinned": pinned,
         "cost_definition": (f"mean over {len(scenarios)} scenario(s) of rms(e_own)/1nm + {EFFORT_WEIGHT} * "
                             f"rms(diff(dac_code)) after {SETTLE_S} s (sim/loop/tuning.py)"),
     }
@@ -549,6 +555,38 @@ def tuning_scenarios(spec: Spec, ensemble: bool = True) -> list:
     return ensemble_scenarios(on_stage(TUNING_ENSEMBLE, nominal), nominal=nominal)
 
 
+def stage_start(spec: Spec) -> tuple[Spec, dict]:
+    """The spec with its "stage" gain sets (design/scaling.py) written into [impedance], [tuned] and [pid].
+
+    Tuning moves the [tuned] and [pid] values; a spec that asks for the stage's gains starts
+    from them, and the tuned spec must then select the tuned sets and keep the stage's mb and kb.
+
+    Parameters
+    ----------
+    spec : Spec
+        The spec to tune.
+
+    Returns
+    -------
+    tuple of (Spec, dict)
+        The spec to start from, and the sections ("section" -> {key: value}) the tuned spec
+        must state besides the tuned values (empty if neither set is "stage").
+    """
+    derived, pinned = spec.stage_gains, {}
+    if spec.controller.gain_set == "stage":
+        imp, smc = derived["impedance"], derived["smc"]
+        pinned["impedance"] = {"mass_kg": imp["mb"], "stiffness_N_per_m": imp["kb"]}
+        spec = spec.replace(impedance=pinned["impedance"], tuned={
+            "impedance_damping_Ns_per_m": imp["bb"], "lambda_Ns_per_m": smc["lambda"], "gamma_N": smc["gamma"],
+            "phi_m_per_s": smc["phi"], "observer_bandwidth_Hz": derived["observer_bandwidth_Hz"],
+            "force_filter_Hz": smc["force_filter_Hz"]})
+        pinned.setdefault("controller", {})["gain_set"] = "tuned"
+    if spec.controller.pid_gain_set == "stage":
+        spec = spec.replace(pid=derived["pid"])
+        pinned.setdefault("controller", {})["pid_gain_set"] = "robust"
+    return spec, pinned
+
+
 def tuned_spec_toml(base_name: str, results: list[dict]) -> str:
     """A spec file extending `base_name` with the tuned values.
 
@@ -581,6 +619,11 @@ def tuned_spec_toml(base_name: str, results: list[dict]) -> str:
             m = result["member_margins"]
             lines.append(f"#   smallest over the scenarios' loops: phase margin {m['phase_margin_deg']:.1f} deg, "
                          f"gain margin {m['gain_margin_dB']:.2f} dB")
+        for section, keys in result.get("pinned", {}).items():  # a "stage" start: select the tuned sets
+            for key, value in keys.items():
+                entry = f'{key} = "{value}"' if isinstance(value, str) else f"{key} = {value:.6g}"
+                if entry not in sections.setdefault(section, []):
+                    sections[section].append(entry)
         for dotted, value in result["values"].items():
             section, key = dotted.split(".")
             sections.setdefault(section, []).append(f"{key} = {value:.6g}")
