@@ -58,6 +58,9 @@ def _columns(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--input-unit", choices=sorted(INPUT_UNITS), default=None, help="unit of the input column (default V)")
     parser.add_argument("--output-unit", choices=sorted(OUTPUT_UNITS), default=None,
                         help="unit of the output column (default m; raw: an uncalibrated sensor, taken as it is)")
+    parser.add_argument("--spec", default=None,
+                        help="design spec of the stage: the record's magnitudes are checked against its travel and "
+                             "stroke voltage (default: against 1 mm and 1 mV)")
 
 
 def _column_triple(text: str) -> tuple[str, str, str]:
@@ -131,7 +134,9 @@ def _say(args, record, path) -> None:
     """The units assumed and the suspicious magnitudes, on stderr (after the record was usable)."""
     for line in record.assumed:
         print(f"{args.prog}: note: {path}: {line}", file=sys.stderr)
-    for line in record_warnings(record):
+    stage = load_spec(args.spec).stage if args.spec else None
+    limits = (stage.travel_um * 1e-6, stage.stroke_voltage_V) if stage else (None, None)
+    for line in record_warnings(record, *limits):
         print(f"{args.prog}: warning: {path}: {line}", file=sys.stderr)
 
 

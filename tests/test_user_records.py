@@ -132,3 +132,14 @@ def test_the_json_line_and_the_table_name_and_give_the_same_figures(tmp_path, ca
         assert chosen[header.index(name) - 1] == f"{summary[name]:.3f}", name  # "dead zones" is two words
     assert summary["chosen_by"] == "validation_rms_pct"
     assert summary["initial_state"] == "estimated"
+
+
+def test_the_spec_stage_sets_the_limits_of_the_warning(tmp_path, capsys):
+    t, x, y = loops()
+    spec = tmp_path / "small.toml"  # a 0.5 um stage: the 8.4 um record is beyond ten times its travel
+    spec.write_text('extends = "defaults"\n[stage]\ntravel_um = 0.5\nworking_min_um = 0.1\nworking_max_um = 0.4\n')
+    path = write_record(tmp_path / "r.csv", t, x, y)
+    code, out, err = _cli(capsys, "identify", path, "--play", 5, "--deadzone", 0, "-o", tmp_path / "m.json")
+    assert code == 0 and "warning" not in err
+    code, out, err = _cli(capsys, "identify", path, "--spec", spec, "--play", 5, "--deadzone", 0, "-o", tmp_path / "m.json")
+    assert code == 0 and f"{np.ptp(y) / 0.5e-6:.3g} times the stage's travel of 0.5 um" in err
