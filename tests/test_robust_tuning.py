@@ -118,7 +118,7 @@ def test_both_laws_get_the_same_budget(monkeypatch):
 
 
 def test_the_pid_nominal_gain_set_builds_todays_pid():
-    assert PID_GAIN_SETS == TYPED_PID_GAIN_SETS == ("robust", "nominal")
+    assert PID_GAIN_SETS == TYPED_PID_GAIN_SETS == ("robust", "nominal", "stage")
     default = load_spec("default")
     nominal = default.replace(controller={"pid_gain_set": "nominal"})
     design = build_design(nominal, LINEAR_MODEL, fixed_point=False)
