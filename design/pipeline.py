@@ -11,6 +11,7 @@ from design.fixed_point import design_fixed_point
 from design.laws import displacement_range, impedance_facts
 from design.observer import design_observer, observer_report
 from design.pi_model import PIModel
+from design.provenance import derived_from
 from design.spec import Spec
 from design.typed import Design
 
@@ -54,7 +55,9 @@ def build_design(spec: Spec, pi_model: PIModel, fixed_point: bool = True,
         simulated = simulate(design, seconds) if seconds > 0 else None
         if simulated:
             check_simulated_position(design, simulated)
+            check_simulated_travel(simulated, spec.stage.travel_um * 1e-6)
         design["fixed_point"] = design_fixed_point(design, spec.fixed_point, simulated)
+        design["derived_from"] = derived_from(design)  # codegen refuses the design if a field is edited later
     return design
 
 
@@ -86,9 +89,38 @@ def check_simulated_position(design: dict, simulated: dict[str, float]) -> None:
             "and identify the PI model on this stage (--model)")
 
 
+def check_simulated_travel(simulated: dict[str, float], travel_m: float) -> None:
+    """Refuse a design whose simulated run moves the stage further than its travel.
+
+    Parameters
+    ----------
+    simulated : dict of str to float
+        Largest magnitudes of the simulated run (`position`: |x^|, m).
+    travel_m : float
+        The stage's travel (m), the spec's `stage.travel_um`.
+
+    Raises
+    ------
+    DesignError
+        |x^| above the travel, with both figures in um.
+    """
+    seen = simulated.get("position", 0.0)
+    if seen > travel_m:
+        raise DesignError(
+            f"the simulated table2 run reaches |x^| = {seen * 1e6:.3g} um, beyond the stage's travel "
+            f"stage.travel_um = {travel_m * 1e6:.3g} um: the reference or the gains ask for more than the stage "
+            "can move. Check stage.working_min_um/working_max_um, the gains, and the PI model (identify it on "
+            "this stage: python -m sim design without --model)")
+
+
 def _float_design(spec: Spec, pi_model: PIModel) -> dict:
     st, imp = spec.stage, spec.impedance
-    if spec.controller.gain_set == "table1":
+    mb, kb = imp.mass_kg, imp.stiffness_N_per_m
+    if spec.controller.gain_set == "stage":  # every value from the stage (design/scaling.py)
+        derived = spec.stage_gains
+        mb, bb, kb = (derived["impedance"][key] for key in ("mb", "bb", "kb"))
+        bandwidth, gains = derived["observer_bandwidth_Hz"], dict(derived["smc"])
+    elif spec.controller.gain_set == "table1":
         g, bb, bandwidth = spec.smc_table1, imp.damping_Ns_per_m, spec.observer.bandwidth_Hz
         gains = {"lambda": g.lambda_Ns_per_m, "gamma": g.gamma_N, "phi": g.phi_m_per_s,
                  "force_filter_Hz": spec.observer.force_filter_Hz}
@@ -106,13 +138,13 @@ def _float_design(spec: Spec, pi_model: PIModel) -> dict:
     act, sen = spec.actuator, spec.sensors
     model = pi_model.to_dict()
     x_lo, x_hi = displacement_range(model, act.voltage_min_V, act.voltage_max_V)
-    facts = impedance_facts(imp.mass_kg, bb, imp.stiffness_N_per_m)
+    facts = impedance_facts(mb, bb, kb)
     table1_facts = impedance_facts(imp.mass_kg, imp.damping_Ns_per_m, imp.stiffness_N_per_m)
     return {
         "schema": SCHEMA,
         "sample_time_s": ts,
         "stage": {"m": st.mass_kg, "b": st.damping_Ns_per_m, "k": st.stiffness_N_per_m},
-        "impedance": {"mb": imp.mass_kg, "bb": bb, "kb": imp.stiffness_N_per_m, **facts,
+        "impedance": {"mb": mb, "bb": bb, "kb": kb, **facts,
                       "table1": {"bb": imp.damping_Ns_per_m, **table1_facts}},
         "smc": {"gain_set": spec.controller.gain_set, **gains,
                 "sliding_limit": spec.fixed_point.sliding_limit_phi * gains["phi"]},

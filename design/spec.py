@@ -10,11 +10,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from design.errors import SpecError
+from design.scaling import stage_gains
 from design.toml_schema import load_sections, replace_sections, schema_markdown, sections_of
 from design.toml_schema import param as _p
 
 SPEC_DIR = Path(__file__).parent / "specs"
-PID_GAIN_SETS = ("robust", "nominal")
+PID_GAIN_SETS = ("robust", "nominal", "stage")
+GAIN_SETS = ("table1", "tuned", "stage")
 
 
 @dataclass(frozen=True)
@@ -22,6 +24,14 @@ class Stage:
     mass_kg: float = _p(2.17, "kg", "Nominal moving mass m (Table 1).", "pos")
     damping_Ns_per_m: float = _p(1078.0, "N s/m", "Nominal viscous coefficient b (Table 1).", "nonneg")
     stiffness_N_per_m: float = _p(3e5, "N/m", "Nominal stiffness k (Table 1); u = k * (displacement asked of the inverse).", "pos")
+    # The stage's travel and working range: the plant-side steps (`python -m sim design`, `sim tune`)
+    # build their reference plant and its runs from these (sim/plant/stage.py).
+    travel_um: float = _p(25.0, "um", "Displacement of the stage's major loop from 0 V to stroke_voltage_V (its travel): "
+                          "the reference plant of identification, simulated ranges and tuning is built with it.", "pos")
+    stroke_voltage_V: float = _p(100.0, "V", "Piezo voltage that gives travel_um (from 0 V).", "pos")
+    working_min_um: float = _p(2.0, "um", "Lowest position the stage is used at: the simulated-ranges and tuning "
+                               "references span working_min_um .. working_max_um.", "finite")
+    working_max_um: float = _p(18.0, "um", "Highest position the stage is used at (at most travel_um).", "finite")
 
 
 @dataclass(frozen=True)
@@ -56,9 +66,13 @@ class Tuned:
 
 @dataclass(frozen=True)
 class Controller:
-    gain_set: str = _p("tuned", "", "Which SMC gains the design uses: table1 or tuned.", choices=("table1", "tuned"))
-    pid_gain_set: str = _p("robust", "", "Which PID gains the design uses: robust ([pid], tuned on the ensemble "
-                           "with the margin constraint) or nominal ([pid_nominal], tuned on the nominal plant alone).",
+    gain_set: str = _p("stage", "", "Which SMC gains and target impedance the design uses: stage (derived from [stage], "
+                       "[sampling] and the working range by the rules of design/scaling.py; [impedance] and the gains "
+                       "below are then not used), table1 (the paper's Table 1: [impedance], [smc_table1], [observer]) "
+                       "or tuned ([tuned], with [impedance]'s mb and kb).", choices=GAIN_SETS)
+    pid_gain_set: str = _p("stage", "", "Which PID gains the design uses: stage (derived from the stage, "
+                           "design/scaling.py), robust ([pid], tuned on the paper stage's ensemble with the margin "
+                           "constraint) or nominal ([pid_nominal], tuned on its nominal plant alone).",
                            choices=PID_GAIN_SETS)
 
 
@@ -168,8 +182,17 @@ class Spec:
 
     @property
     def pid_gains(self) -> Pid | PidNominal:
-        """The PID gain set that `controller.pid_gain_set` selects: [pid] (robust) or [pid_nominal]."""
+        """The PID gain set that `controller.pid_gain_set` selects: [pid] (robust), [pid_nominal] or the stage's."""
+        if self.controller.pid_gain_set == "stage":
+            return Pid(**self.stage_gains["pid"])
         return self.pid_nominal if self.controller.pid_gain_set == "nominal" else self.pid
+
+    @property
+    def stage_gains(self) -> dict:
+        """The "stage" gain sets of this spec's stage (`design.scaling.stage_gains`, SI units)."""
+        st = self.stage
+        return stage_gains(st.mass_kg, st.damping_Ns_per_m, st.stiffness_N_per_m, self.sampling.sample_time_s,
+                           (st.working_max_um - st.working_min_um) * 1e-6)
 
 
 def load_spec(path: str | Path) -> Spec:
@@ -200,12 +223,13 @@ def _check_consistency(s: Spec, path) -> None:
 
     pairs = [("actuator", "dac_min_V", "dac_max_V"), ("actuator", "voltage_min_V", "voltage_max_V"),
              ("sensors", "position_min_um", "position_max_um"), ("sensors", "force_min_N", "force_max_N"),
-             ("ranges", "position_min_um", "position_max_um")]
+             ("ranges", "position_min_um", "position_max_um"), ("stage", "working_min_um", "working_max_um")]
     for section, low, high in pairs:
         lo, hi = getattr(getattr(s, section), low), getattr(getattr(s, section), high)
         need(lo < hi, f"{section}.{high}", f"must be above {section}.{low} (inverted range {lo} .. {hi})")
     for section, bits in (("actuator", "dac_bits"), ("sensors", "position_adc_bits"), ("sensors", "force_adc_bits")):
         need(getattr(getattr(s, section), bits) <= 16, f"{section}.{bits}", "must be at most 16 (codes are uint16)")
+    _check_stage_travel(s, need)
     need(8 <= s.fixed_point.word_bits <= 32, "fixed_point.word_bits", "must be between 8 and 32")
     need(s.fixed_point.range_margin >= 1.0, "fixed_point.range_margin", "must be at least 1")
     nyquist = 0.5 / s.sampling.sample_time_s
@@ -215,6 +239,19 @@ def _check_consistency(s: Spec, path) -> None:
                     ("observer.force_filter_Hz", s.observer.force_filter_Hz),
                     ("tuned.force_filter_Hz", s.tuned.force_filter_Hz)):
         need(hz < 0.4 * nyquist, key, f"must be below 0.4 x Nyquist = {0.4 * nyquist:g} Hz for Ts = {s.sampling.sample_time_s} s")
+
+
+def _check_stage_travel(s: Spec, need) -> None:
+    """The working range lies within the travel, the declared position range and the position ADC's span."""
+    st, lo, hi = s.stage, s.stage.working_min_um, s.stage.working_max_um
+    need(hi <= st.travel_um, "stage.working_max_um",
+         f"({hi:g} um) is beyond the stage's travel, stage.travel_um = {st.travel_um:g} um")
+    need(s.ranges.position_min_um <= lo and hi <= s.ranges.position_max_um, "stage.working_min_um",
+         f".. working_max_um ({lo:g} .. {hi:g} um) must lie within ranges.position_min_um .. position_max_um "
+         f"({s.ranges.position_min_um:g} .. {s.ranges.position_max_um:g} um)")
+    need(s.sensors.position_min_um <= lo and hi <= s.sensors.position_max_um, "stage.working_min_um",
+         f".. working_max_um ({lo:g} .. {hi:g} um) must lie within the position ADC's span, sensors.position_min_um "
+         f".. position_max_um ({s.sensors.position_min_um:g} .. {s.sensors.position_max_um:g} um)")
 
 
 SPEC_INTRO = [

@@ -71,9 +71,10 @@ from design.margins import (MIN_GAIN_MARGIN_DB, MIN_PHASE_MARGIN_DEG, LinearStag
 from design.spec import Spec
 from design.typed import as_design
 from sim.loop.closed_loop import run_closed_loop, target_impedance_deflection
-from sim.loop.ensemble import effect_corners, ensemble_scenarios, linear_stages
+from sim.loop.ensemble import TUNING_ENSEMBLE, effect_corners, ensemble_scenarios, linear_stages, on_stage
 from sim.loop.plant_design import design_from_spec
 from sim.plant.scenario import load_scenario
+from sim.plant.stage import describe_stage, stage_scenario
 
 EFFORT_WEIGHT = 0.2
 INVALID_COST = 1e6
@@ -398,8 +399,8 @@ def tune(spec: Spec, pi_model, law: str, max_evaluations: int = 60, scenarios=No
         Budget of cost evaluations (calls of the objective: a closed-loop run of every
         scenario, or a refused candidate).
     scenarios : sequence of (str, Scenario), optional
-        The runs the cost is averaged over; the nominal "tuning" scenario alone if None
-        (`sim.loop.ensemble.ensemble_scenarios()` for the ensemble).
+        The runs the cost is averaged over; the nominal "tuning" scenario on the spec's stage
+        alone if None (`tuning_scenarios` for the ensemble).
     log : callable
         Takes a line (str) per evaluation; `print` by default.
 
@@ -414,8 +415,13 @@ def tune(spec: Spec, pi_model, law: str, max_evaluations: int = 60, scenarios=No
         delay -> margins of the best, as dicts) and cost_definition. Costs are dimensionless.
     """
     knobs = KNOBS[law]
+    spec, pinned = stage_start(spec)
+    own = "gain_set" if law == "smc" else "pid_gain_set"  # each law pins only its own set
+    pinned = {section: {k: v for k, v in keys.items() if section != "controller" or k == own}
+              for section, keys in pinned.items() if law == "smc" or section == "controller"}
+    pinned = {section: keys for section, keys in pinned.items() if keys}
     spec = spec.replace(controller={"gain_set": "tuned", "pid_gain_set": "robust"})
-    scenarios = list(scenarios) if scenarios is not None else [("nominal", load_scenario("tuning"))]
+    scenarios = list(scenarios) if scenarios is not None else [("nominal", stage_scenario(spec, load_scenario("tuning")))]
     lows = np.log([k.low for k in knobs])
     highs = np.log([k.high for k in knobs])
     start_values = np.array([min(max(getattr(getattr(spec, k.section), k.key), k.low), k.high) for k in knobs])
@@ -482,6 +488,7 @@ def tune(spec: Spec, pi_model, law: str, max_evaluations: int = 60, scenarios=No
         "refused": sum(not h["ran"] for h in history),
         "at_bounds": at_bounds(values, law),
         "scenarios": [name for name, _ in scenarios],
+        "pinned": pinned,
         "cost_definition": (f"mean over {len(scenarios)} scenario(s) of rms(e_own)/1nm + {EFFORT_WEIGHT} * "
                             f"rms(diff(dac_code)) after {SETTLE_S} s (sim/loop/tuning.py)"),
     }
@@ -508,8 +515,8 @@ def tune_both(spec: Spec, pi_model, max_evaluations: int, ensemble: bool = True,
     max_evaluations : int
         Budget of cost evaluations, the same for each law.
     ensemble : bool
-        Average the cost over the ensemble (`sim.loop.ensemble.ensemble_scenarios`); the
-        nominal "tuning" scenario alone if False.
+        Average the cost over the ensemble on the spec's stage (`tuning_scenarios`); the
+        nominal "tuning" scenario on the spec's stage alone if False.
     log : callable
         Takes a line (str) per evaluation.
     laws : sequence of str
@@ -520,8 +527,64 @@ def tune_both(spec: Spec, pi_model, max_evaluations: int, ensemble: bool = True,
     list of dict
         `tune`'s result per law, in the order of `laws`.
     """
-    scenarios = ensemble_scenarios() if ensemble else None
+    scenarios = tuning_scenarios(spec, ensemble)
+    log(f"tune: on {describe_stage(spec, load_scenario('tuning'))}"
+        + (f", and the {len(scenarios) - 1} perturbed plants of sim/loop/ensemble.py as factors of it" if ensemble else ""))
     return [tune(spec, pi_model, law, max_evaluations, scenarios, log) for law in laws]
+
+
+def tuning_scenarios(spec: Spec, ensemble: bool = True) -> list:
+    """The scenarios tuning averages its cost over, on the spec's stage.
+
+    Parameters
+    ----------
+    spec : Spec
+        The design spec ([stage], [actuator], [sensors]: `sim.plant.stage.stage_scenario`).
+    ensemble : bool
+        The nominal tuning scenario and the ensemble's members (their perturbations as factors
+        of the spec's stage, `sim.loop.ensemble.on_stage`); the nominal one alone if False.
+
+    Returns
+    -------
+    list of (str, Scenario)
+        ("nominal", ...) first, then ("member 1", ...), ...
+    """
+    nominal = stage_scenario(spec, load_scenario("tuning"))
+    if not ensemble:
+        return [("nominal", nominal)]
+    return ensemble_scenarios(on_stage(TUNING_ENSEMBLE, nominal), nominal=nominal)
+
+
+def stage_start(spec: Spec) -> tuple[Spec, dict]:
+    """The spec with its "stage" gain sets (design/scaling.py) written into [impedance], [tuned] and [pid].
+
+    Tuning moves the [tuned] and [pid] values; a spec that asks for the stage's gains starts
+    from them, and the tuned spec must then select the tuned sets and keep the stage's mb and kb.
+
+    Parameters
+    ----------
+    spec : Spec
+        The spec to tune.
+
+    Returns
+    -------
+    tuple of (Spec, dict)
+        The spec to start from, and the sections ("section" -> {key: value}) the tuned spec
+        must state besides the tuned values (empty if neither set is "stage").
+    """
+    derived, pinned = spec.stage_gains, {}
+    if spec.controller.gain_set == "stage":
+        imp, smc = derived["impedance"], derived["smc"]
+        pinned["impedance"] = {"mass_kg": imp["mb"], "stiffness_N_per_m": imp["kb"]}
+        spec = spec.replace(impedance=pinned["impedance"], tuned={
+            "impedance_damping_Ns_per_m": imp["bb"], "lambda_Ns_per_m": smc["lambda"], "gamma_N": smc["gamma"],
+            "phi_m_per_s": smc["phi"], "observer_bandwidth_Hz": derived["observer_bandwidth_Hz"],
+            "force_filter_Hz": smc["force_filter_Hz"]})
+        pinned.setdefault("controller", {})["gain_set"] = "tuned"
+    if spec.controller.pid_gain_set == "stage":
+        spec = spec.replace(pid=derived["pid"])
+        pinned.setdefault("controller", {})["pid_gain_set"] = "robust"
+    return spec, pinned
 
 
 def tuned_spec_toml(base_name: str, results: list[dict]) -> str:
@@ -556,6 +619,11 @@ def tuned_spec_toml(base_name: str, results: list[dict]) -> str:
             m = result["member_margins"]
             lines.append(f"#   smallest over the scenarios' loops: phase margin {m['phase_margin_deg']:.1f} deg, "
                          f"gain margin {m['gain_margin_dB']:.2f} dB")
+        for section, keys in result.get("pinned", {}).items():  # a "stage" start: select the tuned sets
+            for key, value in keys.items():
+                entry = f'{key} = "{value}"' if isinstance(value, str) else f"{key} = {value:.6g}"
+                if entry not in sections.setdefault(section, []):
+                    sections[section].append(entry)
         for dotted, value in result["values"].items():
             section, key = dotted.split(".")
             sections.setdefault(section, []).append(f"{key} = {value:.6g}")
