@@ -12,6 +12,7 @@ from pathlib import Path
 from design.errors import SpecError
 from design.toml_schema import load_sections, replace_sections, schema_markdown, sections_of
 from design.toml_schema import param as _p
+from design.uncertainty import Uncertainty, check_uncertainty
 
 SPEC_DIR = Path(__file__).parent / "specs"
 PID_GAIN_SETS = ("robust", "nominal")
@@ -148,6 +149,7 @@ class Spec:
     sensors: Sensors = field(default_factory=Sensors)
     ranges: Ranges = field(default_factory=Ranges)
     fixed_point: FixedPoint = field(default_factory=FixedPoint)
+    uncertainty: Uncertainty = field(default_factory=Uncertainty)
 
     def replace(self, **sections: dict) -> "Spec":
         """A copy with some keys changed; the cross-key checks of `load_spec` run again.
@@ -215,6 +217,7 @@ def _check_consistency(s: Spec, path) -> None:
                     ("observer.force_filter_Hz", s.observer.force_filter_Hz),
                     ("tuned.force_filter_Hz", s.tuned.force_filter_Hz)):
         need(hz < 0.4 * nyquist, key, f"must be below 0.4 x Nyquist = {0.4 * nyquist:g} Hz for Ts = {s.sampling.sample_time_s} s")
+    check_uncertainty(s.uncertainty, path)
 
 
 SPEC_INTRO = [
