@@ -22,9 +22,12 @@ TOOLS   := bash firmware_c/tools/install-verify-tools.sh
 
 # Design the default stage, regenerate its firmware (committed under firmware_c/generated/, so
 # every change shows in review) and compile both flavours into build/libpzc.so.
+# --allow-uncertified: neither law of the default spec holds a disk margin of 0.67 at every corner
+# of its declared [uncertainty] yet (issue 25: the notch and the retune under the certificate are
+# to come); the certificate in design.json and the generated header say so.
 firmware: setup
 	mkdir -p build
-	$(PY) -m sim design default -o build/design.json
+	$(PY) -m sim design default --allow-uncertified -o build/design.json
 	$(PY) -m codegen build/design.json -o $(GEN)
 	$(MAKE) library
 
@@ -32,7 +35,7 @@ firmware: setup
 # nothing under firmware_c/): verify and bench check the committed files, never fresh copies.
 check-firmware: setup
 	mkdir -p build
-	$(PY) -m sim design default -o build/design.json
+	$(PY) -m sim design default --allow-uncertified -o build/design.json
 	$(PY) -m codegen build/design.json --check $(GEN)
 
 library: setup
@@ -47,11 +50,11 @@ run: setup
 	mkdir -p build/run
 	$(PY) -m sim record identification --out build/run/identification.csv
 	$(PY) -m design identify build/run/identification.csv --skip 0 -o build/run/model.json
-	$(PY) -m sim design default --model build/run/model.json -o build/run/design.json
+	$(PY) -m sim design default --allow-uncertified --model build/run/model.json -o build/run/design.json
 	$(PY) -m codegen build/run/design.json -o build/run/firmware
 	$(PY) -m codegen.build -o build/run/libpzc.so -I build/run/firmware \
 		build/run/firmware/pzc_controller.c build/run/firmware/pzc_controller_f64.c build/run/firmware/pzc_controller_f32.c
-	$(PY) -m sim design pid_nominal --model build/run/model.json -o build/run/design_pid_nominal.json
+	$(PY) -m sim design pid_nominal --allow-uncertified --model build/run/model.json -o build/run/design_pid_nominal.json
 	$(PY) -m codegen build/run/design_pid_nominal.json -o build/run/firmware_pid_nominal
 	$(PY) -m codegen.build -o build/run/libpzc_pid_nominal.so -I build/run/firmware_pid_nominal \
 		build/run/firmware_pid_nominal/pzc_controller.c build/run/firmware_pid_nominal/pzc_controller_f64.c
@@ -82,14 +85,14 @@ package: setup
 	$(TOOLS) arm-none-eabi-gcc
 	rm -rf build/firmware
 	mkdir -p build
-	$(PY) -m sim design default -o build/design.json
+	$(PY) -m sim design default --allow-uncertified -o build/design.json
 	$(PY) -m codegen build/design.json --package build/firmware
 	$(PY) -m sim.verification.a2l_image build/design.json --out build/firmware
 
 # The FMI 2.0 co-simulation FMU (host gcc and FMPy's headers, from .venv: nothing to install).
 fmu: setup
 	mkdir -p build
-	$(PY) -m sim design default -o build/design.json
+	$(PY) -m sim design default --allow-uncertified -o build/design.json
 	$(PY) -m codegen build/design.json --fmu build/pzc.fmu
 
 # Benchmarks -> build/bench/*.json (docs/commands.md, The other make targets). Installs valgrind (callgrind's counts) and

@@ -10,6 +10,7 @@ leaves no C behind. The output depends only on the design: same design, same byt
 from __future__ import annotations
 
 import math
+import textwrap
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -17,6 +18,7 @@ from pathlib import Path
 import jinja2
 import numpy as np
 
+from design.certificate_text import certificate_paragraph
 from design.errors import CodegenError
 from design.typed import Design, Dot, as_design
 
@@ -369,6 +371,7 @@ def context(design: Design | Mapping, flavour: str) -> dict:
         "reference_real": _reference_real(design) if fp.reference_clamp is not None else None,
         "params": parameters(design, flavour),
         "smc_output_dots": SMC_OUTPUT_DOTS, "pid_dots": PID_DOTS, "needs_narrow": _needs_narrow(fp), "acc_kinds": lambda names: _accumulator_kinds(fp, names),
+        "certificate_lines": textwrap.wrap(certificate_paragraph(design.certificate), 94, break_on_hyphens=False),
     }
 
 

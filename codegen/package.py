@@ -32,6 +32,7 @@ from pathlib import Path
 from codegen.build import STANDARD, WARNINGS
 from codegen.fmu import RUNTIME_HEADER, _version, converters
 from codegen.generate import CodegenError, _environment, c_double, render, write_files
+from design.certificate_text import certificate_paragraph
 
 ROOT = Path(__file__).resolve().parents[1]
 SPECIFICATION = ROOT / "docs/fixed-point.md"  # the step, in words
@@ -125,6 +126,7 @@ def context(design: dict) -> dict:
         "dac_v_code_min": c_double(dac.low + consts["code_min"] * dac.lsb),
         "dac_v_code_max": c_double(dac.low + consts["code_max"] * dac.lsb),
         "ppc_compiler": PPC_COMPILER,
+        "certificate_paragraph": certificate_paragraph(design.get("certificate")),
     }
 
 

@@ -42,6 +42,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from design.certificate_text import LAW_NAMES
 from design.errors import DesignError
 from design.margins import LinearStage, effects_continuous, effects_ss
 from design.numerics import exp
@@ -369,28 +370,35 @@ class LawLoops:
                 peak, w_peak = float(fs[j]), float(fine[j])
             step = fine[1] - fine[0]
             lo, hi = max(fine[j] - step, omega[0]), min(fine[j] + step, omega[-1])
-        gm, pm = math.inf, math.inf
-        for j in np.flatnonzero(np.diff(np.sign(np.abs(values) - 1.0)) != 0):
-            w, lv = _crossing(loop, omega[j], omega[j + 1], lambda x: np.abs(x) - 1.0)
-            pm = min(pm, 180.0 - abs(math.degrees(np.angle(lv))))
-        for j in np.flatnonzero(np.diff(np.sign(values.imag)) != 0):
-            w, lv = _crossing(loop, omega[j], omega[j + 1], lambda x: x.imag)
-            if lv.real < 0:
-                gm = min(gm, abs(20 * math.log10(abs(lv))))
+        gm = pm = math.inf
+        mag = np.abs(values) - 1.0
+        at = np.flatnonzero(np.diff(np.sign(mag)) != 0)
+        if len(at):  # |L| = 1: the phase margin of each crossing
+            lv = _crossings(loop, omega[at], omega[at + 1], lambda x: np.abs(x) - 1.0)
+            pm = float(np.min(180.0 - np.abs(np.degrees(np.angle(lv)))))
+        at = np.flatnonzero(np.diff(np.sign(values.imag)) != 0)
+        if len(at):  # the real axis: a gain margin where L is negative there
+            lv = _crossings(loop, omega[at], omega[at + 1], lambda x: x.imag)
+            lv = lv[lv.real < 0]
+            if len(lv):
+                gm = float(np.min(np.abs(20 * np.log10(np.abs(lv)))))
         return {"stable": stable, "decay_per_s": -math.log(radius) / ts if radius > 0 else math.inf,
                 "alpha": 2.0 / peak if stable else 0.0, "gain_margin_dB": gm, "phase_margin_deg": pm,
                 "alpha_Hz": w_peak / (2 * math.pi)}
 
 
-def _crossing(loop, w0: float, w1: float, f, rounds: int = 3):
-    """The zero of f(L(w)) between w0 and w1 (a sign change), by three rounds of a 17-point grid."""
+def _crossings(loop, lo: np.ndarray, hi: np.ndarray, f, rounds: int = 3) -> np.ndarray:
+    """L at the zero of f(L(w)) in each bracket [lo, hi] (a sign change): three rounds of a
+    17-point grid over every bracket at once, then the bracket's middle."""
+    steps = np.linspace(0.0, 1.0, 17)
     for _ in range(rounds):
-        w = np.linspace(w0, w1, 17)
-        vals = f(loop(w))
-        j = int(np.flatnonzero(np.diff(np.sign(vals)) != 0)[0]) if np.any(np.diff(np.sign(vals)) != 0) else 0
-        w0, w1 = w[j], w[j + 1]
-    w = 0.5 * (w0 + w1)
-    return w, loop(np.array([w]))[0]
+        w = lo[:, None] + (hi - lo)[:, None] * steps[None, :]
+        vals = f(loop(w.ravel())).reshape(w.shape)
+        change = np.diff(np.sign(vals), axis=1) != 0
+        j = np.where(change.any(axis=1), np.argmax(change, axis=1), 0)
+        rows = np.arange(len(lo))
+        lo, hi = w[rows, j], w[rows, j + 1]
+    return loop(0.5 * (lo + hi))
 
 
 def _round(value: float, step: float) -> float:
@@ -444,8 +452,9 @@ def certify(design: dict, spec_stage, uncertainty, laws=LAWS, mode_step_Hz: floa
     -------
     dict
         min_disk_margin (1), corner_keys (the parameter names), corners (one list of
-        parameters per corner, SI units, `Corner.to_dict`'s order), and per law: `rows` (one
-        [alpha, gain_margin_dB, phase_margin_deg, decay_per_s, stable] per corner, rounded) and
+        parameters per corner, SI units, `Corner.to_dict`'s order), and per law: `certified`
+        (alpha >= min_disk_margin at every corner), `rows` (one [alpha, gain_margin_dB,
+        phase_margin_deg, decay_per_s, stable] per corner, rounded), `unstable_corners` and
         `worst` (the smallest alpha, GM and PM, each with its corner's index and name).
     """
     ts = design["sample_time_s"]
@@ -463,7 +472,8 @@ def certify(design: dict, spec_stage, uncertainty, laws=LAWS, mode_step_Hz: floa
             values = [math.inf if r[figure] == "inf" else r[figure] for r in rows]
             i = min(range(len(values)), key=lambda j: values[j])
             worst[figure] = {"value": rows[i][figure], "corner": i, "name": plants[i].name}
-        out["laws"][law] = {"row_keys": ["alpha", "gain_margin_dB", "phase_margin_deg", "decay_per_s", "stable"],
+        out["laws"][law] = {"certified": all(r["alpha"] >= uncertainty.min_disk_margin for r in rows),
+                            "row_keys": ["alpha", "gain_margin_dB", "phase_margin_deg", "decay_per_s", "stable"],
                             "rows": [[r["alpha"], r["gain_margin_dB"], r["phase_margin_deg"], r["decay_per_s"], r["stable"]]
                                      for r in rows],
                             "unstable_corners": sum(not r["stable"] for r in rows), "worst": worst}
@@ -490,11 +500,12 @@ def check_certificate(certificate: dict) -> None:
         short = [i for i, a in enumerate(alphas) if a < need]
         if short:
             worst = result["worst"]["alpha"]
-            unstable = result["unstable_corners"]
+            unstable = " (the closed loop is unstable)" if worst["value"] == 0 else ""
             raise DesignError(
-                f"the {law} law is not certified: disk margin alpha = {worst['value']:.3f} < {need:g} "
-                f"(uncertainty.min_disk_margin) at corner {worst['corner']} ({worst['name']}); "
-                f"{len(short)} of {len(alphas)} corners fall short, {unstable} of them unstable. "
+                f"the {LAW_NAMES[law]} is not certified: disk margin alpha = {worst['value']:.3f}{unstable}, below "
+                f"uncertainty.min_disk_margin = {need:g}, at corner "
+                f"{worst['corner']} ({worst['name']}); {len(short)} of {len(alphas)} corners fall short, "
+                f"{result['unstable_corners']} of them unstable. "
                 "Retune the law, narrow [uncertainty], or build anyway with --allow-uncertified")
 
 
@@ -514,3 +525,4 @@ def corner_of(certificate: dict, index: int) -> Corner:
         Its parameters (SI units).
     """
     return Corner(**dict(zip(certificate["corner_keys"], certificate["corners"][index])))
+

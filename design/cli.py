@@ -25,6 +25,7 @@ from design.errors import DataError, ModelError, PzcError, run_cli
 from design.pi_identification import INITIAL_STATES, record_prediction
 from design.pi_model import PIModel
 from design.pi_selection import DEADZONE_CANDIDATES, FOLDS, PLAY_CANDIDATES, identify_by_validation
+from design.certificate_text import certificate_line
 from design.pipeline import build_design, design_summary, write_design
 from design.records import INPUT_COLUMN, OUTPUT_COLUMN, TIME_COLUMN, read_record
 from design.spec import load_spec, spec_markdown
@@ -94,12 +95,17 @@ def _subcommand_parser(prog: str) -> argparse.ArgumentParser:
     return parser
 
 
+ALLOW_UNCERTIFIED_HELP = ("build the design even where a corner of the spec's [uncertainty] has a disk margin below "
+                          "uncertainty.min_disk_margin; the certificate and the generated header say so")
+
+
 def _spec_parser(prog: str) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog=prog, description="design from a spec (TOML) and a PI model, "
                                      f"without the reference plant; other forms: {prog} --help")
     parser.add_argument("spec", help="design spec (TOML), or a name in design/specs/")
     parser.add_argument("--model", required=True, help="PI model JSON (python -m design identify)")
     parser.add_argument("-o", "--out", required=True, help="design JSON to write")
+    parser.add_argument("--allow-uncertified", action="store_true", help=ALLOW_UNCERTIFIED_HELP)
     parser.set_defaults(run=_design_from_spec)
     return parser
 
@@ -225,11 +231,16 @@ def report_design(design: dict, path: str, prog: str = PROG) -> None:
     write_design(design, path)
     for warning in design["impedance"]["warnings"]:
         print(f"{prog}: warning: {warning}", file=sys.stderr)
+    certificate = design.get("certificate")
+    if certificate and certificate["built_uncertified"]:
+        print(f"{prog}: warning: built uncertified (--allow-uncertified): {certificate_line(certificate)}", file=sys.stderr)
     print(json.dumps(design_summary(design)))
 
 
 def _design_from_spec(args) -> None:
-    report_design(build_design(load_spec(args.spec), read_model(args.model)), args.out, prog=args.prog)
+    design = build_design(load_spec(args.spec), read_model(args.model), certify=True,
+                          allow_uncertified=args.allow_uncertified)
+    report_design(design, args.out, prog=args.prog)
 
 
 def main(argv: list[str] | None = None, prog: str = PROG) -> int:

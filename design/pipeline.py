@@ -6,6 +6,8 @@ import math
 from collections.abc import Callable
 from pathlib import Path
 
+from design.certify import certify as certify_design
+from design.certify import check_certificate
 from design.errors import DesignError
 from design.fixed_point import design_fixed_point
 from design.laws import displacement_range, impedance_facts
@@ -18,7 +20,8 @@ SCHEMA = "piezo-fw/design/1"
 
 
 def build_design(spec: Spec, pi_model: PIModel, fixed_point: bool = True,
-                 simulate: Callable[[dict, float], dict[str, float]] | None = None) -> dict:
+                 simulate: Callable[[dict, float], dict[str, float]] | None = None,
+                 certify: bool = False, allow_uncertified: bool = False) -> dict:
     """The design for the spec's gain sets (SMC: table1 or tuned; PID: robust or nominal), with its fixed-point numbers.
 
     Parameters
@@ -33,6 +36,14 @@ def build_design(spec: Spec, pi_model: PIModel, fixed_point: bool = True,
         Measures the largest magnitude of each fixed-point class in a float closed-loop run of
         `seconds` s (SI units). Needed when the spec's `fixed_point.simulation_s` is above 0;
         `sim.loop.ranges.simulated_ranges` is the one on the reference plant.
+    certify : bool
+        Compute both laws' margins at every corner of the spec's [uncertainty]
+        (design/certify.py) into `certificate`, and refuse (DesignError naming the law, the
+        corner and the margin) a design whose disk margin falls below
+        `uncertainty.min_disk_margin` anywhere.
+    allow_uncertified : bool
+        With `certify`, build such a design anyway; its certificate says so
+        (`certificate.built_uncertified`), and so does the generated header.
 
     Returns
     -------
@@ -46,6 +57,12 @@ def build_design(spec: Spec, pi_model: PIModel, fixed_point: bool = True,
     numbers").
     """
     design = _float_design(spec, pi_model)
+    if certify:
+        certificate = certify_design(design, spec.stage, spec.uncertainty)
+        certified = all(law["certified"] for law in certificate["laws"].values())
+        if not certified and not allow_uncertified:
+            check_certificate(certificate)
+        design["certificate"] = {**certificate, "certified": certified, "built_uncertified": not certified}
     if fixed_point:
         seconds = spec.fixed_point.simulation_s
         if seconds > 0 and simulate is None:
@@ -55,6 +72,8 @@ def build_design(spec: Spec, pi_model: PIModel, fixed_point: bool = True,
         if simulated:
             check_simulated_position(design, simulated)
         design["fixed_point"] = design_fixed_point(design, spec.fixed_point, simulated)
+    if "certificate" in design:  # last in design.json: the float design's keys keep their order
+        design["certificate"] = design.pop("certificate")
     return design
 
 

@@ -21,7 +21,7 @@ Kept as plain dicts or lists, checked only for presence and container type, are 
 whose content is open-ended or a report nobody computes with: `pi_model` (its own schema; it is
 checked by `PIModel.from_dict`, which is its validator), `observer.report`, and in
 `fixed_point` the reports `intervals`, `recursions`, `quantisation`, `simulated_max` and
-`worst_case_vs_simulated`. Those dicts are copies owned by the Design, but a frozen dataclass
+`worst_case_vs_simulated`, and the `certificate`. Those dicts are copies owned by the Design, but a frozen dataclass
 cannot stop mutation inside them; every typed list is a tuple and every typed mapping a
 read-only `FrozenDict`.
 
@@ -910,6 +910,10 @@ class Design(_Section):
     fixed_point : FixedPoint or None
         None only for a float-only design (`build_design(..., fixed_point=False)`), which
         `from_dict` accepts with `fixed_point_required=False`.
+    certificate : dict or None
+        Both laws' margins at every corner of the spec's declared uncertainty
+        (design/certify.py; `build_design(..., certify=True)`): a report, kept as a plain dict.
+        None for a design built without it.
     """
     WHERE: ClassVar[str] = "design.json"
     schema: str = _field(_exact(SCHEMA))
@@ -924,6 +928,7 @@ class Design(_Section):
     converters: Converters = _field(_section(Converters))
     ranges: Ranges = _field(_section(Ranges))
     fixed_point: FixedPoint | None = _field(_section(FixedPoint), optional=True)
+    certificate: dict | None = _field(_open_object, optional=True)
 
     @staticmethod
     def _child(where: str, key: str) -> str:

@@ -31,7 +31,7 @@ class Uncertainty:
                                "stage.damping_Ns_per_m.", "pos")
     stiffness_factor: tuple = _p((0.8, 1.2), "x [stage]", "Stiffness k: lowest and highest, as factors of "
                                  "stage.stiffness_N_per_m.", "pos")
-    actuator_gain: tuple = _p((0.8, 1.33), "m/m", "Incremental actuator gain behind the inverse PI model (the stroke's "
+    actuator_gain: tuple = _p((0.79, 1.33), "m/m", "Incremental actuator gain behind the inverse PI model (the stroke's "
                               "ratio to the identified one, with its thermal change): lowest and highest.", "pos")
     contact_stiffness_N_per_m: tuple = _p((3e4, 3e5), "N/m", "Load-cell contact stiffness kc: lowest and highest "
                                           "(the stage's stiffness in contact is k + kc).", "pos")

@@ -12,7 +12,7 @@ import os
 import sys
 from pathlib import Path
 
-from design.cli import read_model, report_design
+from design.cli import ALLOW_UNCERTIFIED_HELP, read_model, report_design
 from design.errors import run_cli
 from design.spec import SPEC_DIR, load_spec
 from sim.experiments.campaign import run_campaign
@@ -83,6 +83,7 @@ def _parser(prog: str) -> argparse.ArgumentParser:
     p.add_argument("spec", help="design spec (TOML), or a name in design/specs/")
     p.add_argument("--model", help="PI model JSON (default: identify from the plant's identification record)")
     p.add_argument("-o", "--out", required=True, help="design JSON to write")
+    p.add_argument("--allow-uncertified", action="store_true", help=ALLOW_UNCERTIFIED_HELP)
     p = sub.add_parser("tune", help="tune the SMC and PID gains with the same cost and budget (PID: margins >= 45 deg, 6 dB)")
     p.add_argument("spec", help="design spec (TOML) to start from")
     p.add_argument("--model", help="PI model JSON (default: identify from the plant's identification record)")
@@ -151,7 +152,8 @@ def _dispatch(args) -> None:
         print(record(load_scenario(args.scenario), args.out))
     elif args.command == "design":
         spec = load_spec(args.spec)
-        report_design(design_from_spec(spec, _model(args, spec)), args.out, prog=args.prog)
+        design = design_from_spec(spec, _model(args, spec), certify=True, allow_uncertified=args.allow_uncertified)
+        report_design(design, args.out, prog=args.prog)
     elif args.command == "tune":
         _tune(args)
     elif args.command == "robustness":

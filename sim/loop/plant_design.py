@@ -13,7 +13,8 @@ from sim.loop.ranges import simulated_ranges
 from sim.plant.identification import identify_plant_record
 
 
-def design_from_spec(spec: Spec, pi_model: PIModel | None = None, fixed_point: bool = True) -> dict:
+def design_from_spec(spec: Spec, pi_model: PIModel | None = None, fixed_point: bool = True,
+                     certify: bool = False, allow_uncertified: bool = False) -> dict:
     """The design of a spec on the reference plant.
 
     Parameters
@@ -24,6 +25,11 @@ def design_from_spec(spec: Spec, pi_model: PIModel | None = None, fixed_point: b
         The hysteresis model; identified from the plant's identification record if None.
     fixed_point : bool
         Also choose the fixed-point formats, with ranges simulated on the plant.
+    certify : bool
+        Certify both laws at every corner of the spec's [uncertainty] (`build_design`), as
+        `python -m sim design` does: a DesignError below its disk margin.
+    allow_uncertified : bool
+        With `certify`, build such a design anyway (its certificate says so).
 
     Returns
     -------
@@ -31,4 +37,5 @@ def design_from_spec(spec: Spec, pi_model: PIModel | None = None, fixed_point: b
         The design (design.json's content), SI units.
     """
     model = identify_plant_record(spec) if pi_model is None else pi_model
-    return build_design(spec, model, fixed_point, simulate=simulated_ranges)
+    return build_design(spec, model, fixed_point, simulate=simulated_ranges, certify=certify,
+                        allow_uncertified=allow_uncertified)

@@ -54,7 +54,7 @@ def generate(name: str, out: Path, spec: str = "default") -> Path:
     """
     folder = out / name
     env = environment(ENVIRONMENTS[name])
-    for args in (["-m", "sim", "design", spec, "-o", str(folder / "design.json")],
+    for args in (["-m", "sim", "design", spec, "--allow-uncertified", "-o", str(folder / "design.json")],
                  ["-m", "codegen", str(folder / "design.json"), "-o", str(folder / "firmware")]):
         done = subprocess.run([sys.executable, *args], cwd=ROOT, env=env, capture_output=True, text=True)
         if done.returncode:
