@@ -122,10 +122,11 @@ def plant_model(default_spec):
 
 @pytest.fixture(scope="session")
 def default_design(default_spec, plant_model):
-    """The design of the built-in default spec, as `make firmware` builds it."""
+    """The design of the built-in default spec, as `make firmware` builds it (certified, and
+    built although it is not: --allow-uncertified)."""
     from sim.loop.plant_design import design_from_spec
 
-    return design_from_spec(default_spec, plant_model)
+    return design_from_spec(default_spec, plant_model, certify=True, allow_uncertified=True)
 
 
 def compile_library(sources, out, compiler="gcc", extra=()):

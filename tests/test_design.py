@@ -149,10 +149,20 @@ def test_bad_specs_are_rejected(tmp_path):
 
 
 def test_design_cli_writes_a_design_and_rejects_a_bad_spec(tmp_path):
+    """The default spec is not certified against its declared uncertainty (issue 25): refused,
+    one error line naming the law, the corner and the margin; built with --allow-uncertified,
+    which the design's certificate and a warning say."""
     out = tmp_path / "design.json"
     done = subprocess.run([sys.executable, "-m", "sim", "design", "default", "-o", str(out)], cwd=ROOT, capture_output=True, text=True)
+    assert done.returncode == 2 and not out.exists()
+    assert done.stderr.startswith("python -m sim design: error: the proposed law (SMC) is not certified: disk margin alpha = ")
+    assert "at corner " in done.stderr and len(done.stderr.strip().splitlines()) == 1
+    done = subprocess.run([sys.executable, "-m", "sim", "design", "default", "--allow-uncertified", "-o", str(out)], cwd=ROOT,
+                          capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
-    assert read_design(out)["schema"] == SCHEMA
+    assert "warning: built uncertified (--allow-uncertified)" in done.stderr
+    design = read_design(out)
+    assert design["schema"] == SCHEMA and design["certificate"]["built_uncertified"]
     bad = tmp_path / "bad.toml"
     bad.write_text('extends = "defaults"\n[stage]\nmass_kg = nan\n')
     done = subprocess.run([sys.executable, "-m", "sim", "design", str(bad), "-o", str(tmp_path / "x.json")], cwd=ROOT, capture_output=True, text=True)

@@ -8,6 +8,7 @@ from design.pi_model import PIModel
 from design.pipeline import build_design
 from design.spec import PID_GAIN_SETS, load_spec
 from design.typed import PID_GAIN_SETS as TYPED_PID_GAIN_SETS
+from design.uncertainty import mode_grid
 from sim.experiments.campaign_file import load_campaign
 from sim.loop import ensemble, tuning
 from sim.loop.ensemble import TUNING_ENSEMBLE, draw_ensemble, ensemble_scenarios, linear_stages
@@ -46,21 +47,24 @@ def test_the_default_pid_keeps_its_margins_at_the_effects_corners():
     with >= 30 deg / 6 dB on each, the robust PID of before (kd 1.67e-3 s) is not."""
     spec = load_spec("default")
     stages = tuning.pid_constraint_stages(ensemble_scenarios())
-    assert sum(s.has_effects for s in stages) == 2 * 17 + len(ensemble.CORNER_MODE_HZ)
+    assert sum(s.has_effects for s in stages) == 2 * 17 + len(mode_grid(spec.uncertainty))
     assert tuning.pid_shortfall(spec, stages) == (0.0, 0.0)
     before = spec.replace(pid={"kp": 1.67536, "ki_per_s": 117.965, "kd_s": 0.00166837, "derivative_filter_Hz": 478.689})
     assert tuning.pid_shortfall(before, stages)[1] > 1.0
 
 
-def test_the_effects_corners_are_the_extremes_of_the_robustness_campaign():
-    vary = load_campaign("robustness").vary
-    assert ensemble.CORNER_DELAY_SAMPLES == vary["signal_chain.dac_delay_samples"].high
-    assert ensemble.CORNER_AMPLIFIER_HZ == (vary["signal_chain.amplifier_bandwidth_Hz"].low,
-                                            vary["signal_chain.amplifier_bandwidth_Hz"].high)
-    assert (min(ensemble.CORNER_MODE_HZ), max(ensemble.CORNER_MODE_HZ)) == (vary["second_mode.frequency_Hz"].low,
-                                                                           vary["second_mode.frequency_Hz"].high)
-    assert ensemble.CORNER_MODE_DAMPING == vary["second_mode.damping_ratio"].low
-    assert ensemble.CORNER_MODE_GAIN == vary["second_mode.modal_gain"].high
+def test_the_effects_corners_are_the_declared_uncertaintys():
+    """The corners come from the spec's [uncertainty] (whose defaults cover the robustness
+    campaign: tests/test_certify.py): narrowing it changes them."""
+    stage = ensemble.linear_stages(load_scenario("tuning"))["free"]
+    u = load_spec("default").uncertainty
+    corners = ensemble.effect_corners(stage, with_mode=True, uncertainty=u)
+    assert {c.dac_delay_samples for c in corners} == {u.dac_delay_samples[1]}
+    assert {c.amplifier_bandwidth_Hz for c in corners[:2]} == set(u.amplifier_bandwidth_Hz)
+    assert [c.mode_frequency_Hz for c in corners[2:]] == mode_grid(u)
+    assert {(c.mode_gain, c.mode_damping) for c in corners[2:]} == {(u.mode_gain_max, u.mode_damping_min)}
+    narrow = load_spec("default").replace(uncertainty={"dac_delay_samples": (0.0, 0.5), "mode_gain_max": 0.0}).uncertainty
+    assert [c.dac_delay_samples for c in ensemble.effect_corners(stage, with_mode=True, uncertainty=narrow)] == [0.5, 0.5]
 
 
 def test_the_ensemble_is_the_seeded_draw_and_reviewable():

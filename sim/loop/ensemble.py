@@ -31,6 +31,7 @@ import numpy as np
 from scipy.stats import qmc
 
 from design.margins import LinearStage
+from design.uncertainty import Uncertainty, mode_grid
 from sim.plant.scenario import Scenario, load_scenario
 
 SEED = 20240614
@@ -87,40 +88,36 @@ TUNING_ENSEMBLE: tuple[dict, ...] = (
 )
 
 
-# The plant effects' worst corners for the PID's linear loop (design/margins.py's LinearStage):
-# the extremes of sim/campaigns/robustness.toml (a test checks that they are). A whole sample
-# of DAC delay with the amplifier's corner at either end of its range, on every plant's linear
-# loop; and on the nominal stage, the second mode at its largest modal gain and lowest damping
-# at eleven frequencies across its range (the resonance is narrow: a worst frequency between
-# two of them costs at most a fraction of a dB).
-CORNER_DELAY_SAMPLES = 1.0
-CORNER_AMPLIFIER_HZ = (1000.0, 10000.0)
-CORNER_MODE_HZ = tuple(float(f) for f in np.linspace(1500.0, 4000.0, 11))
-CORNER_MODE_DAMPING = 0.01
-CORNER_MODE_GAIN = 0.05
+def effect_corners(stage: LinearStage, with_mode: bool, uncertainty: Uncertainty | None = None) -> list[LinearStage]:
+    """A plant's linear loop at the plant effects' worst corners, from the declared uncertainty.
 
-
-def effect_corners(stage: LinearStage, with_mode: bool) -> list[LinearStage]:
-    """A plant's linear loop at the effects' worst corners (`CORNER_*`).
+    The longest DAC delay with the amplifier's corner at either end of its range; with the mode,
+    the second mode at the band's largest modal gain and smallest damping at each frequency of
+    its grid (`design.uncertainty.mode_grid`), each with the delay and the faster amplifier. The
+    spec's `[uncertainty]` declares them (its defaults cover sim/campaigns/robustness.toml: a
+    test checks that they do).
 
     Parameters
     ----------
     stage : LinearStage
         The plant's linear part without effects (`linear_stages`).
     with_mode : bool
-        Add the second-mode corners (each with the delay and the faster amplifier).
+        Add the second-mode corners.
+    uncertainty : design.uncertainty.Uncertainty, optional
+        The declared uncertainty; the spec schema's defaults if None.
 
     Returns
     -------
     list of LinearStage
         The delay with each amplifier corner, then (with_mode) one per mode frequency.
     """
-    corners = [replace(stage, dac_delay_samples=CORNER_DELAY_SAMPLES, amplifier_bandwidth_Hz=hz)
-               for hz in CORNER_AMPLIFIER_HZ]
-    if with_mode:
-        corners += [replace(stage, dac_delay_samples=CORNER_DELAY_SAMPLES, amplifier_bandwidth_Hz=max(CORNER_AMPLIFIER_HZ),
-                            mode_frequency_Hz=hz, mode_damping=CORNER_MODE_DAMPING, mode_gain=CORNER_MODE_GAIN)
-                    for hz in CORNER_MODE_HZ]
+    u = uncertainty or Uncertainty()
+    delay, amplifiers = max(u.dac_delay_samples), tuple(sorted(set(u.amplifier_bandwidth_Hz)))
+    corners = [replace(stage, dac_delay_samples=delay, amplifier_bandwidth_Hz=hz) for hz in amplifiers]
+    if with_mode and u.mode_gain_max:
+        corners += [replace(stage, dac_delay_samples=delay, amplifier_bandwidth_Hz=max(amplifiers),
+                            mode_frequency_Hz=hz, mode_damping=u.mode_damping_min, mode_gain=u.mode_gain_max)
+                    for hz in mode_grid(u)]
     return corners
 
 

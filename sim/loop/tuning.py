@@ -257,7 +257,7 @@ def member_pid_margins(spec: Spec, stages) -> list:
             else loop_margins(pid_loop(spec.pid_gains, stage, ts, 0)) for stage in stages]
 
 
-def pid_constraint_stages(scenarios) -> list:
+def pid_constraint_stages(scenarios, uncertainty=None) -> list:
     """The linear plants the PID's margins are required on while it is tuned.
 
     Each scenario's linear loops (free and in contact), as they are and at the plant effects'
@@ -268,6 +268,8 @@ def pid_constraint_stages(scenarios) -> list:
     ----------
     scenarios : sequence of (str, Scenario)
         The tuning scenarios, the nominal one first.
+    uncertainty : design.uncertainty.Uncertainty, optional
+        The declared uncertainty the effects' corners come from; the schema's defaults if None.
 
     Returns
     -------
@@ -276,7 +278,7 @@ def pid_constraint_stages(scenarios) -> list:
     stages = []
     for i, (_, scenario) in enumerate(scenarios):
         for name, stage in linear_stages(scenario).items():
-            stages += [stage] + effect_corners(stage, with_mode=(i == 0 and name == "free"))
+            stages += [stage] + effect_corners(stage, with_mode=(i == 0 and name == "free"), uncertainty=uncertainty)
     return stages
 
 
