@@ -455,7 +455,8 @@ def certify(design: dict, spec_stage, uncertainty, laws=LAWS, mode_step_Hz: floa
         parameters per corner, SI units, `Corner.to_dict`'s order), and per law: `certified`
         (alpha >= min_disk_margin at every corner), `rows` (one [alpha, gain_margin_dB,
         phase_margin_deg, decay_per_s, stable] per corner, rounded), `unstable_corners` and
-        `worst` (the smallest alpha, GM and PM, each with its corner's index and name).
+        `worst` (the smallest alpha over every corner, the smallest GM and PM over the stable
+        ones, each with its corner's index and name).
     """
     ts = design["sample_time_s"]
     plants = corners(spec_stage, uncertainty, mode_step_Hz)
@@ -469,8 +470,13 @@ def certify(design: dict, spec_stage, uncertainty, laws=LAWS, mode_step_Hz: floa
         rows = [rounded(loops.analyse(c)) for c in plants]
         worst = {}
         for figure in ("alpha", "gain_margin_dB", "phase_margin_deg"):
-            values = [math.inf if r[figure] == "inf" else r[figure] for r in rows]
-            i = min(range(len(values)), key=lambda j: values[j])
+            # an unstable loop's crossings are no margins: GM and PM over the stable corners
+            among = [j for j, r in enumerate(rows) if r["stable"] or figure == "alpha"]
+            if not among:
+                worst[figure] = {"value": 0.0, "corner": None, "name": "every corner is unstable"}
+                continue
+            values = {j: math.inf if rows[j][figure] == "inf" else rows[j][figure] for j in among}
+            i = min(among, key=lambda j: values[j])
             worst[figure] = {"value": rows[i][figure], "corner": i, "name": plants[i].name}
         out["laws"][law] = {"certified": all(r["alpha"] >= uncertainty.min_disk_margin for r in rows),
                             "row_keys": ["alpha", "gain_margin_dB", "phase_margin_deg", "decay_per_s", "stable"],

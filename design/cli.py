@@ -6,6 +6,7 @@
                               [--validate OTHER.csv] -o model.json
     python -m design check-model model.json DATA.csv [--input-column C] [--output-column C]
     python -m design schema
+    python -m design certificate DESIGN.json
 
 `piezo-fw identify`, `piezo-fw check-model` and `piezo-fw spec-schema` (sim/cli.py) run the same.
 User errors (bad files, bad data, bad models) print one line on stderr, `<prog>: error: ...`,
@@ -25,8 +26,8 @@ from design.errors import DataError, ModelError, PzcError, run_cli
 from design.pi_identification import INITIAL_STATES, record_prediction
 from design.pi_model import PIModel
 from design.pi_selection import DEADZONE_CANDIDATES, FOLDS, PLAY_CANDIDATES, identify_by_validation
-from design.certificate_text import certificate_line
-from design.pipeline import build_design, design_summary, write_design
+from design.certificate_text import certificate_line, certificate_markdown
+from design.pipeline import build_design, design_summary, read_design, write_design
 from design.records import INPUT_COLUMN, OUTPUT_COLUMN, TIME_COLUMN, read_record
 from design.spec import load_spec, spec_markdown
 
@@ -52,7 +53,7 @@ def _columns(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--time-column", default=TIME_COLUMN, help=f"time column (default {TIME_COLUMN})")
 
 
-SUBCOMMANDS = ("identify", "check-model", "schema")
+SUBCOMMANDS = ("identify", "check-model", "schema", "certificate")
 
 
 def _subcommand_parser(prog: str) -> argparse.ArgumentParser:
@@ -92,7 +93,19 @@ def _subcommand_parser(prog: str) -> argparse.ArgumentParser:
 
     p = sub.add_parser("schema", help="print the spec schema (markdown)")
     p.set_defaults(run=lambda args: print(spec_markdown(), end=""))
+
+    p = sub.add_parser("certificate", help="print a design's certificate: per law, the smallest disk, gain and phase "
+                       "margins over the corners and where (markdown)")
+    p.add_argument("design", help="design JSON with a certificate (python -m sim design SPEC -o FILE)")
+    p.set_defaults(run=_certificate)
     return parser
+
+
+def _certificate(args) -> None:
+    design = read_design(args.design)
+    if "certificate" not in design:
+        raise CliError(f"{args.design}: no certificate (design it with python -m sim design or python -m design SPEC)")
+    print(certificate_markdown(design["certificate"], args.design), end="")
 
 
 ALLOW_UNCERTIFIED_HELP = ("build the design even where a corner of the spec's [uncertainty] has a disk margin below "

@@ -45,6 +45,8 @@ COMMANDS = {
     "numeric-environments": ("sim.verification.numeric_environments", None,
                              "the same design and firmware under two numeric environments"),
     "spec-schema": ("design.cli", "schema", "print the design spec schema (markdown)"),
+    "certificate": ("design.cli", "certificate", "print a design's certificate: per law, the smallest margins over the "
+                    "corners of its declared uncertainty (markdown)"),
     "scenario-schema": ("sim.__main__", "schema", "print the scenario schema (markdown)"),
 }
 

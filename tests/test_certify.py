@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from design import certify
+from design.certificate_text import certificate_paragraph
 from design.errors import DesignError, SpecError
 from design.laws import PidFloat, SmcFloat
 from design.margins import PidGains, loop_margins_with_effects
@@ -16,6 +17,7 @@ from design.uncertainty import Corner, corners, mode_grid
 from sim.experiments.campaign_file import load_campaign
 from sim.loop.corner_loop import run_corner
 from sim.plant.scenario import load_scenario
+from tests.conftest import GENERATED
 
 NOMINAL = dict(m=2.17, b=1078.0, k=3e5, gain=1.0, kc=0.0, bc=0.0, dac_delay_samples=0.0, amplifier_bandwidth_Hz=0.0,
                sensor_bandwidth_Hz=0.0, mode_frequency_Hz=0.0, mode_gain=0.0, mode_damping=0.02)
@@ -198,6 +200,7 @@ def test_the_certifier_refuses_a_600_hz_observer_naming_the_corner(default_spec,
     spec = default_spec.replace(uncertainty=NARROW, fixed_point={"simulation_s": 0.0})
     held = build_design(spec, plant_model, fixed_point=False, certify=True)["certificate"]
     assert held["certified"] and held["laws"]["smc"]["worst"]["alpha"]["value"] >= 0.67
+    assert certificate_paragraph(held).endswith(" Certified.")
     fast = spec.replace(tuned={"observer_bandwidth_Hz": 600.0})
     with pytest.raises(DesignError) as refused:
         build_design(fast, plant_model, fixed_point=False, certify=True)
@@ -207,6 +210,15 @@ def test_the_certifier_refuses_a_600_hz_observer_naming_the_corner(default_spec,
            "ideal sensor, mode 1500 Hz gain 0.01 zeta 0.03)" in message
     built = build_design(fast, plant_model, fixed_point=False, certify=True, allow_uncertified=True)["certificate"]
     assert built["built_uncertified"] and not built["laws"]["smc"]["certified"] and built["laws"]["pid"]["certified"]
+    assert "proposed law (SMC): smallest disk margin alpha 0.000 over 48 corners" in certificate_paragraph(built)
+    assert certificate_paragraph(built).endswith("BUILT UNCERTIFIED (--allow-uncertified): do not rely on this firmware "
+                                                 "holding on a stage anywhere in the declared uncertainty.")
+
+
+def test_the_committed_header_states_the_default_designs_certificate():
+    header = " ".join(line.lstrip(" *") for line in (GENERATED / "pzc_controller.h").read_text().splitlines())
+    assert "Certificate: both laws' linearised loops, broken at the plant input" in header
+    assert "BUILT UNCERTIFIED (--allow-uncertified)" in header
 
 
 def test_the_certificate_is_rounded_and_complete(default_spec, plant_model):
