@@ -332,7 +332,18 @@ class LawLoops:
         self.k_grid = self.controller_response(omega)
 
     def controller_response(self, omega) -> np.ndarray:
-        """K(e^{j w Ts}), shape (len(omega), 1, 2)."""
+        """The law's frequency response.
+
+        Parameters
+        ----------
+        omega : array_like
+            Angular frequencies (rad/s).
+
+        Returns
+        -------
+        numpy.ndarray
+            K(e^{j w Ts}), complex, shape (len(omega), 1, 2): x_cmd (m) per y (m) and per Fe (N).
+        """
         return _response(self.controller, np.exp(1j * np.asarray(omega, dtype=float) * self.ts))
 
     def analyse(self, corner: Corner) -> dict:

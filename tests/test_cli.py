@@ -20,7 +20,7 @@ from sim.experiments.run import CONTROLLER_NAMES
 from tests.conftest import GENERATED, ROOT
 
 # The commands that write nothing: every other one takes -o/--out.
-READERS = ("check-model", "a2l-check", "spec-schema", "scenario-schema")
+READERS = ("check-model", "a2l-check", "spec-schema", "scenario-schema", "certificate")
 
 
 def test_the_console_script_is_declared_and_its_help_lists_every_command():
@@ -114,7 +114,7 @@ def test_the_design_help_shows_the_main_form_and_the_subcommands(capsys):
         design_cli.main(["--help"])
     out = capsys.readouterr().out
     assert out.startswith("usage: python -m design SPEC --model MODEL.json -o DESIGN.json\n")
-    assert "{identify,check-model,schema}" in out and "identify " in out
+    assert "{identify,check-model,schema,certificate}" in out and "identify " in out
 
 
 @pytest.fixture(scope="module")
