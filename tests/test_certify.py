@@ -248,4 +248,4 @@ def test_a_corner_called_unstable_diverges_in_the_closed_loop_and_a_stable_one_d
     ran_bad, ran_good = run_corner(float_design, "smc", unstable), run_corner(float_design, "smc", stable)
     assert ran_bad["diverged"] and not ran_good["diverged"]
     assert ran_bad["growth_per_s"] == pytest.approx(-bad["decay_per_s"], rel=0.3)
-    assert ran_good["max_error_m"] < 0.1e-6
+    assert ran_good["max_oscillation_m"] < 0.1e-6
