@@ -41,10 +41,11 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg import expm
 
 from design.certificate_text import LAW_NAMES
 from design.errors import DesignError
-from design.margins import LinearStage, effects_continuous, effects_ss
+from design.margins import LinearStage, effects_continuous
 from design.numerics import exp
 from design.uncertainty import Corner, corners
 
@@ -161,25 +162,74 @@ def corner_stage(c: Corner) -> LinearStage:
                        mode_frequency_Hz=c.mode_frequency_Hz, mode_damping=c.mode_damping, mode_gain=c.mode_gain)
 
 
-def _chain(stage: LinearStage, ts: float):
-    """The chain of `effects_continuous` sampled with the fractional DAC delay f, in modal form.
+def corner_continuous(c: Corner) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The corner's continuous chain, x_cmd (m) -> [y (m), Fe (N)], as (A, B, C).
+
+    design/margins.py's `effects_continuous` of `corner_stage` (in contact k + kc and b + bc on
+    the stage), plus what the plant (sim/plant/effects.py) adds with a second mode in contact:
+    the load cell presses on the end effector, x + q, so its spring and damper also act on the
+    stage through q (-kc q - bc q'), and it measures Fe = kc (x + q) + bc (x' + q').
+
+    Parameters
+    ----------
+    c : Corner
+        The corner plant.
+
+    Returns
+    -------
+    A, B, C : numpy.ndarray
+        State [(a), x, x', (q, q'), (s)]; C's rows: the sensed position, the contact force.
+    """
+    stage = corner_stage(c)
+    a, b, cy = effects_continuous(stage)
+    ix = 1 if stage.amplifier_bandwidth_Hz > 0 else 0
+    cf = np.zeros((1, a.shape[0]))
+    cf[0, ix], cf[0, ix + 1] = c.kc, c.bc
+    if c.mode_frequency_Hz and c.mode_gain:
+        iq = ix + 2
+        a[ix + 1, iq] -= c.kc / c.m
+        a[ix + 1, iq + 1] -= c.bc / c.m
+        cf[0, iq], cf[0, iq + 1] = c.kc, c.bc
+    return a, b, np.vstack([cy, cf])
+
+
+def _chain(c: Corner, ts: float):
+    """The corner's chain sampled with the fractional DAC delay f, in modal form.
 
     With A = V diag(lam) V^-1 (distinct eigenvalues: amplifier, stage, mode, sensor), over one
-    sample X(k+1) = Phi X(k) + G1 u(k-1) + G0 u(k) (design/margins.py, `effects_ss`) with
+    sample X(k+1) = Phi X(k) + G1 u(k-1) + G0 u(k) (as design/margins.py's `effects_ss`) with
     Phi = V diag(e^{lam Ts}) V^-1, G0 = V diag((e^{lam (1-f) Ts} - 1) / lam) V^-1 B and
     G1 = V diag(e^{lam (1-f) Ts} (e^{lam f Ts} - 1) / lam) V^-1 B. None when V is ill-conditioned
-    (a repeated corner): the caller then uses `effects_ss`.
+    (a repeated corner): the caller then takes matrix exponentials.
     """
-    a, b, c = effects_continuous(stage)
+    a, b, cc = corner_continuous(c)
     lam, v = np.linalg.eig(a)
     if np.linalg.cond(v) > 1e8 or np.any(np.abs(lam) == 0):
         return None
-    frac = stage.dac_delay_samples - math.floor(stage.dac_delay_samples)
+    frac = c.dac_delay_samples - math.floor(c.dac_delay_samples)
     vb = np.linalg.solve(v, b.astype(complex))[:, 0]
     late = np.exp(lam * (1 - frac) * ts)
     g0 = (late - 1) / lam * vb
     g1 = late * (np.exp(lam * frac * ts) - 1) / lam * vb
-    return lam, v, c @ v, g0, g1
+    return lam, v, cc @ v, g0, g1
+
+
+def _sampled(c: Corner, ts: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(Phi, G0, G1) of `_chain` by matrix exponentials, for a chain without the modal form."""
+    a, b, _ = corner_continuous(c)
+    n = a.shape[0]
+    frac = c.dac_delay_samples - math.floor(c.dac_delay_samples)
+
+    def held(t):  # (e^{A t}, int_0^t e^{A s} ds B)
+        block = np.zeros((n + 1, n + 1))
+        block[:n, :n], block[:n, n:] = a * t, b * t
+        e = expm(block)
+        return e[:n, :n], e[:n, n:]
+
+    phi, _ = held(ts)
+    late, g0 = held((1 - frac) * ts)
+    _, early = held(frac * ts)
+    return phi, g0, late @ early
 
 
 def corner_plant(c: Corner, ts: float) -> StateSpace:
@@ -196,28 +246,23 @@ def corner_plant(c: Corner, ts: float) -> StateSpace:
     -------
     StateSpace
         Strictly proper (D = 0): y(k) and Fe(k) read the state at t_k. State: the chain's
-        (`effects_continuous`), u(k-1) (the fractional delay's), then a shift register of the
+        (`corner_continuous`), u(k-1) (the fractional delay's), then a shift register of the
         whole samples of delay.
     """
-    stage = corner_stage(c)
-    modal = _chain(stage, ts)
+    _, _, cc = corner_continuous(c)
+    modal = _chain(c, ts)
     if modal is None:
-        sys = effects_ss(stage, ts)
-        a, b, cy = np.asarray(sys.A), np.asarray(sys.B), np.asarray(sys.C)
+        phi, g0, g1 = _sampled(c, ts)
     else:
-        lam, v, _, g0, g1 = modal
-        vinv = np.linalg.inv(v)
-        n0 = len(lam)
-        a = np.zeros((n0 + 1, n0 + 1))
-        a[:n0, :n0] = (v @ np.diag(np.exp(lam * ts)) @ vinv).real
-        a[:n0, n0] = (v @ g1).real
-        b = np.vstack([(v @ g0).real[:, None], [[1.0]]])
-        cy = np.hstack([effects_continuous(stage)[2], [[0.0]]])
-    n = a.shape[0]
-    x = 1 if stage.amplifier_bandwidth_Hz > 0 else 0  # effects_continuous's state order: [(a), x, v, ...]
-    cf = np.zeros((1, n))
-    cf[0, x], cf[0, x + 1] = c.kc, c.bc
-    cc = np.vstack([cy, cf])
+        lam, v, _, m0, m1 = modal
+        phi = (v @ np.diag(np.exp(lam * ts)) @ np.linalg.inv(v)).real
+        g0, g1 = (v @ m0).real[:, None], (v @ m1).real[:, None]
+    n0 = phi.shape[0]
+    n = n0 + 1
+    a = np.zeros((n, n))
+    a[:n0, :n0], a[:n0, n0:] = phi, g1
+    b = np.vstack([g0, [[1.0]]])
+    cc = np.hstack([cc, np.zeros((2, 1))])
     whole = int(math.floor(c.dac_delay_samples))
     if whole:  # a shift register in front: u(k) reaches the chain `whole` samples later
         big = np.zeros((n + whole, n + whole))
@@ -246,18 +291,12 @@ def plant_response(c: Corner, ts: float):
         omega (rad/s, array) -> complex array (len(omega), 2, 1): from the modal form of
         `_chain` elementwise, or by a solve on `corner_plant` where that form is ill-conditioned.
     """
-    stage = corner_stage(c)
-    modal = _chain(stage, ts)
+    modal = _chain(c, ts)
     whole = int(math.floor(c.dac_delay_samples))
     if modal is None:
         plant = corner_plant(c, ts)
         return lambda omega: _response(plant, np.exp(1j * np.asarray(omega, dtype=float) * ts))
-    lam, _, cv, g0, g1 = modal
-    x = 1 if stage.amplifier_bandwidth_Hz > 0 else 0
-    fe_row = np.zeros(cv.shape[1], dtype=complex)
-    _, v, *_ = modal
-    fe_row = c.kc * v[x] + c.bc * v[x + 1]
-    rows = np.vstack([cv[0], fe_row])  # [C; Cf] V
+    lam, _, rows, g0, g1 = modal  # rows: [C; Cf] V
 
     def response(omega):
         z = np.exp(1j * np.asarray(omega, dtype=float) * ts)
