@@ -15,8 +15,8 @@
  * corner of the spec's declared uncertainty ([uncertainty]) against a symmetric disk margin
  * alpha >= 0.67 (design/certify.py). proposed law (SMC): smallest disk margin alpha 0.000 over
  * 5184 corners, at m 1.519 kg, b 107.8 N s/m, k 2.4e+05 N/m, gain 0.79, free, delay 0 samples,
- * amplifier 1000 Hz, ideal sensor, mode 1500 Hz gain 0.05 zeta 0.01 (NOT certified: 4325 corners
- * below 0.67, 2314 unstable); PID: smallest disk margin alpha 0.343 over 5184 corners, at m
+ * amplifier 1000 Hz, ideal sensor, mode 1500 Hz gain 0.05 zeta 0.01 (NOT certified: 4314 corners
+ * below 0.67, 2319 unstable); PID: smallest disk margin alpha 0.343 over 5184 corners, at m
  * 2.821 kg, b 107.8 N s/m, k 3.6e+05 N/m, gain 1.33, free, delay 1 samples, amplifier 1000 Hz,
  * ideal sensor, no mode (NOT certified: 914 corners below 0.67, 0 unstable). BUILT UNCERTIFIED
  * (--allow-uncertified): do not rely on this firmware holding on a stage anywhere in the
