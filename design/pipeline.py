@@ -57,6 +57,10 @@ def build_design(spec: Spec, pi_model: PIModel, fixed_point: bool = True,
     numbers").
     """
     design = _float_design(spec, pi_model)
+    seconds = spec.fixed_point.simulation_s
+    if fixed_point and seconds > 0 and simulate is None:  # before the certificate: the cheap refusal first
+        raise DesignError(f"the spec asks for {seconds:g} s of simulated ranges (fixed_point.simulation_s): "
+                          "build it with `python -m sim design`, which runs the plant, or set simulation_s = 0")
     if certify:
         certificate = certify_design(design, spec.stage, spec.uncertainty)
         certified = all(law["certified"] for law in certificate["laws"].values())
@@ -64,10 +68,6 @@ def build_design(spec: Spec, pi_model: PIModel, fixed_point: bool = True,
             check_certificate(certificate)
         design["certificate"] = {**certificate, "certified": certified, "built_uncertified": not certified}
     if fixed_point:
-        seconds = spec.fixed_point.simulation_s
-        if seconds > 0 and simulate is None:
-            raise DesignError(f"the spec asks for {seconds:g} s of simulated ranges (fixed_point.simulation_s): "
-                              "build it with `python -m sim design`, which runs the plant, or set simulation_s = 0")
         simulated = simulate(design, seconds) if seconds > 0 else None
         if simulated:
             check_simulated_position(design, simulated)

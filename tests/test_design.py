@@ -181,7 +181,7 @@ def test_the_design_cli_builds_from_data_alone(tmp_path, model):
     assert done.returncode == 2 and "python -m sim design" in done.stderr and not (tmp_path / "a.json").exists()
     pure = tmp_path / "pure.toml"
     pure.write_text(f'extends = "{ROOT / "design/specs/default.toml"}"\n[fixed_point]\nsimulation_s = 0.0\n')
-    done = run(pure, "--model", model_path, "-o", tmp_path / "b.json")
+    done = run(pure, "--model", model_path, "--allow-uncertified", "-o", tmp_path / "b.json")
     assert done.returncode == 0, done.stderr
     assert "simulated_max" not in read_design(tmp_path / "b.json")["fixed_point"]
 

@@ -41,6 +41,7 @@ SIM_ENTRY_POINTS = {
     "sim/loop/robustness.py": ("robustness_report", "report_markdown", "smc_robustness", "perturbation_error",
                                "plant_pid_margins", "TracedSmc"),
     "sim/loop/ranges.py": ("simulated_ranges",),
+    "sim/loop/corner_loop.py": ("corner_scenario", "oscillation", "growth_rate", "run_corner"),
     "sim/verification/bittrue.py": ("BitTrueSmc.step", "BitTruePid.step", "BitTrueController.step"),
     "sim/verification/a2l_check.py": ("check", "read_image", "field_format", "main"),
     "sim/verification/a2l_image.py": ("build_image", "package_a2l", "main"),
