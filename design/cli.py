@@ -7,6 +7,7 @@
                               [--validate OTHER.csv] -o model.json
     python -m design check-model model.json DATA.csv [--input-column C] [--output-column C]
     python -m design schema
+    python -m design certificate DESIGN.json
 
 `piezo-fw identify`, `piezo-fw check-model` and `piezo-fw spec-schema` (sim/cli.py) run the same.
 User errors (bad files, bad data, bad models) print one line on stderr, `<prog>: error: ...`,
@@ -26,7 +27,8 @@ from design.errors import DataError, ModelError, PzcError, run_cli
 from design.pi_identification import INITIAL_STATES, record_prediction
 from design.pi_model import PIModel
 from design.pi_selection import DEADZONE_CANDIDATES, FOLDS, PLAY_CANDIDATES, identify_by_validation
-from design.pipeline import build_design, design_summary, write_design
+from design.certificate_text import certificate_line, certificate_markdown
+from design.pipeline import build_design, design_summary, read_design, write_design
 from design.records import (INPUT_COLUMN, INPUT_UNITS, OUTPUT_COLUMN, OUTPUT_UNITS, TIME_COLUMN, TIME_UNITS,
                             read_record, record_warnings)
 from design.spec import load_spec, spec_markdown
@@ -70,7 +72,7 @@ def _column_triple(text: str) -> tuple[str, str, str]:
     return tuple(parts)
 
 
-SUBCOMMANDS = ("identify", "check-model", "schema")
+SUBCOMMANDS = ("identify", "check-model", "schema", "certificate")
 
 
 def _subcommand_parser(prog: str) -> argparse.ArgumentParser:
@@ -110,7 +112,23 @@ def _subcommand_parser(prog: str) -> argparse.ArgumentParser:
 
     p = sub.add_parser("schema", help="print the spec schema (markdown)")
     p.set_defaults(run=lambda args: print(spec_markdown(), end=""))
+
+    p = sub.add_parser("certificate", help="print a design's certificate: per law, the smallest disk, gain and phase "
+                       "margins over the corners and where (markdown)")
+    p.add_argument("design", help="design JSON with a certificate (python -m sim design SPEC -o FILE)")
+    p.set_defaults(run=_certificate)
     return parser
+
+
+def _certificate(args) -> None:
+    design = read_design(args.design)
+    if "certificate" not in design:
+        raise CliError(f"{args.design}: no certificate (design it with python -m sim design or python -m design SPEC)")
+    print(certificate_markdown(design["certificate"], args.design), end="")
+
+
+ALLOW_UNCERTIFIED_HELP = ("build the design even where a corner of the spec's [uncertainty] has a disk margin below "
+                          "uncertainty.min_disk_margin; the certificate and the generated header say so")
 
 
 def _spec_parser(prog: str) -> argparse.ArgumentParser:
@@ -119,6 +137,7 @@ def _spec_parser(prog: str) -> argparse.ArgumentParser:
     parser.add_argument("spec", help="design spec (TOML), or a name in design/specs/")
     parser.add_argument("--model", required=True, help="PI model JSON (python -m design identify)")
     parser.add_argument("-o", "--out", required=True, help="design JSON to write")
+    parser.add_argument("--allow-uncertified", action="store_true", help=ALLOW_UNCERTIFIED_HELP)
     parser.set_defaults(run=_design_from_spec)
     return parser
 
@@ -272,11 +291,16 @@ def report_design(design: dict, path: str, prog: str = PROG) -> None:
     write_design(design, path)
     for warning in design["impedance"]["warnings"]:
         print(f"{prog}: warning: {warning}", file=sys.stderr)
+    certificate = design.get("certificate")
+    if certificate and certificate["built_uncertified"]:
+        print(f"{prog}: warning: built uncertified (--allow-uncertified): {certificate_line(certificate)}", file=sys.stderr)
     print(json.dumps(design_summary(design)))
 
 
 def _design_from_spec(args) -> None:
-    report_design(build_design(load_spec(args.spec), read_model(args.model)), args.out, prog=args.prog)
+    design = build_design(load_spec(args.spec), read_model(args.model), certify=True,
+                          allow_uncertified=args.allow_uncertified)
+    report_design(design, args.out, prog=args.prog)
 
 
 def main(argv: list[str] | None = None, prog: str = PROG) -> int:

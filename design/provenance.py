@@ -9,7 +9,7 @@ design whose fields no longer match, naming them and the command that makes the 
 
 A digest is the first 16 hex digits of the sha256 of the field's canonical JSON (keys sorted,
 numbers as Python writes them: the same on every machine). A field is a leaf of design.json
-outside `fixed_point` and `derived_from`; a list is one field.
+outside `fixed_point`, `certificate` and `derived_from`; a list is one field.
 """
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ from collections.abc import Mapping
 
 from design.errors import DesignError
 
-DERIVED_SECTIONS = ("fixed_point",)
+DERIVED_SECTIONS = ("fixed_point", "certificate")  # the certificate too: it is of the gains it was computed on
 NOT_INPUTS = ("schema", "derived_from", *DERIVED_SECTIONS)
 REGENERATE = ("python -m sim design SPEC -o design.json (or python -m design SPEC --model MODEL.json "
               "-o design.json); to change a value, change it in the spec")

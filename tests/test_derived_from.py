@@ -23,12 +23,12 @@ def _codegen(capsys, design: dict, tmp_path, name: str):
 
 def test_the_design_records_a_digest_of_every_field_it_was_computed_from(default_design):
     recorded = default_design["derived_from"]
-    assert recorded["sections"] == ["fixed_point"]
+    assert recorded["sections"] == ["fixed_point", "certificate"]
     value = default_design["smc"]["gamma"]
     digest = hashlib.sha256(json.dumps(value, sort_keys=True, separators=(",", ":")).encode()).hexdigest()[:16]
     assert recorded["fields"]["smc.gamma"] == digest
     assert "stage.m" in recorded["fields"] and "pi_model.inverse.play.r" in recorded["fields"]
-    assert not any(path.startswith(("fixed_point", "derived_from")) for path in recorded["fields"])
+    assert not any(path.startswith(("fixed_point", "derived_from", "certificate")) for path in recorded["fields"])
 
 
 def test_codegen_refuses_an_edited_gain_and_names_it(default_design, tmp_path, capsys):

@@ -149,10 +149,20 @@ def test_bad_specs_are_rejected(tmp_path):
 
 
 def test_design_cli_writes_a_design_and_rejects_a_bad_spec(tmp_path):
+    """The default spec is not certified against its declared uncertainty (issue 25): refused,
+    one error line naming the law, the corner and the margin; built with --allow-uncertified,
+    which the design's certificate and a warning say."""
     out = tmp_path / "design.json"
     done = subprocess.run([sys.executable, "-m", "sim", "design", "default", "-o", str(out)], cwd=ROOT, capture_output=True, text=True)
+    assert done.returncode == 2 and not out.exists()
+    assert done.stderr.startswith("python -m sim design: error: the proposed law (SMC) is not certified: disk margin alpha = ")
+    assert "at corner " in done.stderr and len(done.stderr.strip().splitlines()) == 1
+    done = subprocess.run([sys.executable, "-m", "sim", "design", "default", "--allow-uncertified", "-o", str(out)], cwd=ROOT,
+                          capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
-    assert read_design(out)["schema"] == SCHEMA
+    assert "warning: built uncertified (--allow-uncertified)" in done.stderr
+    design = read_design(out)
+    assert design["schema"] == SCHEMA and design["certificate"]["built_uncertified"]
     bad = tmp_path / "bad.toml"
     bad.write_text('extends = "defaults"\n[stage]\nmass_kg = nan\n')
     done = subprocess.run([sys.executable, "-m", "sim", "design", str(bad), "-o", str(tmp_path / "x.json")], cwd=ROOT, capture_output=True, text=True)
@@ -171,7 +181,7 @@ def test_the_design_cli_builds_from_data_alone(tmp_path, model):
     assert done.returncode == 2 and "python -m sim design" in done.stderr and not (tmp_path / "a.json").exists()
     pure = tmp_path / "pure.toml"
     pure.write_text(f'extends = "{ROOT / "design/specs/default.toml"}"\n[fixed_point]\nsimulation_s = 0.0\n')
-    done = run(pure, "--model", model_path, "-o", tmp_path / "b.json")
+    done = run(pure, "--model", model_path, "--allow-uncertified", "-o", tmp_path / "b.json")
     assert done.returncode == 0, done.stderr
     assert "simulated_max" not in read_design(tmp_path / "b.json")["fixed_point"]
 

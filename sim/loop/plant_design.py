@@ -15,7 +15,8 @@ from sim.plant.scenario import load_scenario
 from sim.plant.stage import describe_stage, stage_scenario
 
 
-def design_from_spec(spec: Spec, pi_model: PIModel | None = None, fixed_point: bool = True) -> dict:
+def design_from_spec(spec: Spec, pi_model: PIModel | None = None, fixed_point: bool = True,
+                     certify: bool = False, allow_uncertified: bool = False) -> dict:
     """The design of a spec on the reference plant.
 
     Parameters
@@ -27,6 +28,11 @@ def design_from_spec(spec: Spec, pi_model: PIModel | None = None, fixed_point: b
         from the spec's stage if None (`sim.plant.stage.stage_scenario`).
     fixed_point : bool
         Also choose the fixed-point formats, with ranges simulated on table2 on the spec's stage.
+    certify : bool
+        Certify both laws at every corner of the spec's [uncertainty] (`build_design`), as
+        `python -m sim design` does: a DesignError below its disk margin.
+    allow_uncertified : bool
+        With `certify`, build such a design anyway (its certificate says so).
 
     Returns
     -------
@@ -35,7 +41,8 @@ def design_from_spec(spec: Spec, pi_model: PIModel | None = None, fixed_point: b
     """
     model = identify_plant_record(spec) if pi_model is None else pi_model
     table2 = stage_scenario(spec, load_scenario("table2"))
-    return build_design(spec, model, fixed_point, simulate=lambda design, seconds: simulated_ranges(design, seconds, table2))
+    return build_design(spec, model, fixed_point, simulate=lambda design, seconds: simulated_ranges(design, seconds, table2),
+                        certify=certify, allow_uncertified=allow_uncertified)
 
 
 def plant_notes(spec: Spec, identified: bool) -> list[str]:
