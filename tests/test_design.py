@@ -155,8 +155,10 @@ def test_design_cli_writes_a_design_and_rejects_a_bad_spec(tmp_path):
     out = tmp_path / "design.json"
     done = subprocess.run([sys.executable, "-m", "sim", "design", "default", "-o", str(out)], cwd=ROOT, capture_output=True, text=True)
     assert done.returncode == 2 and not out.exists()
-    assert done.stderr.startswith("python -m sim design: error: the proposed law (SMC) is not certified: disk margin alpha = ")
-    assert "at corner " in done.stderr and len(done.stderr.strip().splitlines()) == 1
+    lines = done.stderr.strip().splitlines()  # the plant-side notes (which plant it ran on), then one error line
+    assert lines[-1].startswith("python -m sim design: error: the proposed law (SMC) is not certified: disk margin alpha = ")
+    assert "at corner " in lines[-1] and sum("error:" in line for line in lines) == 1
+    assert all(line.startswith("python -m sim design: ") for line in lines)
     done = subprocess.run([sys.executable, "-m", "sim", "design", "default", "--allow-uncertified", "-o", str(out)], cwd=ROOT,
                           capture_output=True, text=True)
     assert done.returncode == 0, done.stderr

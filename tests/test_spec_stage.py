@@ -74,7 +74,8 @@ def test_the_scenarios_are_built_from_the_spec_stage(stage_spec):
 
 def test_sim_design_identifies_on_the_spec_stage_and_says_so(stage_spec, tmp_path, capsys):
     out = tmp_path / "design.json"
-    assert sim_main(["design", str(stage_spec), "-o", str(out)]) == 0
+    # --allow-uncertified: this test is about the plant; the stage's certificate is issue 25's
+    assert sim_main(["design", str(stage_spec), "--allow-uncertified", "-o", str(out)]) == 0
     err = capsys.readouterr().err
     assert "PI model identified on the identification scenario on the spec's stage: m 0.05 kg" in err
     assert "travel 15 um at 100 V" in err and "simulated ranges (2 s) on the table2 scenario on the spec's stage" in err
