@@ -11,9 +11,10 @@ The A2L (ASAP2 1.71, templates/pzc_controller.a2l.j2) describes, for a calibrati
   `pzc_smc_params.comp.play_r1`, with its address, a `SYMBOL_LINK` to the block's symbol and the
   field's offset (so a tool can re-read the addresses from the user's own ELF), its word's range
   in physical units as limits, and a COMPU_METHOD per Q format: LINEAR, physical = raw * 2^-f;
-- one MEASUREMENT per observable signal of an SMC state instance (x, v, d = P_est, fe, u_prev,
-  S, u, xp, vp, dp and each z[i], in their signal classes' formats, docs/fixed-point.md) and the
-  last DAC code (UWORD, identity), at the addresses of the image's state and code symbols;
+- one MEASUREMENT per state word of an SMC state instance but `first` (the signal-flow table's
+  words, `fixed_point.signal_flow.smc`: x, v, d = P_est, fe, u_prev, S, u, xp, vp, dp, each z[i]
+  and any other block's, in their signal classes' formats, docs/fixed-point.md) and the last DAC
+  code (UWORD, identity), at the addresses of the image's state and code symbols;
 - the calibration section (`.pzc_calibration`) as a MEMORY_SEGMENT, and the design id (the
   start of the sha256 of design.json's canonical JSON, as the package's files carry it) as the
   EPK, so that a tool tells this design's image from another's.
@@ -43,23 +44,15 @@ from elftools.common.exceptions import ELFError
 from elftools.elf.elffile import ELFFile
 
 from codegen.fmu import _version
-from codegen.generate import CLASS_UNITS, _environment, _typed, parameters
+from codegen.generate import _environment, _typed, parameters
 from design.errors import CodegenError, run_cli
 from design.pipeline import read_design
 
 ASAP2_VERSION = (1, 71)
 CALIBRATION_SECTION = ".pzc_calibration"
 BLOCKS = {"pzc_smc_params": "smc", "pzc_pid_params": "pid"}  # block symbol -> parameters() key
-STATE_SIGNALS = ("x", "v", "d", "fe", "u_prev", "S", "u", "xp", "vp", "dp")  # after `first`, then z[]
 WORD_BYTES = 4  # every block field and state word is an int32_t
 INT32 = (-(2**31), 2**31 - 1)
-STATE_DESCRIPTIONS = {
-    "x": "observer: position estimate", "v": "observer: velocity estimate",
-    "d": "observer: lumped disturbance estimate P_est", "fe": "low-passed contact force",
-    "u_prev": "force asked of the actuator by the last output", "S": "sliding variable",
-    "u": "force command of the last output", "xp": "observer: position predicted for the next sample",
-    "vp": "observer: velocity predicted for the next sample", "dp": "observer: disturbance predicted for the next sample",
-}
 
 
 @dataclass(frozen=True)
@@ -232,8 +225,8 @@ def characteristics(design, addresses: ImageAddresses) -> list[dict]:
 
 
 def measurements(design, addresses: ImageAddresses) -> list[dict]:
-    """The MEASUREMENTs: the SMC state's signals (offset = word index * 4, after `first`) and the
-    last DAC code.
+    """The MEASUREMENTs: the SMC state's words after `first`, from the signal-flow table (offset =
+    word index * 4: the struct's members are its words in export order), and the last DAC code.
 
     Parameters
     ----------
@@ -249,17 +242,14 @@ def measurements(design, addresses: ImageAddresses) -> list[dict]:
     """
     fp = _typed(design).fixed_point
     state, _ = addresses.symbols[addresses.state_symbol]
-    signals = [(name, name, STATE_DESCRIPTIONS[name]) for name in STATE_SIGNALS]
-    signals += [(f"z[{i}]", f"z{i}", f"compensator: play state {i}") for i in range(len(fp.constants.play_r))]
     out = []
-    for index, (member, signal, what) in enumerate(signals, start=1):  # word 0 is `first`
-        klass = fp.signal_class[signal]
-        frac = fp.formats[klass]
-        lower, upper = _limits(frac, fp.word_min, fp.word_max)
-        out.append({"name": f"{addresses.state_symbol}.{member}", "symbol": addresses.state_symbol,
-                    "offset": WORD_BYTES * index, "address": state + WORD_BYTES * index, "datatype": "SLONG",
-                    "description": f"{what} ({klass})", "unit": CLASS_UNITS[klass],
-                    "conversion": _conversion(frac, CLASS_UNITS[klass]), "lower": lower, "upper": upper})
+    for word in fp.signal_flow["smc"].words[1:]:  # word 0 is `first`
+        unit = fp.class_units[word.klass]
+        lower, upper = _limits(word.frac_bits, fp.word_min, fp.word_max)
+        out.append({"name": f"{addresses.state_symbol}.{word.name}", "symbol": addresses.state_symbol,
+                    "offset": WORD_BYTES * word.index, "address": state + WORD_BYTES * word.index, "datatype": "SLONG",
+                    "description": f"{word.description} ({word.klass})", "unit": unit,
+                    "conversion": _conversion(word.frac_bits, unit), "lower": lower, "upper": upper})
     code, _ = addresses.symbols[addresses.code_symbol]
     out.append({"name": addresses.code_symbol, "symbol": addresses.code_symbol, "offset": 0, "address": code,
                 "datatype": "UWORD", "description": "the last DAC code (offset binary)", "unit": "code",

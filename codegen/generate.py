@@ -29,11 +29,6 @@ REAL = {"double": {"real_t": "double", "real_zero": "0.0", "real_half": "0.5", "
                    "ieee": "IEEE 754 binary64"},
         "float": {"real_t": "float", "real_zero": "0.0f", "real_half": "0.5f", "real_name": "float",
                   "ieee": "IEEE 754 binary32"}}
-# The unit of each signal class (the physical value of a word is word * 2^-frac_bits in it).
-CLASS_UNITS = {"position": "m", "velocity": "m/s", "acceleration": "m/s^2", "sliding": "m/s", "ratio": "1",
-               "integral": "m s", "code": "code", "force": "N", "normalised": "1", "voltage_normalised": "1"}
-# The dots of the compensator, which both laws share (pzc_compensator_params_t).
-COMPENSATOR_DOTS = ("comp_in", "comp_deadzone", "comp_out", "dac")
 
 
 def c_int(value: int, bits: int = 32) -> str:
@@ -221,7 +216,7 @@ def _dot_parameters(name: str, dot: Dot, fp, flavour: str) -> list[Parameter]:
     its K (unless 0 or +-1, folded to nothing, an add or a subtract) and R (unless 0), and its
     clamp; every constant of a double-flavour dot. An identity dot and a general-form dot (the
     fallback of docs/fixed-point.md, whose shifts and modular start are one structure) have none."""
-    unit_of = lambda signal: CLASS_UNITS[fp.signal_class[signal]]  # noqa: E731
+    unit_of = lambda signal: fp.class_units[fp.signal_class[signal]]  # noqa: E731
     out_unit = unit_of(dot.out)
     macro = f"PZC_{name.upper()}"
     fixed = flavour == "fixed"
@@ -250,9 +245,38 @@ def _dot_parameters(name: str, dot: Dot, fp, flavour: str) -> list[Parameter]:
     return params
 
 
+def _constant_parameters(constant, design: Design, sides: list[int], flavour: str) -> list[Parameter]:
+    """The fields of one calibration constant a block reads (`FlowConstant`): one for a scalar,
+    one per entry of a list, except the entries the step folds away: a dead-zone feature of side
+    0 (it is yn itself), and in the fixed flavour a play of threshold 0 (the identity)."""
+    fp, fixed = design.fixed_point, flavour == "fixed"
+    value = getattr(fp.constants if fixed else fp.constants_real, constant.name)
+    frac, unit = fp.formats[constant.klass] if fixed else None, fp.class_units[constant.klass]
+    if not isinstance(value, tuple):
+        return [Parameter(constant.name, f"PZC_{constant.name.upper()}", value, frac, unit, constant.description)]
+    out = []
+    for i, entry in enumerate(value):
+        folded = (constant.name == "deadzone_d" and sides[i] == 0) or (
+            constant.name == "play_r" and fixed and fp.constants.play_r[i] == 0)
+        if not folded:
+            out.append(Parameter(f"{constant.name}{i}", f"PZC_{constant.name.upper()}{i}", entry, frac, unit,
+                                 constant.description.format(i=i)))
+    return out
+
+
+def _block_parameters(design: Design, law: str, functions: tuple[str, ...], flavour: str) -> list[Parameter]:
+    """The fields of a law's blocks run by `functions`: every dot's (in step order), then the
+    blocks' other constants (in step order)."""
+    fp, sides = design.fixed_point, deadzone_sides(design)
+    blocks = [b for b in fp.signal_flow[law].blocks if b.function in functions]
+    params = [p for b in blocks for name in b.dots for p in _dot_parameters(name, fp.dots[name], fp, flavour)]
+    return params + [p for b in blocks for c in b.calibration for p in _constant_parameters(c, design, sides, flavour)]
+
+
 def parameters(design: Design | Mapping, flavour: str = "fixed") -> dict[str, list[Parameter]]:
     """The calibration block's fields, in struct order: what pzc_controller*.h declares in
-    pzc_compensator_params_t, pzc_smc_params_t and pzc_pid_params_t (after their `comp` member).
+    pzc_compensator_params_t, pzc_smc_params_t and pzc_pid_params_t (after their `comp` member),
+    read off the signal-flow table (`fixed_point.signal_flow`).
 
     Parameters
     ----------
@@ -269,32 +293,17 @@ def parameters(design: Design | Mapping, flavour: str = "fixed") -> dict[str, li
     design = _typed(design)
     fp = design.fixed_point
     fixed = flavour == "fixed"
-    consts, real = fp.constants, fp.constants_real
 
     def limit(key, klass, what):
-        value = getattr(consts if fixed else real, key)
+        value = getattr(fp.constants if fixed else fp.constants_real, key)
         return Parameter(key, f"PZC_{key.upper()}", value, fp.formats[klass] if fixed else None,
-                         CLASS_UNITS[klass], what)
+                         fp.class_units[klass], what)
 
-    comp = [p for name in COMPENSATOR_DOTS for p in _dot_parameters(name, fp.dots[name], fp, flavour)]
-    for i, r in enumerate(consts.play_r):
-        if r != 0 or not fixed:
-            comp.append(Parameter(f"play_r{i}", f"PZC_PLAY_R{i}", r if fixed else real.play_r[i],
-                                  fp.formats["normalised"] if fixed else None, "1", f"the threshold r'_{i} of play {i}"))
-    for j, side in enumerate(deadzone_sides(design)):
-        if side != 0:
-            comp.append(Parameter(f"deadzone_d{j}", f"PZC_DEADZONE_D{j}", consts.deadzone_d[j] if fixed else real.deadzone_d[j],
-                                  fp.formats["normalised"] if fixed else None, "1",
-                                  f"the threshold d'_{j} of dead-zone feature {j}"))
+    comp = _block_parameters(design, "smc", ("compensator",), flavour)
     if not fixed:
         comp += [limit("code_min", "code", "the lowest DAC code"), limit("code_max", "code", "the highest DAC code")]
-    smc_dots = SMC_OUTPUT_DOTS + ("obs_predict_x", "obs_predict_v", "obs_predict_d")
-    smc = [p for name in smc_dots for p in _dot_parameters(name, fp.dots[name], fp, flavour)]
-    smc += [limit("u_min", "force", "u below it is a saturation (anti-windup)"),
-            limit("u_max", "force", "u above it is a saturation (anti-windup)")]
-    pid = [p for name in PID_DOTS for p in _dot_parameters(name, fp.dots[name], fp, flavour)]
-    pid += [limit("x_app_min", "position", "the lowest displacement command"),
-            limit("x_app_max", "position", "the highest displacement command")]
+    smc = _block_parameters(design, "smc", ("output", "update"), flavour)
+    pid = _block_parameters(design, "pid", ("output",), flavour)
     if fp.reference_clamp is not None:
         prefix = "PZC" + SUFFIX[flavour].upper()
         ranges = _reference_real(design)
@@ -302,7 +311,7 @@ def parameters(design: Design | Mapping, flavour: str = "fixed") -> dict[str, li
             for k, side in enumerate(("min", "max")):
                 p = Parameter(f"{ref}_{side}", f"{prefix}_{ref.upper()}_{side.upper()}",
                               fp.reference_clamp[ref][k] if fixed else ranges[ref][k],
-                              fp.formats[klass] if fixed else None, CLASS_UNITS[klass],
+                              fp.formats[klass] if fixed else None, fp.class_units[klass],
                               f"the {'lower' if k == 0 else 'upper'} end of {ref}'s declared range")
                 smc.append(p)
                 if ref == "xd":
@@ -368,14 +377,27 @@ def context(design: Design | Mapping, flavour: str) -> dict:
         "wrap_subtraction": fp.subtraction == "wrap", "reference_clamp": fp.reference_clamp,
         "reference_real": _reference_real(design) if fp.reference_clamp is not None else None,
         "params": parameters(design, flavour),
-        "smc_output_dots": SMC_OUTPUT_DOTS, "pid_dots": PID_DOTS, "needs_narrow": _needs_narrow(fp), "acc_kinds": lambda names: _accumulator_kinds(fp, names),
+        "smc_output_dots": fp.signal_flow["smc"].dots("output"), "pid_dots": fp.signal_flow["pid"].dots("output"),
+        "compensator_dots": fp.signal_flow["smc"].dots("compensator"), "update_dots": fp.signal_flow["smc"].dots("update"),
+        "flow": {law: _flow_entry(fp.signal_flow[law], fp) for law in fp.signal_flow}, "needs_narrow": _needs_narrow(fp), "acc_kinds": lambda names: _accumulator_kinds(fp, names),
     }
 
 
-# The dots each step function evaluates (its accumulators are declared once at its top).
-SMC_OUTPUT_DOTS = ("pos_adc", "force_adc", "obs_init_d", "force_filter", "obs_correct_x", "obs_correct_v",
-                   "obs_correct_d", "obs_accel", "sliding", "ratio", "law", "command", "applied")
-PID_DOTS = ("pos_adc", "pid_deriv", "pid_integral", "pid_out", "pid_applied")
+def _flow_entry(flow, fp) -> dict:
+    """A law's state words as the templates read them (`LawFlow`, export order): `words` (after
+    `first`: member, index, class, unit, description, and the range's C literals), `scalars`
+    (the struct's members before the plays' array) and `head`, the export list's C lines."""
+    words = []
+    for w in flow.words[1:]:
+        words.append({"name": w.name, "index": w.index, "signal": w.signal, "klass": w.klass,
+                      "unit": fp.class_units[w.klass], "description": w.description, "clamped": w.clamped,
+                      "reset": w.reset, "lo": c_int(w.range[0]), "hi": c_int(w.range[1]),
+                      "array": "[" in w.name})
+    scalars = [w for w in words if not w["array"]]
+    items = ["state->first", *(f"state->{w['name']}" for w in scalars)]
+    lines = [items[:5]] + [items[i:i + 6] for i in range(5, len(items), 6)]  # the export list, 5 then 6 a line
+    return {"first": flow.words[0], "words": words, "scalars": scalars, "n_head": len(items),
+            "head": [", ".join(line) for line in lines]}
 
 
 def _reference_real(design: Design) -> dict[str, tuple[float, float]]:

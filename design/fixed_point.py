@@ -36,9 +36,14 @@ import numpy as np
 
 from design.errors import FixedPointError
 from design.numerics import ceil_log2, exp, floor_log2, matmul
+from design.signal_flow import Block, Constant, StateWord, flow_table
 from design.typed import Design, as_design
 
 MAX_SHIFT = 62
+# The unit of each class of the loop (the physical value of a word is word * 2^-f in it); a
+# block's own class states its unit when it is added (`FixedDesigner.add_class`).
+CLASS_UNITS = {"position": "m", "velocity": "m/s", "acceleration": "m/s^2", "sliding": "m/s", "ratio": "1",
+               "integral": "m s", "code": "code", "force": "N", "normalised": "1", "voltage_normalised": "1"}
 PRODUCT_SHIFT = 32  # every product term: a 32 x 32 -> high-32 multiply with rounding (SMMLAR)
 
 
@@ -268,9 +273,11 @@ class FixedDesigner:
         self.signal_class: dict[str, str] = {}
         self.intervals: dict[str, tuple[float, float]] = {}
         self.recursions: list[dict] = []
+        self.units: dict[str, str] = {}
+        self.blocks: list[Block] = []
 
     # -- classes and signals
-    def add_class(self, name: str, bound: float, frac_bits: int | None = None) -> None:
+    def add_class(self, name: str, bound: float, frac_bits: int | None = None, unit: str | None = None) -> None:
         """A class's range: the worst case, or the simulated range times the margin if larger.
 
         Parameters
@@ -281,7 +288,12 @@ class FixedDesigner:
             Worst-case largest magnitude of the class (its SI unit: m, m/s, m/s^2, N, ...).
         frac_bits : int, optional
             Fractional bits to use instead of choosing them (0 for converter codes).
+        unit : str, optional
+            The class's unit (default: the loop's class of that name, `CLASS_UNITS`).
         """
+        if unit is None and name not in CLASS_UNITS:
+            raise FixedPointError(f"class {name}: no unit (give add_class its unit)")
+        self.units[name] = CLASS_UNITS[name] if unit is None else unit
         bound = float(max(bound, self.simulated.get(name, 0.0) * self.margin))
         self.bounds[name] = bound
         self.formats[name] = format_for(bound, self.word_bits, self.margin, f"class {name}") if frac_bits is None else frac_bits
@@ -393,6 +405,37 @@ class FixedDesigner:
             Fractional bits f: the signal's value is q * 2^-f.
         """
         return self.formats[self.signal_class[signal]]
+
+    def block(self, laws: tuple[str, ...], name: str, function: str = "output", *, inputs: tuple[str, ...] = (),
+              outputs: tuple[str, ...] = (), dots: tuple[str, ...] = (), state: tuple[StateWord, ...] = (),
+              calibration: tuple[Constant, ...] = ()) -> None:
+        """Declare a block of the signal-flow table (`design.signal_flow`), in step order.
+
+        Parameters
+        ----------
+        laws : tuple of str
+            The laws whose step runs it ("smc", "pid").
+        name : str
+            The block's name.
+        function : str
+            "output" (the law's output step), "compensator" or "update" (the SMC's prediction).
+        inputs, outputs : tuple of str
+            The signals it reads and writes (declared signals).
+        dots : tuple of str
+            Its dots, in the order the step evaluates them.
+        state : tuple of StateWord
+            The state words it keeps (each word's signal declared).
+        calibration : tuple of Constant
+            The `constants` it reads besides its dots' fields.
+        """
+        for signal in (*inputs, *outputs, *(w.signal for w in state if w.signal is not None)):
+            if signal not in self.signal_class:
+                raise FixedPointError(f"block {name}: signal {signal!r} is not declared")
+        for constant in calibration:
+            if constant.klass not in self.formats:
+                raise FixedPointError(f"block {name}: constant {constant.name}'s class {constant.klass!r} has no format")
+        self.blocks.append(Block(tuple(laws), name, function, tuple(inputs), tuple(outputs), tuple(dots),
+                                 tuple(state), tuple(calibration)))
 
     # -- the primitive
     def coefficient(self, value: float, f_signal: int, f_out: int, name: str, s_max: float = 0.0) -> tuple[int, int, int]:
@@ -955,6 +998,11 @@ def converter_dots(fx: FixedDesigner, d: Design, inputs: InputRanges) -> None:
     fx.dot("force_adc", "fe_raw", [(_lsb(force_adc), "force_code")], bias=force_adc.min)
     fx.dot("force_filter", "fe", [(alpha_f, "fe"), (1 - alpha_f, "fe_raw")])  # a recursion: checked invariant
     fx.require("fe", fx.intervals["fe_raw"], "fe = fe_raw (first step)")
+    fx.block(("smc",), "measure", inputs=("pos_code", "force_code"), outputs=("y", "fe_raw", "fe"),
+             dots=("pos_adc", "force_adc", "obs_init_d", "force_filter"),
+             state=(StateWord("first", None, "1 until the first step (then the observer starts at the measurement)", reset=1),
+                    StateWord("fe", "fe", "low-passed contact force, held over the interval")))
+    fx.block(("pid",), "measure", inputs=("pos_code",), outputs=("y",), dots=("pos_adc",))
 
 
 def observer_dots(fx: FixedDesigner, d: Design, est: ObserverRanges) -> None:
@@ -990,6 +1038,14 @@ def observer_dots(fx: FixedDesigner, d: Design, est: ObserverRanges) -> None:
         fx.dot(f"obs_correct_{out}", out, [(1.0, pred), (obs.L[j], "innov")], bound=_sym((est.x, est.v, est.d)[j]))
     fx.sub("wa", "u_prev", "fe")
     fx.dot("obs_accel", "a", [(cz[2, 0], "x"), (cz[2, 1], "v"), (cz[2, 2], "d"), (dz[2], "wa")])
+    fx.block(("smc",), "observer", inputs=("y", "xp", "vp", "dp", "u_prev", "fe"), outputs=("x", "v", "d", "a"),
+             dots=("obs_correct_x", "obs_correct_v", "obs_correct_d", "obs_accel"),
+             state=(StateWord("x", "x", "observer: position estimate"), StateWord("v", "v", "observer: velocity estimate"),
+                    StateWord("d", "d", "observer: lumped disturbance estimate = P_est")))
+    fx.block(("smc",), "observer_predict", "update", inputs=("x", "v", "d", "u_prev", "fe"), outputs=("xp", "vp", "dp"),
+             dots=("obs_predict_x", "obs_predict_v", "obs_predict_d"),
+             state=tuple(StateWord(w, w, f"observer: {what} predicted for the next sample")
+                         for w, what in (("xp", "position"), ("vp", "velocity"), ("dp", "disturbance"))))
 
 
 def smc_dots(fx: FixedDesigner, d: Design, inputs: InputRanges) -> None:
@@ -1017,6 +1073,13 @@ def smc_dots(fx: FixedDesigner, d: Design, inputs: InputRanges) -> None:
     # x_cmd = u / k clamped to the actuator's range; the clamp direction is read off u itself.
     fx.dot("command", "x_app", [(1.0 / k, "u")], clamp=inputs.x_app)
     fx.dot("applied", "u_prev", [(k, "x_app")])  # u_prev is declared: checked inside
+    fx.block(("smc",), "law", inputs=("x", "v", "d", "a", "fe", "xd", "vd", "ad"), outputs=("x_app", "u_prev"),
+             dots=("sliding", "ratio", "law", "command", "applied"), 
+             calibration=(Constant("u_min", "force", "u below it is a saturation (anti-windup)"),
+                          Constant("u_max", "force", "u above it is a saturation (anti-windup)")),
+             state=(StateWord("u_prev", "u_prev", "force asked of the actuator by the last output"),
+                    StateWord("S", "S", "sliding variable", "sliding_max", clamped=True),
+                    StateWord("u", "u", "force command of the last output")))
 
 
 def pid_dots(fx: FixedDesigner, d: Design, pid: PidRanges) -> None:
@@ -1047,6 +1110,15 @@ def pid_dots(fx: FixedDesigner, d: Design, pid: PidRanges) -> None:
     fx.dot("pid_out", "pid_x_cmd", [(1.0, "xd"), (gains.kp, "pid_e"), (gains.ki_per_s, "pid_I_new"), (gains.kd_s, "pid_D")])
     fx.signal("pid_u", "force")
     fx.dot("pid_applied", "pid_u", [(d.stage.k, "pid_x_cmd")])
+    fx.block(("pid",), "pid", inputs=("xd", "y"), outputs=("pid_x_cmd", "pid_u"),
+             dots=("pid_deriv", "pid_integral", "pid_out", "pid_applied"), 
+             calibration=(Constant("x_app_min", "position", "the lowest displacement command"),
+                          Constant("x_app_max", "position", "the highest displacement command")),
+             state=(StateWord("first", None, "1 until the first step", reset=1),
+                    StateWord("e_prev", "pid_e", "last position error"),
+                    StateWord("D", "pid_D", "filtered derivative of the error"),
+                    StateWord("I", "pid_I", "integral of the error", "integral_max", clamped=True),
+                    StateWord("u", "pid_u", "k times the last displacement command")))
 
 
 @dataclass(frozen=True)
@@ -1122,6 +1194,12 @@ def compensator_dots(fx: FixedDesigner, d: Design, x_app: tuple[float, float]) -
     code_max = min(2 ** conv.dac.bits - 1, math.floor(code_of(conv.voltage_max_V) + 1e-9))
     fx.dot("dac", "code", [(pm["input"]["scale"] / (conv.amplifier_gain * _lsb(conv.dac)), "un")],
            bias=round(code_of(pm["input"]["offset"])), clamp=(code_min, code_max))
+    fx.block(("smc", "pid"), "compensator", "compensator", inputs=("x_app",), outputs=("code",),
+             dots=("comp_in", "comp_deadzone", "comp_out", "dac"), 
+             calibration=(Constant("play_r", "normalised", "the threshold r'_{i} of play {i}"),
+                          Constant("deadzone_d", "normalised", "the threshold d'_{i} of dead-zone feature {i}")),
+             state=tuple(StateWord(f"z[{i}]", f"z{i}", f"compensator: play state {i}", "play_state_max")
+                         for i in range(len(r_inv))))
     word_real = 2.0 ** (fx.word_bits - 1 - fx.formats["normalised"])
     g_lo, g_hi = fx.dots["comp_deadzone"]["interval"]
     if max(abs(g_lo), abs(g_hi)) + float(np.max(r_inv)) >= word_real or feat_max >= word_real:
@@ -1193,11 +1271,13 @@ def fixed_point_section(fx: FixedDesigner, d: Design, inputs: InputRanges, pid: 
     word_lo, word_hi = word_limits(W)
     result = {
         "word_bits": W, "word_min": word_lo, "word_max": word_hi, "range_margin": margin,
-        "formats": fx.formats, "class_bounds": fx.bounds, "signal_class": fx.signal_class,
+        "formats": fx.formats, "class_bounds": fx.bounds, "signal_class": fx.signal_class, "class_units": fx.units,
         # each inverse dead-zone feature's branch (docs/fixed-point.md, Compensator): the sign of
         # its real threshold, kept when a small threshold quantises to 0
         "deadzone_side": [int(np.sign(thr)) for thr in comp.deadzone_d],
-        "dots": fx.dots, "constants": constants, "constants_real": constants_real,
+        "dots": fx.dots, "signal_flow": flow_table(fx.blocks, fx.signal_class, fx.formats, constants,
+                                                   (word_lo, word_hi), fx.dots),
+        "constants": constants, "constants_real": constants_real,
         "rounding": "round half up: every product term is floor(coef * s / 2^32 + 1/2)",
         "saturation": (f"the references are clamped to their declared ranges; every subtraction and every dot with a "
                        f"32-bit accumulator is proven inside the word [{word_lo}, {word_hi}] and taken modulo 2^32; a dot "

@@ -678,6 +678,142 @@ class Dot(_Section):
                                       f"output word {lo}..{hi}, got {c!r}")
 
 
+@dataclass(frozen=True, kw_only=True)
+class FlowWord(_Section):
+    """One state word of a block of the signal-flow table (`design.signal_flow`).
+
+    Attributes
+    ----------
+    name : str
+        The C member of the law's state struct (`z[3]` for an array element).
+    index : int
+        Its place in the export order (`export_words`, the vector files), 0 for `first`.
+    signal : str or None
+        The signal whose class it has (None for the `first` flag).
+    klass : str
+        That class ("flag" for `first`); JSON key "class".
+    frac_bits : int
+        The class's fractional bits, bit (0 for the flag).
+    range : (int, int)
+        Its declared range, LSBs: what the step keeps it in (by its clamp, or as proven).
+    clamped : bool
+        Whether the step clamps the word to `range`.
+    reset : int
+        Its value after init and reset, LSBs.
+    description : str
+        What it holds, in words.
+    """
+    WHERE: ClassVar[str] = "word"
+    name: str = _field(_string())
+    index: int = _field(_integer(0))
+    signal: str | None = _field(lambda v, path: None if v is None else _string()(v, path))
+    klass: str = _field(_string(), key="class")
+    frac_bits: int = _field(_integer(-(MAX_SHIFT - 1), MAX_SHIFT - 1, "bit"), "bit")
+    range: tuple[int, int] = _field(_ordered_pair(_integer(), "integers"))
+    clamped: bool = _field(lambda v, path: v if isinstance(v, bool) else _bad(path, "true or false", v))
+    reset: int = _field(_integer())
+    description: str = _field(_string())
+
+    def _check(self, where):
+        if not self.range[0] <= self.reset <= self.range[1]:
+            raise DesignError(f"{where}.reset: expected an integer in the range {list(self.range)}, got {self.reset!r}")
+
+
+def _bad(path: str, expected: str, value) -> Any:
+    raise DesignError(f"{path}: expected {expected}, got {_show(value)}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class FlowConstant(_Section):
+    """A calibration constant a block reads besides its dots' fields.
+
+    Attributes
+    ----------
+    name : str
+        The `constants` key (a list is one field per entry).
+    klass : str
+        The class whose format and unit it has; JSON key "class".
+    description : str
+        What it is, in words (`{i}`: the entry's index of a list).
+    """
+    WHERE: ClassVar[str] = "constant"
+    name: str = _field(_string())
+    klass: str = _field(_string(), key="class")
+    description: str = _field(_string())
+
+
+@dataclass(frozen=True, kw_only=True)
+class FlowBlock(_Section):
+    """One block of a law's step in the signal-flow table (`design.signal_flow`).
+
+    Attributes
+    ----------
+    name : str
+        The block's name.
+    function : str
+        The firmware function that evaluates it: "output", "compensator" or "update".
+    inputs, outputs : tuple of str
+        The signals it reads and writes.
+    dots : tuple of str
+        Its dots in evaluation order (keys of `FixedPoint.dots`).
+    calibration : tuple of FlowConstant
+        The `constants` it reads besides its dots' fields.
+    state : tuple of FlowWord
+        The state words it keeps.
+    """
+    WHERE: ClassVar[str] = "block"
+    name: str = _field(_string())
+    function: str = _field(_string(("output", "compensator", "update")))
+    inputs: tuple[str, ...] = _field(_vector(_string(), what="signal names"))
+    outputs: tuple[str, ...] = _field(_vector(_string(), what="signal names"))
+    dots: tuple[str, ...] = _field(_vector(_string(), what="dot names"))
+    calibration: tuple[FlowConstant, ...] = _field(_vector(_section(FlowConstant), what="constants"))
+    state: tuple[FlowWord, ...] = _field(_vector(_section(FlowWord), what="state words"))
+
+
+@dataclass(frozen=True, kw_only=True)
+class LawFlow(_Section):
+    """A law's signal-flow table: its blocks in step order and its number of state words.
+
+    Attributes
+    ----------
+    n_words : int
+        State words, `first` included (what `export_words` writes).
+    blocks : tuple of FlowBlock
+        In step order.
+    """
+    WHERE: ClassVar[str] = "law"
+    n_words: int = _field(_integer(1))
+    blocks: tuple[FlowBlock, ...] = _field(_vector(_section(FlowBlock), what="blocks", min_length=1))
+
+    def _check(self, where):
+        indices = sorted(w.index for w in self.words)
+        if indices != list(range(self.n_words)):
+            raise DesignError(f"{where}: the state words' indices are {indices}, expected 0..{self.n_words - 1} once each")
+        if self.words[0].name != "first" or self.words[0].signal is not None:
+            raise DesignError(f"{where}: state word 0 must be the flag `first`, got {self.words[0].name!r}")
+
+    @property
+    def words(self) -> tuple[FlowWord, ...]:
+        """The state words of every block, in export order (by index)."""
+        return tuple(sorted((w for b in self.blocks for w in b.state), key=lambda w: w.index))
+
+    def dots(self, function: str) -> tuple[str, ...]:
+        """The dots the firmware function `function` evaluates, in order.
+
+        Parameters
+        ----------
+        function : str
+            "output", "compensator" or "update".
+
+        Returns
+        -------
+        tuple of str
+            Dot names (keys of `FixedPoint.dots`).
+        """
+        return tuple(name for b in self.blocks if b.function == function for name in b.dots)
+
+
 def _ints32(what: str = "integers") -> Check:
     return _vector(_integer(*INT32), what=what)
 
@@ -786,10 +922,14 @@ class FixedPoint(_Section):
         Class -> largest worst-case magnitude, in the class's unit (>= 0).
     signal_class : FrozenDict of str
         Signal -> class (a key of `formats`).
+    class_units : FrozenDict of str
+        Class -> its unit (m, m/s, N, code, 1, ...).
     deadzone_side : tuple of int, optional
         Branch of each inverse dead-zone feature: -1, 0 or +1 (absent in older designs).
     dots : FrozenDict of Dot
         Dot name -> Dot.
+    signal_flow : FrozenDict of LawFlow
+        "smc" and "pid" -> the law's blocks in step order (`design.signal_flow`).
     constants : Constants
     constants_real : ConstantsReal
     rounding, saturation : str
@@ -819,8 +959,10 @@ class FixedPoint(_Section):
     formats: Mapping[str, int] = _field(_mapping(_integer(-(MAX_SHIFT - 1), MAX_SHIFT - 1, "bit")), "bit")
     class_bounds: Mapping[str, float] = _field(_mapping(_number("nonneg")))
     signal_class: Mapping[str, str] = _field(_mapping(_string()))
+    class_units: Mapping[str, str] = _field(_mapping(_string()))
     deadzone_side: tuple[int, ...] | None = _field(_vector(_integer(-1, 1), what="sides (-1, 0 or +1)"), optional=True)
     dots: Mapping[str, Dot] = _field(_mapping(_section(Dot)))
+    signal_flow: Mapping[str, LawFlow] = _field(_mapping(_section(LawFlow)))
     constants: Constants = _field(_section(Constants))
     constants_real: ConstantsReal = _field(_section(ConstantsReal))
     rounding: str = _field(_string())
@@ -839,6 +981,12 @@ class FixedPoint(_Section):
             raise DesignError(f"{where}.subtraction: expected 'wrap' or 'saturate', got {self.subtraction!r}")
         if self.reference_clamp is not None and set(self.reference_clamp) != {"xd", "vd", "ad"}:
             raise DesignError(f"{where}.reference_clamp: expected the keys ad, vd, xd, got {sorted(self.reference_clamp)}")
+        if set(self.signal_flow) != {"smc", "pid"}:
+            raise DesignError(f"{where}.signal_flow: expected the laws pid, smc, got {sorted(self.signal_flow)}")
+        for klass in self.formats:
+            if klass not in self.class_units:
+                raise DesignError(f"{where}.class_units: class {klass!r} has no unit")
+        self._check_flow(where)
         lo, hi = -(1 << (self.word_bits - 1)), (1 << (self.word_bits - 1)) - 1
         for name, value, want in (("word_min", self.word_min, lo), ("word_max", self.word_max, hi)):
             if value != want:
@@ -862,6 +1010,29 @@ class FixedPoint(_Section):
                 elif not lo <= term.coef <= hi:
                     raise DesignError(f"{path}.terms[{i}].coef: expected an integer in the {self.word_bits}-bit word "
                                       f"{lo}..{hi}, got {term.coef!r}")
+
+    def _check_flow(self, where: str) -> None:
+        """Every block's dots exist, its signals have classes, and each word's class and
+        format are its signal's."""
+        for law, flow in self.signal_flow.items():
+            for i, block in enumerate(flow.blocks):
+                path = f"{where}.signal_flow.{law}.blocks[{i}]"
+                for name in block.dots:
+                    if name not in self.dots:
+                        raise DesignError(f"{path}.dots: no dot {name!r} in {_tail(where)}.dots")
+                for j, constant in enumerate(block.calibration):
+                    if constant.klass not in self.formats:
+                        raise DesignError(f"{path}.calibration[{j}].class: class {constant.klass!r} has no format")
+                for signal in (*block.inputs, *block.outputs):
+                    self._known_signal(f"{path}", signal, where)
+                for j, word in enumerate(block.state):
+                    if word.signal is None:
+                        continue
+                    self._known_signal(f"{path}.state[{j}].signal", word.signal, where)
+                    klass = self.signal_class[word.signal]
+                    if (word.klass, word.frac_bits) != (klass, self.formats[klass]):
+                        raise DesignError(f"{path}.state[{j}]: class {word.klass!r} at {word.frac_bits} bits, but signal "
+                                          f"{word.signal!r} is {klass!r} at {self.formats[klass]} bits")
 
     def _known_signal(self, path: str, signal: str, where: str) -> None:
         if signal not in self.signal_class:

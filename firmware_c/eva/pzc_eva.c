@@ -1,7 +1,9 @@
 /*
  * Frama-C EVA entry point: one step of each law from any state inside the declared ranges,
  * with every input over its full range. EVA must prove the absence of runtime errors
- * (0 alarms), on x86_64 and on x86_16 (16-bit int).
+ * (0 alarms), on x86_64 and on x86_16 (16-bit int). The state words and their declared ranges
+ * are the generated header's tables (PZC_SMC_STATE_WORDS, PZC_PID_STATE_WORDS: the design's
+ * signal-flow table), so a word a block adds is covered with no change here.
  */
 #include <stdint.h>
 
@@ -23,7 +25,6 @@ int main(void)
 {
     pzc_smc_state_t smc;
     pzc_pid_state_t pid;
-    uint32_t i;
     const uint16_t pos = (uint16_t)in_range(0, 65535);
     const uint16_t force = (uint16_t)in_range(0, 65535);
     const int32_t xd = word(), vd = word(), ad = word();
@@ -31,25 +32,13 @@ int main(void)
     pzc_smc_init(&smc); /* binds the design's calibration block */
     pzc_pid_init(&pid);
     smc.first = in_range(0, 1);
-    smc.x = word();
-    smc.v = word();
-    smc.d = word();
-    smc.fe = word();
-    smc.u_prev = word();
-    smc.S = in_range(-PZC_SLIDING_MAX, PZC_SLIDING_MAX);
-    smc.u = word();
-    smc.xp = word();
-    smc.vp = word();
-    smc.dp = word();
     pid.first = in_range(0, 1);
-    pid.e_prev = word();
-    pid.D = word();
-    pid.I = in_range(-PZC_INTEGRAL_MAX, PZC_INTEGRAL_MAX);
-    pid.u = word();
-    for (i = 0u; i < PZC_N_PLAY; ++i) {
-        smc.z[i] = in_range(-PZC_PLAY_STATE_MAX, PZC_PLAY_STATE_MAX);
-        pid.z[i] = in_range(-PZC_PLAY_STATE_MAX, PZC_PLAY_STATE_MAX);
-    }
+#define ANY_SMC(index, member, lo, hi) smc.member = in_range((lo), (hi));
+#define ANY_PID(index, member, lo, hi) pid.member = in_range((lo), (hi));
+    PZC_SMC_STATE_WORDS(ANY_SMC)
+    PZC_PID_STATE_WORDS(ANY_PID)
+#undef ANY_SMC
+#undef ANY_PID
     (void)pzc_smc_step(&smc, pos, force, xd, vd, ad);
     (void)pzc_pid_step(&pid, pos, force, xd, vd, ad);
     return 0;

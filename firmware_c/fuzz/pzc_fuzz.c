@@ -1,11 +1,14 @@
 /*
  * libFuzzer harness, for both laws. The first input byte chooses the start: bit 0 clear, init;
- * set, any state inside the declared ranges, taken from the next 4 * (10 + PZC_N_PLAY) bytes
- * (the same words seed both laws). Then one step per 16 input bytes (pos_code, force_code:
- * 2 bytes each; xd, vd, ad: 4 bytes each, little-endian). Any undefined behaviour is
- * fatal (built with -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all). After
- * every step the DAC code must lie in [PZC_CODE_MIN, PZC_CODE_MAX] and every state word in
- * its declared range; otherwise the harness aborts and libFuzzer keeps the input.
+ * set, any state inside the declared ranges, taken from the next STATE_BYTES bytes (4 per state
+ * word after `first`; word i of each law from bytes 4 (i - 1) on, so the same bytes seed both
+ * laws). Then one step per 16 input bytes (pos_code, force_code: 2 bytes each; xd, vd, ad: 4
+ * bytes each, little-endian). Any undefined behaviour is fatal (built with
+ * -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all). After every step the DAC
+ * code must lie in [PZC_CODE_MIN, PZC_CODE_MAX] and every state word in its declared range;
+ * otherwise the harness aborts and libFuzzer keeps the input. The words and their ranges are
+ * the generated header's tables (PZC_SMC_STATE_WORDS, PZC_PID_STATE_WORDS: the design's
+ * signal-flow table), so a word a block adds is drawn and checked with no change here.
  *
  * The states are static, not on the stack: UBSan's pointer checks are comparisons, which
  * libFuzzer's comparison tracing records and feeds back into mutations, so a randomised stack
@@ -38,30 +41,21 @@ static int32_t in_range(const uint8_t *p, int64_t lo, int64_t hi)
     return (int32_t)(lo + (int64_t)((uint64_t)(uint32_t)le32(p) % span));
 }
 
+/* Bytes of a declared start: 4 per state word after `first`, for the law with more words. */
+#define STATE_WORDS_MAX ((PZC_SMC_N_WORDS > PZC_PID_N_WORDS) ? PZC_SMC_N_WORDS : PZC_PID_N_WORDS)
+#define STATE_BYTES (4u * (STATE_WORDS_MAX - 1u))
+
 static size_t declared_state(const uint8_t *p, pzc_smc_state_t *smc, pzc_pid_state_t *pid)
 {
-    uint32_t i;
     smc->first = 0;
-    smc->x = in_range(p, PZC_WORD_MIN, PZC_WORD_MAX);
-    smc->v = in_range(p + 4, PZC_WORD_MIN, PZC_WORD_MAX);
-    smc->d = in_range(p + 8, PZC_WORD_MIN, PZC_WORD_MAX);
-    smc->fe = in_range(p + 12, PZC_WORD_MIN, PZC_WORD_MAX);
-    smc->u_prev = in_range(p + 16, PZC_WORD_MIN, PZC_WORD_MAX);
-    smc->S = in_range(p + 20, -PZC_SLIDING_MAX, PZC_SLIDING_MAX);
-    smc->u = in_range(p + 24, PZC_WORD_MIN, PZC_WORD_MAX);
-    smc->xp = in_range(p + 28, PZC_WORD_MIN, PZC_WORD_MAX);
-    smc->vp = in_range(p + 32, PZC_WORD_MIN, PZC_WORD_MAX);
-    smc->dp = in_range(p + 36, PZC_WORD_MIN, PZC_WORD_MAX);
     pid->first = 0;
-    pid->e_prev = smc->x;
-    pid->D = smc->v;
-    pid->I = in_range(p + 20, -PZC_INTEGRAL_MAX, PZC_INTEGRAL_MAX);
-    pid->u = smc->u;
-    for (i = 0u; i < PZC_N_PLAY; ++i) {
-        smc->z[i] = in_range(p + 40u + 4u * i, -PZC_PLAY_STATE_MAX, PZC_PLAY_STATE_MAX);
-        pid->z[i] = smc->z[i];
-    }
-    return 40u + 4u * PZC_N_PLAY;
+#define DRAW_SMC(index, member, lo, hi) smc->member = in_range(p + 4u * ((index) - 1u), (lo), (hi));
+#define DRAW_PID(index, member, lo, hi) pid->member = in_range(p + 4u * ((index) - 1u), (lo), (hi));
+    PZC_SMC_STATE_WORDS(DRAW_SMC)
+    PZC_PID_STATE_WORDS(DRAW_PID)
+#undef DRAW_SMC
+#undef DRAW_PID
+    return STATE_BYTES;
 }
 
 static void check(int ok)
@@ -76,14 +70,13 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     static pzc_smc_state_t smc;
     static pzc_pid_state_t pid;
     size_t k;
-    uint32_t i;
     pzc_smc_init(&smc);
     pzc_pid_init(&pid);
     if (size == 0u) {
         return 0;
     }
     k = 1u;
-    if ((data[0] & 1u) != 0u && size >= 1u + 40u + 4u * PZC_N_PLAY) {
+    if ((data[0] & 1u) != 0u && size >= 1u + STATE_BYTES) {
         k += declared_state(data + 1, &smc, &pid);
     }
     for (; k + 16u <= size; k += 16u) {
@@ -94,17 +87,12 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         const uint16_t c2 = pzc_pid_step(&pid, pos, force, xd, vd, ad);
         check(c1 >= PZC_CODE_MIN && c1 <= PZC_CODE_MAX && c2 >= PZC_CODE_MIN && c2 <= PZC_CODE_MAX);
         check(smc.first == 0 && pid.first == 0);
-        check(smc.S >= -PZC_SLIDING_MAX && smc.S <= PZC_SLIDING_MAX);
-        check(pid.I >= -PZC_INTEGRAL_MAX && pid.I <= PZC_INTEGRAL_MAX);
-        check(smc.x >= PZC_WORD_MIN && smc.x <= PZC_WORD_MAX && smc.v >= PZC_WORD_MIN && smc.v <= PZC_WORD_MAX);
-        check(smc.d >= PZC_WORD_MIN && smc.d <= PZC_WORD_MAX && smc.fe >= PZC_WORD_MIN && smc.fe <= PZC_WORD_MAX);
-        check(smc.xp >= PZC_WORD_MIN && smc.xp <= PZC_WORD_MAX && smc.vp >= PZC_WORD_MIN && smc.vp <= PZC_WORD_MAX);
-        check(smc.dp >= PZC_WORD_MIN && smc.dp <= PZC_WORD_MAX && smc.u_prev >= PZC_WORD_MIN && smc.u_prev <= PZC_WORD_MAX);
-        check(pid.D >= PZC_WORD_MIN && pid.D <= PZC_WORD_MAX && pid.e_prev >= PZC_WORD_MIN && pid.e_prev <= PZC_WORD_MAX);
-        for (i = 0u; i < PZC_N_PLAY; ++i) {
-            check(smc.z[i] >= -PZC_PLAY_STATE_MAX && smc.z[i] <= PZC_PLAY_STATE_MAX);
-            check(pid.z[i] >= -PZC_PLAY_STATE_MAX && pid.z[i] <= PZC_PLAY_STATE_MAX);
-        }
+#define IN_SMC(index, member, lo, hi) check(smc.member >= (lo) && smc.member <= (hi));
+#define IN_PID(index, member, lo, hi) check(pid.member >= (lo) && pid.member <= (hi));
+        PZC_SMC_STATE_WORDS(IN_SMC)
+        PZC_PID_STATE_WORDS(IN_PID)
+#undef IN_SMC
+#undef IN_PID
     }
     return 0;
 }

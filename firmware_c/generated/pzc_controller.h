@@ -225,6 +225,55 @@ typedef struct {
     const pzc_pid_params_t *params; /**< the calibration block the step reads (bound by init) */
 } pzc_pid_state_t;
 
+
+/**
+ * The SMC state's words after `first`, in export order (the signal-flow table,
+ * design.json fixed_point.signal_flow): X(index, member, lo, hi), index its place in
+ * pzc_smc_export_words() and lo..hi its declared range (LSBs). Harnesses iterate over it.
+ */
+#define PZC_SMC_STATE_WORDS(X) \
+    X(1u, x, (((int32_t)-2147483647) - 1), ((int32_t)2147483647)) \
+    X(2u, v, (((int32_t)-2147483647) - 1), ((int32_t)2147483647)) \
+    X(3u, d, (((int32_t)-2147483647) - 1), ((int32_t)2147483647)) \
+    X(4u, fe, (((int32_t)-2147483647) - 1), ((int32_t)2147483647)) \
+    X(5u, u_prev, (((int32_t)-2147483647) - 1), ((int32_t)2147483647)) \
+    X(6u, S, ((int32_t)-820271108), ((int32_t)820271108)) \
+    X(7u, u, (((int32_t)-2147483647) - 1), ((int32_t)2147483647)) \
+    X(8u, xp, (((int32_t)-2147483647) - 1), ((int32_t)2147483647)) \
+    X(9u, vp, (((int32_t)-2147483647) - 1), ((int32_t)2147483647)) \
+    X(10u, dp, (((int32_t)-2147483647) - 1), ((int32_t)2147483647)) \
+    X(11u, z[0], ((int32_t)-699622702), ((int32_t)699622702)) \
+    X(12u, z[1], ((int32_t)-699622702), ((int32_t)699622702)) \
+    X(13u, z[2], ((int32_t)-699622702), ((int32_t)699622702)) \
+    X(14u, z[3], ((int32_t)-699622702), ((int32_t)699622702)) \
+    X(15u, z[4], ((int32_t)-699622702), ((int32_t)699622702)) \
+    X(16u, z[5], ((int32_t)-699622702), ((int32_t)699622702)) \
+    X(17u, z[6], ((int32_t)-699622702), ((int32_t)699622702)) \
+    X(18u, z[7], ((int32_t)-699622702), ((int32_t)699622702)) \
+    X(19u, z[8], ((int32_t)-699622702), ((int32_t)699622702)) \
+    X(20u, z[9], ((int32_t)-699622702), ((int32_t)699622702))
+
+/**
+ * The PID state's words after `first`, in export order (the signal-flow table,
+ * design.json fixed_point.signal_flow): X(index, member, lo, hi), index its place in
+ * pzc_pid_export_words() and lo..hi its declared range (LSBs). Harnesses iterate over it.
+ */
+#define PZC_PID_STATE_WORDS(X) \
+    X(1u, e_prev, (((int32_t)-2147483647) - 1), ((int32_t)2147483647)) \
+    X(2u, D, (((int32_t)-2147483647) - 1), ((int32_t)2147483647)) \
+    X(3u, I, ((int32_t)-675019415), ((int32_t)675019415)) \
+    X(4u, u, (((int32_t)-2147483647) - 1), ((int32_t)2147483647)) \
+    X(5u, z[0], ((int32_t)-699622702), ((int32_t)699622702)) \
+    X(6u, z[1], ((int32_t)-699622702), ((int32_t)699622702)) \
+    X(7u, z[2], ((int32_t)-699622702), ((int32_t)699622702)) \
+    X(8u, z[3], ((int32_t)-699622702), ((int32_t)699622702)) \
+    X(9u, z[4], ((int32_t)-699622702), ((int32_t)699622702)) \
+    X(10u, z[5], ((int32_t)-699622702), ((int32_t)699622702)) \
+    X(11u, z[6], ((int32_t)-699622702), ((int32_t)699622702)) \
+    X(12u, z[7], ((int32_t)-699622702), ((int32_t)699622702)) \
+    X(13u, z[8], ((int32_t)-699622702), ((int32_t)699622702)) \
+    X(14u, z[9], ((int32_t)-699622702), ((int32_t)699622702))
+
 /** @brief sizeof(pzc_smc_state_t), for hosts that allocate the state (e.g. Python ctypes). */
 uint32_t pzc_smc_state_bytes(void);
 /** @brief sizeof(pzc_pid_state_t). */

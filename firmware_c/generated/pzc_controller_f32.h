@@ -234,6 +234,55 @@ typedef struct {
     const pzc_f32_pid_params_t *params; /**< the calibration block the step reads (bound by init) */
 } pzc_f32_pid_state_t;
 
+
+/**
+ * The SMC state's words after `first`, in export order (the signal-flow table,
+ * design.json fixed_point.signal_flow): X(index, member), index its place in
+ * pzc_f32_smc_export_words(). Harnesses iterate over it.
+ */
+#define PZC_F32_SMC_STATE_WORDS(X) \
+    X(1u, x) \
+    X(2u, v) \
+    X(3u, d) \
+    X(4u, fe) \
+    X(5u, u_prev) \
+    X(6u, S) \
+    X(7u, u) \
+    X(8u, xp) \
+    X(9u, vp) \
+    X(10u, dp) \
+    X(11u, z[0]) \
+    X(12u, z[1]) \
+    X(13u, z[2]) \
+    X(14u, z[3]) \
+    X(15u, z[4]) \
+    X(16u, z[5]) \
+    X(17u, z[6]) \
+    X(18u, z[7]) \
+    X(19u, z[8]) \
+    X(20u, z[9])
+
+/**
+ * The PID state's words after `first`, in export order (the signal-flow table,
+ * design.json fixed_point.signal_flow): X(index, member), index its place in
+ * pzc_f32_pid_export_words(). Harnesses iterate over it.
+ */
+#define PZC_F32_PID_STATE_WORDS(X) \
+    X(1u, e_prev) \
+    X(2u, D) \
+    X(3u, I) \
+    X(4u, u) \
+    X(5u, z[0]) \
+    X(6u, z[1]) \
+    X(7u, z[2]) \
+    X(8u, z[3]) \
+    X(9u, z[4]) \
+    X(10u, z[5]) \
+    X(11u, z[6]) \
+    X(12u, z[7]) \
+    X(13u, z[8]) \
+    X(14u, z[9])
+
 /** @brief sizeof(pzc_f32_smc_state_t), for hosts that allocate the state (e.g. Python ctypes). */
 uint32_t pzc_f32_smc_state_bytes(void);
 /** @brief sizeof(pzc_f32_pid_state_t). */

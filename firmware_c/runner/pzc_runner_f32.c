@@ -7,7 +7,8 @@
  *          references as the bit patterns of float32 values in SI units (m, m/s, m/s^2).
  * OUT.out: little-endian int32 words: per step the DAC code, the number of state values W, then
  *          W words: first, then the bit patterns of the state's float32 values in the struct's
- *          order (docs/fixed-point.md, "float32 flavour").
+ *          order (docs/fixed-point.md, "float32 flavour"), the generated header's tables
+ *          PZC_F32_SMC_STATE_WORDS and PZC_F32_PID_STATE_WORDS (the design's signal-flow table).
  * Byte order is assembled by hand and the bits are moved with memcpy, so the files mean the same
  * on every target.
  */
@@ -78,7 +79,7 @@ int main(int argc, char **argv)
     int is_smc;
     pzc_f32_smc_state_t smc;
     pzc_f32_pid_state_t pid;
-    float values[11u + PZC_F32_N_PLAY];
+    float values[((PZC_F32_SMC_N_WORDS > PZC_F32_PID_N_WORDS) ? PZC_F32_SMC_N_WORDS : PZC_F32_PID_N_WORDS) - 1u];
 
     if (argc != 4) {
         fprintf(stderr, "usage: %s smc|pid IN.vec OUT.out\n", argv[0]);
@@ -103,32 +104,18 @@ int main(int argc, char **argv)
         }
         if (is_smc) {
             code = pzc_f32_smc_step(&smc, as_code(rec[0]), as_code(rec[1]), as_float(rec[2]), as_float(rec[3]), as_float(rec[4]));
-            values[0] = smc.x;
-            values[1] = smc.v;
-            values[2] = smc.d;
-            values[3] = smc.fe;
-            values[4] = smc.u_prev;
-            values[5] = smc.S;
-            values[6] = smc.u;
-            values[7] = smc.xp;
-            values[8] = smc.vp;
-            values[9] = smc.dp;
-            for (i = 0u; i < PZC_F32_N_PLAY; ++i) {
-                values[10u + i] = smc.z[i];
-            }
+#define SMC_VALUE(index, member) values[(index) - 1u] = smc.member;
+            PZC_F32_SMC_STATE_WORDS(SMC_VALUE)
+#undef SMC_VALUE
             write_word(out, (uint32_t)code);
-            write_state(out, smc.first, values, 10u + PZC_F32_N_PLAY);
+            write_state(out, smc.first, values, PZC_F32_SMC_N_WORDS - 1u);
         } else {
             code = pzc_f32_pid_step(&pid, as_code(rec[0]), as_code(rec[1]), as_float(rec[2]), as_float(rec[3]), as_float(rec[4]));
-            values[0] = pid.e_prev;
-            values[1] = pid.D;
-            values[2] = pid.I;
-            values[3] = pid.u;
-            for (i = 0u; i < PZC_F32_N_PLAY; ++i) {
-                values[4u + i] = pid.z[i];
-            }
+#define PID_VALUE(index, member) values[(index) - 1u] = pid.member;
+            PZC_F32_PID_STATE_WORDS(PID_VALUE)
+#undef PID_VALUE
             write_word(out, (uint32_t)code);
-            write_state(out, pid.first, values, 4u + PZC_F32_N_PLAY);
+            write_state(out, pid.first, values, PZC_F32_PID_N_WORDS - 1u);
         }
     }
     fclose(in);

@@ -7,8 +7,9 @@ exactly (the DAC codes are compared, every step) and, after each step, reads the
 (`pzc_<law>_export_words`), without any change to the compiled closed loop itself.
 
 A state word is at its clamp when it sits at a limit the firmware saturates or clamps it to: any
-word (but `first`) at the word's saturation limits (`word_min`, `word_max`), the SMC's `S` at
-+-`sliding_max`, the PID's integral at +-`integral_max` (docs/fixed-point.md).
+word (but `first`) at the word's saturation limits (`word_min`, `word_max`), and a word the step
+clamps (the signal-flow table's `clamped` words: the SMC's `S` at +-`sliding_max`, the PID's
+integral at +-`integral_max`) at its declared range (docs/fixed-point.md).
 """
 from __future__ import annotations
 
@@ -18,9 +19,6 @@ import numpy as np
 from numba import njit
 
 from design.typed import Design, as_design
-
-SMC_WORDS = ("first", "x", "v", "d", "fe", "u_prev", "S", "u", "xp", "vp", "dp")
-PID_WORDS = ("first", "e_prev", "D", "I", "u")
 
 
 def state_word_limits(design: Design | dict, law: str, n_words: int) -> tuple[tuple[str, ...], np.ndarray, np.ndarray]:
@@ -33,25 +31,25 @@ def state_word_limits(design: Design | dict, law: str, n_words: int) -> tuple[tu
     law : str
         "smc" or "pid".
     n_words : int
-        How many words the firmware exports (the head, then one play state per play operator).
+        How many words the firmware exports: the signal-flow table's (`fixed_point.signal_flow`),
+        checked.
 
     Returns
     -------
     names : tuple of str
-        The words in export order (`z0`, `z1`, ... for the compensator's plays).
+        The words in export order, from the signal-flow table (`z0`, `z1`, ... for the
+        compensator's plays).
     low, high : numpy.ndarray of int64
         Per word, its lower and upper clamp (integer LSBs); `first` gets limits it never reaches.
     """
     fp = as_design(design, fixed_point_required=True).fixed_point
-    head = SMC_WORDS if law == "smc" else PID_WORDS
-    names = head + tuple(f"z{i}" for i in range(n_words - len(head)))
-    low = np.full(len(names), fp.word_min, dtype=np.int64)
-    high = np.full(len(names), fp.word_max, dtype=np.int64)
+    words = fp.signal_flow[law].words
+    if len(words) != n_words:
+        raise ValueError(f"the {law} firmware exports {n_words} state words, its design's signal-flow table has {len(words)}")
+    names = tuple(w.name.replace("[", "").replace("]", "") for w in words)
+    low = np.array([w.range[0] if w.clamped else fp.word_min for w in words], dtype=np.int64)
+    high = np.array([w.range[1] if w.clamped else fp.word_max for w in words], dtype=np.int64)
     low[0], high[0] = np.iinfo(np.int64).min, np.iinfo(np.int64).max
-    clamped = {"S": fp.constants.sliding_max} if law == "smc" else {"I": fp.constants.integral_max}
-    for name, limit in clamped.items():
-        i = names.index(name)
-        low[i], high[i] = -limit, limit
     return names, low, high
 
 

@@ -56,20 +56,11 @@ int main(void)
     pzc_smc_init(&smc);
 #ifdef PZC_AVR_START_WORDS
     /* the state before the stretch, in pzc_smc_export_words() order */
+    /* (the generated header's table of the words, PZC_SMC_STATE_WORDS: index, member, range) */
     smc.first = (int32_t)pgm_read_dword(&pzc_avr_start[0]);
-    smc.x = (int32_t)pgm_read_dword(&pzc_avr_start[1]);
-    smc.v = (int32_t)pgm_read_dword(&pzc_avr_start[2]);
-    smc.d = (int32_t)pgm_read_dword(&pzc_avr_start[3]);
-    smc.fe = (int32_t)pgm_read_dword(&pzc_avr_start[4]);
-    smc.u_prev = (int32_t)pgm_read_dword(&pzc_avr_start[5]);
-    smc.S = (int32_t)pgm_read_dword(&pzc_avr_start[6]);
-    smc.u = (int32_t)pgm_read_dword(&pzc_avr_start[7]);
-    smc.xp = (int32_t)pgm_read_dword(&pzc_avr_start[8]);
-    smc.vp = (int32_t)pgm_read_dword(&pzc_avr_start[9]);
-    smc.dp = (int32_t)pgm_read_dword(&pzc_avr_start[10]);
-    for (i = 0u; i < PZC_N_PLAY; ++i) {
-        smc.z[i] = (int32_t)pgm_read_dword(&pzc_avr_start[11u + i]);
-    }
+#define START_WORD(index, member, lo, hi) smc.member = (int32_t)pgm_read_dword(&pzc_avr_start[(index)]);
+    PZC_SMC_STATE_WORDS(START_WORD)
+#undef START_WORD
 #endif
     for (k = 0u; k < PZC_AVR_STEPS; ++k) {
         int32_t rec[5];
