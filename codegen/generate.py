@@ -391,7 +391,8 @@ def _flow_entry(flow, fp) -> dict:
     for w in flow.words[1:]:
         words.append({"name": w.name, "index": w.index, "signal": w.signal, "klass": w.klass,
                       "unit": fp.class_units[w.klass], "description": w.description, "clamped": w.clamped,
-                      "reset": w.reset, "lo": c_int(w.range[0]), "hi": c_int(w.range[1]),
+                      "reset": w.reset, "reset_real": w.reset * 2.0 ** -w.frac_bits,
+                      "lo": c_int(w.range[0]), "hi": c_int(w.range[1]),
                       "array": "[" in w.name})
     scalars = [w for w in words if not w["array"]]
     items = ["state->first", *(f"state->{w['name']}" for w in scalars)]
