@@ -1121,6 +1121,49 @@ def pid_dots(fx: FixedDesigner, d: Design, pid: PidRanges) -> None:
                     StateWord("u", "pid_u", "k times the last displacement command")))
 
 
+def notch_dots(fx: FixedDesigner, d: Design, x_app: tuple[float, float]) -> None:
+    """The notch on the displacement command (docs/laws.md, 5; docs/fixed-point.md, Notch), in
+    direct form I: notch_y = b0 x_app + b1 notch_x1 + b2 notch_x2 - a1 notch_y1 - a2 notch_y2,
+    then the command to the compensator x_app = clamp(notch_y) to the displacement range.
+
+    A second-order recursion: its output is declared at `second_order_invariant`'s bound over
+    every step, with the drive b0 x_app + b1 x1 + b2 x2 over the command's interval (each past
+    input taken anywhere in it: sound, and looser than the notch's own l1 norm), from rest. Its
+    class `notch` (m) is sized for the dot's one-step interval from that bound.
+
+    Parameters
+    ----------
+    fx : FixedDesigner
+        The designer, the law's x_app declared.
+    d : design.typed.Design
+        The float design (its `notch`: b, a, dimensionless).
+    x_app : tuple of float
+        The displacement command's range (m).
+    """
+    (b0, b1, b2), (a1, a2) = d.notch.b, d.notch.a
+    past = _hull(x_app, (0.0, 0.0))  # the past inputs, 0 at rest
+    drive = (sum(min(b * past[0], b * past[1]) for b in (b0, b1, b2)),
+             sum(max(b * past[0], b * past[1]) for b in (b0, b1, b2)))
+    bound = second_order_invariant(-a1, -a2, drive, start=0.0)
+    if bound is None:
+        raise FixedPointError(f"notch: the recursion ({-a1:.6g}, {-a2:.6g}) is not stable")
+    one_step = (abs(a1) + abs(a2)) * _largest(bound) + _largest(drive)
+    fx.add_class("notch", max(one_step, _largest(bound)), unit="m")
+    for name, klass, iv in (("notch_x1", "position", past), ("notch_x2", "position", past),
+                            ("notch_y1", "notch", bound), ("notch_y2", "notch", bound), ("notch_y", "notch", bound)):
+        fx.signal(name, klass, iv)
+    fx.dot("notch", "notch_y", [(b0, "x_app"), (b1, "notch_x1"), (b2, "notch_x2"), (-a1, "notch_y1"), (-a2, "notch_y2")],
+           bound=bound)
+    for state, value in (("notch_x2", "notch_x1"), ("notch_x1", "x_app"), ("notch_y2", "notch_y1"), ("notch_y1", "notch_y")):
+        fx.assign(state, value)
+    fx.dot("notch_limit", "x_app", [(1.0, "notch_y")], clamp=x_app)
+    fx.block(("smc", "pid"), "notch", inputs=("x_app",), outputs=("x_app",), dots=("notch", "notch_limit"),
+             state=(StateWord("notch_x1", "notch_x1", "notch: the command one sample ago"),
+                    StateWord("notch_x2", "notch_x2", "notch: the command two samples ago"),
+                    StateWord("notch_y1", "notch_y1", "notch: its output one sample ago"),
+                    StateWord("notch_y2", "notch_y2", "notch: its output two samples ago")))
+
+
 @dataclass(frozen=True)
 class CompensatorRanges:
     """What the compensator's design leaves for the constants (PI model's inverse table).
@@ -1340,6 +1383,8 @@ def design_fixed_point(design: dict, spec_fixed, simulated: dict[str, float] | N
     observer_dots(fx, d, est)
     smc_dots(fx, d, inputs)
     pid_dots(fx, d, pid)
+    if d.notch is not None:
+        notch_dots(fx, d, inputs.x_app)
     comp = compensator_dots(fx, d, inputs.x_app)
     return fixed_point_section(fx, d, inputs, pid, comp, simulated)
 
@@ -1404,8 +1449,13 @@ def one_step_bounds(fp: dict, intervals: dict[str, tuple[float, float]], volts_p
     run("obs_accel")
     err["e"], err["de"], err["dde"] = err["x"] + err["xd"], err["v"] + err["vd"], err["a"] + err["ad"]
     err["S"] = 0.0
-    for name in ("sliding", "ratio", "law", "command", "comp_in"):
+    for name in ("sliding", "ratio", "law", "command"):
         run(name)
+    if "notch" in dots:  # from rest (its past words are state: exact)
+        err.update(notch_x1=0.0, notch_x2=0.0, notch_y1=0.0, notch_y2=0.0)
+        run("notch")
+        run("notch_limit")
+    run("comp_in")
     for key in list(intervals):
         if key.startswith("dz"):
             err[key] = err["yn"]

@@ -7,8 +7,9 @@ feedback laws alone:
     SMC:  observer -> x^, v^, a^, Pest = d^ (docs/laws.md, 2.7), impedance error Ie, sliding S,
           force command u (N), displacement asked of the actuator x_cmd = u / k
     PID:  x_cmd = xd + kp e + ki int(e) + kd de/dt (filtered),  e = xd - y
-    both: clamp x_cmd to the actuator's displacement range, Gamma^-1 (inverse PI, per sample),
-          clamp the voltage, DAC code.
+    both: clamp x_cmd to the actuator's displacement range, the notch if the design has one
+          (docs/laws.md, 5; clamped again), Gamma^-1 (inverse PI, per sample), clamp the voltage,
+          DAC code.
 
 Anti-windup: when x_cmd is clamped, S (SMC) or the integral (PID) is not advanced in the
 direction that deepens the saturation (conditional integration), and the observer is fed the
@@ -23,9 +24,10 @@ from __future__ import annotations
 
 import math
 
+import mpmath
 import numpy as np
 
-from design.numerics import exp
+from design.numerics import MP_DIGITS, exp
 from design.observer import ObserverFloat
 from design.pi_model import PIModel
 from design.typed import Converters as ConvertersSpec
@@ -142,6 +144,59 @@ class Converters:
         return min(max(code, 0), self.dac_top)
 
 
+def notch_coefficients(centre_Hz: float, q: float, depth_dB: float, ts: float) -> dict:
+    """The notch H(z) = (b0 + b1 z^-1 + b2 z^-2) / (1 + a1 z^-1 + a2 z^-2) (docs/laws.md, 5).
+
+    Poles at radius rp = exp(-pi (centre/q) Ts) and zeros at rz = 1 - 10^(-depth/20) (1 - rp),
+    both at the angle w0 = 2 pi centre Ts; the gain makes H(1) = 1. Computed with mpmath
+    (machine-independent), rounded once to double.
+
+    Parameters
+    ----------
+    centre_Hz : float
+        Centre frequency (Hz), below Nyquist.
+    q : float
+        Quality factor (the -3 dB width is about centre_Hz / q).
+    depth_dB : float
+        Attenuation at the centre (dB; about, exact as the notch narrows).
+    ts : float
+        Sample time (s).
+
+    Returns
+    -------
+    dict
+        centre_Hz, q, depth_dB as given; b (b0, b1, b2) and a (a1, a2), dimensionless.
+    """
+    with mpmath.workdps(MP_DIGITS):
+        w0 = 2 * mpmath.pi * mpmath.mpf(centre_Hz) * mpmath.mpf(ts)
+        rp = mpmath.exp(-mpmath.pi * mpmath.mpf(centre_Hz) / mpmath.mpf(q) * mpmath.mpf(ts))
+        rz = 1 - mpmath.power(10, -mpmath.mpf(depth_dB) / 20) * (1 - rp)
+        c = mpmath.cos(w0)
+        a1, a2 = -2 * rp * c, rp * rp
+        num = (1, -2 * rz * c, rz * rz)
+        gain = (1 + a1 + a2) / (num[0] + num[1] + num[2])
+        b = [float(gain * v) for v in num]
+        return {"centre_Hz": centre_Hz, "q": q, "depth_dB": depth_dB, "b": b, "a": [float(a1), float(a2)]}
+
+
+class Notch:
+    """The notch's recursion, direct form I: y = b0 x + b1 x1 + b2 x2 - a1 y1 - a2 y2 (SI units)."""
+
+    def __init__(self, notch):
+        self.b, self.a = tuple(notch.b), tuple(notch.a)
+        self.reset()
+
+    def reset(self) -> None:
+        """At rest: every past input and output 0."""
+        self.x1 = self.x2 = self.y1 = self.y2 = 0.0
+
+    def __call__(self, x: float) -> float:
+        (b0, b1, b2), (a1, a2) = self.b, self.a
+        y = b0 * x + b1 * self.x1 + b2 * self.x2 - a1 * self.y1 - a2 * self.y2
+        self.x2, self.x1, self.y2, self.y1 = self.x1, x, self.y1, y
+        return y
+
+
 class _Law:
     """Common plumbing: converters, compensator, displacement clamp, exposed internals.
 
@@ -158,6 +213,7 @@ class _Law:
         self.x_min, self.x_max = lim.displacement_min_m, lim.displacement_max_m
         self.compensator = Compensator(design.pi_model, design.converters.voltage_min_V,
                                        design.converters.voltage_max_V)
+        self.notch = None if design.notch is None else Notch(design.notch)
         self.u = self.s = self.p_est = 0.0
         self.volts = 0.0
         r = design.ranges  # the references are held to their declared ranges, as in the firmware
@@ -168,11 +224,19 @@ class _Law:
         """The references clamped to their declared ranges (m, m/s, m/s^2)."""
         return tuple(min(max(value, lo), hi) for value, (lo, hi) in zip((xd, vd, ad), self.reference_limits))
 
+    def _reset_output(self) -> None:
+        """The compensator's plays and the notch's past values back to rest."""
+        self.compensator.reset()
+        if self.notch is not None:
+            self.notch.reset()
+
     def _actuate(self, x_cmd: float) -> tuple[int, float, int]:
-        """DAC code for a displacement command; returns (code, clamped x, clamp direction)."""
+        """DAC code for a displacement command; returns (code, clamped x, clamp direction).
+        The notch, if any, filters the clamped command on its way to the compensator only."""
         direction = -1 if x_cmd < self.x_min else 1 if x_cmd > self.x_max else 0
         x_cmd = min(max(x_cmd, self.x_min), self.x_max)
-        self.volts, _ = self.compensator(x_cmd)
+        x_out = x_cmd if self.notch is None else min(max(self.notch(x_cmd), self.x_min), self.x_max)
+        self.volts, _ = self.compensator(x_out)
         return self.conv.dac_code(self.volts), x_cmd, direction
 
 
@@ -192,8 +256,8 @@ class SmcFloat(_Law):
         self.reset()
 
     def reset(self) -> None:
-        """Back to the state before the first sample: observer, compensator, S and the force filter."""
-        self.compensator.reset()
+        """Back to the state before the first sample: observer, compensator, notch, S and the force filter."""
+        self._reset_output()
         self.observer.reset()
         self.u_prev = self.s = self.u = self.p_est = self.fe = 0.0
         self.first = True
@@ -258,8 +322,8 @@ class PidFloat(_Law):
         self.reset()
 
     def reset(self) -> None:
-        """Back to the state before the first sample: integral, derivative filter, compensator."""
-        self.compensator.reset()
+        """Back to the state before the first sample: integral, derivative filter, notch, compensator."""
+        self._reset_output()
         self.integral = self.deriv = 0.0
         self.e_prev = None
         self.u = self.s = self.p_est = 0.0

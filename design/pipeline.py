@@ -8,7 +8,7 @@ from pathlib import Path
 
 from design.errors import DesignError
 from design.fixed_point import design_fixed_point
-from design.laws import displacement_range, impedance_facts
+from design.laws import displacement_range, impedance_facts, notch_coefficients
 from design.observer import design_observer, observer_report
 from design.pi_model import PIModel
 from design.spec import Spec
@@ -108,7 +108,8 @@ def _float_design(spec: Spec, pi_model: PIModel) -> dict:
     x_lo, x_hi = displacement_range(model, act.voltage_min_V, act.voltage_max_V)
     facts = impedance_facts(imp.mass_kg, bb, imp.stiffness_N_per_m)
     table1_facts = impedance_facts(imp.mass_kg, imp.damping_Ns_per_m, imp.stiffness_N_per_m)
-    return {
+    notch = spec.notch
+    design = {
         "schema": SCHEMA,
         "sample_time_s": ts,
         "stage": {"m": st.mass_kg, "b": st.damping_Ns_per_m, "k": st.stiffness_N_per_m},
@@ -133,6 +134,9 @@ def _float_design(spec: Spec, pi_model: PIModel) -> dict:
                    "velocity_max_m_per_s": spec.ranges.velocity_max_um_per_s * 1e-6,
                    "acceleration_max_m_per_s2": spec.ranges.acceleration_max_m_per_s2},
     }
+    if notch.centre_Hz > 0:
+        design["notch"] = notch_coefficients(notch.centre_Hz, notch.q, notch.depth_dB, ts)
+    return design
 
 
 def design_summary(design: dict) -> dict:

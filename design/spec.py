@@ -125,6 +125,14 @@ class Ranges:
 
 
 @dataclass(frozen=True)
+class Notch:
+    """A second-order notch on both laws' displacement command, before the compensator (docs/laws.md, 5)."""
+    centre_Hz: float = _p(0.0, "Hz", "Centre frequency of the notch; 0: no notch.", "nonneg")
+    q: float = _p(2.0, "", "Quality factor: the notch's -3 dB width is centre_Hz / q.", "pos")
+    depth_dB: float = _p(20.0, "dB", "Attenuation at the centre (about; exact for a narrow notch).", "pos")
+
+
+@dataclass(frozen=True)
 class FixedPoint:
     word_bits: int = _p(32, "bit", "Storage word of every signal, state and coefficient (16..32; int32 holds it).", "int_pos")
     range_margin: float = _p(2.0, "", "Headroom factor on every worst-case range when choosing a Q format.", "pos")
@@ -147,6 +155,7 @@ class Spec:
     actuator: Actuator = field(default_factory=Actuator)
     sensors: Sensors = field(default_factory=Sensors)
     ranges: Ranges = field(default_factory=Ranges)
+    notch: Notch = field(default_factory=Notch)
     fixed_point: FixedPoint = field(default_factory=FixedPoint)
 
     def replace(self, **sections: dict) -> "Spec":
@@ -215,6 +224,7 @@ def _check_consistency(s: Spec, path) -> None:
                     ("observer.force_filter_Hz", s.observer.force_filter_Hz),
                     ("tuned.force_filter_Hz", s.tuned.force_filter_Hz)):
         need(hz < 0.4 * nyquist, key, f"must be below 0.4 x Nyquist = {0.4 * nyquist:g} Hz for Ts = {s.sampling.sample_time_s} s")
+    need(s.notch.centre_Hz < 0.9 * nyquist, "notch.centre_Hz", f"must be below 0.9 x Nyquist = {0.9 * nyquist:g} Hz")
 
 
 SPEC_INTRO = [

@@ -591,6 +591,37 @@ class Ranges(_Section):
         _order(where, "position_min_m", self.position_min_m, "position_max_m", self.position_max_m)
 
 
+@dataclass(frozen=True, kw_only=True)
+class Notch(_Section):
+    """The notch on the displacement command (`design.laws.notch_coefficients`; docs/laws.md, 5).
+
+    Attributes
+    ----------
+    centre_Hz : float
+        Centre frequency, Hz (> 0).
+    q : float
+        Quality factor (> 0).
+    depth_dB : float
+        Attenuation at the centre, dB (> 0).
+    b : (float, float, float)
+        Numerator b0, b1, b2 of H(z) (dimensionless).
+    a : (float, float)
+        Denominator a1, a2 of H(z) = B(z) / (1 + a1 z^-1 + a2 z^-2); stable (both poles inside
+        the unit circle).
+    """
+    WHERE: ClassVar[str] = "notch"
+    centre_Hz: float = _field(_number("pos", "Hz"), "Hz")
+    q: float = _field(_number("pos"))
+    depth_dB: float = _field(_number("pos", "dB"), "dB")
+    b: tuple[float, float, float] = _field(_vector(_number(), 3))
+    a: tuple[float, float] = _field(_vector(_number(), 2))
+
+    def _check(self, where):
+        a1, a2 = self.a
+        if not (abs(a2) < 1 and abs(a1) < 1 + a2):
+            raise DesignError(f"{where}.a: the recursion {list(self.a)} is not stable (a pole on or outside the unit circle)")
+
+
 # -- the fixed-point design ----------------------------------------------------------------
 
 @dataclass(frozen=True, kw_only=True)
@@ -1078,6 +1109,8 @@ class Design(_Section):
     compensator : Compensator
     converters : Converters
     ranges : Ranges
+    notch : Notch or None
+        The notch on the displacement command; None (absent) unless the spec asks for one.
     fixed_point : FixedPoint or None
         None only for a float-only design (`build_design(..., fixed_point=False)`), which
         `from_dict` accepts with `fixed_point_required=False`.
@@ -1094,6 +1127,7 @@ class Design(_Section):
     compensator: Compensator = _field(_section(Compensator))
     converters: Converters = _field(_section(Converters))
     ranges: Ranges = _field(_section(Ranges))
+    notch: Notch | None = _field(_section(Notch), optional=True)
     fixed_point: FixedPoint | None = _field(_section(FixedPoint), optional=True)
 
     @staticmethod

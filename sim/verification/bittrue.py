@@ -301,6 +301,11 @@ _SMC_DOTS = {
     "command": ("x_app", ("u",)),
     "applied": ("u_prev", ("x_app",)),
 }
+# The notch (docs/fixed-point.md, Notch), in both laws when the design has one.
+_NOTCH_DOTS = {
+    "notch": ("notch_y", ("x_app", "notch_x1", "notch_x2", "notch_y1", "notch_y2")),
+    "notch_limit": ("x_app", ("notch_y",)),
+}
 _PID_DOTS = {
     "pid_deriv": ("pid_D", ("pid_D", "pid_de")),
     "pid_integral": ("pid_I_new", ("pid_I", "pid_e")),
@@ -348,7 +353,8 @@ class _BitTrueBase:
         self.narrow = wrap32 if fp.subtraction == "wrap" else (lambda x: wmin if x < wmin else wmax if x > wmax else x)
         rc = fp.reference_clamp
         self.reference_clamp = None if rc is None else tuple(tuple(int(v) for v in rc[k]) for k in ("xd", "vd", "ad"))
-        wanted = {**_COMMON_DOTS, **self.LAW_DOTS,
+        self.has_notch = "notch" in fp.dots
+        wanted = {**_COMMON_DOTS, **self.LAW_DOTS, **(_NOTCH_DOTS if self.has_notch else {}),
                   "comp_deadzone": ("g", tuple(f"dz{j}" for j in range(len(self.deadzone_d)))),
                   "comp_out": ("un", tuple(f"z{i}" for i in range(self.n_plays)))}
         self.dots: dict[str, Dot] = {}
@@ -363,6 +369,8 @@ class _BitTrueBase:
                 raise DesignError(f"dot {name}: out_word_bits {entry.out_word_bits}, expected {word}")
             self.dots[name] = Dot(name, entry, params)
         self._expect_clamp("command", self.x_app_min, self.x_app_max)
+        if self.has_notch:
+            self._expect_clamp("notch_limit", self.x_app_min, self.x_app_max)
         self._expect_clamp("dac", self.code_min, self.code_max)
         if not 0 <= self.code_min <= self.code_max <= CODE_MAX:
             raise DesignError(f"code_min/code_max {self.code_min}/{self.code_max} are not uint16 codes")
@@ -413,6 +421,18 @@ class _BitTrueBase:
             return xd, vd, ad
         return tuple(clamp(value, lo, hi) for value, (lo, hi) in zip((xd, vd, ad), self.reference_clamp))
 
+    def _reset_notch(self) -> None:
+        self.notch = [0, 0, 0, 0]  # notch_x1, notch_x2, notch_y1, notch_y2
+
+    def _notch(self, x_app: int) -> int:
+        """The notch on the command (docs/fixed-point.md, Notch): x_app -> the compensator's x_app."""
+        if not self.has_notch:
+            return x_app
+        x1, x2, y1, y2 = self.notch
+        y = self.call["notch"](x_app, x1, x2, y1, y2)
+        self.notch = [x_app, x1, y, y1]
+        return self.call["notch_limit"](y)
+
     def _compensator(self, x_app: int) -> int:
         """Target displacement (position class) -> DAC code; updates z."""
         narrow, call = self.narrow, self.call
@@ -460,6 +480,7 @@ class BitTrueSmc(_BitTrueBase):
         self.x = self.v = self.d = self.fe = self.u_prev = self.S = self.u = 0
         self.xp = self.vp = self.dp = 0
         self.z = [0] * self.n_plays
+        self._reset_notch()
 
     @property
     def s(self) -> int:
@@ -470,9 +491,9 @@ class BitTrueSmc(_BitTrueBase):
         return self.d
 
     def words(self) -> list[int]:
-        """[first, x, v, d, fe, u_prev, S, u, xp, vp, dp, z[0], ..., z[n-1]]."""
+        """[first, x, v, d, fe, u_prev, S, u, xp, vp, dp, (notch_x1, notch_x2, notch_y1, notch_y2,) z[0], ..., z[n-1]]."""
         return [self.first, self.x, self.v, self.d, self.fe, self.u_prev, self.S, self.u,
-                self.xp, self.vp, self.dp, *self.z]
+                self.xp, self.vp, self.dp, *(self.notch if self.has_notch else ()), *self.z]
 
     def step(self, pos_code: int, force_code: int, xd_q: int, vd_q: int, ad_q: int) -> int:
         """One SMC step of docs/fixed-point.md on integer words: `output`, then `update`.
@@ -544,7 +565,7 @@ class BitTrueSmc(_BitTrueBase):
         if not ((direction < 0 and s_new > S) or (direction > 0 and s_new < S)):
             self.S = s_new
         self.u_prev = self._applied(x_app)
-        return self._compensator(x_app)
+        return self._compensator(self._notch(x_app))
 
 
 class BitTruePid(_BitTrueBase):
@@ -565,6 +586,7 @@ class BitTruePid(_BitTrueBase):
         self.first = 1
         self.pid_e_prev = self.pid_D = self.pid_I = self.pid_u = 0
         self.z = [0] * self.n_plays
+        self._reset_notch()
 
     @property
     def u(self) -> int:
@@ -577,8 +599,9 @@ class BitTruePid(_BitTrueBase):
     p_est = 0
 
     def words(self) -> list[int]:
-        """[first, pid_e_prev, pid_D, pid_I, pid_u, z[0], ..., z[n-1]]."""
-        return [self.first, self.pid_e_prev, self.pid_D, self.pid_I, self.pid_u, *self.z]
+        """[first, pid_e_prev, pid_D, pid_I, pid_u, (notch_x1, notch_x2, notch_y1, notch_y2,) z[0], ..., z[n-1]]."""
+        return [self.first, self.pid_e_prev, self.pid_D, self.pid_I, self.pid_u, *(self.notch if self.has_notch else ()),
+                *self.z]
 
     def step(self, pos_code: int, force_code: int, xd_q: int, vd_q: int, ad_q: int) -> int:
         """One PID step of docs/fixed-point.md on integer words.
@@ -616,7 +639,7 @@ class BitTruePid(_BitTrueBase):
         if not ((direction > 0 and e > 0) or (direction < 0 and e < 0)):
             self.pid_I = i_new
         self.pid_u = self._applied(x_cmd)
-        return self._compensator(x_app)
+        return self._compensator(self._notch(x_app))
 
 
 class BitTrueController:
