@@ -70,10 +70,15 @@ test: setup
 # Target verification: installs the cross toolchains and simulators it lacks (Debian packages),
 # then checks the firmware bit-exact against the bit-true model on host builds (gcc, clang,
 # -O0..-Os), PowerPC 603e, 32-bit ARM, Cortex-M4 and AVR, under ASan+UBSan, with Frama-C EVA,
-# cppcheck's MISRA addon and libFuzzer -> build/verify/summary.json. Fails on any shortfall.
+# cppcheck's MISRA addon and libFuzzer -> build/verify/summary.json; then the same on the notch design
+# (design/specs/notch.toml, the example block) -> build/verify-notch/summary.json. Fails on any shortfall.
 verify: check-firmware library
 	$(TOOLS)
 	$(PY) -m sim.verification.verify --design build/design.json --firmware $(GEN) --out build/verify
+	$(PY) -m sim design notch -o build/notch/design.json
+	$(PY) -m codegen build/notch/design.json -o build/notch/generated
+	$(PY) -m sim.verification.verify --design build/notch/design.json --firmware build/notch/generated \
+	    --out build/verify-notch --fuzz-seconds 30 --no-fuzz-variants
 
 # The integration package for DSP / dSPACE builds, with pzc_controller.a2l: the calibration blocks
 # and the SMC state of a reference Cortex-M4 image, checked against the image's DWARF. Installs

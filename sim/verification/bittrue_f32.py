@@ -126,6 +126,7 @@ class _Base32:
         if len(dac.terms) != 1:
             raise DesignError("dot dac: one term (un) expected")
         self.dac_bias, self.dac_coef = dac.bias, dac.terms[0][1]
+        self.has_notch = "notch" in self.dots
         self.reset()
 
     def reset(self) -> None:  # pragma: no cover - each law defines its own
@@ -137,6 +138,18 @@ class _Base32:
             raise DesignError(f"ADC codes {pos_code}, {force_code} are not uint16")
         refs = tuple(v if isinstance(v, np.float32) else F32(v) for v in (xd, vd, ad))
         return F32(int(pos_code)), F32(int(force_code)), refs
+
+    def _reset_notch(self) -> None:
+        self.notch = [ZERO] * 4  # notch_x1, notch_x2, notch_y1, notch_y2
+
+    def _notch(self, x_app: np.float32) -> np.float32:
+        """The notch on the command (docs/fixed-point.md, Notch): x_app -> the compensator's x_app."""
+        if not self.has_notch:
+            return x_app
+        x1, x2, y1, y2 = self.notch
+        y = self.dots["notch"]({"x_app": x_app, "notch_x1": x1, "notch_x2": x2, "notch_y1": y1, "notch_y2": y2})
+        self.notch = [x_app, x1, y, y1]
+        return self.dots["notch_limit"]({"notch_y": y})
 
     def _compensator(self, x_app: np.float32) -> int:
         """Target displacement (m) -> DAC code; advances the plays z."""
@@ -188,9 +201,11 @@ class BitTrueSmc32(_Base32):
         self.x = self.v = self.d = self.fe = self.u_prev = self.S = self.u = ZERO
         self.xp = self.vp = self.dp = ZERO
         self.z = [ZERO] * self.n_plays
+        self._reset_notch()
 
     def values(self) -> list:
-        """first, x, v, d, fe, u_prev, S, u, xp, vp, dp, z[0..] (the firmware struct's order).
+        """first, x, v, d, fe, u_prev, S, u, xp, vp, dp, (notch_x1, notch_x2, notch_y1, notch_y2,) z[0..] (the
+        firmware struct's order).
 
         Returns
         -------
@@ -198,7 +213,7 @@ class BitTrueSmc32(_Base32):
             `first` (int), then np.float32 values in SI units.
         """
         return [self.first, self.x, self.v, self.d, self.fe, self.u_prev, self.S, self.u, self.xp, self.vp, self.dp,
-                *self.z]
+                *(self.notch if self.has_notch else ()), *self.z]
 
     def step(self, pos_code: int, force_code: int, xd, vd, ad) -> int:
         """One sample: `output` then `update`.
@@ -266,7 +281,7 @@ class BitTrueSmc32(_Base32):
             self.S = s_new
         self.u_prev = dots["applied"]({"x_app": x_app})
         self.u = u
-        return self._compensator(x_app)
+        return self._compensator(self._notch(x_app))
 
     def update(self) -> None:
         """The observer's prediction for the next sample, the output's force held."""
@@ -291,16 +306,17 @@ class BitTruePid32(_Base32):
         self.first = 1
         self.e_prev = self.D = self.I = self.u = ZERO
         self.z = [ZERO] * self.n_plays
+        self._reset_notch()
 
     def values(self) -> list:
-        """first, e_prev, D, I, u, z[0..] (the firmware struct's order).
+        """first, e_prev, D, I, u, (notch_x1, notch_x2, notch_y1, notch_y2,) z[0..] (the firmware struct's order).
 
         Returns
         -------
         list
             `first` (int), then np.float32 values in SI units.
         """
-        return [self.first, self.e_prev, self.D, self.I, self.u, *self.z]
+        return [self.first, self.e_prev, self.D, self.I, self.u, *(self.notch if self.has_notch else ()), *self.z]
 
     def step(self, pos_code: int, force_code: int, xd, vd=ZERO, ad=ZERO) -> int:
         """One PID sample (docs/fixed-point.md, PID step); force_code, vd and ad are unused.
@@ -336,7 +352,7 @@ class BitTruePid32(_Base32):
         if not ((direction > 0 and e > ZERO) or (direction < 0 and e < ZERO)):
             self.I = i_new
         self.u = dots["pid_applied"]({"pid_x_cmd": x_cmd})
-        return self._compensator(x_app)
+        return self._compensator(self._notch(x_app))
 
 
 def references_f32(design: Design | dict, records: np.ndarray) -> np.ndarray:

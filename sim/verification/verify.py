@@ -535,7 +535,8 @@ def float32_targets(design: dict, gen: Path, out_dir: Path, records: dict, log=p
     return targets, without
 
 
-def verify(design: dict, gen: Path, out_dir: Path, random_steps: int = 200_000, log=print, fuzz_seconds: int = 60) -> dict:
+def verify(design: dict, gen: Path, out_dir: Path, random_steps: int = 200_000, log=print, fuzz_seconds: int = 60,
+           fuzz_variants: bool = True) -> dict:
     out_dir.mkdir(parents=True, exist_ok=True)
     lib = out_dir / "libpzc_verify.so"
     CBuild("gcc", ("-O2",), (gen,)).build([gen / "pzc_controller.c", gen / "pzc_controller_f64.c"], lib, "shared")
@@ -613,7 +614,7 @@ def verify(design: dict, gen: Path, out_dir: Path, random_steps: int = 200_000, 
     log(f"  cppcheck MISRA C:2012 findings: {misra['count']} {misra['by_rule']}")
     fuzz = run_fuzzer(gen, out_dir, fuzz_seconds) if fuzz_seconds > 0 else {"execs": 0, "skipped": True}
     log(f"  libFuzzer on the default design: {fuzz}")
-    variants = fuzz_designs(out_dir, max(1, fuzz_seconds // 6), log) if fuzz_seconds > 0 else {}
+    variants = fuzz_designs(out_dir, max(1, fuzz_seconds // 6), log) if fuzz_seconds > 0 and fuzz_variants else {}
     fuzz = {"default_design": fuzz, "other_designs": variants,
             "finding": bool(fuzz.get("finding")) or any(r.get("finding") for r in variants.values()),
             "execs": None if any(r.get("execs") is None for r in (fuzz, *variants.values()))
@@ -648,13 +649,15 @@ def main(argv=None, prog: str = "python -m sim.verification.verify") -> int:
     parser.add_argument("-o", "--out", default=str(ROOT / "build" / "verify"))
     parser.add_argument("--random-steps", type=int, default=200_000)
     parser.add_argument("--fuzz-seconds", type=int, default=60)
+    parser.add_argument("--no-fuzz-variants", action="store_true",
+                        help="fuzz this design only, not the structural variants and gain draws of the default spec")
     args = parser.parse_args(argv)
     return run_cli(prog, lambda: _run(args))
 
 
 def _run(args) -> int:
     summary = verify(read_design(args.design), Path(args.firmware), Path(args.out), args.random_steps,
-                     fuzz_seconds=args.fuzz_seconds)
+                     fuzz_seconds=args.fuzz_seconds, fuzz_variants=not args.no_fuzz_variants)
     failures = failed_checks(summary, fuzz_expected=args.fuzz_seconds > 0)
     print(json.dumps({k: v["bit_exact"] for k, v in summary["targets"].items()}))
     for failure in failures:
