@@ -413,20 +413,9 @@ class FixedDesigner:
 
         Parameters
         ----------
-        laws : tuple of str
-            The laws whose step runs it ("smc", "pid").
-        name : str
-            The block's name.
-        function : str
-            "output" (the law's output step), "compensator" or "update" (the SMC's prediction).
-        inputs, outputs : tuple of str
-            The signals it reads and writes (declared signals).
-        dots : tuple of str
-            Its dots, in the order the step evaluates them.
-        state : tuple of StateWord
-            The state words it keeps (each word's signal declared).
-        calibration : tuple of Constant
-            The `constants` it reads besides its dots' fields.
+        laws, name, function, inputs, outputs, dots, state, calibration
+            The fields of `design.signal_flow.Block` (its signals, and each state word's
+            signal, declared here already; each constant's class added).
         """
         for signal in (*inputs, *outputs, *(w.signal for w in state if w.signal is not None)):
             if signal not in self.signal_class:
@@ -1074,7 +1063,7 @@ def smc_dots(fx: FixedDesigner, d: Design, inputs: InputRanges) -> None:
     fx.dot("command", "x_app", [(1.0 / k, "u")], clamp=inputs.x_app)
     fx.dot("applied", "u_prev", [(k, "x_app")])  # u_prev is declared: checked inside
     fx.block(("smc",), "law", inputs=("x", "v", "d", "a", "fe", "xd", "vd", "ad"), outputs=("x_app", "u_prev"),
-             dots=("sliding", "ratio", "law", "command", "applied"), 
+             dots=("sliding", "ratio", "law", "command", "applied"),
              calibration=(Constant("u_min", "force", "u below it is a saturation (anti-windup)"),
                           Constant("u_max", "force", "u above it is a saturation (anti-windup)")),
              state=(StateWord("u_prev", "u_prev", "force asked of the actuator by the last output"),
@@ -1111,7 +1100,7 @@ def pid_dots(fx: FixedDesigner, d: Design, pid: PidRanges) -> None:
     fx.signal("pid_u", "force")
     fx.dot("pid_applied", "pid_u", [(d.stage.k, "pid_x_cmd")])
     fx.block(("pid",), "pid", inputs=("xd", "y"), outputs=("pid_x_cmd", "pid_u"),
-             dots=("pid_deriv", "pid_integral", "pid_out", "pid_applied"), 
+             dots=("pid_deriv", "pid_integral", "pid_out", "pid_applied"),
              calibration=(Constant("x_app_min", "position", "the lowest displacement command"),
                           Constant("x_app_max", "position", "the highest displacement command")),
              state=(StateWord("first", None, "1 until the first step", reset=1),
@@ -1237,17 +1226,22 @@ def compensator_dots(fx: FixedDesigner, d: Design, x_app: tuple[float, float]) -
     code_max = min(2 ** conv.dac.bits - 1, math.floor(code_of(conv.voltage_max_V) + 1e-9))
     fx.dot("dac", "code", [(pm["input"]["scale"] / (conv.amplifier_gain * _lsb(conv.dac)), "un")],
            bias=round(code_of(pm["input"]["offset"])), clamp=(code_min, code_max))
-    fx.block(("smc", "pid"), "compensator", "compensator", inputs=("x_app",), outputs=("code",),
-             dots=("comp_in", "comp_deadzone", "comp_out", "dac"), 
-             calibration=(Constant("play_r", "normalised", "the threshold r'_{i} of play {i}"),
-                          Constant("deadzone_d", "normalised", "the threshold d'_{i} of dead-zone feature {i}")),
-             state=tuple(StateWord(f"z[{i}]", f"z{i}", f"compensator: play state {i}", "play_state_max")
-                         for i in range(len(r_inv))))
+    _compensator_block(fx, len(r_inv))
     word_real = 2.0 ** (fx.word_bits - 1 - fx.formats["normalised"])
     g_lo, g_hi = fx.dots["comp_deadzone"]["interval"]
     if max(abs(g_lo), abs(g_hi)) + float(np.max(r_inv)) >= word_real or feat_max >= word_real:
         raise FixedPointError("compensator: g +- r' or yn - d' could leave the word; widen the normalised class")
     return CompensatorRanges(play_r=r_inv, deadzone_d=d_inv, play_state_max=z_max, code_min=code_min, code_max=code_max)
+
+
+def _compensator_block(fx: FixedDesigner, n_plays: int) -> None:
+    """The compensator's entry in the signal-flow table, in both laws: its dots, thresholds and plays."""
+    fx.block(("smc", "pid"), "compensator", "compensator", inputs=("x_app",), outputs=("code",),
+             dots=("comp_in", "comp_deadzone", "comp_out", "dac"),
+             calibration=(Constant("play_r", "normalised", "the threshold r'_{i} of play {i}"),
+                          Constant("deadzone_d", "normalised", "the threshold d'_{i} of dead-zone feature {i}")),
+             state=tuple(StateWord(f"z[{i}]", f"z{i}", f"compensator: play state {i}", "play_state_max")
+                         for i in range(n_plays)))
 
 
 def loop_constants(fx: FixedDesigner, d: Design, inputs: InputRanges, pid: PidRanges,
@@ -1449,13 +1443,9 @@ def one_step_bounds(fp: dict, intervals: dict[str, tuple[float, float]], volts_p
     run("obs_accel")
     err["e"], err["de"], err["dde"] = err["x"] + err["xd"], err["v"] + err["vd"], err["a"] + err["ad"]
     err["S"] = 0.0
-    for name in ("sliding", "ratio", "law", "command"):
+    err.update(notch_x1=0.0, notch_x2=0.0, notch_y1=0.0, notch_y2=0.0)  # the notch's past words: state, exact
+    for name in (n for n in ("sliding", "ratio", "law", "command", "notch", "notch_limit", "comp_in") if n in dots):
         run(name)
-    if "notch" in dots:  # from rest (its past words are state: exact)
-        err.update(notch_x1=0.0, notch_x2=0.0, notch_y1=0.0, notch_y2=0.0)
-        run("notch")
-        run("notch_limit")
-    run("comp_in")
     for key in list(intervals):
         if key.startswith("dz"):
             err[key] = err["yn"]
