@@ -16,7 +16,7 @@ import subprocess
 import pytest
 
 from codegen.a2l import ImageAddresses, measurements
-from codegen.build import CBuild
+from codegen.build import STRICT_FLAGS, CBuild
 from codegen.generate import render, write_files
 from design.errors import DesignError
 from design.typed import Design
@@ -24,7 +24,7 @@ from sim.loop.firmware_replay import state_word_limits
 from tests.conftest import ROOT
 
 EXTRA = "extra_word"
-STRICT = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Wconversion", "-Werror"]
+STRICT = list(STRICT_FLAGS)
 
 
 def with_extra_word(design: dict, reset: int = 3, lo: int = -7, hi: int = 7) -> dict:
