@@ -76,7 +76,7 @@ def _parser(prog: str) -> argparse.ArgumentParser:
     p = sub.add_parser("openloop", help="run an open-loop experiment: CSV and PNG figures")
     p.add_argument("scenario", help="scenario TOML file (or a name in sim/plant/scenarios/)")
     p.add_argument("-o", "--out", required=True, help="output folder")
-    p = sub.add_parser("record", help="write an identification record time_s,input_V,displacement_m")
+    p = sub.add_parser("record", help="write an identification or sweep record time_s,input_V,displacement_m (scenario identification, sweep, ...)")
     p.add_argument("scenario")
     p.add_argument("-o", "--out", required=True, help="output CSV file")
     p = sub.add_parser("design", help="design from a spec on the reference plant (identification, simulated ranges)")

@@ -15,6 +15,7 @@ from design.spec import Spec
 from sim.plant.model import Plant
 from sim.plant.scenario import Scenario, load_scenario
 from sim.plant.signals import excitation_voltage, sample_times
+from sim.plant.sweep import SWEEP_KINDS
 
 
 def drive(plant: Plant, volts_asked) -> dict[str, np.ndarray]:
@@ -49,10 +50,13 @@ def record_arrays(scenario: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarra
     -------
     tuple of numpy.ndarray
         Time (s), amplifier voltage held from each instant (V) and the position sensor's reading
-        after its ADC (m), one entry per sample.
+        after its ADC (m), one entry per sample; a sweep's (sim/plant/sweep.py) from its settle_s on.
     """
     run = drive(Plant(scenario), excitation_voltage(scenario, sample_times(scenario)))
-    return run["time"][:-1], run["volts"][:-1], run["measured_position"][:-1]
+    keep = slice(None, -1)
+    if scenario.excitation.kind in SWEEP_KINDS:  # the record starts at the working point
+        keep = slice(int(round(scenario.excitation.settle_s / scenario.run.sample_time_s)), -1)
+    return run["time"][keep], run["volts"][keep], run["measured_position"][keep]
 
 
 def identify_plant_record(spec: Spec) -> PIModel:

@@ -140,12 +140,16 @@ class Temperature:
 
 @dataclass(frozen=True)
 class Excitation:
-    kind: str = _f("sine", "", "Open-loop amplifier voltage: sine, decaying_sine or step.", choices=("sine", "decaying_sine", "step"))
+    kind: str = _f("sine", "", "Open-loop amplifier voltage: sine, decaying_sine, step, or a small-signal sweep around offset_V "
+                   "(log_chirp or multisine, sim/plant/sweep.py).", choices=("sine", "decaying_sine", "step", "log_chirp", "multisine"))
     offset_V: float = _f(50.0, "V", "Centre of the sine, or voltage before the step.", "finite")
     amplitude_V: float = _f(50.0, "V", "Sine amplitude, or step height.", "nonneg")
     frequency_Hz: float = _f(1.0, "Hz", "Sine frequency (sines start at their minimum).", "pos")
     decay_per_s: float = _f(0.0, "1/s", "decaying_sine: amplitude falls as exp(-decay t).", "nonneg")
     step_time_s: float = _f(1.0, "s", "step: time of the step.", "nonneg")
+    band_Hz: tuple = _f((10.0, 4500.0), "Hz", "log_chirp, multisine: lowest and highest frequency of the sweep.", "pos")
+    sweep_period_s: float = _f(1.0, "s", "log_chirp: one sweep low to high, repeated; multisine: its period.", "pos")
+    settle_s: float = _f(2.0, "s", "log_chirp, multisine: a smooth rise to offset_V and a hold, left out of the record.", "nonneg")
 
 
 @dataclass(frozen=True)
@@ -268,6 +272,11 @@ def _check_consistency(s: Scenario, path) -> None:
     need(len(s.creep.time_constants_s) >= 1, "creep.time_constants_s", "must list at least one time constant")
     need(s.load.enabled or not s.openloop.load_stiffnesses_N_per_m, "openloop.load_stiffnesses_N_per_m",
          "needs load.enabled = true (load levels of a disabled load)")
+    e = s.excitation
+    need(len(e.band_Hz) == 2 and e.band_Hz[0] < e.band_Hz[1] < 0.5 / s.run.sample_time_s, "excitation.band_Hz",
+         f"must be [low, high] with low < high < the Nyquist frequency, got {list(e.band_Hz)}")
+    need(e.kind not in ("log_chirp", "multisine") or e.settle_s < s.run.duration_s, "excitation.settle_s",
+         "must be shorter than run.duration_s (the record is what follows it)")
     r = s.reference
     need(r.corner_fraction <= 1.0, "reference.corner_fraction", f"must be at most 1 (a whole half period), got {r.corner_fraction}")
     need(len(r.multisine_frequencies_Hz) == len(r.multisine_weights), "reference.multisine_weights",

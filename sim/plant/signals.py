@@ -5,6 +5,7 @@ import numpy as np
 from scipy.signal import lfilter
 
 from sim.plant.scenario import Scenario
+from sim.plant.sweep import SWEEP_KINDS, sweep_voltage
 
 DISTURBANCE_STREAM = 14  # the noise force's own random stream: the sensor noise stays what it was
 
@@ -18,6 +19,8 @@ def excitation_voltage(scenario: Scenario, time) -> np.ndarray:
     """Amplifier output voltage asked for at `time` (s); sines start at their minimum."""
     e = scenario.excitation
     time = np.asarray(time, dtype=float)
+    if e.kind in SWEEP_KINDS:
+        return sweep_voltage(scenario, time)
     if e.kind == "step":
         return np.where(time >= e.step_time_s, e.offset_V + e.amplitude_V, e.offset_V)
     envelope = np.exp(-e.decay_per_s * time) if e.kind == "decaying_sine" else 1.0
