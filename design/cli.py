@@ -5,6 +5,7 @@
                               [--play N] [--deadzone M] [--skip K | --initial-state S]
                               [--validate OTHER.csv] -o model.json
     python -m design check-model model.json DATA.csv [--input-column C] [--output-column C]
+    python -m design identify-dynamics RECORD.csv -o dynamics.json [--spec-out stage.toml --stiffness-N-per-m K]
     python -m design schema
 
 `piezo-fw identify`, `piezo-fw check-model` and `piezo-fw spec-schema` (sim/cli.py) run the same.
@@ -21,6 +22,7 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
+from design.dynamics_cli import add_parser as add_identify_dynamics
 from design.errors import DataError, ModelError, PzcError, run_cli
 from design.pi_identification import INITIAL_STATES, record_prediction
 from design.pi_model import PIModel
@@ -51,7 +53,7 @@ def _columns(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--time-column", default=TIME_COLUMN, help=f"time column (default {TIME_COLUMN})")
 
 
-SUBCOMMANDS = ("identify", "check-model", "schema")
+SUBCOMMANDS = ("identify", "check-model", "identify-dynamics", "schema")
 
 
 def _subcommand_parser(prog: str) -> argparse.ArgumentParser:
@@ -88,6 +90,8 @@ def _subcommand_parser(prog: str) -> argparse.ArgumentParser:
     p.add_argument("data", help="record CSV")
     _columns(p)
     p.set_defaults(run=_check_model)
+
+    add_identify_dynamics(sub)
 
     p = sub.add_parser("schema", help="print the spec schema (markdown)")
     p.set_defaults(run=lambda args: print(spec_markdown(), end=""))

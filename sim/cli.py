@@ -23,6 +23,7 @@ COMMANDS = {
     "record": ("sim.__main__", "record", "write an identification record of the reference plant (CSV)"),
     "identify": ("design.cli", "identify", "fit a PI hysteresis model to a record, its orders chosen by validation"),
     "check-model": ("design.cli", "check-model", "forward-prediction error of a PI model on another record"),
+    "identify-dynamics": ("design.cli", "identify-dynamics", "modes, delay and their uncertainty from a sweep record or a frequency response"),
     "design": ("sim.__main__", "design", "design.json from a spec on the reference plant (identification, simulated ranges)"),
     "tune": ("sim.__main__", "tune", "tune the SMC and PID gains with the same cost and budget -> a spec"),
     "robustness": ("sim.__main__", "robustness", "both laws of one or more specs on the nominal, ensemble and held-out plants"),
