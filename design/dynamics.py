@@ -42,7 +42,9 @@ MIN_POINTS = 20            # fewest fitted frequency points
 MAX_MODES = 6              # largest number of modes tried
 MAX_EXTRA_DAMPING = 0.3    # a mode beyond the first damped more than this is curve fitting, not structure
 MAX_EVALUATIONS = 60       # least_squares evaluations per parameter
-MISSES = 1                 # modes are added until this many more in a row lower no valid BIC
+SEARCH_POINTS = 800        # the candidates are compared on at most this many frequency points
+CREEP_BELOW = 3.0          # without a given band, points below the first mode / this are left to creep
+MISSES = 2                 # modes are added until this many more in a row lower no valid BIC
 MAX_SEGMENT = 8192         # longest Welch segment (samples): at most 4097 frequency points
 MIN_AVERAGES = 8           # a record gives at least this many Welch segments (before overlap)
 POINTS_BELOW_FIRST_MODE = 5  # fitted frequency points needed below the first mode
@@ -59,13 +61,15 @@ class DynamicsError(PzcError):
 class Response:
     """A frequency response H (output per input) at `frequency_Hz`.
 
-    `coherence` is the squared coherence (None when unknown); `sample_time_s` is set when the
-    response is of the held, sampled system (estimated from a time record); `averages` is the
-    number of Welch segments behind the estimate.
+    `coherence` is the squared coherence (None when unknown); `hold_s` is set when the response
+    is of the held, sampled system (estimated from a time record), `sample_time_s` when the
+    controller's sample time is known (it gives delay_samples); `averages` is the number of
+    Welch segments behind the estimate.
     """
     frequency_Hz: np.ndarray
     H: np.ndarray
     coherence: np.ndarray | None
+    hold_s: float | None
     sample_time_s: float | None
     averages: int | None
     source: str
@@ -94,8 +98,9 @@ def read_frequency_response(path, sample_time_s: float | None = None) -> Respons
         CSV with a header row (`#` comment lines allowed); an optional `coherence` column holds
         the squared coherence (0..1).
     sample_time_s : float, optional
-        Sample time (s) when the response was measured through a zero-order hold at that rate;
-        None: the response is of the continuous plant.
+        The controller's sample time (s), for the delay in samples. The response is taken as the
+        continuous plant's (an analyser's): one measured through a zero-order hold shows the
+        hold's half sample in its delay.
 
     Returns
     -------
@@ -120,10 +125,13 @@ def read_frequency_response(path, sample_time_s: float | None = None) -> Respons
                           f"the file has {header}")
     names = ["frequency_Hz", *pair] + (["coherence"] if "coherence" in header else [])
     index = [header.index(n) for n in names]
-    try:
-        data = np.array([[float(row[i]) for i in index] for row in body], dtype=float).reshape(-1, len(names))
-    except (ValueError, IndexError):
-        raise RecordError(f"{path}: a data row is not numeric in {names}") from None
+    values = []
+    for line_no, row in enumerate(body, start=2):
+        try:
+            values.append([float(row[i]) for i in index])
+        except (ValueError, IndexError):
+            raise RecordError(f"{path}: data row {line_no} is not numeric in {names}: {row}") from None
+    data = np.array(values, dtype=float).reshape(-1, len(names))
     for col, name in enumerate(names):
         bad = ~np.isfinite(data[:, col])
         if bad.any():
@@ -146,7 +154,7 @@ def read_frequency_response(path, sample_time_s: float | None = None) -> Respons
         raise RecordError(f"{path}: column 'coherence' must lie in [0, 1] (squared coherence)")
     if np.any(np.abs(H) == 0):
         raise RecordError(f"{path}: the response is zero at {int(np.sum(np.abs(H) == 0))} frequency point(s)")
-    return Response(freq, H, coherence, sample_time_s, None, str(path))
+    return Response(freq, H, coherence, None, sample_time_s, None, str(path))
 
 
 def segment_samples(samples: int) -> int:
@@ -207,7 +215,7 @@ def estimate_response(path, input_column: str, output_column: str, time_column: 
     averages = (n - nper) // (nper - nper // 2) + 1
     H = pxy[excited] / pxx[excited]
     coherence = np.clip(np.abs(pxy[excited]) ** 2 / (pxx[excited] * pyy[excited]), 0.0, 1.0)
-    return Response(freq[excited], H, coherence, ts, averages, str(path))
+    return Response(freq[excited], H, coherence, ts, ts, averages, str(path))
 
 
 # ----------------------------------------------------------------------------- the model
@@ -361,8 +369,8 @@ def _delay_free(response: Response, tau: float):
     """The response with the delay (and the hold, approximately) taken out: a rational target."""
     omega = 2 * np.pi * response.frequency_Hz
     g = response.H * np.exp(1j * omega * tau)
-    if response.sample_time_s is not None:
-        ts = response.sample_time_s
+    if response.hold_s is not None:
+        ts = response.hold_s
         g = g * (1j * omega * ts) / (1.0 - np.exp(-1j * omega * ts))
     return g
 
@@ -389,14 +397,14 @@ def _weights(response: Response, mask):
 def _residual(theta, layout, response, mask, weight):
     w, zeta, gain, tau, wa = _unpack(theta, layout)
     h = response.H[mask]
-    err = (model_response(response.frequency_Hz[mask], w, zeta, gain, tau, wa, response.sample_time_s) - h) / np.abs(h)
+    err = (model_response(response.frequency_Hz[mask], w, zeta, gain, tau, wa, response.hold_s) - h) / np.abs(h)
     err = err * weight
     return np.concatenate([err.real, err.imag])
 
 
 def _scales(response: Response, mask) -> tuple[float, float]:
     freq = response.frequency_Hz[mask]
-    return float(np.abs(response.H[mask][0])), response.sample_time_s or 1.0 / freq[-1]
+    return float(np.abs(response.H[mask][0])), response.hold_s or 1.0 / freq[-1]
 
 
 def _vf_start(response: Response, mask, weight, modes: int) -> tuple[np.ndarray, np.ndarray] | None:
@@ -412,7 +420,7 @@ def _vf_start(response: Response, mask, weight, modes: int) -> tuple[np.ndarray,
     pick = np.unique(np.geomspace(1, len(freq), min(len(freq), 400)).astype(int) - 1)  # log-spaced subset
     s = 2j * np.pi * freq[pick]
     f_lo, f_hi = freq[0], freq[-1]
-    ts = response.sample_time_s
+    ts = response.hold_s
     span = max(20 * ts if ts else 0.0, 10.0 / f_hi)
     start = [complex(-2 * np.pi * f / 100, 2 * np.pi * f) for f in np.geomspace(3 * f_lo, f_hi, modes)]
     start.append(complex(-2 * np.pi * f_hi, 0.0))
@@ -445,6 +453,25 @@ def _vf_start(response: Response, mask, weight, modes: int) -> tuple[np.ndarray,
     theta.append(tau / delay_scale)
     corner = max(reals) if reals and 2 * np.pi * f_lo < max(reals) < 2 * np.pi * 50 * f_hi else 2 * np.pi * 5 * f_hi
     return np.array(theta), np.append(theta, math.log(corner))
+
+
+def _with_new_mode(theta, layout: Layout, response: Response, mask, weight) -> np.ndarray:
+    """Parameters plus a lightly damped mode where their weighted misfit peaks above the first mode."""
+    w, zeta, gain, tau, wa = _unpack(theta, layout)
+    freq, h = response.frequency_Hz[mask], response.H[mask]
+    misfit = h - model_response(freq, w, zeta, gain, tau, wa, response.hold_s)
+    score = np.convolve(np.abs(misfit) / np.abs(h) * weight, np.ones(5) / 5, mode="same")
+    score[freq <= 1.2 * w[0] / (2 * np.pi)] = 0.0
+    for other in w[1:] / (2 * np.pi):
+        score[np.abs(freq / other - 1.0) < 0.03] = 0.0
+    peak = int(np.argmax(score))
+    zeta_new = 0.02
+    lagged = 1.0 if wa is None else wa / (2j * np.pi * freq[peak] + wa)
+    bare = _delay_free(response, tau)[mask][peak] / h[peak] * misfit[peak] / lagged
+    gain_new = float(np.real(2j * zeta_new * bare))
+    n = layout.modes
+    return np.concatenate([theta[:3 * n], [math.log(2 * np.pi * freq[peak]), math.log(zeta_new),
+                                           gain_new / layout.gain_scale], theta[3 * n:]])
 
 
 def _bounds(layout: Layout, f_lo, f_hi, ts):
@@ -483,7 +510,7 @@ def fit_candidate(response: Response, mask, layout: Layout, theta0) -> Fit:
     """
     freq = response.frequency_Hz[mask]
     weight = _weights(response, mask)
-    lo, hi = _bounds(layout, freq[0], freq[-1], response.sample_time_s)
+    lo, hi = _bounds(layout, freq[0], freq[-1], response.hold_s)
     inside = 1e-9 * np.maximum(np.abs(np.where(np.isfinite(lo), lo, 0.0)), 1.0)
     theta0 = np.clip(theta0, lo + inside, hi - inside)
     result = least_squares(_residual, theta0, bounds=(lo, hi), args=(layout, response, mask, weight),
@@ -497,7 +524,7 @@ def fit_candidate(response: Response, mask, layout: Layout, theta0) -> Fit:
     covariance = jtj_inv * rss / max(n_res - p, 1) * (HANN_ENBW if response.averages else 1.0)
     w, zeta, gain, tau, wa = _unpack(theta, layout)
     h = response.H[mask]
-    rel = np.abs(model_response(freq, w, zeta, gain, tau, wa, response.sample_time_s) - h) / np.abs(h)
+    rel = np.abs(model_response(freq, w, zeta, gain, tau, wa, response.hold_s) - h) / np.abs(h)
     bic = n_res * math.log(rss / n_res) + p * math.log(n_res)
     return Fit(layout, theta, covariance, float(np.sqrt(np.mean(rel ** 2))), bic, int(np.count_nonzero(mask)))
 
@@ -570,11 +597,14 @@ def fitted_points(response: Response, band_Hz=None) -> np.ndarray:
     return mask
 
 
-def identify_dynamics(response: Response, band_Hz=None, max_modes: int = MAX_MODES) -> tuple[Fit, list[tuple[Fit, str | None]]]:
+def identify_dynamics(response: Response, band_Hz=None, max_modes: int = MAX_MODES):
     """Fit 1..max_modes modes, each with and without the lag, and choose the valid one of least BIC.
 
-    Each number of modes starts from vector fitting (`_vf_start`); modes are added until
-    max_modes, or until two more modes in a row lower no valid candidate's BIC.
+    Each number of modes starts from vector fitting (`_vf_start`), and from the previous fit
+    and its start with one more mode where they miss most (`_with_new_mode`), the best kept; modes are added
+    until max_modes, or until MISSES more modes in a row lower no valid candidate's BIC. Without
+    `band_Hz`, the chosen model is fitted from a third of its first mode up (creep). The candidates are compared on every k-th point (at most SEARCH_POINTS); the chosen one is
+    fitted again on all of them.
 
     Parameters
     ----------
@@ -588,23 +618,37 @@ def identify_dynamics(response: Response, band_Hz=None, max_modes: int = MAX_MOD
     Returns
     -------
     tuple
-        (the chosen Fit, [(each candidate Fit, its rejection reason or None)] in the order tried).
+        (the chosen Fit, [(each candidate Fit, its rejection reason or None)] in the order tried,
+        the mask of the points the chosen fit used).
     """
-    mask = fitted_points(response, band_Hz)
+    full = fitted_points(response, band_Hz)
+    # The candidates are compared on at most SEARCH_POINTS of the points; the chosen one is fitted on all.
+    mask = full.copy()
+    mask[np.flatnonzero(full)[np.arange(np.count_nonzero(full)) % -(-np.count_nonzero(full) // SEARCH_POINTS) != 0]] = False
     weight = _weights(response, mask)
     gain_scale, delay_scale = _scales(response, mask)
-    tried, best_bic, misses = [], math.inf, 0
+    tried, best_bic, misses, previous = [], math.inf, 0, ()
     for n in range(1, max_modes + 1):
         if misses >= MISSES:
             break
-        start = _vf_start(response, mask, weight, n)
-        if start is None:  # vector fitting found fewer modes
+        layouts = (Layout(n, False, gain_scale, delay_scale), Layout(n, True, gain_scale, delay_scale))
+        vf = _vf_start(response, mask, weight, n)
+        starts = [[], []]
+        for i, last in enumerate(previous):  # one more mode where the last fit, and its start, miss most
+            fit, start = last
+            starts[i] += [_with_new_mode(fit.theta, fit.layout, response, mask, weight),
+                          _with_new_mode(start, fit.layout, response, mask, weight)]
+        if vf is not None:
+            starts[0].append(vf[0])
+            starts[1].append(vf[1])
+        if not starts[0]:
             misses += 1
             continue
-        plain0, lagged0 = start
-        plain = fit_candidate(response, mask, Layout(n, False, gain_scale, delay_scale), plain0)
-        lagged = fit_candidate(response, mask, Layout(n, True, gain_scale, delay_scale), lagged0)
-        pair = [(plain, rejection(plain, response, mask)), (lagged, rejection(lagged, response, mask))]
+        previous = []
+        for layout, ts in zip(layouts, starts):
+            fits = [(fit_candidate(response, mask, layout, t), t) for t in ts]
+            previous.append(min(fits, key=lambda ft: ft[0].bic))
+        pair = [(c, rejection(c, response, mask)) for c, _ in previous]
         tried += pair
         valid = [c.bic for c, why in pair if why is None]
         if valid and min(valid) < best_bic:
@@ -614,11 +658,18 @@ def identify_dynamics(response: Response, band_Hz=None, max_modes: int = MAX_MOD
     if not any(why is None for _, why in tried):
         raise DynamicsError(f"{response.source}: no model fits: {tried[0][1]}")
     chosen = min((c for c, why in tried if why is None), key=lambda c: c.bic)
-    freq = response.frequency_Hz[mask]
     first_hz = float(np.exp(chosen.theta[0]) / (2 * np.pi))
+    mask = full
+    if band_Hz is None:
+        # Creep (the actuator's slow drift) lifts the lowest frequencies, and the model has no term
+        # for it: the chosen model is fitted from a third of its first mode up.
+        mask = full & (response.frequency_Hz >= first_hz / CREEP_BELOW)
+    chosen = fit_candidate(response, mask, chosen.layout, chosen.theta)
+    first_hz = float(np.exp(chosen.theta[0]) / (2 * np.pi))
+    freq = response.frequency_Hz[mask]
     below = int(np.count_nonzero(freq < first_hz))
     if below < POINTS_BELOW_FIRST_MODE:
         raise DynamicsError(f"{response.source}: too short for the lowest mode: its first mode (about {first_hz:.3g} Hz) "
                             f"has {below} fitted frequency points below it, at least {POINTS_BELOW_FIRST_MODE} are needed "
                             f"(points from {freq[0]:.3g} Hz); record longer, with the sweep starting below the first mode")
-    return chosen, tried
+    return chosen, tried, mask

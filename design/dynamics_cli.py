@@ -11,7 +11,7 @@ import csv
 import json
 from pathlib import Path
 
-from design.dynamics import MAX_MODES, DynamicsError, estimate_response, fitted_points, identify_dynamics, read_frequency_response
+from design.dynamics import MAX_MODES, DynamicsError, estimate_response, identify_dynamics, read_frequency_response
 from design.dynamics_report import WIDEN, dynamics_json, parameters, spec_fragment, stage_from_first_mode
 from design.errors import RecordError
 from design.records import INPUT_COLUMN, OUTPUT_COLUMN, TIME_COLUMN
@@ -41,8 +41,8 @@ def add_parser(sub) -> None:
     p.add_argument("--time-column", default=TIME_COLUMN, help=f"time record: time column (default {TIME_COLUMN})")
     p.add_argument("--segment", type=int, default=None, help="time record: Welch segment length in samples "
                    "(default: the longest power of two giving 8 segments, at most 8192)")
-    p.add_argument("--sample-time-s", type=_positive, default=None, help="frequency response: it was measured through "
-                   "a zero-order hold at this sample time (s); also gives delay_samples. Default: a continuous response")
+    p.add_argument("--sample-time-s", type=_positive, default=None, help="frequency response: the controller's sample "
+                   "time (s), for delay_samples (a time record gives its own). The response is taken as continuous")
     p.add_argument("--band-Hz", type=_positive, nargs=2, metavar=("LOW", "HIGH"), default=None,
                    help="fit only this band (Hz); default every point of squared coherence >= 0.5")
     p.add_argument("--max-modes", type=int, default=MAX_MODES, help=f"most modes tried (default {MAX_MODES})")
@@ -82,8 +82,8 @@ def run(args) -> None:
         response = read_frequency_response(path, args.sample_time_s)
     else:
         response = estimate_response(path, args.input_column, args.output_column, args.time_column, args.segment)
-    fit, candidates = identify_dynamics(response, args.band_Hz, args.max_modes)
-    dynamics = dynamics_json(fit, candidates, response, fitted_points(response, args.band_Hz), args.widen)
+    fit, candidates, mask = identify_dynamics(response, args.band_Hz, args.max_modes)
+    dynamics = dynamics_json(fit, candidates, response, mask, args.widen)
     if args.spec_out:
         stage = stage_from_first_mode(parameters(fit), args.stiffness_N_per_m, args.mass_kg, args.widen)
         dynamics["stage"] = stage

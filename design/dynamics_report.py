@@ -117,6 +117,7 @@ def dynamics_json(fit: Fit, candidates, response: Response, mask, widen: float =
         "source": response.source,
         "response": "estimated from a time record (H1, Welch)" if response.averages else "measured frequency response",
         "sample_time_s": ts,
+        "hold_s": response.hold_s,
         "modes": modes,
         "delay_s": _round(p["tau"]),
         "delay_samples": _round(p["tau"] / ts) if ts else None,
@@ -255,12 +256,12 @@ def model_of(dynamics: dict):
     Returns
     -------
     tuple
-        (w rad/s, zeta, gain, tau s, wa rad/s or None, sample time s or None).
+        (w rad/s, zeta, gain, tau s, wa rad/s or None, the hold's sample time s or None).
     """
     modes = dynamics["modes"]
     w = np.array([2 * math.pi * m["frequency_Hz"] for m in modes])
     zeta = np.array([m["damping_ratio"] for m in modes])
     gain = np.array([m["gain"] for m in modes])
     wa = None if dynamics["lag_Hz"] is None else 2 * math.pi * dynamics["lag_Hz"]
-    return w, zeta, gain, dynamics["delay_s"], wa, dynamics["sample_time_s"]
+    return w, zeta, gain, dynamics["delay_s"], wa, dynamics["hold_s"]
 
