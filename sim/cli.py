@@ -38,6 +38,7 @@ COMMANDS = {
                                                 "static analysis"),
     "fuzz": ("sim.verification.fuzz", None, "libFuzzer alone on the committed firmware"),
     "bench": ("sim.verification.bench", None, "benchmarks: plant, closed loop, firmware instructions, identification"),
+    "dynamics-truth": ("sim.experiments.dynamics_truth", None, "identify-dynamics on random plants' sweeps against their truth"),
     "campaign-bench": ("sim.experiments.campaign_bench", None, "benchmark of the campaign on Dask and a process pool"),
     "m4-cost": ("sim.verification.m4_cost", None, "Cortex-M4 instructions per step, executed in Unicorn"),
     "m4-figures": ("sim.verification.m4_figures", None, "Cortex-M4 figures of the step for the package README"),

@@ -1,6 +1,6 @@
 """Truth recovery of `python -m design identify-dynamics` on random plants (issue 28's figures).
 
-    python -m sim.experiments.dynamics_truth --plants 20 --workers 2 -o build/dynamics_truth
+    OPENBLAS_NUM_THREADS=1 python -m sim.experiments.dynamics_truth --plants 20 --workers 2 -o build/dynamics_truth
 
 Each plant is the `sweep` scenario with a second mode at 1.5-4 kHz (damping 0.01-0.05, modal
 gain 0.01-0.05), 0-1 sample of DAC delay and an amplifier corner at 1-10 kHz (log-uniform),
@@ -175,22 +175,24 @@ def markdown(s: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def main(argv=None) -> int:
+def main(argv=None, prog: str = "python -m sim.experiments.dynamics_truth") -> int:
     """Run the truth recovery and write summary.json, summary.md and rows.json.
 
     Parameters
     ----------
     argv : list of str, optional
         --plants N, --workers N, -o DIR.
+    prog : str
+        The program's name in usage lines ("piezo-fw dynamics-truth" from sim/cli.py).
 
     Returns
     -------
     int
         0.
     """
-    parser = argparse.ArgumentParser(prog="python -m sim.experiments.dynamics_truth", description=__doc__.splitlines()[0])
-    parser.add_argument("--plants", type=int, default=20)
-    parser.add_argument("--workers", type=int, default=1)
+    parser = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
+    parser.add_argument("--plants", type=int, default=20, help="number of random plants (default 20)")
+    parser.add_argument("--workers", type=int, default=1, help="processes (default 1)")
     parser.add_argument("-o", "--out", required=True, help="output folder")
     args = parser.parse_args(argv)
     out = Path(args.out)

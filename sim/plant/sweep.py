@@ -36,13 +36,15 @@ def _log_chirp(t, low, high, period):
     return np.sin(phase)
 
 
-def _multisine(t, low, high, period):
-    """Every line k / period inside the band, equal amplitudes, Schroeder phases; peak 1."""
+def _multisine(t, low, high, period, step):
+    """Every line k / period inside the band, equal amplitudes, Schroeder phases; peak 1 at the samples."""
     k = np.arange(int(np.ceil(low * period)), int(np.floor(high * period)) + 1)
     phases = -np.pi * k * (k - 1) / len(k)
-    one_period = np.arange(0.0, period, float(t[1] - t[0])) if len(t) > 1 else t
-    shape = lambda tt: np.sum(np.cos(2 * np.pi * np.outer(tt, k) / period + phases), axis=1)
-    peak = np.max(np.abs(shape(one_period)))
+
+    def shape(tt):
+        return np.sum(np.cos(2 * np.pi * np.outer(tt, k) / period + phases), axis=1)
+
+    peak = np.max(np.abs(shape(np.arange(0.0, period, step))))
     return np.concatenate([shape(chunk) for chunk in np.array_split(t, max(1, len(t) // 4096))]) / peak
 
 
@@ -65,5 +67,8 @@ def sweep_voltage(scenario: Scenario, time) -> np.ndarray:
     time = np.asarray(time, dtype=float)
     low, high = e.band_Hz
     since = np.maximum(time - e.settle_s, 0.0)
-    wave = (_log_chirp if e.kind == "log_chirp" else _multisine)(since, low, high, e.sweep_period_s)
+    if e.kind == "log_chirp":
+        wave = _log_chirp(since, low, high, e.sweep_period_s)
+    else:
+        wave = _multisine(since, low, high, e.sweep_period_s, scenario.run.sample_time_s)
     return _rise(time, e.offset_V, e.settle_s) + np.where(time >= e.settle_s, e.amplitude_V * wave, 0.0)
