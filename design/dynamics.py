@@ -85,6 +85,13 @@ class Layout:
 
     @property
     def size(self) -> int:
+        """Number of parameters.
+
+        Returns
+        -------
+        int
+            3 per mode, the delay, and the lag's corner if there is one.
+        """
         return 3 * self.modes + 1 + int(self.lag)
 
 

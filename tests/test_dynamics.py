@@ -16,7 +16,7 @@ from design.cli import main as design_main
 from design.dynamics import model_response
 from design.margins import LinearStage, stage_tf
 from design.records import write_record
-from design.spec import load_spec
+from design.spec import SPEC_DIR, load_spec
 from sim.experiments.dynamics_truth import one_plant, truth
 from sim.plant.identification import record_arrays
 from sim.plant.scenario import ScenarioError, load_scenario
@@ -68,7 +68,7 @@ def test_truth_is_recovered_from_a_plant_sweep(plant_result):
 def test_the_sweep_record_and_the_spec_fragment(tmp_path, capsys):
     scenario = load_scenario("sweep").replace(**PLANTS[0])
     record = write_record(tmp_path / "sweep.csv", *record_arrays(scenario))
-    time_s = np.loadtxt(record, delimiter=",", skiprows=3, usecols=0)
+    time_s = np.loadtxt(record, delimiter=",", skiprows=1, usecols=0)
     assert time_s[0] == pytest.approx(scenario.excitation.settle_s) and len(time_s) == 100_000
     out, spec_out = tmp_path / "dynamics.json", tmp_path / "stage.toml"
     assert design_main(["identify-dynamics", str(record), "-o", str(out), "--spec-out", str(spec_out),
@@ -89,8 +89,8 @@ def test_the_sweep_record_and_the_spec_fragment(tmp_path, capsys):
     assert u["resonance_Hz"][0] <= t["f2"] <= u["resonance_Hz"][1]
     assert u["resonance_min_damping"] <= t["zeta2"] and t["g2"] <= u["resonance_max_gain"]
     # The [stage] part is a spec's [stage], read by the spec's strict reader.
-    stage_only = spec_out.read_text().split("[uncertainty]")[0]
-    (tmp_path / "spec.toml").write_text('extends = "default"\n' + stage_only)
+    stage_only = spec_out.read_text().split("\n[uncertainty]\n")[0]
+    (tmp_path / "spec.toml").write_text(f'extends = "{SPEC_DIR / "default.toml"}"\n' + stage_only)
     assert load_spec(tmp_path / "spec.toml").stage.mass_kg == fragment["stage"]["mass_kg"]
     capsys.readouterr()
     # Without k or m there is no [stage].

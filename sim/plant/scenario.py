@@ -273,9 +273,10 @@ def _check_consistency(s: Scenario, path) -> None:
     need(s.load.enabled or not s.openloop.load_stiffnesses_N_per_m, "openloop.load_stiffnesses_N_per_m",
          "needs load.enabled = true (load levels of a disabled load)")
     e = s.excitation
-    need(len(e.band_Hz) == 2 and e.band_Hz[0] < e.band_Hz[1] < 0.5 / s.run.sample_time_s, "excitation.band_Hz",
+    sweep = e.kind in ("log_chirp", "multisine")
+    need(len(e.band_Hz) == 2 and (not sweep or e.band_Hz[0] < e.band_Hz[1] < 0.5 / s.run.sample_time_s), "excitation.band_Hz",
          f"must be [low, high] with low < high < the Nyquist frequency, got {list(e.band_Hz)}")
-    need(e.kind not in ("log_chirp", "multisine") or e.settle_s < s.run.duration_s, "excitation.settle_s",
+    need(not sweep or e.settle_s < s.run.duration_s, "excitation.settle_s",
          "must be shorter than run.duration_s (the record is what follows it)")
     r = s.reference
     need(r.corner_fraction <= 1.0, "reference.corner_fraction", f"must be at most 1 (a whole half period), got {r.corner_fraction}")
