@@ -630,8 +630,9 @@ def identify_dynamics(response: Response, band_Hz=None, max_modes: int = MAX_MOD
     """
     full = fitted_points(response, band_Hz)
     # The candidates are compared on at most SEARCH_POINTS of the points; the chosen one is fitted on all.
-    mask = full.copy()
-    mask[np.flatnonzero(full)[np.arange(np.count_nonzero(full)) % -(-np.count_nonzero(full) // SEARCH_POINTS) != 0]] = False
+    index = np.flatnonzero(full)
+    mask = np.zeros_like(full)
+    mask[index[::-(-len(index) // SEARCH_POINTS)]] = True
     weight = _weights(response, mask)
     gain_scale, delay_scale = _scales(response, mask)
     tried, best_bic, misses, previous = [], math.inf, 0, ()
@@ -663,7 +664,8 @@ def identify_dynamics(response: Response, band_Hz=None, max_modes: int = MAX_MOD
         else:
             misses += 1
     if not any(why is None for _, why in tried):
-        raise DynamicsError(f"{response.source}: no model fits: {tried[0][1]}")
+        reason = tried[0][1] if tried else "no mode found in the response"
+        raise DynamicsError(f"{response.source}: no model fits: {reason}")
     chosen = min((c for c, why in tried if why is None), key=lambda c: c.bic)
     first_hz = float(np.exp(chosen.theta[0]) / (2 * np.pi))
     mask = full

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from design.dynamics import SIGNIFICANT, Z95, DynamicsError, Fit, Response, _unpack
+from design.dynamics import MIN_COHERENCE, SEARCH_POINTS, SIGNIFICANT, Z95, DynamicsError, Fit, Response, _unpack
 
 WIDEN = 2.0  # the spec's [uncertainty] ranges: the 95 % intervals' half-widths times this
 
@@ -123,10 +123,10 @@ def dynamics_json(fit: Fit, candidates, response: Response, mask, widen: float =
         "delay_samples": _round(p["tau"] / ts) if ts else None,
         "lag_Hz": None if p["lag"] is None else _round(p["lag"]),
         "fit": {"relative_rms": _round(fit.relative_rms), "band_Hz": [_round(freq[0]), _round(freq[-1])],
-                "points": fit.points, "min_coherence": 0.5 if response.coherence is not None else None,
+                "points": fit.points, "min_coherence": MIN_COHERENCE if response.coherence is not None else None,
                 "median_coherence": None if response.coherence is None else _round(float(np.median(response.coherence[mask]))),
                 "averages": response.averages},
-        "selection": {"criterion": "BIC (n ln(RSS/n) + p ln n) over the valid candidates",
+        "selection": {"criterion": f"BIC (n ln(RSS/n) + p ln n) over the valid candidates, on at most {SEARCH_POINTS} of the points",
                       "chosen": {"modes": fit.layout.modes, "lag": fit.layout.lag},
                       "candidates": [{"modes": c.layout.modes, "lag": c.layout.lag, "bic": _round(c.bic),
                                       "relative_rms": _round(c.relative_rms), "rejected": why} for c, why in candidates]},

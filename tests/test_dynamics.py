@@ -65,9 +65,10 @@ def test_truth_is_recovered_from_a_plant_sweep(plant_result):
     assert row["inside_ranges"], row["intervals"]
 
 
-def test_the_sweep_record_and_the_spec_fragment(tmp_path, capsys):
-    scenario = load_scenario("sweep").replace(**PLANTS[0])
-    record = write_record(tmp_path / "sweep.csv", *record_arrays(scenario))
+def test_the_sweep_record_and_the_spec_fragment(plant_result, tmp_path, capsys):
+    keys, row = plant_result
+    scenario = load_scenario("sweep").replace(**keys)
+    record = row["record"]
     time_s = np.loadtxt(record, delimiter=",", skiprows=1, usecols=0)
     assert time_s[0] == pytest.approx(scenario.excitation.settle_s) and len(time_s) == 100_000
     out, spec_out = tmp_path / "dynamics.json", tmp_path / "stage.toml"

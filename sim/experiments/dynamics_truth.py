@@ -96,7 +96,7 @@ def one_plant(keys: dict, out_dir: str) -> dict:
     Returns
     -------
     dict
-        truth, estimates, errors (relative; delay in samples), inside (95 % intervals),
+        record (its path), truth, estimates, errors (relative; delay in samples), inside (95 % intervals),
         inside_ranges (widened spec ranges) and the identification's CPU time (s).
     """
     scenario = load_scenario("sweep").replace(**keys)
@@ -125,7 +125,7 @@ def one_plant(keys: dict, out_dir: str) -> dict:
     inside_ranges = ("resonance_Hz" in ranges and _inside(t["f2"], ranges["resonance_Hz"])
                      and t["g2"] <= ranges["resonance_max_gain"] and t["zeta2"] >= ranges["resonance_min_damping"]
                      and _inside(t["delay"], ranges["delay_samples"]))
-    return {"truth": t, "estimate": est, "intervals": intervals, "errors": errors, "inside": inside,
+    return {"record": str(path), "truth": t, "estimate": est, "intervals": intervals, "errors": errors, "inside": inside,
             "inside_ranges": inside_ranges, "fit": dyn["fit"], "cpu_s": seconds}
 
 
