@@ -6,6 +6,7 @@
                               [--play N] [--deadzone M] [--skip K | --initial-state S]
                               [--validate OTHER.csv] -o model.json
     python -m design check-model model.json DATA.csv [--input-column C] [--output-column C]
+    python -m design identify-dynamics RECORD.csv -o dynamics.json [--spec-out stage.toml --stiffness-N-per-m K]
     python -m design schema
     python -m design certificate DESIGN.json
 
@@ -23,6 +24,7 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
+from design.dynamics_cli import add_parser as add_identify_dynamics
 from design.errors import DataError, ModelError, PzcError, run_cli
 from design.pi_identification import INITIAL_STATES, record_prediction
 from design.pi_model import PIModel
@@ -72,7 +74,7 @@ def _column_triple(text: str) -> tuple[str, str, str]:
     return tuple(parts)
 
 
-SUBCOMMANDS = ("identify", "check-model", "schema", "certificate")
+SUBCOMMANDS = ("identify", "check-model", "identify-dynamics", "schema", "certificate")
 
 
 def _subcommand_parser(prog: str) -> argparse.ArgumentParser:
@@ -109,6 +111,8 @@ def _subcommand_parser(prog: str) -> argparse.ArgumentParser:
     p.add_argument("data", help="record CSV")
     _columns(p)
     p.set_defaults(run=_check_model)
+
+    add_identify_dynamics(sub)
 
     p = sub.add_parser("schema", help="print the spec schema (markdown)")
     p.set_defaults(run=lambda args: print(spec_markdown(), end=""))
