@@ -14,6 +14,12 @@ import numpy as np
 from design.dynamics import MIN_COHERENCE, SEARCH_POINTS, SIGNIFICANT, Z95, DynamicsError, Fit, Response, _unpack
 
 WIDEN = 2.0  # the spec's [uncertainty] ranges: the 95 % intervals' half-widths times this
+# dynamics.json's range names -> the spec's [uncertainty] keys (design/uncertainty.py)
+SPEC_FACTOR_KEYS = {"mass_kg": "mass_factor", "damping_Ns_per_m": "damping_factor",
+                    "stiffness_N_per_m": "stiffness_factor"}
+SPEC_RANGE_KEYS = {"delay_samples": "dac_delay_samples", "resonance_Hz": "mode_frequency_Hz",
+                   "resonance_max_gain": "mode_gain_max", "resonance_min_damping": "mode_damping_min",
+                   "amplifier_bandwidth_Hz": "amplifier_bandwidth_Hz"}
 
 
 def _round(x: float) -> float:
@@ -238,10 +244,12 @@ def spec_fragment(dynamics: dict, stage: dict, source: str) -> str:
              "[stage]"]
     lines += [f"{key} = {stage[key]!r}" for key in ("mass_kg", "damping_Ns_per_m", "stiffness_N_per_m")]
     lines += ["", "[uncertainty]"]
-    lines += [f"{key} = {stage['ranges'][key]!r}" for key in ("mass_kg", "damping_Ns_per_m", "stiffness_N_per_m")]
-    for key in ("delay_samples", "resonance_Hz", "resonance_max_gain", "resonance_min_damping", "amplifier_bandwidth_Hz"):
+    for key, factor_key in SPEC_FACTOR_KEYS.items():  # the spec declares m, b and k as factors of [stage]
+        lo, hi = stage["ranges"][key]
+        lines.append(f"{factor_key} = {_interval(lo / stage[key], hi / stage[key])!r}")
+    for key, spec_key in SPEC_RANGE_KEYS.items():
         if key in ranges:
-            lines.append(f"{key} = {ranges[key]!r}")
+            lines.append(f"{spec_key} = {ranges[key]!r}")
     return "\n".join(lines) + "\n"
 
 

@@ -85,14 +85,15 @@ def test_the_sweep_record_and_the_spec_fragment(plant_result, tmp_path, capsys):
     assert fragment["stage"]["damping_Ns_per_m"] == pytest.approx(st.damping_Ns_per_m, rel=0.02)
     u = fragment["uncertainty"]
     t = truth(scenario)
-    assert u["mass_kg"][0] <= st.mass_kg <= u["mass_kg"][1]
-    assert u["delay_samples"][0] <= t["delay"] <= u["delay_samples"][1]
-    assert u["resonance_Hz"][0] <= t["f2"] <= u["resonance_Hz"][1]
-    assert u["resonance_min_damping"] <= t["zeta2"] and t["g2"] <= u["resonance_max_gain"]
-    # The [stage] part is a spec's [stage], read by the spec's strict reader.
-    stage_only = spec_out.read_text().split("\n[uncertainty]\n")[0]
-    (tmp_path / "spec.toml").write_text(f'extends = "{SPEC_DIR / "default.toml"}"\n' + stage_only)
-    assert load_spec(tmp_path / "spec.toml").stage.mass_kg == fragment["stage"]["mass_kg"]
+    m = fragment["stage"]["mass_kg"]
+    assert u["mass_factor"][0] * m <= st.mass_kg <= u["mass_factor"][1] * m
+    assert u["dac_delay_samples"][0] <= t["delay"] <= u["dac_delay_samples"][1]
+    assert u["mode_frequency_Hz"][0] <= t["f2"] <= u["mode_frequency_Hz"][1]
+    assert u["mode_damping_min"] <= t["zeta2"] and t["g2"] <= u["mode_gain_max"]
+    # The fragment is a spec's [stage] and [uncertainty], read by the spec's strict reader.
+    (tmp_path / "spec.toml").write_text(f'extends = "{SPEC_DIR / "default.toml"}"\n' + spec_out.read_text())
+    spec = load_spec(tmp_path / "spec.toml")
+    assert spec.stage.mass_kg == m and list(spec.uncertainty.mode_frequency_Hz) == u["mode_frequency_Hz"]
     capsys.readouterr()
     # Without k or m there is no [stage].
     assert design_main(["identify-dynamics", str(record), "-o", str(out), "--spec-out", str(spec_out)]) == 2
