@@ -215,6 +215,93 @@ def work_buffers(fx, n_play: int, n_deadzones: int, n_creep: int) -> tuple:
             np.zeros(d, complex), np.zeros(3 + n_creep), np.zeros((4, n_creep)))
 
 
+def transition_tables(modal, fx, tau, h: float) -> tuple:
+    """The linear part's exact transition over each of a sample's two pieces, precomputed.
+
+    Between events (contact made or broken, a play operator engaging, a dead zone, the slew
+    limit) the stage, second mode and sensor are one LTI system driven by w(t) = W0 + WE e^(mu t)
+    + sum_j WH_j e^(-t/tau_j) and the constant force c (mu = -wa, the amplifier's lag). Over the
+    fixed durations f h and (1 - f) h of the DAC delay's two pieces its solution is then
+    X(D) = Phi X0 + G [W0, WE, c, WH_j]: one small matrix-vector product per piece instead of
+    the modal exponentials. Phi and G are `_modal_at` of unit inputs, so they agree with the
+    general path to rounding. Beside them, the tables of the cheap contact bound
+    (`_stays_on_its_side`).
+
+    Parameters
+    ----------
+    modal : tuple
+        `modal_tables`' first six arrays (lam, vec, vinv, pw, pc, wgt).
+    fx : numpy.ndarray
+        `effect_parameters`' array (the delay, the amplifier's rate, the index of q).
+    tau : numpy.ndarray
+        Creep time constants (s).
+    h : float
+        Sample time (s).
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        phi (piece, contact, d, d), g (piece, contact, d, 3 + n_creep), e^(-D/tau_j) (piece,
+        n_creep) and e^(mu D) (piece), the bound's complex pw/lam and pc/lam (contact, 2, d), its
+        real weights (contact, 2, d) and the equilibrium's y per unit W0 and c (contact, 2).
+    """
+    lam, vec, vinv, pw, pc, wgt = modal[:6]
+    d, nc = lam.shape[1], tau.shape[0]
+    n = math.floor(fx[FX_DELAY])
+    f = fx[FX_DELAY] - n
+    durations = np.array([f * h, (1.0 - f) * h])  # as _step_fx splits the sample
+    mu = -fx[FX_AMP_W]
+    phi, g = np.zeros((2, 2, d, d)), np.zeros((2, 2, d, 3 + nc))
+    xi, out = np.zeros(d, complex), np.zeros(d)
+    for p, duration in enumerate(durations):
+        for c in (0, 1):
+            for r in range(d):
+                _modal_at(duration, vinv[c][:, r].copy(), lam[c], vec[c], wgt[c], pw[c], pc[c], np.zeros(3 + nc), 0.0, tau, mu,
+                          xi, out)
+                phi[p, c, :, r] = out
+            for col in range(3 + nc):  # the columns W0, WE, c, WH_j; in seg: W0, W1, WE, WH_j
+                seg, force = np.zeros(3 + nc), 0.0
+                if col == 2:
+                    force = 1.0
+                else:
+                    seg[{0: 0, 1: 2}.get(col, col)] = 1.0
+                _modal_at(duration, np.zeros(d, complex), lam[c], vec[c], wgt[c], pw[c], pc[c], seg, force, tau, mu, xi, out)
+                g[p, c, :, col] = out
+    e_tau, e_mu = _decays(durations, tau, mu)
+    iq = int(fx[FX_IQ])
+    cy = vec[:, 0, :] + (vec[:, iq, :] if iq >= 0 else 0.0)
+    stable = np.all(lam.real[wgt > 0] <= 0.0)
+    weight = np.where(wgt > 0, wgt * np.abs(cy), 0.0) if stable else np.where(wgt > 0, np.inf, 0.0)
+    bound_c = np.stack([pw / lam, pc / lam], axis=1)
+    bound_r = np.stack([weight, weight * np.abs(pw)], axis=1)
+    y_eq = -np.stack([np.sum(wgt * (cy * pw / lam).real, axis=1), np.sum(wgt * (cy * pc / lam).real, axis=1)], axis=1)
+    return phi, g, e_tau, e_mu, bound_c, bound_r, y_eq
+
+
+def no_transition_tables() -> tuple:
+    """`transition_tables`' shapes for a plant without effects (the effects kernel never runs).
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        Zeros of the same kinds and ranks.
+    """
+    return (np.zeros((2, 2, 2, 2)), np.zeros((2, 2, 2, 3)), np.zeros((2, 1)), np.zeros(2), np.zeros((2, 2, 2), complex),
+            np.zeros((2, 2, 2)), np.zeros((2, 2)))
+
+
+@njit(cache=True)
+def _decays(durations, tau, mu):
+    """e^(-D/tau_j) and e^(mu D) for each piece, by the same exp as `_advance_creep` (so bit for bit)."""
+    e_tau = np.zeros((durations.shape[0], tau.shape[0]))
+    e_mu = np.zeros(durations.shape[0])
+    for p in range(durations.shape[0]):
+        e_mu[p] = math.exp(mu * durations[p])
+        for j in range(tau.shape[0]):
+            e_tau[p, j] = math.exp(-durations[p] / tau[j])
+    return e_tau, e_mu
+
+
 # ----------------------------------------------------------------------------- exact integrals
 @njit(cache=True)
 def _phi1(z):
@@ -405,7 +492,7 @@ def _advance_creep(z, creep_c, tau, mu, t):
 @njit(cache=True)
 def _segment_fx(state, aux, creep_z, prm, fx, tau, cw, modal, work, duration, h0, h1, he, mu, expansion, c_base, gap):
     """Integrate `duration` with Hx(t) = h0 + h1 t + he e^(mu t), switching contact as it happens."""
-    lam, vec, vinv, pw, pc, wgt = modal
+    lam, vec, vinv, pw, pc, wgt = modal[0], modal[1], modal[2], modal[3], modal[4], modal[5]
     X, X0, xi0, xi, seg, creep_c = work
     d = X.shape[0]
     iq, i_s = int(fx[FX_IQ]), int(fx[FX_IS])
@@ -453,6 +540,73 @@ def _segment_fx(state, aux, creep_z, prm, fx, tau, cw, modal, work, duration, h0
         remaining -= step
 
 
+@njit(cache=True)
+def _stays_on_its_side(X0, vinv, bound_c, bound_r, y_eq, seg, c_force, duration, d, contact, gap):
+    """Whether y = x + q stays on its side of the gap all through the piece (then no contact search).
+
+    In modal coordinates about the equilibrium of the constant inputs (W0, c), eta_i(t) =
+    e^(lam_i t) eta_i(0) + the response to r(t) = w(t) - W0; with Re lam_i <= 0,
+    |eta_i(t)| <= |eta_i(0)| + |pw_i| t max|r|. So |y(t) - y_eq| <= sum_i wgt_i |cy_i| (|eta_i(0)|
+    + |pw_i| D max|r|), cy_i the eigenvector's x + q. A generous relative margin covers rounding.
+    """
+    r_max = abs(seg[2])
+    for j in range(3, seg.shape[0]):
+        r_max += abs(seg[j])
+    centre = y_eq[0] * seg[0] + y_eq[1] * c_force
+    spread = 0.0
+    for i in range(d):
+        a = bound_r[0, i]
+        if a == 0.0:
+            continue
+        eta = bound_c[0, i] * seg[0] + bound_c[1, i] * c_force
+        for r in range(d):
+            eta += vinv[i, r] * X0[r]
+        spread += a * abs(eta) + bound_r[1, i] * duration * r_max
+    spread += 1e-9 * (abs(centre) + spread) + 1e-18
+    if contact:
+        return centre - spread > gap
+    return centre + spread < gap
+
+
+@njit(cache=True)
+def _segment_piece(state, aux, creep_z, prm, fx, tau, cw, modal, work, piece, duration, h0, he, mu, expansion, c_base, gap):
+    """`_segment_fx` over a whole piece (Hx = h0 + he e^(mu t), mu = -wa or he = 0) by the precomputed
+    transition, unless the contact bound cannot rule out a switch inside it (then `_segment_fx`)."""
+    phi, g, e_tau, e_mu = modal[6][piece], modal[7][piece], modal[8][piece], modal[9][piece]
+    X, X0, seg, creep_c = work[0], work[1], work[4], work[5]
+    d = X.shape[0]
+    iq, i_s = int(fx[FX_IQ]), int(fx[FX_IS])
+    load = prm[P_LOAD] > 0.0
+    contact = int(aux[AX_CONTACT]) if load else 0
+    X0[0], X0[1] = state[0], state[1]
+    if iq >= 0:
+        X0[iq], X0[iq + 1] = aux[AX_Q], aux[AX_QD]
+    if i_s >= 0:
+        X0[i_s] = aux[AX_SENSOR]
+    _prepare(seg, creep_c, creep_z, cw, tau, h0, 0.0, he, mu, expansion)
+    c_force = c_base + prm[P_KC] * gap if contact else c_base
+    if load and not _stays_on_its_side(X0, modal[2][contact], modal[10][contact], modal[11][contact], modal[12][contact], seg,
+                                       c_force, duration, d, contact, gap):
+        _segment_fx(state, aux, creep_z, prm, fx, tau, cw, modal, work, duration, h0, 0.0, he, mu, expansion, c_base, gap)
+        return
+    p, gc = phi[contact], g[contact]
+    nc = tau.shape[0]
+    for r in range(d):
+        acc = gc[r, 0] * seg[0] + gc[r, 1] * seg[2] + gc[r, 2] * c_force
+        for j in range(nc):
+            acc += gc[r, 3 + j] * seg[3 + j]
+        for c in range(d):
+            acc += p[r, c] * X0[c]
+        X[r] = acc
+    for j in range(nc):  # _advance_creep with the piece's exponentials (no ramp here)
+        creep_z[j] = creep_c[0, j] + creep_c[1, j] * duration + creep_c[2, j] * e_mu + creep_c[3, j] * e_tau[j]
+    state[0], state[1] = X[0], X[1]
+    if iq >= 0:
+        aux[AX_Q], aux[AX_QD] = X[iq], X[iq + 1]
+    if i_s >= 0:
+        aux[AX_SENSOR] = X[i_s]
+
+
 # ----------------------------------------------------------------------------- hysteresis along a path
 @njit(cache=True)
 def _pi_y(z, wts):
@@ -476,6 +630,35 @@ def _jump(play_z, play_r, aux, fx, bw_d, bw_alpha, v0, v1):
         play_update(play_z, play_r, v1)
     else:
         aux[AX_BW_H] = _bw_advance(aux[AX_BW_H], v0, v1, bw_d, bw_alpha, fx[FX_BW_BETA], fx[FX_BW_GAMMA])
+
+
+@njit(cache=True)
+def _linear_stretch(play_z, play_r, wts, dz_d, dz_s, aux, fx, bw_d, bw_alpha, va, vb):
+    """Whether `_nodes` from va to vb gives one stretch (its two ends), without making them.
+
+    Returns (whether, Hx at vb, the Bouc-Wen state at vb). PI: no play operator starts to move
+    and no dead-zone threshold is crossed strictly inside; Bouc-Wen: the move spans one node.
+    The same arithmetic as `_nodes`, so the same Hx to the bit.
+    """
+    if fx[FX_FAMILY] != FAMILY_PI:
+        if math.ceil(abs(vb - va) / fx[FX_BW_DV]) > 1:
+            return False, 0.0, 0.0
+        h = _bw_advance(aux[AX_BW_H], va, vb, bw_d, bw_alpha, fx[FX_BW_BETA], fx[FX_BW_GAMMA])
+        return True, bw_d * vb - h, h
+    sigma = 1.0 if vb > va else -1.0
+    y_prev = 0.0
+    y_next = 0.0
+    for i in range(play_z.shape[0]):
+        v = play_z[i] + sigma * play_r[i]
+        if sigma * (v - va) > PLAY_TOL_V and sigma * (vb - v) > PLAY_TOL_V:
+            return False, 0.0, 0.0
+        y_prev += wts[i] * play_z[i]
+        y_next += wts[i] * max(vb - play_r[i], min(vb + play_r[i], play_z[i]))  # play_update's rule
+    lo_y, hi_y = min(y_prev, y_next), max(y_prev, y_next)
+    for j in range(dz_d.shape[0]):
+        if dz_d[j] != 0.0 and lo_y < dz_d[j] < hi_y:
+            return False, 0.0, 0.0
+    return True, deadzone_superposition(y_next, dz_d, dz_s), 0.0
 
 
 @njit(cache=True)
@@ -538,13 +721,34 @@ def _nodes(play_z, play_r, wts, dz_d, dz_s, aux, fx, bw_d, bw_alpha, va, vb, nv,
 
 @njit(cache=True)
 def _phase(state, play_z, creep_z, aux, prm, fx, tables, modal, work, cw, wts, bw_d, bw_alpha, kind, duration, va, vb, vin,
-           expansion, c_base, gap, nv, nh):
-    """One amplifier phase: HOLD (Vp constant), RAMP (at +-S) or EXP (towards vin) from va to vb."""
+           expansion, c_base, gap, nv, nh, piece):
+    """One amplifier phase: HOLD (Vp constant), RAMP (at +-S) or EXP (towards vin) from va to vb.
+
+    `piece` (0 or 1) says that the phase is the whole of that piece of the sample, so that its
+    precomputed transition applies where Hx stays linear in Vp (-1: it is not).
+    """
     play_r, dz_d, dz_s, tau = tables[0], tables[2], tables[3], tables[4]
     if kind == HOLD or vb == va:
         hx = _hx_now(play_z, wts, dz_d, dz_s, aux, fx, bw_d, va)
-        _segment_fx(state, aux, creep_z, prm, fx, tau, cw, modal, work, duration, hx, 0.0, 0.0, 0.0, expansion, c_base, gap)
+        if piece >= 0:
+            _segment_piece(state, aux, creep_z, prm, fx, tau, cw, modal, work, piece, duration, hx, 0.0, 0.0, expansion, c_base,
+                           gap)
+        else:
+            _segment_fx(state, aux, creep_z, prm, fx, tau, cw, modal, work, duration, hx, 0.0, 0.0, 0.0, expansion, c_base, gap)
         return
+    if piece >= 0 and kind == EXP:
+        linear, h_end, bw_h_end = _linear_stretch(play_z, play_r, wts, dz_d, dz_s, aux, fx, bw_d, bw_alpha, va, vb)
+        if linear:  # as the general path below with its one segment, by the precomputed transition
+            h_start = _hx_now(play_z, wts, dz_d, dz_s, aux, fx, bw_d, va)
+            dv = vb - va
+            beta = (h_end - h_start) / dv if abs(dv) > 1e-13 else 0.0
+            _segment_piece(state, aux, creep_z, prm, fx, tau, cw, modal, work, piece, duration, h_start - beta * (va - vin),
+                           beta * (va - vin), -fx[FX_AMP_W], expansion, c_base, gap)
+            if fx[FX_FAMILY] == FAMILY_PI:
+                play_update(play_z, play_r, vb)
+            else:
+                aux[AX_BW_H] = bw_h_end
+            return
     n = _nodes(play_z, play_r, wts, dz_d, dz_s, aux, fx, bw_d, bw_alpha, va, vb, nv, nh)
     sigma = 1.0 if vb > va else -1.0
     wa, slew = fx[FX_AMP_W], fx[FX_SLEW]
@@ -570,8 +774,9 @@ def _phase(state, play_z, creep_z, aux, prm, fx, tables, modal, work, cw, wts, b
 
 @njit(cache=True)
 def _piece(state, play_z, creep_z, aux, prm, fx, tables, modal, work, cw, wts, bw_d, bw_alpha, duration, vin,
-           expansion, c_base, gap, nv, nh):
-    """Part of a sample over which the amplifier is asked for the constant voltage vin."""
+           expansion, c_base, gap, nv, nh, piece):
+    """Piece `piece` (0: the fraction f of the DAC delay, 1: the rest) of a sample, over which the
+    amplifier is asked for the constant voltage vin."""
     wa, slew = fx[FX_AMP_W], fx[FX_SLEW]
     play_r = tables[0]
     vp = aux[AX_VP]
@@ -580,14 +785,14 @@ def _piece(state, play_z, creep_z, aux, prm, fx, tables, modal, work, cw, wts, b
             _jump(play_z, play_r, aux, fx, bw_d, bw_alpha, vp, vin)
             aux[AX_VP] = vin
         _phase(state, play_z, creep_z, aux, prm, fx, tables, modal, work, cw, wts, bw_d, bw_alpha, HOLD, duration, vin, vin, vin,
-               expansion, c_base, gap, nv, nh)
+               expansion, c_base, gap, nv, nh, piece)
         return
     left = duration
     while left > 0.0:
         vp = aux[AX_VP]
         if vp == vin:
             _phase(state, play_z, creep_z, aux, prm, fx, tables, modal, work, cw, wts, bw_d, bw_alpha, HOLD, left, vp, vp, vin,
-                   expansion, c_base, gap, nv, nh)
+                   expansion, c_base, gap, nv, nh, piece)
             return
         sigma = 1.0 if vin > vp else -1.0
         far = abs(vin - vp)
@@ -597,18 +802,20 @@ def _piece(state, play_z, creep_z, aux, prm, fx, tables, modal, work, cw, wts, b
             if t_ramp >= left:
                 vb = vp + sigma * slew * left
                 _phase(state, play_z, creep_z, aux, prm, fx, tables, modal, work, cw, wts, bw_d, bw_alpha, RAMP, left, vp, vb, vin,
-                       expansion, c_base, gap, nv, nh)
+                       expansion, c_base, gap, nv, nh, -1)
                 aux[AX_VP] = vb
                 return
             vb = vin - sigma * slew / wa if wa > 0.0 else vin
             _phase(state, play_z, creep_z, aux, prm, fx, tables, modal, work, cw, wts, bw_d, bw_alpha, RAMP, t_ramp, vp, vb, vin,
-                   expansion, c_base, gap, nv, nh)
+                   expansion, c_base, gap, nv, nh, -1)
             aux[AX_VP] = vb
             left -= t_ramp
+            piece = -1  # what is left is shorter than the piece: its transition is not the precomputed one
         else:
-            vb = vin + (vp - vin) * math.exp(-wa * left)
+            decay = modal[9][piece] if piece >= 0 else math.exp(-wa * left)  # the same exp, precomputed
+            vb = vin + (vp - vin) * decay
             _phase(state, play_z, creep_z, aux, prm, fx, tables, modal, work, cw, wts, bw_d, bw_alpha, EXP, left, vp, vb, vin,
-                   expansion, c_base, gap, nv, nh)
+                   expansion, c_base, gap, nv, nh, piece)
             aux[AX_VP] = vb
             return
 
@@ -648,9 +855,9 @@ def _step_fx(state, play_z, creep_z, aux, prm, fx, tables, bw_tables, modal, buf
     held = (volts, aux[AX_U1], aux[AX_U2], aux[AX_U2])
     if f > 0.0:
         _piece(state, play_z, creep_z, aux, prm, fx, tables, modal, work, cw, wts, bw_d, bw_alpha, f * h, held[n + 1],
-               expansion, c_base, gap, nv, nh)
+               expansion, c_base, gap, nv, nh, 0)
     _piece(state, play_z, creep_z, aux, prm, fx, tables, modal, work, cw, wts, bw_d, bw_alpha, (1.0 - f) * h, held[n],
-           expansion, c_base, gap, nv, nh)
+           expansion, c_base, gap, nv, nh, 1)
     aux[AX_U2], aux[AX_U1] = aux[AX_U1], volts
     hx = _hx_now(play_z, wts, dz_d, dz_s, aux, fx, bw_d, aux[AX_VP])
     aux[AX_HX] = hx

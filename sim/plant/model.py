@@ -29,7 +29,16 @@ from numba import njit
 
 from design.pi_operators import deadzone_superposition, play_update
 from sim.plant.bouc_wen import BoucWenTruth
-from sim.plant.effects import _outputs_fx, _run_fx, _step_fx, effect_parameters, modal_tables, work_buffers
+from sim.plant.effects import (
+    _outputs_fx,
+    _run_fx,
+    _step_fx,
+    effect_parameters,
+    modal_tables,
+    no_transition_tables,
+    transition_tables,
+    work_buffers,
+)
 from sim.plant.hysteresis import HysteresisTruth
 from sim.plant.layout import (
     AX_Q,
@@ -310,7 +319,9 @@ class Plant:
         gain = scenario.second_mode.modal_gain if self.effects else 0.0
         self._modal = modal_tables(scenario, gain) if self.effects else _NO_MODAL
         self.fx = effect_parameters(scenario, *truth, self._modal)
-        self._modal = self._modal[:6]
+        # and the transition of each piece of a sample, precomputed (sim.plant.effects.transition_tables)
+        self._modal = self._modal[:6] + (transition_tables(self._modal, self.fx, self.tau, scenario.run.sample_time_s)
+                                         if self.effects else no_transition_tables())
         self._buffers = work_buffers(self.fx, len(self._tables[0]), len(self._tables[2]), len(self.tau))
         self._forces = disturbance_force(scenario, np.arange(scenario.steps + 1))
         self._gaps = load_position(scenario, run_times)
