@@ -14,9 +14,11 @@ The output folder holds:
 - `draws/draw-NNNNN.toml`: each draw's complete scenario (`load_scenario` gives it back equal);
 - `rows.jsonl`: the journal, one line per finished run, appended as runs finish;
 - `results.parquet`: one row per (draw, controller), in draw then controller order: the drawn
-  parameters (one column per varied key), status and error, the divergence flag, every metric;
+  parameters (one column per varied key), status and error, the divergence flag, every metric,
+  and the run's CPU time and steps per CPU second;
 - `summary.json`: per controller, p50/p95/p99/max (and the draw of the max) of each metric, the
-  diverged and failed fractions, the worst draw and its scenario file;
+  diverged and failed fractions, the worst draw and its scenario file; over all runs and per
+  controller, the CPU time per step's median and max and their ratio (`cost_per_step`);
 - `campaign.json`: what the rows depend on (the campaign's fingerprint, the run length, each
   controller's design and library by sha256), checked when the folder is used again;
 - `figures/`: a CDF per metric (one line per controller), the worst-draw metric against each
@@ -383,7 +385,54 @@ def results_schema(campaign: Campaign) -> pa.Schema:
               ("diverged", pa.bool_()), ("divergence", pa.string()), ("scenario", pa.string())]
     fields += [(key, kind(v.base_value)) for key, v in campaign.vary.items()]
     fields += [("steps", pa.int64())] + [(m, pa.int64() if m == "clamped_steps" else pa.float64()) for m in METRICS]
+    fields += [("cpu_s", pa.float64()), ("steps_per_cpu_s", pa.float64())]
     return pa.schema(fields)
+
+
+def steps_per_cpu_s(row: dict) -> float | None:
+    """A run's speed: its closed-loop steps per CPU second of the thread that ran it (None if failed).
+
+    Parameters
+    ----------
+    row : dict
+        A journal row (steps, cpu_s).
+
+    Returns
+    -------
+    float or None
+        Steps per CPU second.
+    """
+    steps, cpu = row.get("steps"), row.get("cpu_s")
+    return steps / cpu if steps and cpu else None
+
+
+def cost_per_step(rows: list[dict]) -> dict:
+    """How evenly the runs cost: CPU time per closed-loop step, its median and max over the runs.
+
+    A run near divergence must not cost more per step than the others (issue 27): the ratio
+    max / median is the figure to watch.
+
+    Parameters
+    ----------
+    rows : list of dict
+        Journal rows.
+
+    Returns
+    -------
+    dict
+        runs measured, median and max CPU time per step (us), their ratio, the draw and
+        controller of the slowest run, and the median steps per CPU second.
+    """
+    timed = [(r["cpu_s"] / r["steps"], r) for r in rows if steps_per_cpu_s(r)]
+    if not timed:
+        return {"runs": 0}
+    per_step = np.array([c for c, _ in timed])
+    median = float(np.median(per_step))
+    slowest, row = max(timed, key=lambda item: item[0])
+    return {"runs": len(timed), "median_us_per_step": round(median * 1e6, 4),
+            "max_us_per_step": round(slowest * 1e6, 4), "max_over_median": round(slowest / median, 3),
+            "slowest": {"draw": row["draw"], "controller": row["controller"]},
+            "median_steps_per_cpu_s": round(1.0 / median)}
 
 
 def write_results(path: str | Path, rows: list[dict], campaign: Campaign) -> Path:
@@ -405,7 +454,8 @@ def write_results(path: str | Path, rows: list[dict], campaign: Campaign) -> Pat
     """
     path = Path(path)
     schema = results_schema(campaign)
-    table = pa.Table.from_pylist([{name: row.get(name) for name in schema.names} for row in rows], schema=schema)
+    table = pa.Table.from_pylist([{name: row.get(name) for name in schema.names} | {"steps_per_cpu_s": steps_per_cpu_s(row)}
+                                  for row in rows], schema=schema)
     tmp = path.with_suffix(".parquet.tmp")
     pq.write_table(table, tmp)
     tmp.replace(path)
@@ -442,7 +492,7 @@ def summarize(rows: list[dict], specs: list[ControllerSpec], campaign: Campaign,
                             "divergence_limit_um": campaign.divergence_limit_um,
                             "varied": {k: v.describe() for k, v in campaign.vary.items()}},
                "controllers": {s.name: s.to_dict() for s in specs},
-               "units": UNITS, "worst_metric": WORST_METRIC, "per_controller": {}}
+               "units": UNITS, "worst_metric": WORST_METRIC, "cost_per_step": cost_per_step(rows), "per_controller": {}}
     for spec in specs:
         mine = [r for r in rows if r["controller"] == spec.name]
         ok = [r for r in mine if r["status"] == "ok"]
@@ -471,7 +521,7 @@ def summarize(rows: list[dict], specs: list[ControllerSpec], campaign: Campaign,
             "diverged": len(diverged), "diverged_fraction": len(diverged) / len(ok) if ok else None,
             "failed_draws": [{"draw": r["draw"], "error": r["error"]} for r in failed],
             "diverged_draws": [{"draw": r["draw"], "why": r["divergence"]} for r in diverged],
-            "metrics": stats, "worst": worst}
+            "metrics": stats, "worst": worst, "cost_per_step": cost_per_step(mine)}
     return summary
 
 
