@@ -3,7 +3,9 @@
     python -m sim.experiments.campaign_bench --design build/design.json --library build/libpzc.so \\
         --out build/bench [--draws 8] [--duration 75]
 
-Three measurements on the same draws of sim/campaigns/robustness.toml with three controllers
+First the floors (`bench_floors`): the firmware step alone in a C loop, the linear plant step
+alone, their sum, and the compiled closed loop with every effect on and nominal against it. Then
+three measurements on the same draws of sim/campaigns/robustness.toml with three controllers
 (smc-fixed, pid-fixed and a second PID entry, `pid2=pid-fixed@DESIGN,LIBRARY`: the same
 firmware standing for a second PID gain set, at the same cost per step), all with the
 fixed-point firmware in the compiled loop, on 2 worker processes:
@@ -12,9 +14,9 @@ fixed-point firmware in the compiled loop, on 2 worker processes:
    an empty output folder: its whole wall time, cluster start, numba compilation and figures included.
 2. Side by side, the same runs as bare tasks (`campaign_run.run_row`): on a Dask LocalCluster
    and on a `concurrent.futures.ProcessPoolExecutor`, both alive at once with their two
-   processes started and their loops compiled before the clock starts, in alternating rounds
-   (an idle executor takes no CPU); the aggregate closed-loop steps/s of each (best round), and
-   Dask's overhead against the pool.
+   processes started and their loops compiled before the clock starts, in interleaved rounds
+   (3 by default; an idle executor takes no CPU); the median round of each and their ratio,
+   the aggregate closed-loop steps/s of each (best round), and Dask's overhead against the pool.
 3. The wall time of a 256 draws x 3 controllers x 75 s campaign, estimated from (1) and (2): the
    measured short campaign's wall time, plus the remaining runs at the warm Dask rate of (2).
 
@@ -32,7 +34,10 @@ import json
 import logging
 import multiprocessing
 import os
+import math
 import shutil
+import subprocess
+import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -40,18 +45,24 @@ from pathlib import Path
 import numpy as np
 import psutil  # comes with distributed: CPU time of the executors' processes
 from distributed import Client, LocalCluster, as_completed
+from numba import njit
 
+from codegen.build import CBuild
 from design.errors import run_cli
 from sim.experiments.campaign import parse_controllers, run_campaign
 from sim.experiments.campaign_file import draw_scenario, load_campaign
 from sim.experiments.campaign_run import FirmwarePlugin, install, run_row
+from sim.loop.fast_loop import run_firmware_loop
+from sim.loop.firmware import Firmware, FirmwareController
+from sim.plant.model import Plant
+from sim.verification.bench import bench_x86_fixed
 
 WORKERS = 2
 TARGET = {"draws": 256, "controllers": 3, "duration_s": 75.0}
 
 
 def bench_campaign(design: str, library: str, out: str | Path, draws: int = 4, duration_s: float = 75.0,
-                   rounds: int = 2, log=print) -> dict:
+                   rounds: int = 3, floor_draws: int = 4, log=print) -> dict:
     """Run the three measurements; write campaign.json.
 
     Parameters
@@ -67,20 +78,24 @@ def bench_campaign(design: str, library: str, out: str | Path, draws: int = 4, d
     duration_s : float
         Run length (s).
     rounds : int
-        Side-by-side rounds of each executor, alternating; the best of each is compared.
+        Side-by-side rounds of each executor, interleaved; the medians (and the best) of each are compared.
+    floor_draws : int
+        Draws of the floors' closed loops (`bench_floors`).
     log : callable
         Takes each progress line (str).
 
     Returns
     -------
     dict
-        campaign.json's content: steps/s (aggregate, both executors), wall times (s), Dask's
+        campaign.json's content: the floors and the closed loops against them, steps/s (aggregate, both executors), wall times (s), Dask's
         overhead (relative and per task, ms), the estimate for 256 x 3 x 75 s and its basis.
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     controllers = f"smc-fixed,pid-fixed,pid2=pid-fixed@{design},{library}"
     load_before = os.getloadavg()
+    log("0/3 the floors: the firmware step and the linear plant step alone, and the closed loops against them ...")
+    floors = bench_floors(design, library, floor_draws, log=log)
     campaign_dir = out / "campaign_run"
     shutil.rmtree(campaign_dir, ignore_errors=True)
     log(f"1/3 python -m sim campaign robustness: {draws} draws x 3 controllers x {duration_s:g} s on {WORKERS} workers ...")
@@ -122,18 +137,23 @@ def bench_campaign(design: str, library: str, out: str | Path, draws: int = 4, d
                              "failed": sum(c["failed"] for c in summary["per_controller"].values()),
                              "aggregate_steps_per_s": round(steps / campaign_wall),
                              "note": "whole command from an empty folder: cluster start, compilation, journal, figures"},
+        "floors": floors,
+        "campaign_cost_per_step": summary.get("cost_per_step"),
         "dask": dask,
         "process_pool": pool,
         "rows_identical_dask_and_pool": same,
         "effects_off": effects_off,
         "dask_overhead": {
+            "median_wall_s": {"dask": dask["median_round_s"], "process_pool": pool["median_round_s"]},
+            "median_wall_ratio": round(dask["median_round_s"] / pool["median_round_s"], 4),
             "wall_relative": round(dask["tasks_wall_s"] / pool["tasks_wall_s"] - 1, 4),
             "wall_ms_per_task": round((dask["tasks_wall_s"] - pool["tasks_wall_s"]) / runs * 1e3, 2),
             "cpu_relative": round(min(dask["cpu_s"]) / min(pool["cpu_s"]) - 1, 4),
             "cpu_ms_per_task_beyond_the_runs": {"dask": min(dask["overhead_cpu_ms_per_task"]),
                                                 "process_pool": min(pool["overhead_cpu_ms_per_task"])},
             "startup_s": round(dask["startup_s"] - pool["startup_s"], 2),
-            "note": ("wall: best round of each; cpu: every process of the executor (scheduler, client, nannies, "
+            "note": ("median_wall_ratio: Dask's median round over the pool's, the rounds interleaved; "
+                     "wall_relative: best round of each; cpu: every process of the executor (scheduler, client, nannies, "
                      "workers / the pool's feeder and processes), best round; beyond the runs: that CPU time minus "
                      "the runs' own (time.thread_time of the thread that ran each), per task")},
         "estimate_256_draws_x_3_controllers_x_75_s": {
@@ -152,6 +172,127 @@ def bench_campaign(design: str, library: str, out: str | Path, draws: int = 4, d
         f"wall, {result['dask_overhead']['cpu_relative']:+.1%} CPU; "
         f"256 x 3 x 75 s estimated at {estimate / 60:.1f} min -> {out / 'campaign.json'}")
     return result
+
+
+# ----------------------------------------------------------------------------- floors
+FLOOR_STEPS = 2_000_000   # firmware steps in the C loop, and linear plant steps
+FLOOR_SECONDS = 5.0       # run length of each closed loop measured against the floor
+
+
+def bench_floors(design: str, library: str, draws: int = 4, seconds: float = FLOOR_SECONDS, log=print) -> dict:
+    """What a closed-loop step cannot go below, and the closed loops against it, in one process.
+
+    - the firmware step alone: firmware_c/runner/pzc_bench.c (gcc -O2) in a C loop, ns per step
+      (CPU time of FLOOR_STEPS steps less that of none), and callgrind's instructions per step;
+    - the linear plant step alone: the precomputed transitions of a campaign draw's two pieces
+      (sim.plant.effects.transition_tables), a matrix-vector product each, and the creep lags, ns;
+    - the floor, their sum; and the compiled closed loop (`run_firmware_loop`) on `draws` draws
+      of robustness.toml with every effect on, and the same draws nominal (`without_effects`),
+      each law: the median CPU ns per step, steps per CPU second, and its ratio to the floor.
+
+    Parameters
+    ----------
+    design, library : str
+        design.json and the firmware library.
+    draws : int
+        Campaign draws measured (each with smc and pid).
+    seconds : float
+        Plant time of each closed-loop run (s).
+    log : callable
+        Progress lines.
+
+    Returns
+    -------
+    dict
+        firmware, linear_plant, floor_ns_per_step, closed_loop (effects_on, nominal), the ratios.
+    """
+    root = Path(__file__).resolve().parents[2]
+    gen = root / "firmware_c" / "generated"
+    firmware = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        exe = CBuild("gcc", ("-O2", "-DPZC_BENCH_FIXED_ONLY"), (gen,)).build(
+            [root / "firmware_c/runner/pzc_bench.c", gen / "pzc_controller.c"], Path(tmp) / "pzc_bench")
+        for law in ("smc", "pid"):
+            firmware[f"{law}_fixed_ns_per_step"] = round(_c_ns_per_step(exe, law), 1)
+    counted = bench_x86_fixed(gen)
+    firmware.update({k: round(v, 1) for k, v in counted.items() if k.endswith("instr_per_step")})
+    firmware["how"] = f"{FLOOR_STEPS} steps of pzc_bench.c (gcc -O2), CPU time less that of 0 steps; callgrind over 2000"
+    campaign = load_campaign("robustness")
+    plant = Plant(draw_scenario(campaign, 0, 0.01))
+    linear = round(_linear_ns_per_step(plant), 1)
+    fw_ns = float(np.mean([firmware["smc_fixed_ns_per_step"], firmware["pid_fixed_ns_per_step"]]))
+    floor = fw_ns + linear
+    log(f"   floor: firmware {fw_ns:.0f} ns + linear plant {linear:.0f} ns = {floor:.0f} ns per step")
+    fw = Firmware(library)
+    design_doc = json.loads(Path(design).read_text())
+    closed = {}
+    for label, change in (("effects_on", lambda sc: sc), ("nominal", without_effects)):
+        per_step = []
+        for i in range(draws):
+            for law in ("smc", "pid"):
+                scenario = change(draw_scenario(campaign, i, seconds))
+                run_firmware_loop(scenario.replace(run={"duration_s": 0.01}), FirmwareController(design_doc, law, "fixed", fw))
+                start = time.thread_time()
+                run = run_firmware_loop(scenario, FirmwareController(design_doc, law, "fixed", fw),
+                                        stop_beyond_m=campaign.divergence_limit_um * 1e-6)
+                per_step.append((time.thread_time() - start) / len(run["time"]) * 1e9)
+        median = float(np.median(per_step))
+        closed[label] = {"runs": len(per_step), "median_ns_per_step": round(median, 1),
+                         "steps_per_cpu_s": round(1e9 / median), "max_over_median": round(max(per_step) / median, 3),
+                         "ratio_to_floor": round(median / floor, 2)}
+        log(f"   closed loop, {label}: {1e9 / median:,.0f} steps per CPU s, {median / floor:.1f} x the floor")
+    return {"firmware": firmware,
+            "linear_plant": {"ns_per_step": linear, "how": ("the two pieces' precomputed transitions of draw 0 (d = "
+                                                            f"{plant._modal[6].shape[-1]}), {FLOOR_STEPS} steps, CPU time")},
+            "floor_ns_per_step": round(floor, 1), "closed_loop": closed,
+            "note": (f"CPU time (time.thread_time) of one process, {draws} draws x smc/pid x {seconds:g} s of robustness.toml; "
+                     "nominal: the same draws through without_effects")}
+
+
+def _c_ns_per_step(exe, law: str) -> float:
+    """CPU ns per step of pzc_bench.c: FLOOR_STEPS steps less 0 steps (process start), best of 3."""
+    def cpu(n):
+        before = os.times()
+        subprocess.run([str(exe), law, "fixed", str(n)], check=True, capture_output=True)
+        after = os.times()
+        return after.children_user + after.children_system - before.children_user - before.children_system
+    return min(cpu(FLOOR_STEPS) - cpu(0) for _ in range(3)) / FLOOR_STEPS * 1e9
+
+
+def _linear_ns_per_step(plant) -> float:
+    """CPU ns per step of the linear part alone over both pieces (no hysteresis, no contact search)."""
+    phi, g, e_tau = plant._modal[6], plant._modal[7], plant._modal[8]
+    x = np.zeros(phi.shape[-1])
+    x[0] = 1e-5
+    creep = np.zeros(e_tau.shape[1])
+    _linear_steps(100, phi, g, e_tau, x, creep)
+    best = math.inf
+    for _ in range(3):
+        start = time.thread_time()
+        _linear_steps(FLOOR_STEPS, phi, g, e_tau, x, creep)
+        best = min(best, time.thread_time() - start)
+    return best / FLOOR_STEPS * 1e9
+
+
+@njit(cache=True)
+def _linear_steps(n, phi, g, e_tau, x, creep):
+    d, nc = x.shape[0], creep.shape[0]
+    y = np.empty(d)
+    for k in range(n):
+        w = 1e-5 * (1.0 + 1e-3 * (k % 7))
+        for piece in range(2):
+            for r in range(d):
+                acc = g[piece, 0, r, 0] * w + g[piece, 0, r, 1] * 1e-7 + g[piece, 0, r, 2] * 0.1
+                for j in range(nc):
+                    acc += g[piece, 0, r, 3 + j] * creep[j]
+                for c in range(d):
+                    acc += phi[piece, 0, r, c] * x[c]
+                y[r] = acc
+            for r in range(d):
+                x[r] = y[r]
+            for j in range(nc):
+                creep[j] = w + (creep[j] - w) * e_tau[piece, j]
+    return x[0]
 
 
 def without_effects(scenario):
@@ -211,6 +352,7 @@ def _side_by_side(tasks, payload, warm, rounds: int) -> tuple[dict, dict]:
     for result in results.values():
         best = int(np.argmin(result["rounds_s"]))
         result["tasks_wall_s"] = result["rounds_s"][best]
+        result["median_round_s"] = round(float(np.median(result["rounds_s"])), 3)
         result["overhead_cpu_ms_per_task"] = [round((c - t) / len(tasks) * 1e3, 2) for c, t in
                                              zip(result["cpu_s"], result["task_cpu_s"])]
     return results["dask"], results["process_pool"]
@@ -256,13 +398,14 @@ def main(argv=None, prog: str = "python -m sim.experiments.campaign_bench") -> i
     parser.add_argument("-o", "--out", default="build/bench")
     parser.add_argument("--draws", type=int, default=4)
     parser.add_argument("--duration", type=float, default=75.0)
-    parser.add_argument("--rounds", type=int, default=2)
+    parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--floor-draws", type=int, default=4)
     args = parser.parse_args(argv)
     return run_cli(prog, lambda: _run(args))
 
 
 def _run(args) -> int:
-    bench_campaign(args.design, args.library, args.out, args.draws, args.duration, args.rounds)
+    bench_campaign(args.design, args.library, args.out, args.draws, args.duration, args.rounds, args.floor_draws)
     return 0
 
 
