@@ -20,7 +20,7 @@ from design.errors import CampaignError
 from design.pipeline import write_design
 from design.typed import as_design
 from sim.__main__ import main
-from sim.experiments.campaign import parse_controllers, read_journal, run_campaign
+from sim.experiments.campaign import TIMING_COLUMNS, parse_controllers, read_journal, run_campaign
 from sim.experiments.campaign_file import (
     CAMPAIGN_DIR,
     draw_scenario,
@@ -306,7 +306,8 @@ def test_divergence_is_a_non_finite_signal_or_an_error_beyond_the_limit():
 # ---- running: workers, failures, resume, killed workers ---------------------------------------
 
 def table(out):
-    return pq.read_table(Path(out) / "results.parquet")
+    """results.parquet without the runs' CPU times (they depend on the machine's load, not the draw)."""
+    return pq.read_table(Path(out) / "results.parquet").drop_columns(list(TIMING_COLUMNS))
 
 
 def test_one_worker_and_two_on_another_scheduler_give_the_same_table(one_worker, two_workers, dask_cluster):

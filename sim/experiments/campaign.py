@@ -28,7 +28,8 @@ No run is lost: a run that raises is a failed row with its error; a task whose w
 run again by Dask on another worker (a task that takes down three workers is a failed row,
 `KilledWorker`); rerunning with the same --out skips the runs in the journal (--retry-failed
 runs the failed ones again). The rows depend on (seed, draw, controller) only, never on the
-number of workers or on which one ran them.
+number of workers or on which one ran them, except the run's CPU time in results.parquet's
+`TIMING_COLUMNS`.
 """
 from __future__ import annotations
 
@@ -66,6 +67,8 @@ from sim.experiments.campaign_run import (
 from sim.loop.closed_loop import check_design_scenario
 from sim.loop.firmware import Firmware
 
+# How long each run took: the one part of a row that depends on the machine and its load.
+TIMING_COLUMNS = ("cpu_s", "steps_per_cpu_s")
 RESULTS, SUMMARY, JOURNAL, META, DRAWS, FIGURES = "results.parquet", "summary.json", "rows.jsonl", "campaign.json", "draws", "figures"
 WORST_METRIC = "e_max_um"
 NAME = re.compile(r"^[A-Za-z0-9_.+-]+$")
@@ -385,7 +388,7 @@ def results_schema(campaign: Campaign) -> pa.Schema:
               ("diverged", pa.bool_()), ("divergence", pa.string()), ("scenario", pa.string())]
     fields += [(key, kind(v.base_value)) for key, v in campaign.vary.items()]
     fields += [("steps", pa.int64())] + [(m, pa.int64() if m == "clamped_steps" else pa.float64()) for m in METRICS]
-    fields += [("cpu_s", pa.float64()), ("steps_per_cpu_s", pa.float64())]
+    fields += [(name, pa.float64()) for name in TIMING_COLUMNS]
     return pa.schema(fields)
 
 
