@@ -482,6 +482,53 @@ def rounded(result: dict) -> dict:
 CONTROLLERS = {"smc": smc_controller, "pid": pid_controller}
 
 
+def with_notch(controller: StateSpace, notch: dict) -> StateSpace:
+    """A law followed by the design's notch on its command (design/laws.py's Notch, direct form I).
+
+    Parameters
+    ----------
+    controller : StateSpace
+        The law, one output: x_cmd (m).
+    notch : dict
+        design.json's `notch`: b (b0, b1, b2) and a (a1, a2), dimensionless.
+
+    Returns
+    -------
+    StateSpace
+        The law's states, then the notch's [x(k-1), x(k-2), y(k-1), y(k-2)]; the same inputs;
+        output the notched command (m).
+    """
+    (b0, b1, b2), (a1, a2) = notch["b"], notch["a"]
+    n = controller.A.shape[0]
+
+    def step(state, inputs):
+        law, (x1, x2, y1, y2) = state[:n], state[n:]
+        x = float(controller.C.dot(law)[0] + controller.D.dot(inputs)[0])
+        y = b0 * x + b1 * x1 + b2 * x2 - a1 * y1 - a2 * y2
+        return np.array([*(controller.A.dot(law) + controller.B.dot(inputs)), x, x1, y, y1]), np.array([y])
+
+    return _from_step(step, n + 4, controller.B.shape[1])
+
+
+def law_controller(design: dict, law: str) -> StateSpace:
+    """The linear law a certificate analyses: the law's controller, then the notch if the design has one.
+
+    Parameters
+    ----------
+    design : dict
+        The float design.
+    law : str
+        "smc" or "pid".
+
+    Returns
+    -------
+    StateSpace
+        Inputs y(k) (m) and Fe(k) (N); output the command x_cmd(k) (m).
+    """
+    controller = CONTROLLERS[law](design)
+    return with_notch(controller, design["notch"]) if design.get("notch") else controller
+
+
 def certify(design: dict, spec_stage, uncertainty, laws=LAWS, mode_step_Hz: float | None = None) -> dict:
     """Every corner's figures for each law: design.json's `certificate`.
 
@@ -516,7 +563,7 @@ def certify(design: dict, spec_stage, uncertainty, laws=LAWS, mode_step_Hz: floa
     omega = frequency_grid(ts, uncertainty.mode_frequency_Hz if uncertainty.mode_gain_max else (),
                            uncertainty.mode_damping_min)
     for law in laws:
-        loops = LawLoops(CONTROLLERS[law](design), ts, omega)
+        loops = LawLoops(law_controller(design, law), ts, omega)
         rows = [rounded(loops.analyse(c)) for c in plants]
         worst = {}
         for figure in ("alpha", "gain_margin_dB", "phase_margin_deg"):

@@ -249,3 +249,33 @@ def test_a_corner_called_unstable_diverges_in_the_closed_loop_and_a_stable_one_d
     assert ran_bad["diverged"] and not ran_good["diverged"]
     assert ran_bad["growth_per_s"] == pytest.approx(-bad["decay_per_s"], rel=0.3)
     assert ran_good["max_oscillation_m"] < 0.1e-6
+
+
+# -- the notch in the certified loop ---------------------------------------------------------------
+
+def _response(ss, z: complex, column: int = 0) -> complex:
+    """C (zI - A)^-1 B + D of one input, evaluated directly."""
+    n = ss.A.shape[0]
+    return complex((ss.C @ np.linalg.solve(z * np.eye(n) - ss.A, ss.B[:, column]))[0] + ss.D[0, column])
+
+
+@pytest.mark.parametrize("law", ["smc", "pid"])
+def test_the_certified_loop_has_the_designs_notch_after_the_law(default_spec, plant_model, float_design, law):
+    """A design with a notch is certified with it: the analysed controller is the law followed by
+    H(z) = (b0 + b1/z + b2/z^2) / (1 + a1/z + a2/z^2), at every frequency and from both inputs;
+    without a notch it is the law alone."""
+    notched = build_design(default_spec.replace(notch={"centre_Hz": 2000.0, "q": 2.0, "depth_dB": 20.0}),
+                           plant_model, fixed_point=False)
+    assert "notch" not in float_design and certify.law_controller(float_design, law).A.shape == \
+        certify.CONTROLLERS[law](float_design).A.shape
+    plain, with_notch = certify.CONTROLLERS[law](notched), certify.law_controller(notched, law)
+    (b0, b1, b2), (a1, a2) = notched["notch"]["b"], notched["notch"]["a"]
+    ts = notched["sample_time_s"]
+    for f in (10.0, 500.0, 1900.0, 2000.0, 2100.0, 4000.0):
+        z = complex(math.cos(2 * math.pi * f * ts), math.sin(2 * math.pi * f * ts))
+        h = (b0 + b1 / z + b2 / z ** 2) / (1 + a1 / z + a2 / z ** 2)
+        for column in (0, 1):
+            want = _response(plain, z, column) * h
+            assert abs(_response(with_notch, z, column) - want) <= 1e-9 * max(abs(want), 1e-30), (f, column)
+    centre = complex(math.cos(2 * math.pi * 2000.0 * ts), math.sin(2 * math.pi * 2000.0 * ts))
+    assert abs(_response(with_notch, centre)) < 0.2 * abs(_response(plain, centre))  # the 20 dB notch is in the loop
