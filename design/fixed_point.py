@@ -193,39 +193,18 @@ def second_order_invariant(a1: float, a2: float, drive: tuple[float, float],
                            start: float | None = None) -> tuple[float, float] | None:
     """The interval J that y(k) = a1 y(k-1) + a2 y(k-2) + s(k), s(k) anywhere in drive = [L, H],
     never leaves, at every step: [c Sh - r S|h|, c Sh + r S|h|], c = (L + H)/2, r = (H - L)/2,
-    Sh and S|h| the sum and the l1 norm of the impulse response h of 1/(1 - a1 z^-1 - a2 z^-2).
+    Sh = 1 / (1 - a1 - a2) and S|h| the sum and the l1 norm of the impulse response h of
+    1/(1 - a1 z^-1 - a2 z^-2).
 
-    What is invariant. The state is the pair (y(k-1), y(k-2)). Let X be the set of pairs
-    reachable from the infinite past: the pairs of the bounded solutions y(k) = sum_{t >= 0}
-    h(t) s(k - t) for drives s(j) in [L, H] at every j <= k. X is invariant: one step from a pair
-    in X, with any s in [L, H], gives a pair in X (a drive extended by one sample is a drive).
-    J is the closure of the values y of X (each coordinate of a pair ranges over it), so a
-    trajectory started in X stays in J x J at every step, and no smaller interval does. The box
-    J x J itself is in general not invariant under one step: one step from it reaches
-    a1 J + a2 J + [L, H], wider whenever |a1| + |a2| > 1 (every lightly damped pair, a notch's or
-    a resonant biquad's), so a dot declared at J is a bound over every step (`FixedDesigner.dot`
-    with `bound`, as the observer's corrections are), not a one-step check.
-
-    The bound. h(0) = 1, h(1) = a1, h(t) = a1 h(t-1) + a2 h(t-2). With s = c + e, |e| <= r,
-    y = c Sh + sum_t h(t) e(k - t), so |y - c Sh| <= r S|h|, and Sh = 1 / (1 - a1 - a2). It is
-    tight: e(k - t) = r sign(h(t)) (its negative) takes y to the upper (lower) end as k grows.
-    S|h| is summed up to a T and its tail bounded: with the companion matrix M = [[a1, a2], [1,
-    0]], (h(t+1), h(t)) = M (h(t), h(t-1)), and by induction M^m = [[h(m), a2 h(m-1)], [h(m-1),
-    a2 h(m-2)]] (h(-1) = 0), so q = ||M^m||_inf is read off h; m is the first index with q <= 1/2
-    (one exists: both roots inside the unit circle make M^m -> 0). Then |h(t + j m)| <=
-    q^j max(|h(t)|, |h(t-1)|), and each t > T is t' + j m with t' among the last m indices up to
-    T and j >= 1, so sum_{t > T} |h(t)| <= q / (1 - q) sum_{t' = T-m+1}^{T} max(|h(t')|,
-    |h(t'-1)|). T grows by m until that tail bound is below SECOND_ORDER_TAIL (1e-9) of the
-    sum, and the bound is added: J is sound and at most 1e-9 (relative to S|h|) wider than the
-    tight interval. Plain Python floats in a loop (machine-independent), rounding of order
-    T 2^-53 relative.
-
-    The first value. A trajectory started at y(-1) = y(-2) = y0 is the infinite-past solution
-    for the drive held at s0 = y0 (1 - a1 - a2) before the start, so its values lie in the
-    interval of the drive joined with s0: `start` = y0 does that join. It is the second-order
-    counterpart of a first-order recursion's join with its first value, taken on the drive:
-    joining J with y0 is not enough (a lightly damped step response from rest overshoots c Sh).
-    From rest (y0 = 0) with 0 in [L, H], the start is in X and the join changes nothing.
+    The proof is in docs/fixed-point.md ("How the ranges are chosen", second-order recursions):
+    the pairs (y(k-1), y(k-2)) reachable from the infinite past form an invariant set whose values
+    close to J, tight (the drive c +- r sign(h) approaches its ends). The box J x J is in general
+    not invariant under one step, so a dot declared at J is a bound over every step
+    (`FixedDesigner.dot` with `bound`). S|h| is summed up to a T and its tail bounded through the
+    first power m of the companion matrix with q = ||M^m||_inf <= 1/2 (read off h), until the tail
+    is below SECOND_ORDER_TAIL (1e-9) of the sum: J is sound and at most that much wider than
+    tight. Plain Python floats in a loop (machine-independent). `start` joins the drive, not J: a
+    start y(-1) = y(-2) = y0 is the response to the drive held at y0 (1 - a1 - a2) before it.
 
     Parameters
     ----------
