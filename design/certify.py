@@ -41,11 +41,10 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import expm
 
 from design.certificate_text import LAW_NAMES
 from design.errors import DesignError
-from design.margins import LinearStage, effects_continuous
+from design.margins import LinearStage, effects_continuous, held_with_fraction
 from design.numerics import exp
 from design.uncertainty import Corner, corners
 
@@ -217,19 +216,7 @@ def _chain(c: Corner, ts: float):
 def _sampled(c: Corner, ts: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(Phi, G0, G1) of `_chain` by matrix exponentials, for a chain without the modal form."""
     a, b, _ = corner_continuous(c)
-    n = a.shape[0]
-    frac = c.dac_delay_samples - math.floor(c.dac_delay_samples)
-
-    def held(t):  # (e^{A t}, int_0^t e^{A s} ds B)
-        block = np.zeros((n + 1, n + 1))
-        block[:n, :n], block[:n, n:] = a * t, b * t
-        e = expm(block)
-        return e[:n, :n], e[:n, n:]
-
-    phi, _ = held(ts)
-    late, g0 = held((1 - frac) * ts)
-    _, early = held(frac * ts)
-    return phi, g0, late @ early
+    return held_with_fraction(a, b, ts, c.dac_delay_samples - math.floor(c.dac_delay_samples))
 
 
 def corner_plant(c: Corner, ts: float) -> StateSpace:

@@ -229,6 +229,38 @@ def effects_continuous(stage: LinearStage) -> tuple[np.ndarray, np.ndarray, np.n
     return a, b, c
 
 
+def held_with_fraction(a: np.ndarray, b: np.ndarray, ts: float, frac: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Phi, G0 and G1 of a continuous chain behind a ZOH whose input changes a fraction f into the sample.
+
+    Parameters
+    ----------
+    a, b : ndarray
+        The continuous chain, x' = A x + B u (SI units, one input).
+    ts : float
+        Sample time (s).
+    frac : float
+        The fractional DAC delay f, in [0, 1) (samples).
+
+    Returns
+    -------
+    tuple of ndarray
+        Phi = e^{A Ts}, G0 = int_0^{(1-f) Ts} e^{A s} B ds and G1 = e^{A (1-f) Ts}
+        int_0^{f Ts} e^{A s} B ds (`effects_ss`), each from one augmented matrix exponential.
+    """
+    n = a.shape[0]
+
+    def held(t):  # (e^{A t}, int_0^t e^{A s} ds B)
+        block = np.zeros((n + 1, n + 1))
+        block[:n, :n], block[:n, n:] = a * t, b * t
+        e = expm(block)
+        return e[:n, :n], e[:n, n:]
+
+    phi, _ = held(ts)
+    late, g0 = held((1 - frac) * ts)
+    _, early = held(frac * ts)
+    return phi, g0, late @ early
+
+
 def effects_ss(stage: LinearStage, ts: float) -> control.StateSpace:
     """Exact discretisation of `effects_continuous` behind a ZOH with the fractional DAC delay f.
 
@@ -253,19 +285,9 @@ def effects_ss(stage: LinearStage, ts: float) -> control.StateSpace:
     """
     a, b, c = effects_continuous(stage)
     n = a.shape[0]
-    frac = stage.dac_delay_samples - math.floor(stage.dac_delay_samples)
-
-    def held(t):  # (e^{A t}, int_0^t e^{A s} ds B)
-        block = np.zeros((n + 1, n + 1))
-        block[:n, :n], block[:n, n:] = a * t, b * t
-        e = expm(block)
-        return e[:n, :n], e[:n, n:]
-
-    phi, _ = held(ts)
-    late, g0 = held((1 - frac) * ts)
-    _, early = held(frac * ts)
+    phi, g0, g1 = held_with_fraction(a, b, ts, stage.dac_delay_samples - math.floor(stage.dac_delay_samples))
     ad = np.zeros((n + 1, n + 1))
-    ad[:n, :n], ad[:n, n:] = phi, late @ early
+    ad[:n, :n], ad[:n, n:] = phi, g1
     bd = np.vstack([g0, [[1.0]]])
     cd = np.hstack([c, [[0.0]]])
     return control.ss(ad, bd, cd, np.zeros((1, 1)), ts)
