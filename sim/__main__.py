@@ -139,7 +139,7 @@ def _dispatch(args) -> None:
         run_openloop(load_scenario(args.scenario), args.out)
     elif args.command == "run":
         metrics = run_command(args.design, args.scenario, args.controller, args.out, progress=not args.quiet,
-                              library=args.library)
+                              library=args.library, warn=lambda line: print(f"{args.prog}: {line}", file=sys.stderr))
         print(json.dumps(metrics, indent=2))
     elif args.command == "campaign":
         run_campaign(args.campaign, args.design, args.library, args.controllers, args.out, draws=args.draws,

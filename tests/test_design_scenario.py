@@ -5,7 +5,7 @@ from design.errors import EXIT_USAGE, ScenarioError
 from design.laws import SmcFloat
 from design.pipeline import write_design
 from sim.__main__ import main
-from sim.loop.closed_loop import check_design_scenario, run_closed_loop, scenario_for_design
+from sim.loop.closed_loop import check_design_scenario, outside_declared_uncertainty, run_closed_loop, scenario_for_design
 from sim.loop.fast_loop import run_firmware_loop
 from sim.loop.firmware import FirmwareController
 from sim.plant.scenario import load_scenario
@@ -86,3 +86,34 @@ def test_tuning_a_spec_for_another_sample_time_stops_instead_of_refusing_every_c
     spec = default_spec.replace(sampling={"sample_time_s": 5e-5})
     with pytest.raises(ScenarioError, match="sample time: design 5e-05 s, scenario run.sample_time_s = 0.0001 s"):
         tune(spec, plant_model, "smc", max_evaluations=2, log=lambda *a: None)
+
+
+# -- a scenario beyond the declared uncertainty: a warning naming the parameter -----------------
+
+def test_the_built_in_scenarios_lie_inside_the_declared_uncertainty(default_design):
+    for name in ("table2", "fig11", "tuning"):
+        assert outside_declared_uncertainty(default_design, load_scenario(name)) == [], name
+
+
+def test_a_stage_or_mode_beyond_the_declared_uncertainty_is_named(default_design):
+    """The default spec declares m within 0.7-1.3 x 2.17 kg and a mode at 1.5-4 kHz: a 5 kg stage
+    and a 900 Hz mode are each named with the scenario's value and the declared range; a design
+    without a certificate says nothing."""
+    heavy = load_scenario("table2").replace(stage={"mass_kg": 5.0})
+    [line] = outside_declared_uncertainty(default_design, heavy)
+    assert line.startswith("scenario 'table2': stage.mass_kg = 5 kg lies outside the design's declared uncertainty [1.519, 2.821] kg")
+    low_mode = load_scenario("table2").replace(second_mode={"frequency_Hz": 900.0, "modal_gain": 0.04, "damping_ratio": 0.02})
+    [line] = outside_declared_uncertainty(default_design, low_mode)
+    assert "second_mode.frequency_Hz = 900 Hz" in line and "[1500, 4000] Hz" in line
+    uncertified = {key: value for key, value in default_design.items() if key != "certificate"}
+    assert outside_declared_uncertainty(uncertified, heavy) == []
+
+
+def test_sim_run_warns_on_a_scenario_beyond_the_declared_uncertainty(default_design, tmp_path, capsys):
+    design = write_design(default_design, tmp_path / "design.json")
+    scenario = tmp_path / "heavy.toml"
+    scenario.write_text('extends = "table2"\n[run]\nduration_s = 0.6\n[stage]\nmass_kg = 5.0\n')
+    assert main(["run", "--design", str(design), "--scenario", str(scenario), "--controller", "smc-float",
+                 "--quiet", "--out", str(tmp_path / "run")]) == 0
+    err = capsys.readouterr().err
+    assert "python -m sim run: warning: scenario 'table2': stage.mass_kg = 5 kg lies outside" in err

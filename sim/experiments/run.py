@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
 from design.errors import UsageError
@@ -11,7 +12,7 @@ from design.typed import Design, as_design
 from sim.experiments.campaign_run import CONTROLLER_KINDS, FIRMWARE_FLAVOUR
 from sim.experiments.figures import closed_loop_figures
 from sim.loop.closed_loop import metrics as loop_metrics
-from sim.loop.closed_loop import run_closed_loop
+from sim.loop.closed_loop import outside_declared_uncertainty, run_closed_loop
 from sim.loop.fast_loop import run_firmware_loop
 from sim.loop.firmware import DEFAULT_LIBRARY, Firmware, FirmwareController
 from sim.plant.scenario import load_scenario
@@ -38,7 +39,8 @@ def controller_for(design: Design | dict, name: str, library=None):
     return LAWS[name](design)
 
 
-def run_command(design_path, scenario_path, controller: str, out_dir, progress: bool = True, library=None) -> dict:
+def run_command(design_path, scenario_path, controller: str, out_dir, progress: bool = True, library=None,
+                warn=lambda line: print(line, file=sys.stderr)) -> dict:
     """Run one controller of a design on one scenario; write metrics.json and the figures.
 
     Parameters
@@ -57,6 +59,9 @@ def run_command(design_path, scenario_path, controller: str, out_dir, progress: 
         Show a progress bar (the Python harness only; the firmware loop is compiled).
     library : str or Path, optional
         Firmware library for the C firmware's controllers; build/libpzc.so if None.
+    warn : callable
+        Takes each warning line (a scenario outside the design's declared uncertainty,
+        `sim.loop.closed_loop.outside_declared_uncertainty`); stderr by default.
 
     Returns
     -------
@@ -65,6 +70,8 @@ def run_command(design_path, scenario_path, controller: str, out_dir, progress: 
     """
     design = as_design(read_design(design_path))
     scenario = load_scenario(scenario_path)
+    for line in outside_declared_uncertainty(design, scenario):
+        warn(f"warning: {line}")
     ctrl = controller_for(design, controller, library)
     if isinstance(ctrl, FirmwareController):
         run = run_firmware_loop(scenario, ctrl)

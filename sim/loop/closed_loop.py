@@ -128,6 +128,62 @@ def check_design_scenario(design: Design | dict, scenario: Scenario) -> None:
             "values ([run] sample_time_s, [signal_chain])")
 
 
+def outside_declared_uncertainty(design: Design | dict, scenario: Scenario) -> list[str]:
+    """Where a scenario's plant lies outside the uncertainty its design was certified for.
+
+    The certificate's corners (design.json `certificate`) span the spec's declared
+    [uncertainty]: a run on a stage beyond them is outside what the certificate says, so it
+    deserves a word, not an error (a user may mean to test that). Compared: the stage's m, b and
+    k, the contact stiffness (when the load is on), the DAC delay, the amplifier's and the
+    sensor's corners (an ideal one, 0, lags less than any declared corner and is not counted),
+    and the second mode (frequency, gain, damping) when the scenario has one.
+
+    Parameters
+    ----------
+    design : Design or dict
+        The design (design.json); one without a certificate gives no warning.
+    scenario : Scenario
+        The scenario it is to run on.
+
+    Returns
+    -------
+    list of str
+        One line per parameter outside, naming it, the scenario's value and the declared range.
+    """
+    certificate = as_design(design).certificate
+    if not certificate:
+        return []
+    rows = [dict(zip(certificate["corner_keys"], corner)) for corner in certificate["corners"]]
+    span = lambda key, among=rows: (min(r[key] for r in among), max(r[key] for r in among))
+    st, chain, mode = scenario.stage, scenario.signal_chain, scenario.second_mode
+    checks = [("stage.mass_kg", st.mass_kg, span("m"), "kg"), ("stage.damping_Ns_per_m", st.damping_Ns_per_m, span("b"), "N s/m"),
+              ("stage.stiffness_N_per_m", st.stiffness_N_per_m, span("k"), "N/m"),
+              ("signal_chain.dac_delay_samples", chain.dac_delay_samples, span("dac_delay_samples"), "samples")]
+    in_contact = [r for r in rows if r["kc"] > 0]
+    if scenario.load.enabled and in_contact:
+        checks.append(("load.stiffness_N_per_m", scenario.load.stiffness_N_per_m, span("kc", in_contact), "N/m"))
+    for key, value, corner_key in (("signal_chain.amplifier_bandwidth_Hz", chain.amplifier_bandwidth_Hz, "amplifier_bandwidth_Hz"),
+                                   ("signal_chain.position_sensor_bandwidth_Hz", chain.position_sensor_bandwidth_Hz,
+                                    "sensor_bandwidth_Hz")):
+        lowest = min(r[corner_key] for r in rows)
+        if value > 0 and lowest > 0 and value < lowest:
+            checks.append((key, value, (lowest, math.inf), "Hz"))
+    with_mode = [r for r in rows if r["mode_gain"] > 0]
+    if mode.modal_gain > 0:
+        if not with_mode:
+            checks.append(("second_mode.modal_gain", mode.modal_gain, (0.0, 0.0), ""))
+        else:
+            checks += [("second_mode.frequency_Hz", mode.frequency_Hz, span("mode_frequency_Hz", with_mode), "Hz"),
+                       ("second_mode.modal_gain", mode.modal_gain, (0.0, span("mode_gain", with_mode)[1]), ""),
+                       ("second_mode.damping_ratio", mode.damping_ratio, (span("mode_damping", with_mode)[0], math.inf), "")]
+    slack = 1e-9  # the corners are rounded to a few digits in design.json
+    return [f"scenario '{scenario.run.name}': {key} = {value:g} {unit} lies outside the design's declared uncertainty "
+            f"[{lo:g}, {hi:g}] {unit}: its certificate does not cover this plant (widen the spec's [uncertainty] and "
+            f"design again)".replace("  ", " ")
+            for key, value, (lo, hi), unit in checks
+            if value < lo * (1 - slack) - 1e-300 or value > hi * (1 + slack) + 1e-300]
+
+
 def scenario_for_design(scenario: Scenario, design: Design | dict) -> Scenario:
     """The scenario at the design's sample time and with its converters (values that agree kept).
 
