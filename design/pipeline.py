@@ -231,8 +231,34 @@ def write_design(design: dict, path: str | Path) -> Path:
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(design, indent=2, sort_keys=False) + "\n")
+    path.write_text(design_json(design) + "\n")
     return path
+
+
+def design_json(value, indent: int = 0) -> str:
+    """JSON indented by two spaces, except that a list of numbers, strings, booleans or nulls stays
+    on one line: a certificate row, a corner or a matrix row is read across (and design.json is
+    a third of the size of `json.dumps(indent=2)`'s). Numbers as `json.dumps` writes them.
+
+    Parameters
+    ----------
+    value : object
+        A JSON-able value (dicts, lists, str, int, float, bool, None).
+    indent : int
+        The indent of the line it starts on (spaces).
+
+    Returns
+    -------
+    str
+        The JSON text, no trailing newline.
+    """
+    pad, inner = " " * indent, " " * (indent + 2)
+    if isinstance(value, dict) and value:
+        items = [f"{inner}{json.dumps(key)}: {design_json(item, indent + 2)}" for key, item in value.items()]
+        return "{\n" + ",\n".join(items) + f"\n{pad}}}"
+    if isinstance(value, list) and any(isinstance(item, (dict, list)) for item in value):
+        return "[\n" + ",\n".join(inner + design_json(item, indent + 2) for item in value) + f"\n{pad}]"
+    return json.dumps(value)
 
 
 def read_design(path: str | Path) -> dict:

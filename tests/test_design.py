@@ -221,3 +221,17 @@ def test_a_simulated_run_beyond_the_position_adc_is_refused(spec, model):
         build_design(spec, model, simulate=lambda design, seconds: seen)
     inside = build_design(spec, model, simulate=lambda design, seconds: {**seen, "position": 1.7e-5})
     assert inside["fixed_point"]["simulated_max"]["position"] == 1.7e-5
+
+
+def test_design_json_reads_back_the_same_and_keeps_rows_on_one_line(default_design):
+    """design.json as written is the design exactly (every number's text as json.dumps writes it),
+    a certificate row on one line, and well under the size of the plain two-space indent."""
+    from design.pipeline import design_json
+
+    text = design_json(default_design)
+    assert json.loads(text) == default_design
+    row = default_design["certificate"]["laws"]["smc"]["rows"][0]
+    assert json.dumps(row) + "," in [line.strip() for line in text.splitlines()]
+    assert len(text) < 0.6 * len(json.dumps(default_design, indent=2))
+    assert design_json({"a": [], "b": {}, "c": [[1, 2], {"d": None}]}) == \
+        '{\n  "a": [],\n  "b": {},\n  "c": [\n    [1, 2],\n    {\n      "d": null\n    }\n  ]\n}'

@@ -9,7 +9,7 @@ import pickle
 import pytest
 
 from design.errors import DesignError
-from design.pipeline import SCHEMA, write_design
+from design.pipeline import SCHEMA, design_json, write_design
 from design.typed import (
     OBSERVER_PATTERNS,
     Constants,
@@ -27,7 +27,7 @@ from design.typed import SCHEMA as TYPED_SCHEMA
 
 
 def dumps(design: dict) -> str:
-    return json.dumps(design, indent=2, sort_keys=False) + "\n"  # as write_design writes it
+    return design_json(design) + "\n"  # as write_design writes it
 
 
 @pytest.fixture(scope="module")
