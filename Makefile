@@ -78,7 +78,7 @@ test: setup
 verify: check-firmware library
 	$(TOOLS)
 	$(PY) -m sim.verification.verify --design build/design.json --firmware $(GEN) --out build/verify
-	$(PY) -m sim design notch -o build/notch/design.json
+	$(PY) -m sim design notch --allow-uncertified -o build/notch/design.json
 	$(PY) -m codegen build/notch/design.json -o build/notch/generated
 	$(PY) -m sim.verification.verify --design build/notch/design.json --firmware build/notch/generated \
 	    --out build/verify-notch --fuzz-seconds 30 --no-fuzz-variants
