@@ -156,32 +156,32 @@ def outside_declared_uncertainty(design: Design | dict, scenario: Scenario) -> l
     rows = [dict(zip(certificate["corner_keys"], corner)) for corner in certificate["corners"]]
     span = lambda key, among=rows: (min(r[key] for r in among), max(r[key] for r in among))
     st, chain, mode = scenario.stage, scenario.signal_chain, scenario.second_mode
-    checks = [("stage.mass_kg", st.mass_kg, span("m"), "kg"), ("stage.damping_Ns_per_m", st.damping_Ns_per_m, span("b"), "N s/m"),
-              ("stage.stiffness_N_per_m", st.stiffness_N_per_m, span("k"), "N/m"),
-              ("signal_chain.dac_delay_samples", chain.dac_delay_samples, span("dac_delay_samples"), "samples")]
+    checks = [("stage.mass_kg", st.mass_kg, span("m"), " kg"), ("stage.damping_Ns_per_m", st.damping_Ns_per_m, span("b"), " N s/m"),
+              ("stage.stiffness_N_per_m", st.stiffness_N_per_m, span("k"), " N/m"),
+              ("signal_chain.dac_delay_samples", chain.dac_delay_samples, span("dac_delay_samples"), " samples")]
     in_contact = [r for r in rows if r["kc"] > 0]
     if scenario.load.enabled and in_contact:
-        checks.append(("load.stiffness_N_per_m", scenario.load.stiffness_N_per_m, span("kc", in_contact), "N/m"))
+        checks.append(("load.stiffness_N_per_m", scenario.load.stiffness_N_per_m, span("kc", in_contact), " N/m"))
     for key, value, corner_key in (("signal_chain.amplifier_bandwidth_Hz", chain.amplifier_bandwidth_Hz, "amplifier_bandwidth_Hz"),
                                    ("signal_chain.position_sensor_bandwidth_Hz", chain.position_sensor_bandwidth_Hz,
                                     "sensor_bandwidth_Hz")):
         lowest = min(r[corner_key] for r in rows)
-        if value > 0 and lowest > 0 and value < lowest:
-            checks.append((key, value, (lowest, math.inf), "Hz"))
+        if value > 0 and lowest > 0:  # only a slower corner than every declared one lags more
+            checks.append((key, value, (lowest, math.inf), " Hz"))
     with_mode = [r for r in rows if r["mode_gain"] > 0]
     if mode.modal_gain > 0:
         if not with_mode:
             checks.append(("second_mode.modal_gain", mode.modal_gain, (0.0, 0.0), ""))
         else:
-            checks += [("second_mode.frequency_Hz", mode.frequency_Hz, span("mode_frequency_Hz", with_mode), "Hz"),
+            checks += [("second_mode.frequency_Hz", mode.frequency_Hz, span("mode_frequency_Hz", with_mode), " Hz"),
                        ("second_mode.modal_gain", mode.modal_gain, (0.0, span("mode_gain", with_mode)[1]), ""),
                        ("second_mode.damping_ratio", mode.damping_ratio, (span("mode_damping", with_mode)[0], math.inf), "")]
-    slack = 1e-9  # the corners are rounded to a few digits in design.json
-    return [f"scenario '{scenario.run.name}': {key} = {value:g} {unit} lies outside the design's declared uncertainty "
-            f"[{lo:g}, {hi:g}] {unit}: its certificate does not cover this plant (widen the spec's [uncertainty] and "
-            f"design again)".replace("  ", " ")
+    slack = 1e-9  # a corner is a product (0.7 x 2.17 kg): the scenario's 1.519 may sit an ulp beyond it
+    return [f"scenario '{scenario.run.name}': {key} = {value:g}{unit} lies outside the design's declared uncertainty "
+            f"[{lo:g}, {hi:g}]{unit}: its certificate does not cover this plant (widen the spec's [uncertainty] and "
+            "design again)"
             for key, value, (lo, hi), unit in checks
-            if value < lo * (1 - slack) - 1e-300 or value > hi * (1 + slack) + 1e-300]
+            if value < lo - slack * abs(lo) or value > hi + slack * abs(hi)]
 
 
 def scenario_for_design(scenario: Scenario, design: Design | dict) -> Scenario:

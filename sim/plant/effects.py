@@ -484,6 +484,26 @@ def _first_switch(duration, inside, dy0, xi0, lam, vec, wgt, pw, pc, seg, c_forc
 
 
 @njit(cache=True)
+def _gather(X0, state, aux, iq, i_s):
+    """The linear chain's state vector from the stage state and the mode's and sensor's aux slots."""
+    X0[0], X0[1] = state[0], state[1]
+    if iq >= 0:
+        X0[iq], X0[iq + 1] = aux[AX_Q], aux[AX_QD]
+    if i_s >= 0:
+        X0[i_s] = aux[AX_SENSOR]
+
+
+@njit(cache=True)
+def _scatter(X, state, aux, iq, i_s):
+    """`_gather` backwards: the chain's state vector into the stage state and the aux slots."""
+    state[0], state[1] = X[0], X[1]
+    if iq >= 0:
+        aux[AX_Q], aux[AX_QD] = X[iq], X[iq + 1]
+    if i_s >= 0:
+        aux[AX_SENSOR] = X[i_s]
+
+
+@njit(cache=True)
 def _advance_creep(z, creep_c, tau, mu, t):
     for j in range(tau.shape[0]):
         z[j] = creep_c[0, j] + creep_c[1, j] * t + creep_c[2, j] * math.exp(mu * t) + creep_c[3, j] * math.exp(-t / tau[j])
@@ -501,11 +521,7 @@ def _segment_fx(state, aux, creep_z, prm, fx, tau, cw, modal, work, duration, h0
     switches = 0
     while remaining > 0.0:
         contact = int(aux[AX_CONTACT]) if load else 0
-        X0[0], X0[1] = state[0], state[1]
-        if iq >= 0:
-            X0[iq], X0[iq + 1] = aux[AX_Q], aux[AX_QD]
-        if i_s >= 0:
-            X0[i_s] = aux[AX_SENSOR]
+        _gather(X0, state, aux, iq, i_s)
         for i in range(d):
             if wgt[contact, i] == 0.0:
                 continue
@@ -532,11 +548,7 @@ def _segment_fx(state, aux, creep_z, prm, fx, tau, cw, modal, work, duration, h0
             aux[AX_CONTACT] = 1.0 if dy > 0.0 else 0.0
             h0 += h1 * step
             he *= math.exp(mu * step)
-        state[0], state[1] = X[0], X[1]
-        if iq >= 0:
-            aux[AX_Q], aux[AX_QD] = X[iq], X[iq + 1]
-        if i_s >= 0:
-            aux[AX_SENSOR] = X[i_s]
+        _scatter(X, state, aux, iq, i_s)
         remaining -= step
 
 
@@ -578,11 +590,7 @@ def _segment_piece(state, aux, creep_z, prm, fx, tau, cw, modal, work, piece, du
     iq, i_s = int(fx[FX_IQ]), int(fx[FX_IS])
     load = prm[P_LOAD] > 0.0
     contact = int(aux[AX_CONTACT]) if load else 0
-    X0[0], X0[1] = state[0], state[1]
-    if iq >= 0:
-        X0[iq], X0[iq + 1] = aux[AX_Q], aux[AX_QD]
-    if i_s >= 0:
-        X0[i_s] = aux[AX_SENSOR]
+    _gather(X0, state, aux, iq, i_s)
     _prepare(seg, creep_c, creep_z, cw, tau, h0, 0.0, he, mu, expansion)
     c_force = c_base + prm[P_KC] * gap if contact else c_base
     if load and not _stays_on_its_side(X0, modal[2][contact], modal[10][contact], modal[11][contact], modal[12][contact], seg,
@@ -600,11 +608,7 @@ def _segment_piece(state, aux, creep_z, prm, fx, tau, cw, modal, work, piece, du
         X[r] = acc
     for j in range(nc):  # _advance_creep with the piece's exponentials (no ramp here)
         creep_z[j] = creep_c[0, j] + creep_c[1, j] * duration + creep_c[2, j] * e_mu + creep_c[3, j] * e_tau[j]
-    state[0], state[1] = X[0], X[1]
-    if iq >= 0:
-        aux[AX_Q], aux[AX_QD] = X[iq], X[iq + 1]
-    if i_s >= 0:
-        aux[AX_SENSOR] = X[i_s]
+    _scatter(X, state, aux, iq, i_s)
 
 
 # ----------------------------------------------------------------------------- hysteresis along a path
