@@ -25,11 +25,12 @@ from dataclasses import replace
 from pathlib import Path
 
 from design.dynamics_cli import add_parser as add_identify_dynamics
-from design.errors import DataError, ModelError, PzcError, run_cli
+from design.errors import DataError, DesignError, ModelError, PzcError, run_cli
 from design.pi_identification import INITIAL_STATES, record_prediction
 from design.pi_model import PIModel
 from design.pi_selection import DEADZONE_CANDIDATES, FOLDS, PLAY_CANDIDATES, identify_by_validation
 from design.certificate_text import certificate_line, certificate_markdown
+from design.certified_tuning import tune_certified, tuned_toml
 from design.pipeline import build_design, design_summary, read_design, write_design
 from design.records import (INPUT_COLUMN, INPUT_UNITS, OUTPUT_COLUMN, OUTPUT_UNITS, TIME_COLUMN, TIME_UNITS,
                             read_record, record_warnings)
@@ -74,7 +75,7 @@ def _column_triple(text: str) -> tuple[str, str, str]:
     return tuple(parts)
 
 
-SUBCOMMANDS = ("identify", "check-model", "identify-dynamics", "schema", "certificate")
+SUBCOMMANDS = ("identify", "check-model", "identify-dynamics", "schema", "certificate", "tune-certified")
 
 
 def _subcommand_parser(prog: str) -> argparse.ArgumentParser:
@@ -121,7 +122,30 @@ def _subcommand_parser(prog: str) -> argparse.ArgumentParser:
                        "margins over the corners and where (markdown)")
     p.add_argument("design", help="design JSON with a certificate (python -m sim design SPEC -o FILE)")
     p.set_defaults(run=_certificate)
+
+    p = sub.add_parser("tune-certified", help="tune a law's gains on its linear loops: least low-frequency "
+                       "sensitivity with the disk margin held at every corner (design/certified_tuning.py)")
+    p.add_argument("spec", help="spec TOML (or a name in design/specs/); the law's values in it are the start")
+    p.add_argument("--law", choices=("smc", "pid"), default="smc", help="smc: the [tuned] set (default); pid: [pid]")
+    p.add_argument("--evaluations", type=_count(1), default=600, help="objective evaluations (default 600, about "
+                   "a second each)")
+    p.add_argument("-o", "--out", default=None, help="also write the [tuned] section to this TOML file")
+    p.set_defaults(run=_tune_certified)
     return parser
+
+
+def _tune_certified(args) -> None:
+    spec = load_spec(args.spec)
+    result = tune_certified(spec, args.law, args.evaluations, log=lambda line: print(line, file=sys.stderr))
+    if not result["feasible"]:
+        raise DesignError(f"{args.spec}: no {args.law} gains within {result['evaluations']} evaluations holds the disk "
+                          f"margin at every corner (best alpha {result['alpha']:.3f}, need "
+                          f"{spec.uncertainty.min_disk_margin:g}): narrow [uncertainty] or start elsewhere")
+    text = tuned_toml(result, spec, args.law)
+    if args.out:
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.out).write_text(text)
+    print(text, end="")
 
 
 def _certificate(args) -> None:

@@ -132,9 +132,24 @@ def check_simulated_travel(simulated: dict[str, float], travel_m: float) -> None
             "this stage: python -m sim design without --model)")
 
 
-def _float_design(spec: Spec, pi_model: PIModel) -> dict:
+def law_sections(spec: Spec) -> dict:
+    """The laws' part of the float design, from the spec alone (no hysteresis model needed).
+
+    Parameters
+    ----------
+    spec : Spec
+        The design spec; its gain sets choose the SMC's and the PID's values.
+
+    Returns
+    -------
+    dict
+        sample_time_s (s), stage (the stage model the laws are designed on: the spec's [stage]
+        times the tuned set's model factors, with the factors when any is not 1), impedance, smc,
+        observer, pid and, if the spec asks for one, notch: design.json's sections, SI units.
+    """
     st, imp = spec.stage, spec.impedance
     mb, kb = imp.mass_kg, imp.stiffness_N_per_m
+    factors = (1.0, 1.0, 1.0)
     if spec.controller.gain_set == "stage":  # every value from the stage (design/scaling.py)
         derived = spec.stage_gains
         mb, bb, kb = (derived["impedance"][key] for key in ("mb", "bb", "kb"))
@@ -148,22 +163,21 @@ def _float_design(spec: Spec, pi_model: PIModel) -> dict:
         bb, bandwidth = t.impedance_damping_Ns_per_m, t.observer_bandwidth_Hz
         gains = {"lambda": t.lambda_Ns_per_m, "gamma": t.gamma_N, "phi": t.phi_m_per_s,
                  "force_filter_Hz": t.force_filter_Hz}
+        factors = (t.model_mass_factor, t.model_damping_factor, t.model_stiffness_factor)
+    m, b, k = (value * factor for value, factor in zip((st.mass_kg, st.damping_Ns_per_m, st.stiffness_N_per_m), factors))
+    stage = {"m": m, "b": b, "k": k}
+    if factors != (1.0, 1.0, 1.0):  # say that the laws' model is not the spec's stage
+        stage.update(mass_factor=factors[0], damping_factor=factors[1], stiffness_factor=factors[2])
     pid = spec.pid_gains
     ts = spec.sampling.sample_time_s
-    obs = design_observer(st.mass_kg, st.damping_Ns_per_m, st.stiffness_N_per_m, ts,
-                          2 * math.pi * bandwidth, spec.observer.pattern)
+    obs = design_observer(m, b, k, ts, 2 * math.pi * bandwidth, spec.observer.pattern)
     report = observer_report(obs)
     noise = spec.sensors.position_noise_nm * 1e-9
-    act, sen = spec.actuator, spec.sensors
-    model = pi_model.to_dict()
-    x_lo, x_hi = displacement_range(model, act.voltage_min_V, act.voltage_max_V)
     facts = impedance_facts(mb, bb, kb)
     table1_facts = impedance_facts(imp.mass_kg, imp.damping_Ns_per_m, imp.stiffness_N_per_m)
-    notch = spec.notch
-    design = {
-        "schema": SCHEMA,
+    sections = {
         "sample_time_s": ts,
-        "stage": {"m": st.mass_kg, "b": st.damping_Ns_per_m, "k": st.stiffness_N_per_m},
+        "stage": stage,
         "impedance": {"mb": mb, "bb": bb, "kb": kb, **facts,
                       "table1": {"bb": imp.damping_Ns_per_m, **table1_facts}},
         "smc": {"gain_set": spec.controller.gain_set, **gains,
@@ -172,6 +186,20 @@ def _float_design(spec: Spec, pi_model: PIModel) -> dict:
                      "noise_std_at_sensor_noise": {k: v * noise for k, v in report["noise_gain_per_m"].items()}},
         "pid": {"gain_set": spec.controller.pid_gain_set, "kp": pid.kp, "ki_per_s": pid.ki_per_s, "kd_s": pid.kd_s,
                 "derivative_filter_Hz": pid.derivative_filter_Hz},
+    }
+    if spec.notch.centre_Hz > 0:
+        sections["notch"] = notch_coefficients(spec.notch.centre_Hz, spec.notch.q, spec.notch.depth_dB, ts)
+    return sections
+
+
+def _float_design(spec: Spec, pi_model: PIModel) -> dict:
+    laws = law_sections(spec)
+    act, sen = spec.actuator, spec.sensors
+    model = pi_model.to_dict()
+    x_lo, x_hi = displacement_range(model, act.voltage_min_V, act.voltage_max_V)
+    design = {
+        "schema": SCHEMA,
+        **{key: laws[key] for key in ("sample_time_s", "stage", "impedance", "smc", "observer", "pid")},
         "pi_model": model,
         "compensator": {"displacement_min_m": x_lo, "displacement_max_m": x_hi},
         "converters": {
@@ -185,8 +213,8 @@ def _float_design(spec: Spec, pi_model: PIModel) -> dict:
                    "velocity_max_m_per_s": spec.ranges.velocity_max_um_per_s * 1e-6,
                    "acceleration_max_m_per_s2": spec.ranges.acceleration_max_m_per_s2},
     }
-    if notch.centre_Hz > 0:
-        design["notch"] = notch_coefficients(notch.centre_Hz, notch.q, notch.depth_dB, ts)
+    if "notch" in laws:
+        design["notch"] = laws["notch"]
     return design
 
 

@@ -63,6 +63,15 @@ class Tuned:
     phi_m_per_s: float = _p(0.05, "m/s", "Tuned phi.", "pos")
     observer_bandwidth_Hz: float = _p(300.0, "Hz", "Tuned observer bandwidth.", "pos")
     force_filter_Hz: float = _p(300.0, "Hz", "Tuned corner of the load-cell low-pass filter.", "pos")
+    # The stage model the law and its observer are designed on, as factors of [stage] (the plant
+    # side keeps [stage] itself): a robust design may model the stage away from its nominal, as
+    # `python -m design tune-certified` does (design/certified_tuning.py).
+    model_mass_factor: float = _p(1.0, "x [stage]", "Mass of the law's and observer's stage model, as a factor of "
+                                  "stage.mass_kg.", "pos")
+    model_damping_factor: float = _p(1.0, "x [stage]", "Damping of the law's and observer's stage model, as a factor "
+                                     "of stage.damping_Ns_per_m.", "nonneg")
+    model_stiffness_factor: float = _p(1.0, "x [stage]", "Stiffness of the law's and observer's stage model, as a factor "
+                                       "of stage.stiffness_N_per_m.", "pos")
 
 
 @dataclass(frozen=True)

@@ -314,7 +314,7 @@ def _order(where: str, lo_name: str, lo: float, hi_name: str, hi: float, strict:
 
 @dataclass(frozen=True, kw_only=True)
 class Stage(_Section):
-    """The nominal stage model (paper Table 1).
+    """The stage model the laws are designed on (the spec's [stage], paper Table 1 by default).
 
     Attributes
     ----------
@@ -324,11 +324,17 @@ class Stage(_Section):
         Viscous coefficient, N s/m (>= 0).
     k : float
         Stiffness, N/m (> 0).
+    mass_factor, damping_factor, stiffness_factor : float or None
+        Present when the laws are designed on a model other than the spec's [stage]
+        (`tuned.model_*_factor`): m, b and k above are then the spec's values times these.
     """
     WHERE: ClassVar[str] = "stage"
     m: float = _field(_number("pos", "kg"), "kg")
     b: float = _field(_number("nonneg", "N s/m"), "N s/m")
     k: float = _field(_number("pos", "N/m"), "N/m")
+    mass_factor: float | None = _field(_number("pos"), optional=True)
+    damping_factor: float | None = _field(_number("nonneg"), optional=True)
+    stiffness_factor: float | None = _field(_number("pos"), optional=True)
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -114,7 +114,7 @@ def test_the_design_help_shows_the_main_form_and_the_subcommands(capsys):
         design_cli.main(["--help"])
     out = capsys.readouterr().out
     assert out.startswith("usage: python -m design SPEC --model MODEL.json -o DESIGN.json\n")
-    assert "{identify,check-model,identify-dynamics,schema,certificate}" in out and "identify " in out
+    assert "{identify,check-model,identify-dynamics,schema,certificate,tune-certified}" in out and "identify " in out
 
 
 @pytest.fixture(scope="module")
