@@ -3,6 +3,13 @@ the search's corner margins checked against the certifier's, and the certified s
 import numpy as np
 import pytest
 
+from codegen.generate import generate
+from sim.loop.plant_design import design_from_spec
+from sim.plant.identification import identify_plant_record
+from sim.verification.vectors import random_extreme_records
+from tests.conftest import compile_library
+from tests.test_bitexact import assert_bit_exact, build_runner
+
 from design import certify
 from design.certified_tuning import CornerSet, candidate, low_frequency_sensitivity, tuned_values
 from design.cli import main as design_main
@@ -64,3 +71,17 @@ def test_tune_certified_refuses_when_its_budget_finds_nothing(capsys):
     err = capsys.readouterr().err.strip().splitlines()[-1]
     assert err.startswith("python -m design tune-certified: error: default: no smc gains within ")
     assert "holds the disk margin at every corner (best alpha 0.000, need 0.67)" in err
+
+
+@pytest.mark.parametrize("law,steps", [("smc", 200_000), ("pid", 50_000)])
+def test_the_certified_design_is_bit_exact(tmp_path, law, steps):
+    """Its model factors and gains move every coefficient and so the formats: the firmware
+    generated from it against the bit-true model on random and extreme inputs."""
+    spec = load_spec("certified").replace(fixed_point={"simulation_s": 0.0})
+    design = design_from_spec(spec, identify_plant_record(spec))
+    assert design["stage"]["stiffness_factor"] == spec.tuned.model_stiffness_factor
+    generate(design, tmp_path)
+    compile_library([tmp_path / "pzc_controller.c", tmp_path / "pzc_controller_f64.c"], tmp_path / "libpzc.so")
+    records = random_extreme_records(design, steps, seed=25)
+    codes = assert_bit_exact(build_runner(tmp_path), law, records, design["fixed_point"], tmp_path)
+    assert codes.min() >= design["fixed_point"]["constants"]["code_min"]
