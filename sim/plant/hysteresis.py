@@ -7,13 +7,14 @@ and width there; the kernels interpolate their weights linearly in temperature i
 """
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
 from scipy.optimize import fsolve
 
+from design.errors import ScenarioError
 from design.pi_operators import deadzone, play_response
-from sim.plant.scenario import ScenarioError
 
 
 def temperature_grid(temperatures_C) -> np.ndarray:
@@ -62,7 +63,7 @@ def loop_target(hyst, thermal, temperature_C) -> tuple[float, float]:
 class HysteresisTruth:
     """Plant hysteresis Hx(v, T): play weights a(T) (linear) and b(T)*shape_i, then dead zones."""
 
-    def __init__(self, hyst, thermal, temperatures_C):
+    def __init__(self, hyst, thermal, temperatures_C=()):
         self.hyst, self.thermal = hyst, thermal
         n = hyst.play_operators
         half = hyst.stroke_voltage_V / 2
@@ -72,7 +73,7 @@ class HysteresisTruth:
         stroke = hyst.stroke_um * 1e-6
         self.dz_thresholds = np.array([0.0] + [p / 100 * stroke for p in hyst.deadzone_thresholds_pct])
         self.dz_weights = np.array([1.0] + list(hyst.deadzone_weights))
-        self.t_grid = temperature_grid(temperatures_C)
+        self.t_grid = temperature_grid(temperatures_C) if len(temperatures_C) else np.zeros(0)  # () : the shape alone
         ab = [self._calibrate(t) for t in self.t_grid]
         self.a_table = np.array([a for a, _ in ab])
         self.b_table = np.array([b for _, b in ab])
@@ -107,3 +108,11 @@ class HysteresisTruth:
             raise ScenarioError(f"cannot calibrate the hysteresis to stroke {stroke:.3g} m and width "
                              f"{width:.3g} m at {temperature_C} degC: {msg}")
         return tuple(np.exp(solution))
+
+
+@functools.lru_cache(maxsize=1024)
+def pi_weights(hyst, thermal, temperature_C: float) -> tuple[float, float]:
+    """The PI truth's weights (a, b), m/V, at one temperature (degC) of a scenario's [hysteresis] and
+    [thermal]: the loop has `loop_target`'s stroke and width, or ScenarioError. Cached: the scenario
+    check (`sim.plant.calibration`) asks on every load."""
+    return HysteresisTruth(hyst, thermal)._calibrate(temperature_C)

@@ -20,6 +20,7 @@ from typing import Any
 from design.errors import ScenarioError
 from design.toml_schema import load_sections, replace_sections, sections_of
 from design.toml_schema import param as _f
+from sim.plant.calibration import calibration_problem
 
 SCENARIO_DIR = Path(__file__).parent / "scenarios"
 
@@ -284,3 +285,6 @@ def _check_consistency(s: Scenario, path) -> None:
          "must have one weight per entry of reference.multisine_frequencies_Hz")
     need(r.kind != "multisine" or sum(r.multisine_weights) > 0, "reference.multisine_weights",
          "must have a positive weight when reference.kind is multisine")
+    problem = calibration_problem(s)  # last: it needs the checks above (widths, one value per time)
+    if problem:
+        need(False, *problem)
