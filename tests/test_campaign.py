@@ -3,6 +3,7 @@
 a killed worker or an interrupted client, and rows equal to a direct run of the same draw."""
 import json
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -17,6 +18,7 @@ import pytest
 from scipy.signal import cont2discrete, dlsim
 
 from design.errors import CampaignError
+from design.laws import PidFloat
 from design.pipeline import write_design
 from design.typed import as_design
 from sim.__main__ import main
@@ -30,8 +32,8 @@ from sim.experiments.campaign_file import (
     parse_distribution,
     write_draw,
 )
-from sim.experiments.campaign_run import divergence_reason
-from sim.loop.closed_loop import metrics, target_impedance_deflection
+from sim.experiments.campaign_run import ControllerSpec, divergence_reason, install, measure, sha256
+from sim.loop.closed_loop import metrics, run_closed_loop, target_impedance_deflection
 from sim.loop.fast_loop import run_firmware_loop
 from sim.loop.firmware import Firmware, FirmwareController
 from sim.loop.firmware_replay import state_word_limits
@@ -454,19 +456,47 @@ def test_the_compiled_target_impedance_deflection_is_dlsims():
     assert np.max(np.abs(got - np.squeeze(expected))) <= 1e-12 * np.max(np.abs(expected))
 
 
-def test_a_run_stops_at_the_divergence_limit_and_is_the_full_runs_prefix(build):
-    """With a limit every run exceeds (0.01 um: the noise alone reaches it), the compiled loop stops
-    at the first sample after the settling time beyond it; the signals up to there are the
-    full run's, bit for bit, and that sample is the full run's first one beyond the limit."""
+@pytest.mark.parametrize("flavour", ["fixed", "float"])
+def test_a_run_stops_at_the_divergence_limit_and_is_the_full_runs_prefix(build, flavour):
+    """With a limit every run exceeds (0.01 um: the noise alone reaches it), the loop stops at the
+    first sample after the settling time beyond it; the signals up to there are the full run's,
+    bit for bit, and that sample is the full run's first one beyond the limit. The firmware in
+    the compiled loop and the Python float law in the harness stop alike."""
     design = as_design(json.loads(build[0].read_text()), fixed_point_required=True)
     firmware = Firmware(build[1])
+    if flavour == "fixed":
+        def run(scenario, **stop):
+            return run_firmware_loop(scenario, FirmwareController(design, "pid", "fixed", firmware), **stop)
+    else:
+        def run(scenario, **stop):
+            return run_closed_loop(scenario, PidFloat(design), progress=False, **stop)
     scenario = load_scenario("table2").replace(run={"duration_s": 1.0})
-    full = run_firmware_loop(scenario, FirmwareController(design, "pid", "fixed", firmware))
-    cut = run_firmware_loop(scenario, FirmwareController(design, "pid", "fixed", firmware),
-                            stop_beyond_m=1e-8, settle_s=0.5)
+    full = run(scenario)
+    cut = run(scenario, stop_beyond_m=1e-8, settle_s=0.5)
     beyond = np.flatnonzero((full["time"] >= 0.5) & (np.abs(full["position"] - full["xd"]) > 1e-8))
     assert beyond.size and len(cut["time"]) == beyond[0] + 1 < len(full["time"])
+    assert set(cut) == set(full)
     for name, values in cut.items():
         assert np.array_equal(values, full[name][:len(values)]), name
-    untouched = run_firmware_loop(scenario, FirmwareController(design, "pid", "fixed", firmware), stop_beyond_m=1.0)
+    untouched = run(scenario, stop_beyond_m=1.0)
     assert all(np.array_equal(untouched[k], full[k]) for k in full)
+
+
+def test_a_float_row_stops_at_the_limit_and_says_so_as_a_fixed_row_does(build):
+    """A campaign row of the float law and of the firmware, both with a 0.01 um limit: diverged,
+    stopped at the first sample beyond it, and the same words in `divergence`."""
+    install({sha256(build[0].read_bytes()): build[0].read_bytes(), sha256(build[1].read_bytes()): build[1].read_bytes()})
+    scenario = load_scenario("table2").replace(run={"duration_s": 1.0})
+    rows = {}
+    for flavour in ("fixed", "float"):
+        library = None if flavour == "float" else sha256(build[1].read_bytes())
+        spec = ControllerSpec(f"pid-{flavour}", "pid", flavour, sha256(build[0].read_bytes()), library, str(build[0]),
+                              None if library is None else str(build[1]))
+        rows[flavour] = measure(spec, scenario, 0.01)
+    for flavour, row in rows.items():
+        assert row["diverged"] and row["steps"] < round(1.0 / 1e-4), flavour
+        assert re.fullmatch(r"\|x - xd\| reaches [0-9.]+ um, above the limit 0.01 um; run stopped there, at t = 0\.5\d+ s",
+                            row["divergence"]), row["divergence"]
+        assert 0.01 < row["e_max_um"] < 1.0
+    assert measure(ControllerSpec("pid-float", "pid", "float", sha256(build[0].read_bytes()), None, str(build[0]), None),
+                   scenario, 10.0)["steps"] == round(1.0 / 1e-4)

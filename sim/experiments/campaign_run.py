@@ -11,11 +11,12 @@ max |S|/phi (SMC), max |P_est| (N, SMC), the steps with any firmware state word 
 (fixed-point firmware: `sim.loop.firmware_replay.clamped_steps`), and the divergence flag: any
 non-finite signal, or e_max (|x - xd| after the settling time) above the campaign's limit.
 
-A firmware run stops at the first sample after the settling time whose |x - xd| is above the
-limit (`run_firmware_loop`'s stop_beyond_m): the rest would cost steps and say nothing more.
+Every flavour's run stops at the first sample after the settling time whose |x - xd| is above
+the limit or not finite (stop_beyond_m of `run_firmware_loop` for the firmware, of
+`run_closed_loop` for the Python float laws): the rest would cost steps and say nothing more.
 A diverged row's metrics are then of the run up to that sample (its e_max just above the
 limit; `steps` says how far it ran, and `divergence` when it stopped); up to there the run is
-the full run's, sample for sample. The float flavour runs to the end.
+the full run's, sample for sample.
 """
 from __future__ import annotations
 
@@ -243,7 +244,8 @@ def measure(spec: ControllerSpec, scenario, limit_um: float) -> dict:
     design = design_of(spec.design_sha)
     controller = None
     if spec.flavour == "float":
-        run = run_closed_loop(scenario, SmcFloat(design) if spec.law == "smc" else PidFloat(design), progress=False)
+        run = run_closed_loop(scenario, SmcFloat(design) if spec.law == "smc" else PidFloat(design), progress=False,
+                              stop_beyond_m=limit_um * 1e-6, settle_s=SETTLE_S)
     else:
         controller = FirmwareController(design, spec.law, FIRMWARE_FLAVOUR.get(spec.flavour, spec.flavour),
                                         firmware_of(spec.library_sha))
@@ -256,7 +258,7 @@ def measure(spec: ControllerSpec, scenario, limit_um: float) -> dict:
     clamped, words = (None, {}) if spec.flavour != "fixed" else clamped_steps(run, controller, design)
     m["clamped_steps"] = clamped
     divergence = divergence_reason(run, m["e_max_um"], limit_um)
-    if len(run["time"]) < len(sample_times(scenario)):  # the compiled loop stopped at the limit
+    if len(run["time"]) < len(sample_times(scenario)):  # the loop stopped at the limit
         divergence += f"; run stopped there, at t = {run['time'][-1]:.4f} s"
     return {"diverged": bool(divergence), "divergence": divergence, "steps": len(run["time"]),
             "clamped_words": ",".join(f"{k}:{v}" for k, v in words.items()), **{k: m[k] for k in METRICS}}

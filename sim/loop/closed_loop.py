@@ -209,7 +209,8 @@ def start_loop(scenario: Scenario, controller) -> Plant:
     return plant
 
 
-def run_closed_loop(scenario: Scenario, controller, progress: bool = True, label: str = "") -> dict:
+def run_closed_loop(scenario: Scenario, controller, progress: bool = True, label: str = "",
+                    stop_beyond_m: float | None = None, settle_s: float = 0.5) -> dict:
     """Run the whole scenario in closed loop; returns every signal per sample (SI units).
 
     Parameters
@@ -223,6 +224,12 @@ def run_closed_loop(scenario: Scenario, controller, progress: bool = True, label
         Show a progress bar on stderr once the run has taken 3 s.
     label : str
         The bar's label; the scenario's name if empty.
+    stop_beyond_m : float, optional
+        Stop the run after the first sample at or after `settle_s` whose |position - xd|
+        exceeds this (m) or is not finite, as `sim.loop.fast_loop.run_firmware_loop` does: a
+        campaign's divergence limit. None (default): run to the end.
+    settle_s : float
+        Start of the window `stop_beyond_m` watches (s).
 
     Returns
     -------
@@ -230,7 +237,8 @@ def run_closed_loop(scenario: Scenario, controller, progress: bool = True, label
         One entry per sample: time (s), xd (m), vd (m/s), ad (m/s^2), position (m), velocity
         (m/s), contact_force (N), temperature (degC), pos_code, force_code, dac_code (codes),
         volts (V), and the controller's u (N), s (its unit: m/s for the SMC's S, m s for the
-        PID's integral) and p_est (N).
+        PID's integral) and p_est (N). A stopped run's signals end at the sample that stopped
+        it; up to there they are the full run's, sample for sample.
     """
     plant = start_loop(scenario, controller)
     t = sample_times(scenario)
@@ -238,11 +246,13 @@ def run_closed_loop(scenario: Scenario, controller, progress: bool = True, label
     n = len(t)
     rec = {name: np.zeros(n) for name in SIGNALS}
     rec["time"], rec["xd"], rec["vd"], rec["ad"] = t, xd, vd, ad
-    codes = {name: np.zeros(n, dtype=np.int64) for name in ("pos_code", "force_code", "dac_code")}
     bar = Progress(n, label or scenario.run.name, progress)
     xd_l, vd_l, ad_l = xd.tolist(), vd.tolist(), ad.tolist()
     position, velocity, force, temp, volts, u, s, p_est = ([0.0] * n for _ in range(8))
     pos_codes, force_codes, dac_codes = [0] * n, [0] * n, [0] * n
+    limit = math.inf if stop_beyond_m is None else float(stop_beyond_m)
+    settle_k = int(np.searchsorted(t, settle_s, side="left"))
+    done = n
     for k in range(n):
         position[k], velocity[k], force[k] = plant.position, plant.velocity, plant.contact_force
         temp[k] = plant.temperature_now()
@@ -253,13 +263,17 @@ def run_closed_loop(scenario: Scenario, controller, progress: bool = True, label
         u[k], s[k], p_est[k] = controller.u, controller.s, controller.p_est
         if k % 1000 == 0:
             bar.update(k)
+        if limit < math.inf and k >= settle_k and not abs(position[k] - xd_l[k]) <= limit:  # beyond, or not finite
+            done = k + 1
+            break
     bar.close()
+    for name in ("time", "xd", "vd", "ad"):
+        rec[name] = rec[name][:done]
     for name, values in (("position", position), ("velocity", velocity), ("contact_force", force),
                          ("temperature", temp), ("volts", volts), ("u", u), ("s", s), ("p_est", p_est)):
-        rec[name] = np.array(values)
+        rec[name] = np.array(values[:done])
     for name, values in (("pos_code", pos_codes), ("force_code", force_codes), ("dac_code", dac_codes)):
-        codes[name][:] = values
-    rec.update(codes)
+        rec[name] = np.array(values[:done], dtype=np.int64)
     return rec
 
 
