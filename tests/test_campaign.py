@@ -20,6 +20,7 @@ from scipy.signal import cont2discrete, dlsim
 from design.errors import CampaignError
 from design.laws import PidFloat
 from design.pipeline import write_design
+from design.spec import load_spec
 from design.typed import as_design
 from sim.__main__ import main
 from sim.experiments.campaign import TIMING_COLUMNS, parse_controllers, read_journal, run_campaign
@@ -38,11 +39,13 @@ from sim.loop.fast_loop import run_firmware_loop
 from sim.loop.firmware import Firmware, FirmwareController
 from sim.loop.firmware_replay import state_word_limits
 from sim.plant.scenario import load_scenario
+from sim.plant.signals import reference, sample_times
 from tests.conftest import GENERATED, ROOT, compile_library
 
 DURATION = 3.0  # s per run: above the metrics' 0.5 s settling time, short enough for a fast test
-# A small campaign; `thermal.width_per_K` = 0.5 makes the plant's loop non-physical at these
-# temperatures, so the draws that choose it fail (on the worker, as the plant is built).
+# A small campaign; `load.gap_um` = -1 puts the load cell below the stage's rest position (which
+# the scenario's checks cannot know: it depends on the temperature's expansion and the force), so
+# the draws that choose it fail (on the worker, as the plant is built).
 CAMPAIGN = """\
 base = "table2"
 draws = 6
@@ -64,9 +67,9 @@ relative = true
 distribution = "choice"
 values = [[31.0, 45.0, 41.0], [25.0, 60.0, 60.0]]
 
-[vary."thermal.width_per_K"]
+[vary."load.gap_um"]
 distribution = "choice"
-values = [0.01, 0.01, 0.01, 0.5]
+values = [16.0, 16.0, -1.0]
 """
 
 
@@ -157,7 +160,7 @@ BAD = {  # case -> (change to the good file, key the message names)
                               'vary."hysteresis.loop_width_pct"'),
     "negative log_uniform": (("low = 0.5", "low = -0.5"), 'vary."stage.damping_Ns_per_m".low'),
     "empty range": (("high = 1.3", "high = 0.7"), 'vary."stage.mass_kg"'),
-    "empty choice": (("values = [0.01, 0.01, 0.01, 0.5]", "values = []"), 'vary."thermal.width_per_K".values'),
+    "empty choice": (("values = [16.0, 16.0, -1.0]", "values = []"), 'vary."load.gap_um".values'),
     "profile of the wrong length": (("[25.0, 60.0, 60.0]", "[25.0, 60.0]"), 'vary."temperature.values_C"'),
     "wrong type": (("draws = 6", "draws = \"six\""), "'draws'"),
     "key not in quotes": (('[vary."stage.mass_kg"]', "[vary.stage.mass_kg]"), 'vary."stage"'),
@@ -241,11 +244,36 @@ def test_the_default_campaign_varies_what_the_issue_asks():
                       "signal_chain.amplifier_bandwidth_Hz": ("log_uniform", 1000.0, 10000.0, False),
                       "second_mode.frequency_Hz": ("uniform", 1500.0, 4000.0, False),
                       "second_mode.damping_ratio": ("uniform", 0.01, 0.05, False),
-                      "second_mode.modal_gain": ("uniform", 0.0, 0.05, False)}
+                      "second_mode.modal_gain": ("uniform", 0.0, 0.05, False),
+                      "run.seed": ("uniform", 0, 1000000, False),
+                      "reference.offset_um": ("uniform", 9.5, 10.5, False),
+                      "reference.amplitude_um": ("uniform", 6.5, 7.5, False),
+                      "reference.frequency_Hz": ("log_uniform", 0.5, 2.0, False),
+                      "load.motion_amplitude_um": ("uniform", 0.0, 1.0, False),
+                      "load.motion_frequency_Hz": ("log_uniform", 0.1, 3.0, False),
+                      "load.motion_rate_um_per_s": ("uniform", -0.02, 0.02, False),
+                      "disturbance.amplitude_N": ("uniform", 0.0, 0.1, False),
+                      "disturbance.step_time_s": ("uniform", 0.5, 40.0, False),
+                      "disturbance.frequency_Hz": ("log_uniform", 1.0, 50.0, False)}
     profiles = c.vary["temperature.values_C"].values
     assert len(profiles) > 3 and all(25.0 <= t <= 60.0 for p in profiles for t in p)
     assert (25.0, 60.0, 60.0) in profiles and "temperature.times_s" not in c.vary
     assert c.vary["hysteresis.family"].values == ("pi", "bouc_wen")
+    # issue 25 step 6: the noise, P(t) and the moving load are drawn too
+    assert c.vary["reference.kind"].values == ("sine", "triangle")
+    assert c.vary["load.motion"].values == ("fixed", "sine", "ramp")
+    assert c.vary["disturbance.kind"].values == ("none", "step", "sine", "noise")
+    spec = load_spec("default").stage
+    for kind in ("sine", "triangle"):  # the reference stays in the spec's working range at every end
+        for offset in (9.5, 10.5):
+            for amplitude in (6.5, 7.5):
+                s = c.base.replace(reference={"kind": kind, "offset_um": offset, "amplitude_um": amplitude},
+                                   run={"duration_s": 2.0})
+                xd = reference(s, sample_times(s))[0] * 1e6
+                assert spec.working_min_um - 1e-9 <= xd.min() and xd.max() <= spec.working_max_um + 1e-9
+                assert xd.max() >= c.base.load.gap_um - 1e-9  # the top reaches the load cell's gap
+    seeds = {draw_values(c, i)["run.seed"] for i in range(16)}
+    assert len(seeds) == 16
 
 
 # ---- draws ------------------------------------------------------------------------------------
@@ -326,7 +354,7 @@ def test_one_worker_and_two_on_another_scheduler_give_the_same_table(one_worker,
 
 def failing_draws(campaign_file, n):
     c = load_campaign(campaign_file)
-    return {i for i in range(n) if draw_values(c, i)["thermal.width_per_K"] == 0.5}
+    return {i for i in range(n) if draw_values(c, i)["load.gap_um"] == -1.0}
 
 
 def test_a_draw_that_raises_is_a_failed_row_with_its_error(one_worker, campaign_file):
@@ -336,7 +364,7 @@ def test_a_draw_that_raises_is_a_failed_row_with_its_error(one_worker, campaign_
     bad = failing_draws(campaign_file, 6)
     assert bad and len(bad) < 6  # this seed makes some draws fail, not all
     assert {r["draw"] for r in failed} == bad and len(failed) == 2 * len(bad)
-    assert all(r["error"].startswith("ScenarioError:") and "non-physical loop" in r["error"] for r in failed)
+    assert all(r["error"].startswith("ScenarioError:") and "inside the load-cell gap" in r["error"] for r in failed)
     assert all(r["e_max_um"] is None and r["clamped_steps"] is None and r["diverged"] is None for r in failed)
     assert all(r["error"] is None and r["e_max_um"] > 0 for r in rows if r["status"] == "ok")
     for name in ("smc-fixed", "pid-fixed"):

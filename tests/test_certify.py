@@ -1,5 +1,6 @@
 """The certificate (issue 25): declared uncertainty, both laws' linear loops at every corner, the
 refusal of an uncertified design, and the closed loop on a corner plant as a second route."""
+import dataclasses
 import math
 
 import control
@@ -80,12 +81,28 @@ def _outside(campaign, spec) -> list[str]:
              "signal_chain.dac_delay_samples", "signal_chain.amplifier_bandwidth_Hz", "second_mode.frequency_Hz",
              "second_mode.modal_gain", "second_mode.damping_ratio", "hysteresis.stroke_um", "temperature.values_C",
              "hysteresis.loop_width_pct", "hysteresis.family"}
-    problems += [f"{key}: drawn by the campaign, not declared" for key in campaign.vary if key not in known]
+    problems += [f"{key}: drawn by the campaign, not declared" for key in campaign.vary
+                 if key not in known and key not in LOOP_INPUTS]
     return problems
+
+
+# What a campaign may draw that is not the plant the certificate covers: the loop's inputs. The
+# noise (its seed), the reference, where the load cell stands (contact timing; its stiffness kc is
+# declared) and the disturbance force P(t) change what the loop is asked to do, not its margins.
+LOOP_INPUTS = {"run.seed", "reference.kind", "reference.offset_um", "reference.amplitude_um", "reference.frequency_Hz",
+               "load.motion", "load.motion_amplitude_um", "load.motion_frequency_Hz", "load.motion_rate_um_per_s",
+               "disturbance.kind", "disturbance.amplitude_N", "disturbance.step_time_s", "disturbance.frequency_Hz"}
 
 
 def test_the_default_campaign_lies_inside_the_declared_uncertainty():
     assert _outside(load_campaign("robustness"), load_spec("default")) == []
+
+
+def test_a_plant_key_the_uncertainty_does_not_declare_is_caught():
+    campaign = load_campaign("robustness")
+    drawn = dict(campaign.vary, **{"load.damping_Ns_per_m": campaign.vary["load.stiffness_N_per_m"]})
+    assert _outside(dataclasses.replace(campaign, vary=drawn), load_spec("default")) == [
+        "load.damping_Ns_per_m: drawn by the campaign, not declared"]
 
 
 def test_a_narrowed_range_puts_the_campaign_outside_it():
