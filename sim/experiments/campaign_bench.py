@@ -306,10 +306,12 @@ def without_effects(scenario):
     Returns
     -------
     Scenario
-        The same draw with no DAC delay, an ideal amplifier, no second mode and the PI hysteresis.
+        The same draw with no DAC delay, an ideal amplifier, no second mode, the PI hysteresis, a
+        fixed load cell and no disturbance force (the campaign draws each of these).
     """
     return scenario.replace(signal_chain={"dac_delay_samples": 0.0, "amplifier_bandwidth_Hz": 0.0},
-                            second_mode={"modal_gain": 0.0}, hysteresis={"family": "pi"})
+                            second_mode={"modal_gain": 0.0}, hysteresis={"family": "pi"}, load={"motion": "fixed"},
+                            disturbance={"kind": "none"})
 
 
 def _side_by_side(tasks, payload, warm, rounds: int) -> tuple[dict, dict]:
