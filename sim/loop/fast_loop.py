@@ -15,7 +15,8 @@ from numba import njit
 
 from sim.loop.closed_loop import SIGNALS, start_loop
 from sim.loop.firmware import FLAVOURS
-from sim.plant.effects import _outputs_fx, _step_fx
+from sim.plant.borrowed import borrowed
+from sim.plant.effects import _outputs_fx, _step_fx, borrowed_tables
 from sim.plant.model import _contact_force, _step
 from sim.plant.signals import reference, sample_times
 
@@ -84,7 +85,8 @@ def run_firmware_loop(scenario, controller, stop_beyond_m: float | None = None, 
     done = loop(stop, ctypes.cast(controller._state, ctypes.c_void_p).value, plant.state, plant.play_z, plant.creep_z, plant.params,
          *plant._tables, plant._cw, temps, plant._position_noise, plant._force_noise, conv,
          xd, vd, ad, np.array(fp[1], dtype=np.int64), np.array(fp[0], dtype=np.int64), scales, out, codes,
-         plant.effects, plant.aux, plant.fx, plant._bw_tables, plant._modal, plant._buffers, plant._forces[:n], plant._gaps[:n])
+         plant.effects, plant.aux, plant.fx, plant._bw_tables, plant._modal, plant._buffers, plant._forces[:n], plant._gaps[:n],
+         plant._transitions)
     plant.k += done
     rec = {"time": t[:done], "xd": xd[:done], "vd": vd[:done], "ad": ad[:done]}
     for i, name in enumerate(("position", "velocity", "contact_force", "temperature", "volts", "u", "s", "p_est")):
@@ -107,9 +109,15 @@ def _compile(step, get_u, get_s, get_p, has_p_est: bool, fixed: bool):
     @njit
     def loop(stop, state_addr, st, play_z, creep_z, prm, play_r, shape, dz_d, dz_s, tau, t_grid, a_tab, b_tab, cw,
              temps, pos_noise, force_noise, conv, xd, vd, ad, f_ref, word, scales, out, codes,
-             effects, aux, fx, bw_tables, modal, buffers, forces, gaps):
+             effects, aux, fx, bw_tables, modal, buffers, forces, gaps, pre):
         n = xd.shape[0]
-        tables = (play_r, shape, dz_d, dz_s, tau, t_grid, a_tab, b_tab)
+        # Borrowed views (sim.plant.borrowed): the per-sample calls pass them with no reference counting.
+        st, play_z, creep_z, prm, cw, aux, fx = (borrowed(st), borrowed(play_z), borrowed(creep_z), borrowed(prm), borrowed(cw),
+                                                 borrowed(aux), borrowed(fx))
+        tables, bw_tables, modal, buffers = borrowed_tables((play_r, shape, dz_d, dz_s, tau, t_grid, a_tab, b_tab), bw_tables,
+                                                            modal, buffers)
+        play_r, shape, dz_d, dz_s, tau, t_grid, a_tab, b_tab = tables
+        pre = borrowed(pre)
         limit, settle_k = stop[0], stop[1]
         for k in range(n):
             if effects:  # Plant.measure's path with the effects: end effector, sensor lag and drift
@@ -143,7 +151,7 @@ def _compile(step, get_u, get_s, get_p, has_p_est: bool, fixed: bool):
                 _step_fx(st, play_z, creep_z, aux, prm, fx, tables, bw_tables, modal, buffers, cw, volts, temps[k], forces[k],
                          gaps[k])
             else:
-                _step(st, play_z, creep_z, prm, play_r, shape, dz_d, dz_s, tau, t_grid, a_tab, b_tab, cw, volts, temps[k])
+                _step(st, play_z, creep_z, prm, play_r, shape, dz_d, dz_s, tau, t_grid, a_tab, b_tab, cw, volts, temps[k], pre)
             if limit < math.inf and k >= settle_k and not abs(x - xd[k]) <= limit:  # beyond the limit, or not finite
                 return k + 1
         return n

@@ -43,6 +43,7 @@ from numba import njit
 
 from design.pi_operators import deadzone_superposition, play_update
 from sim.plant.bouc_wen import _bw_advance
+from sim.plant.borrowed import borrowed
 from sim.plant.layout import (
     AX_BW_H,
     AX_CONTACT,
@@ -82,6 +83,7 @@ from sim.plant.layout import (
     P_M,
     P_TREF,
     _thermal_terms,
+    interp_at,
 )
 from sim.plant.scenario import ScenarioError
 
@@ -313,12 +315,13 @@ def _phi1(z):
 
 
 @njit(cache=True)
-def _ed(a, b, t):
-    """(e^(a t) - e^(b t)) / (a - b): t e^(b t) at a = b, and no cancellation near it."""
+def _ed(a, b, t, ea, eb):
+    """(e^(a t) - e^(b t)) / (a - b), given ea = e^(a t) and eb = e^(b t) (`_modal_at` computes each
+    exponential once): t e^(b t) at a = b, and no cancellation near it."""
     d = (a - b) * t
     if abs(d) < 0.5:
-        return t * cmath.exp(b * t) * _phi1(d)
-    return (cmath.exp(a * t) - cmath.exp(b * t)) / (a - b)
+        return t * eb * _phi1(d)
+    return (ea - eb) / (a - b)
 
 
 @njit(cache=True)
@@ -368,18 +371,24 @@ def _modal_at(t, xi0, lam, vec, wgt, pw, pc, seg, c_force, tau, mu, xi, out):
     """X(t) (real, into out) from the modal initial values xi0 and the segment's inputs (xi: work)."""
     d = xi0.shape[0]
     nc = tau.shape[0]
+    # Each exponential once: e^(lam_i t) serves all of mode i's terms; a real rate's e^(a t) is
+    # cmath.exp's own result for a real argument (exp(a t) * cos 0, exp(a t) * sin 0), without the cos and sin.
+    one = 1.0 + 0.0j
+    e_mu = complex(math.exp(mu * t), 0.0) if seg[2] != 0.0 else one
     for i in range(d):
         if wgt[i] == 0.0:
             continue
         li = lam[i]
-        val = cmath.exp(li * t) * xi0[i] + (pw[i] * seg[0] + pc[i] * c_force) * _ed(li, 0.0, t)
+        e_li = cmath.exp(li * t)
+        val = e_li * xi0[i] + (pw[i] * seg[0] + pc[i] * c_force) * _ed(li, 0.0, t, e_li, one)
         if seg[1] != 0.0:
             val += pw[i] * seg[1] * _ed2(li, t)
         if seg[2] != 0.0:
-            val += pw[i] * seg[2] * _ed(mu, li, t)
+            val += pw[i] * seg[2] * _ed(mu, li, t, e_mu, e_li)
         for j in range(nc):
             if seg[3 + j] != 0.0:
-                val += pw[i] * seg[3 + j] * _ed(-1.0 / tau[j], li, t)
+                rate = -1.0 / tau[j]
+                val += pw[i] * seg[3 + j] * _ed(rate, li, t, complex(math.exp(rate * t), 0.0), e_li)
         xi[i] = val
     for r in range(d):
         acc = 0.0
@@ -532,7 +541,11 @@ def _segment_fx(state, aux, creep_z, prm, fx, tau, cw, modal, work, duration, h0
         _prepare(seg, creep_c, creep_z, cw, tau, h0, h1, he, mu, expansion)
         c_force = c_base + prm[P_KC] * gap if contact else c_base
         t_switch, at_end = -1.0, False
-        if load and switches < MAX_SWITCHES:
+        # The scan only where the cheap bound cannot rule a switch out: where it can, the scan would
+        # find none, and X(remaining) below is its last point, so the result is the same.
+        if load and switches < MAX_SWITCHES and not _stays_on_its_side(
+                X0, vinv[contact], modal[10][contact], modal[11][contact], modal[12][contact], seg, c_force, remaining, d,
+                contact, gap):
             t_switch, at_end = _first_switch(remaining, contact == 1, _y_dy(X0, iq)[1], xi0, lam[contact], vec[contact],
                                              wgt[contact], pw[contact], pc[contact], seg, c_force, tau, mu, iq, contact,
                                              prm, fx, gap, xi, X)
@@ -557,11 +570,12 @@ def _stays_on_its_side(X0, vinv, bound_c, bound_r, y_eq, seg, c_force, duration,
     """Whether y = x + q stays on its side of the gap all through the piece (then no contact search).
 
     In modal coordinates about the equilibrium of the constant inputs (W0, c), eta_i(t) =
-    e^(lam_i t) eta_i(0) + the response to r(t) = w(t) - W0; with Re lam_i <= 0,
+    e^(lam_i t) eta_i(0) + the response to r(t) = w(t) - W0, |r| <= |W1| D + |WE| + sum_j |WH_j|
+    over the piece; with Re lam_i <= 0,
     |eta_i(t)| <= |eta_i(0)| + |pw_i| t max|r|. So |y(t) - y_eq| <= sum_i wgt_i |cy_i| (|eta_i(0)|
     + |pw_i| D max|r|), cy_i the eigenvector's x + q. A generous relative margin covers rounding.
     """
-    r_max = abs(seg[2])
+    r_max = abs(seg[2]) + abs(seg[1]) * duration  # the ramp W1 t of an amplifier slewing (0 over a piece)
     for j in range(3, seg.shape[0]):
         r_max += abs(seg[j])
     centre = y_eq[0] * seg[0] + y_eq[1] * c_force
@@ -839,14 +853,14 @@ def _step_fx(state, play_z, creep_z, aux, prm, fx, tables, bw_tables, modal, buf
     expansion = _thermal_terms(prm, tau, temp, cw)
     bw_d = bw_alpha = 0.0
     if fx[FX_FAMILY] == FAMILY_PI:
-        a = np.interp(temp, t_grid, a_tab)
-        b = np.interp(temp, t_grid, b_tab)
+        a = interp_at(temp, t_grid, a_tab)
+        b = interp_at(temp, t_grid, b_tab)
         wts[0] = a
         for i in range(1, play_z.shape[0]):
             wts[i] = b * shape[i]
     else:
-        bw_d = np.interp(temp, bw_tables[0], bw_tables[1])
-        bw_alpha = np.interp(temp, bw_tables[0], bw_tables[2])
+        bw_d = interp_at(temp, bw_tables[0], bw_tables[1])
+        bw_alpha = interp_at(temp, bw_tables[0], bw_tables[2])
     c_base = prm[P_FORCE] + force
     # The contact mode at the sample's start (the gap may have moved); kept on the boundary itself.
     y = state[0] + aux[AX_Q] if fx[FX_IQ] >= 0 else state[0]
@@ -890,8 +904,30 @@ def _run_fx(state, play_z, creep_z, aux, prm, fx, tables, bw_tables, modal, buff
     Fe and the sensor output at the new instant use that instant's gap and temperature
     (gaps[k+1], temps[k+1]).
     """
+    state, play_z, creep_z, aux, prm, fx, cw = (borrowed(state), borrowed(play_z), borrowed(creep_z), borrowed(aux),
+                                                borrowed(prm), borrowed(fx), borrowed(cw))
+    tables, bw_tables, modal, buffers = borrowed_tables(tables, bw_tables, modal, buffers)
     for n in range(volts.shape[0]):
         hx = _step_fx(state, play_z, creep_z, aux, prm, fx, tables, bw_tables, modal, buffers, cw, volts[n], temps[n], forces[n],
                       gaps[n])
         y, dy, fe, sensed = _outputs_fx(state, aux, prm, fx, temps[n + 1], gaps[n + 1])
         out[n, 0], out[n, 1], out[n, 2], out[n, 3], out[n, 4], out[n, 5] = y, dy, fe, hx, sensed, aux[AX_VP]
+
+
+@njit(cache=True)
+def borrowed_tables(tables, bw_tables, modal, buffers):
+    """The plant's tuples of arrays (`Plant._tables`, `_bw_tables`, `_modal`, `_buffers`) as borrowed
+    views (`sim.plant.borrowed`): passed down `_step_fx`'s call chain every sample with no
+    reference counting. Made once per run, by a caller that holds the tuples themselves.
+
+    Returns
+    -------
+    tuple
+        The four tuples, member for member, each array borrowed.
+    """
+    b = borrowed
+    t, w, m, f = tables, bw_tables, modal, buffers
+    return ((b(t[0]), b(t[1]), b(t[2]), b(t[3]), b(t[4]), b(t[5]), b(t[6]), b(t[7])), (b(w[0]), b(w[1]), b(w[2])),
+            (b(m[0]), b(m[1]), b(m[2]), b(m[3]), b(m[4]), b(m[5]), b(m[6]), b(m[7]), b(m[8]), b(m[9]), b(m[10]), b(m[11]),
+             b(m[12])),
+            (b(f[0]), b(f[1]), b(f[2]), b(f[3]), b(f[4]), b(f[5]), b(f[6]), b(f[7]), b(f[8])))

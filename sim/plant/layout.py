@@ -6,6 +6,7 @@ both kernels use (thermal terms, contact force of the nominal plant).
 """
 from __future__ import annotations
 
+import numpy as np
 from numba import njit
 
 # The nominal plant's packed parameters.
@@ -41,3 +42,52 @@ def _contact_force(prm, x, v):
     if prm[P_LOAD] > 0.0 and x > prm[P_GAP]:
         return prm[P_KC] * (x - prm[P_GAP]) + prm[P_BC] * v
     return 0.0
+
+
+@njit(cache=True)
+def interp_at(x, xp, fp):
+    """np.interp(x, xp, fp) for one float x and an increasing xp, with no allocation.
+
+    numba's np.interp makes arrays of a scalar x and of its result (four allocations a call,
+    two calls a sample: a quarter of the effects plant's sample); this is its arithmetic
+    (NumPy's arr_interp) for one point, so the same bits (tests/test_plant_transition.py).
+
+    Parameters
+    ----------
+    x : float
+        Where (units of xp).
+    xp : numpy.ndarray
+        Strictly increasing abscissae.
+    fp : numpy.ndarray
+        Values at xp, same length.
+
+    Returns
+    -------
+    float
+        The linear interpolant at x, held at the ends.
+    """
+    n = xp.shape[0]
+    if n == 1:
+        return fp[0]
+    if np.isnan(x):
+        return x
+    if x < xp[0]:
+        return fp[0]
+    if x >= xp[n - 1]:
+        return fp[n - 1]
+    lo, hi = 0, n - 1  # xp[lo] <= x < xp[hi]
+    while hi - lo > 1:
+        mid = (lo + hi) >> 1
+        if xp[mid] <= x:
+            lo = mid
+        else:
+            hi = mid
+    if xp[lo] == x:
+        return fp[lo]
+    slope = (fp[lo + 1] - fp[lo]) / (xp[lo + 1] - xp[lo])
+    y = slope * (x - xp[lo]) + fp[lo]
+    if np.isnan(y):  # NaN one way: the other (as NumPy)
+        y = slope * (x - xp[lo + 1]) + fp[lo + 1]
+        if np.isnan(y) and fp[lo] == fp[lo + 1]:
+            y = fp[lo]
+    return y

@@ -65,6 +65,7 @@ from sim.plant.layout import (
     P_TREF,
     _contact_force,
     _thermal_terms,
+    interp_at,
 )
 from sim.plant.scenario import Scenario, ScenarioError
 from sim.plant.signal_chain import converters
@@ -94,26 +95,70 @@ def _transition(m, b, k, t):
 
 
 @njit(cache=True)
-def _segment(x0, v0, z0, hx, cw, tau, force0, k_act, m, b, k, t):
+def _segment(x0, v0, z0, hx, cw, tau, force0, k_act, m, b, k, t, pre):
     """State (x, v) after time t in one contact mode with mode damping b, stiffness k.
 
     The force is force0 + sum_j k_act cw_j (z0_j - hx) exp(-t/tau_j): a particular solution
-    follows each exponential; the 2x2 transition matrix carries the rest.
+    follows each exponential; the 2x2 transition matrix carries the rest. `pre` row 2 is the
+    scratch row `_segment_at` reads (`sample_transitions`).
     """
+    row = pre[2]
+    row[0], row[1], row[2], row[3] = _transition(m, b, k, t)
+    nc = tau.shape[0]
+    for j in range(nc):
+        row[4 + j] = math.exp(-t / tau[j])
+        row[4 + nc + j] = m / tau[j] ** 2 - b / tau[j] + k
+    return _segment_at(x0, v0, z0, hx, cw, tau, force0, k_act, k, row)
+
+
+@njit(cache=True)
+def _segment_at(x0, v0, z0, hx, cw, tau, force0, k_act, k, row):
+    """`_segment` from a row of `sample_transitions`: the transition (4), e^(-t/tau_j), and the
+    particular solution's denominators m / tau_j^2 - b / tau_j + k, all at its t."""
+    nc = tau.shape[0]
     xp0 = force0 / k
     vp0 = 0.0
     xp = xp0
     vp = 0.0
-    for j in range(tau.shape[0]):
-        amp = k_act * cw[j] * (z0[j] - hx) / (m / tau[j] ** 2 - b / tau[j] + k)
-        decay = math.exp(-t / tau[j])
+    for j in range(nc):
+        amp = k_act * cw[j] * (z0[j] - hx) / row[4 + nc + j]
+        decay = row[4 + j]
         xp0 += amp
         vp0 -= amp / tau[j]
         xp += amp * decay
         vp -= amp / tau[j] * decay
-    f00, f01, f10, f11 = _transition(m, b, k, t)
+    f00, f01, f10, f11 = row[0], row[1], row[2], row[3]
     ex, ev = x0 - xp0, v0 - vp0
     return xp + f00 * ex + f01 * ev, vp + f10 * ex + f11 * ev
+
+
+@njit(cache=True)
+def sample_transitions(prm, tau):
+    """`_segment`'s numbers over one whole sample, per contact mode, computed once per plant.
+
+    Row 0 free, row 1 in contact: the 2x2 transition at t = prm[P_H], e^(-h/tau_j) and the
+    denominators, by the same expressions as `_segment` (so the same bits); row 2 is scratch.
+
+    Parameters
+    ----------
+    prm : numpy.ndarray
+        The packed parameters (P_*).
+    tau : numpy.ndarray
+        Creep time constants (s).
+
+    Returns
+    -------
+    numpy.ndarray
+        (3, 4 + 2 n_creep).
+    """
+    nc = tau.shape[0]
+    pre = np.zeros((3, 4 + 2 * nc))
+    for contact in range(2):
+        b = prm[P_B] + prm[P_BC] if contact else prm[P_B]
+        k = prm[P_K] + prm[P_KC] if contact else prm[P_K]
+        _segment(0.0, 0.0, np.zeros(nc), 0.0, np.zeros(nc), tau, 0.0, prm[P_K], prm[P_M], b, k, prm[P_H], pre)
+        pre[contact] = pre[2]
+    return pre
 
 
 @njit(cache=True)
@@ -130,12 +175,12 @@ def _mode_terms(prm, contact, hx, cw, expansion):
 
 
 @njit(cache=True)
-def _crossing(x0, v0, z0, hx, cw, tau, force0, k_act, m, b, k, gap, t_lo, t_hi):
+def _crossing(x0, v0, z0, hx, cw, tau, force0, k_act, m, b, k, gap, t_lo, t_hi, pre):
     """Time in [t_lo, t_hi] where x = gap; x - gap changes sign over the bracket."""
-    f_lo = _segment(x0, v0, z0, hx, cw, tau, force0, k_act, m, b, k, t_lo)[0] - gap
+    f_lo = _segment(x0, v0, z0, hx, cw, tau, force0, k_act, m, b, k, t_lo, pre)[0] - gap
     t = 0.5 * (t_lo + t_hi)
     for _ in range(100):
-        x, v = _segment(x0, v0, z0, hx, cw, tau, force0, k_act, m, b, k, t)
+        x, v = _segment(x0, v0, z0, hx, cw, tau, force0, k_act, m, b, k, t, pre)
         f = x - gap
         if (f < 0.0) == (f_lo < 0.0):
             t_lo, f_lo = t, f
@@ -151,12 +196,12 @@ def _crossing(x0, v0, z0, hx, cw, tau, force0, k_act, m, b, k, gap, t_lo, t_hi):
 
 
 @njit(cache=True)
-def _velocity_zero(x0, v0, z0, hx, cw, tau, force0, k_act, m, b, k, t_lo, t_hi):
+def _velocity_zero(x0, v0, z0, hx, cw, tau, force0, k_act, m, b, k, t_lo, t_hi, pre):
     """Time in [t_lo, t_hi] where the velocity changes sign (an extremum of x), by bisection."""
-    v_lo = _segment(x0, v0, z0, hx, cw, tau, force0, k_act, m, b, k, t_lo)[1]
+    v_lo = _segment(x0, v0, z0, hx, cw, tau, force0, k_act, m, b, k, t_lo, pre)[1]
     for _ in range(60):
         t = 0.5 * (t_lo + t_hi)
-        v = _segment(x0, v0, z0, hx, cw, tau, force0, k_act, m, b, k, t)[1]
+        v = _segment(x0, v0, z0, hx, cw, tau, force0, k_act, m, b, k, t, pre)[1]
         if (v < 0.0) == (v_lo < 0.0):
             t_lo, v_lo = t, v
         else:
@@ -165,38 +210,72 @@ def _velocity_zero(x0, v0, z0, hx, cw, tau, force0, k_act, m, b, k, t_lo, t_hi):
 
 
 @njit(cache=True)
-def _advance(state, creep_z, prm, tau, hx, cw, expansion):
-    """Integrate one sample of length prm[P_H] with contact switching; returns sub-step count."""
+def _stays_on_its_side(x0, v0, z0, hx, cw, tau, force0, k_act, m, k, row, gap, inside):
+    """Whether x stays on its side of the gap all through the sample (then no extremum search).
+
+    x = xp + the free response of m x'' + b x' + k x = 0, whose energy (m x'^2 + k x^2)/2 cannot
+    grow (b >= 0): so |x - xp| <= sqrt(ex^2 + (m/k) ev^2), with ex, ev the free response's start;
+    and |xp - force0/k| <= sum_j |amp_j|. A relative margin of 1e-9 covers rounding.
+    """
+    nc = tau.shape[0]
+    centre = force0 / k
+    reach = 0.0
+    xp0, vp0 = centre, 0.0
+    for j in range(nc):
+        amp = k_act * cw[j] * (z0[j] - hx) / row[4 + nc + j]
+        reach += abs(amp)
+        xp0 += amp
+        vp0 -= amp / tau[j]
+    ex, ev = x0 - xp0, v0 - vp0
+    reach += math.sqrt(ex * ex + m / k * ev * ev)
+    reach += 1e-9 * (abs(centre) + reach) + 1e-18
+    return centre - reach > gap if inside else centre + reach < gap
+
+
+@njit(cache=True)
+def _advance(state, creep_z, prm, tau, hx, cw, expansion, pre):
+    """Integrate one sample of length prm[P_H] with contact switching; returns sub-step count.
+
+    A whole sample in one mode reads its transition from `pre` (`sample_transitions`); only
+    the pieces of a sample that switches contact compute theirs.
+    """
     x, v = state[0], state[1]
     m, k_act, gap = prm[P_M], prm[P_K], prm[P_GAP]
     load = prm[P_LOAD] > 0.0
-    z = creep_z.copy()
-    remaining = prm[P_H]
+    z = creep_z  # advanced in place (each z_j is read only at the segment's start)
+    h = prm[P_H]
+    remaining = h
     segments = 0
     while remaining > 0.0 and segments < MAX_SWITCHES:
         segments += 1
         contact = load and (x > gap or (x == gap and v > 0.0))
         b, k, force0 = _mode_terms(prm, contact, hx, cw, expansion)
-        x1, v1 = _segment(x, v, z, hx, cw, tau, force0, k_act, m, b, k, remaining)
+        whole = remaining == h
+        row = pre[1 if contact else 0] if whole else pre[2]
+        if whole:
+            x1, v1 = _segment_at(x, v, z, hx, cw, tau, force0, k_act, k, row)
+        else:
+            x1, v1 = _segment(x, v, z, hx, cw, tau, force0, k_act, m, b, k, remaining, pre)
         t_switch = -1.0
         if load:
             inside0 = contact
             inside1 = x1 > gap
             if inside0 != inside1:
-                t_switch = _crossing(x, v, z, hx, cw, tau, force0, k_act, m, b, k, gap, 0.0, remaining)
-            elif (v > 0.0) != (v1 > 0.0) and v != 0.0:
+                t_switch = _crossing(x, v, z, hx, cw, tau, force0, k_act, m, b, k, gap, 0.0, remaining, pre)
+            elif (v > 0.0) != (v1 > 0.0) and v != 0.0 and not _stays_on_its_side(x, v, z, hx, cw, tau, force0, k_act, m, k,
+                                                                                   row, gap, inside0):
                 # Extremum inside the sample: the stage may touch and leave within it.
-                t_ext = _velocity_zero(x, v, z, hx, cw, tau, force0, k_act, m, b, k, 0.0, remaining)
-                x_ext = _segment(x, v, z, hx, cw, tau, force0, k_act, m, b, k, t_ext)[0]
+                t_ext = _velocity_zero(x, v, z, hx, cw, tau, force0, k_act, m, b, k, 0.0, remaining, pre)
+                x_ext = _segment(x, v, z, hx, cw, tau, force0, k_act, m, b, k, t_ext, pre)[0]
                 if (x_ext > gap) != inside0:
-                    t_switch = _crossing(x, v, z, hx, cw, tau, force0, k_act, m, b, k, gap, 0.0, t_ext)
+                    t_switch = _crossing(x, v, z, hx, cw, tau, force0, k_act, m, b, k, gap, 0.0, t_ext, pre)
         if t_switch <= 0.0 or t_switch >= remaining:
             x, v = x1, v1
             for j in range(z.shape[0]):
-                z[j] = hx + (z[j] - hx) * math.exp(-remaining / tau[j])
+                z[j] = hx + (z[j] - hx) * (row[4 + j] if whole else math.exp(-remaining / tau[j]))
             remaining = 0.0
         else:
-            x, v = _segment(x, v, z, hx, cw, tau, force0, k_act, m, b, k, t_switch)
+            x, v = _segment(x, v, z, hx, cw, tau, force0, k_act, m, b, k, t_switch, pre)
             x = gap  # exactly on the boundary; the sign of v picks the next mode
             for j in range(z.shape[0]):
                 z[j] = hx + (z[j] - hx) * math.exp(-t_switch / tau[j])
@@ -204,11 +283,10 @@ def _advance(state, creep_z, prm, tau, hx, cw, expansion):
     if remaining > 0.0:  # chattering on the boundary: finish in the current mode
         contact = load and v > 0.0
         b, k, force0 = _mode_terms(prm, contact, hx, cw, expansion)
-        x, v = _segment(x, v, z, hx, cw, tau, force0, k_act, m, b, k, remaining)
+        x, v = _segment(x, v, z, hx, cw, tau, force0, k_act, m, b, k, remaining, pre)
         for j in range(z.shape[0]):
             z[j] = hx + (z[j] - hx) * math.exp(-remaining / tau[j])
     state[0], state[1] = x, v
-    creep_z[:] = z
     return segments
 
 
@@ -216,8 +294,8 @@ def _advance(state, creep_z, prm, tau, hx, cw, expansion):
 def _hysteresis(play_z, play_r, shape, dz_d, dz_s, t_grid, a_tab, b_tab, volts, temp):
     """Advance the play operators to `volts` and return Hx at temperature `temp`."""
     play_update(play_z, play_r, volts)
-    a = np.interp(temp, t_grid, a_tab)
-    b = np.interp(temp, t_grid, b_tab)
+    a = interp_at(temp, t_grid, a_tab)
+    b = interp_at(temp, t_grid, b_tab)
     y = a * play_z[0]
     for i in range(1, play_z.shape[0]):
         y += b * shape[i] * play_z[i]
@@ -225,20 +303,22 @@ def _hysteresis(play_z, play_r, shape, dz_d, dz_s, t_grid, a_tab, b_tab, volts, 
 
 
 @njit(cache=True)
-def _step(state, play_z, creep_z, prm, play_r, shape, dz_d, dz_s, tau, t_grid, a_tab, b_tab, cw, volts, temp):
-    """One sample: hysteresis at the held voltage, then exact integration. Returns Hx."""
+def _step(state, play_z, creep_z, prm, play_r, shape, dz_d, dz_s, tau, t_grid, a_tab, b_tab, cw, volts, temp, pre):
+    """One sample: hysteresis at the held voltage, then exact integration. Returns Hx.
+
+    `pre` is the plant's `sample_transitions` (its row 2 is scratch)."""
     hx = _hysteresis(play_z, play_r, shape, dz_d, dz_s, t_grid, a_tab, b_tab, volts, temp)
     expansion = _thermal_terms(prm, tau, temp, cw)
-    _advance(state, creep_z, prm, tau, hx, cw, expansion)
+    _advance(state, creep_z, prm, tau, hx, cw, expansion, pre)
     return hx
 
 
 @njit(cache=True)
-def _run(state, play_z, creep_z, prm, play_r, shape, dz_d, dz_s, tau, t_grid, a_tab, b_tab, cw, volts, temps, out):
+def _run(state, play_z, creep_z, prm, play_r, shape, dz_d, dz_s, tau, t_grid, a_tab, b_tab, cw, volts, temps, out, pre):
     """Open loop over a voltage sequence; out[k] = (x, v, Fe, Hx) at the start of sample k+1."""
     for n in range(volts.shape[0]):
         hx = _step(state, play_z, creep_z, prm, play_r, shape, dz_d, dz_s, tau, t_grid, a_tab, b_tab, cw,
-                   volts[n], temps[n])
+                   volts[n], temps[n], pre)
         out[n, 0] = state[0]
         out[n, 1] = state[1]
         out[n, 2] = _contact_force(prm, state[0], state[1])
@@ -310,6 +390,7 @@ class Plant:
         prm[[P_CREEP_W, P_CREEP_PER_K, P_TREF]] = cr.weight_per_decade, th.creep_per_K, scenario.hysteresis.reference_temperature_C
         prm[[P_EXPANSION, P_H]] = th.expansion_um_per_K * 1e-6, scenario.run.sample_time_s
         self.params = prm
+        self._transitions = sample_transitions(prm, self.tau)  # the nominal kernel's per-sample numbers
         self._load, self._gap = ld.enabled, ld.gap_um * 1e-6
         self._kc, self._bc = ld.stiffness_N_per_m, ld.damping_Ns_per_m
         run_times = np.arange(scenario.steps + 1) * scenario.run.sample_time_s
@@ -479,7 +560,7 @@ class Plant:
                           self._bw_tables, self._modal, self._buffers, self._cw, float(volts), self.temperature_now(), force, gap)
         else:
             hx = _step(self.state, self.play_z, self.creep_z, self.params, *self._tables, self._cw,
-                       float(volts), self.temperature_now())
+                       float(volts), self.temperature_now(), self._transitions)
         self.k += 1
         return hx
 
@@ -526,7 +607,8 @@ class Plant:
         else:
             out = np.empty((n, 4))
             first = (self.position, self.velocity, self.contact_force)
-            _run(self.state, self.play_z, self.creep_z, self.params, *self._tables, self._cw, volts, temps[:n], out)
+            _run(self.state, self.play_z, self.creep_z, self.params, *self._tables, self._cw, volts, temps[:n], out,
+                 self._transitions)
         self.k += n
         position = np.concatenate([[first[0]], out[:, 0]])
         force = np.concatenate([[first[2]], out[:, 2]])
