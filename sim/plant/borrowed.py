@@ -13,7 +13,7 @@ arguments of the function that makes the view): the view owns nothing.
 """
 from __future__ import annotations
 
-from numba import njit, types
+from numba import config, njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
@@ -48,3 +48,9 @@ def borrowed(a):
         The same data, shape and strides, with no memory-info block.
     """
     return _without_meminfo(a)
+
+
+if config.DISABLE_JIT:  # interpreted (NUMBA_DISABLE_JIT=1): no reference counts to skip, and no intrinsics
+    def borrowed(a):  # noqa: F811 -- the interpreted stand-in
+        """`a` itself (interpreted numba has no reference counts)."""
+        return a

@@ -594,7 +594,7 @@ def _stays_on_its_side(X0, vinv, bound_c, bound_r, y_eq, seg, c_force, duration,
     return centre + spread < gap
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _segment_piece(state, aux, creep_z, prm, fx, tau, cw, modal, work, piece, duration, h0, he, mu, expansion, c_base, gap):
     """`_segment_fx` over a whole piece (Hx = h0 + he e^(mu t), mu = -wa or he = 0) by the precomputed
     transition, unless the contact bound cannot rule out a switch inside it (then `_segment_fx`)."""
@@ -737,7 +737,7 @@ def _nodes(play_z, play_r, wts, dz_d, dz_s, aux, fx, bw_d, bw_alpha, va, vb, nv,
     return n + 1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _phase(state, play_z, creep_z, aux, prm, fx, tables, modal, work, cw, wts, bw_d, bw_alpha, kind, duration, va, vb, vin,
            expansion, c_base, gap, nv, nh, piece):
     """One amplifier phase: HOLD (Vp constant), RAMP (at +-S) or EXP (towards vin) from va to vb.
@@ -790,7 +790,7 @@ def _phase(state, play_z, creep_z, aux, prm, fx, tables, modal, work, cw, wts, b
     _jump(play_z, play_r, aux, fx, bw_d, bw_alpha, va, vb)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _piece(state, play_z, creep_z, aux, prm, fx, tables, modal, work, cw, wts, bw_d, bw_alpha, duration, vin,
            expansion, c_base, gap, nv, nh, piece):
     """Piece `piece` (0: the fraction f of the DAC delay, 1: the rest) of a sample, over which the
@@ -846,6 +846,10 @@ def _step_fx(state, play_z, creep_z, aux, prm, fx, tables, bw_tables, modal, buf
     `volts` is the amplifier voltage asked for at this sampling instant; `force` the disturbance
     and `gap` the load cell's position held over the sample; `buffers` is `work_buffers`'
     scratch space. Returns Hx at the sample's end.
+
+    `_piece`, `_phase` and `_segment_piece` are inlined into it (numba's inline="always"): a call
+    that takes the plant's tuples pushes some 300 words of array fields, so the common sample is
+    one compiled body, and only the general paths (`_segment_fx`, `_nodes`) remain calls.
     """
     _, shape, dz_d, dz_s, tau, t_grid, a_tab, b_tab = tables
     wts, nv, nh = buffers[0], buffers[1], buffers[2]
