@@ -37,6 +37,7 @@ import os
 import math
 import shutil
 import subprocess
+import sys
 import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -52,13 +53,14 @@ from design.errors import run_cli
 from sim.experiments.campaign import parse_controllers, run_campaign
 from sim.experiments.campaign_file import draw_scenario, load_campaign
 from sim.experiments.campaign_run import FirmwarePlugin, install, run_row
-from sim.loop.fast_loop import run_firmware_loop
-from sim.loop.firmware import Firmware, FirmwareController
+from sim.experiments.loop_probe import loop_ns_per_step, without_effects
 from sim.plant.model import Plant
 from sim.verification.bench import bench_x86_fixed
 
 WORKERS = 2
 TARGET = {"draws": 256, "controllers": 3, "duration_s": 75.0}
+# The frozen baseline of the nominal kernel: main before issue 27's compiled step body (git archive).
+BASELINE_COMMIT = "be165062eb31c1b94372e1aec2104784420dd847"
 
 
 def bench_campaign(design: str, library: str, out: str | Path, draws: int = 4, duration_s: float = 75.0,
@@ -96,6 +98,8 @@ def bench_campaign(design: str, library: str, out: str | Path, draws: int = 4, d
     load_before = os.getloadavg()
     log("0/3 the floors: the firmware step and the linear plant step alone, and the closed loops against them ...")
     floors = bench_floors(design, library, floor_draws, log=log)
+    log(f"   the nominal closed loop against the frozen baseline ({BASELINE_COMMIT[:7]}), side by side ...")
+    nominal = bench_nominal_baseline(design, library, floor_draws)
     campaign_dir = out / "campaign_run"
     shutil.rmtree(campaign_dir, ignore_errors=True)
     log(f"1/3 python -m sim campaign robustness: {draws} draws x 3 controllers x {duration_s:g} s on {WORKERS} workers ...")
@@ -138,6 +142,7 @@ def bench_campaign(design: str, library: str, out: str | Path, draws: int = 4, d
                              "aggregate_steps_per_s": round(steps / campaign_wall),
                              "note": "whole command from an empty folder: cluster start, compilation, journal, figures"},
         "floors": floors,
+        "nominal_against_baseline": nominal,
         "campaign_cost_per_step": summary.get("cost_per_step"),
         "dask": dask,
         "process_pool": pool,
@@ -166,12 +171,100 @@ def bench_campaign(design: str, library: str, out: str | Path, draws: int = 4, d
                       f"{WORKERS} workers" + ("" if duration_s == TARGET["duration_s"] else ", scaled to 75 s by steps")
                       + ")")},
     }
+    result["must_show"] = must_show(result, summary)
     (out / "campaign.json").write_text(json.dumps(result, indent=2) + "\n")
     log(f"3/3 {steps / dask['tasks_wall_s']:,.0f} closed-loop steps/s on {WORKERS} workers (Dask), "
         f"{steps / pool['tasks_wall_s']:,.0f} (process pool): Dask overhead {result['dask_overhead']['wall_relative']:+.1%} "
         f"wall, {result['dask_overhead']['cpu_relative']:+.1%} CPU; "
         f"256 x 3 x 75 s estimated at {estimate / 60:.1f} min -> {out / 'campaign.json'}")
     return result
+
+
+def must_show(result: dict, summary: dict) -> dict:
+    """Issue 27's must-show figures, each beside its target, from this bench run.
+
+    Parameters
+    ----------
+    result : dict
+        campaign.json's other sections.
+    summary : dict
+        The measured campaign's summary.json.
+
+    Returns
+    -------
+    dict
+        Per figure: its value, the target and whether it is met.
+    """
+    effects = result["floors"]["closed_loop"]["effects_on"]
+    aggregate = max(result["dask"]["steps_per_s"], result["process_pool"]["steps_per_s"])
+    cost = summary.get("cost_per_step") or {}
+    estimate = result["estimate_256_draws_x_3_controllers_x_75_s"]["wall_min"]
+    ratio = result["dask_overhead"]["median_wall_ratio"]
+    nominal = result["nominal_against_baseline"].get("speedup")
+    return {
+        "effects_aggregate_steps_per_s_on_2_workers": {"value": aggregate, "target": ">= 1000000", "met": aggregate >= 1e6,
+                                                       "note": "the campaign's runs as bare tasks, the better executor's best round"},
+        "effects_loop_steps_per_cpu_s_per_core": {"value": effects["steps_per_cpu_s"], "target": ">= 500000",
+                                                  "met": effects["steps_per_cpu_s"] >= 5e5},
+        "effects_loop_ratio_to_floor": {"value": effects["ratio_to_floor"], "target": "<= 2", "met": effects["ratio_to_floor"] <= 2},
+        "nominal_speedup_over_baseline": {"value": nominal, "target": ">= 2", "met": bool(nominal and nominal >= 2)},
+        "cost_per_step_max_over_median": {"value": cost.get("max_over_median"), "target": "<= 2",
+                                          "met": bool(cost.get("max_over_median") and cost["max_over_median"] <= 2)},
+        "dask_over_process_pool_median_wall": {"value": ratio, "target": "<= 1.10", "met": ratio <= 1.10},
+        "estimate_256_draws_x_3_controllers_x_75_s_min": {"value": estimate, "target": "<= 10", "met": estimate <= 10},
+    }
+
+
+def bench_nominal_baseline(design: str, library: str, draws: int = 4, seconds: float = 5.0, rounds: int = 2) -> dict:
+    """The nominal closed loop of this tree against the frozen baseline's (`BASELINE_COMMIT`), side by side.
+
+    Both trees run `sim/experiments/loop_probe.py` (this tree's file, with PYTHONPATH naming the
+    tree), in alternating rounds so that load from other jobs falls on both alike; per run the
+    best round counts. The baseline is `git archive`d into a temporary folder; its numba cache
+    starts empty, and the probe's warm-up run compiles it before anything is timed.
+
+    Parameters
+    ----------
+    design, library : str
+        design.json and the firmware library.
+    draws : int
+        Draws of robustness.toml (each with smc and pid).
+    seconds : float
+        Plant time of each run (s).
+    rounds : int
+        Alternating rounds of each tree.
+
+    Returns
+    -------
+    dict
+        Per tree the ns per step of each run and their median, and the speedup (baseline / this
+        tree); or an `error` if the baseline cannot be archived (a clone without its history).
+    """
+    root = Path(__file__).resolve().parents[2]
+    probe = root / "sim" / "experiments" / "loop_probe.py"
+    with tempfile.TemporaryDirectory() as tmp:
+        archive = subprocess.run(["git", "-C", str(root), "archive", BASELINE_COMMIT], capture_output=True)
+        if archive.returncode:
+            return {"error": f"git archive {BASELINE_COMMIT} failed: {archive.stderr.decode().strip()}"}
+        subprocess.run(["tar", "-x", "-C", tmp], input=archive.stdout, check=True)
+        trees = {"baseline": Path(tmp), "this_tree": root}
+        runs: dict = {name: [] for name in trees}
+        for _ in range(rounds):
+            for name, tree in trees.items():
+                out = subprocess.run([sys.executable, str(probe), str(Path(design).resolve()), str(Path(library).resolve()),
+                                      str(draws), str(seconds), "nominal"], cwd=tree, check=True, capture_output=True,
+                                     text=True, env={**os.environ, "PYTHONPATH": str(tree)})
+                answer = json.loads(out.stdout.strip().splitlines()[-1])
+                if not Path(answer["sim"]).resolve().is_relative_to(tree.resolve()):
+                    raise RuntimeError(f"the probe of {name} imported sim from {answer['sim']}")
+                runs[name].append(answer["ns_per_step"])
+    best = {name: [min(r[i] for r in rounds_of) for i in range(len(rounds_of[0]))] for name, rounds_of in runs.items()}
+    medians = {name: float(np.median(v)) for name, v in best.items()}
+    return {"commit": BASELINE_COMMIT, "draws": draws, "seconds": seconds, "rounds": rounds,
+            "ns_per_step": best, "median_ns_per_step": {k: round(v, 1) for k, v in medians.items()},
+            "speedup": round(medians["baseline"] / medians["this_tree"], 2),
+            "note": ("the compiled loop call alone (loop_probe.py), CPU time, nominal draws (without_effects), smc-fixed "
+                     "and pid-fixed; the two trees in alternating rounds, the best round of each run")}
 
 
 # ----------------------------------------------------------------------------- floors
@@ -223,30 +316,21 @@ def bench_floors(design: str, library: str, draws: int = 4, seconds: float = FLO
     fw_ns = float(np.mean([firmware["smc_fixed_ns_per_step"], firmware["pid_fixed_ns_per_step"]]))
     floor = fw_ns + linear
     log(f"   floor: firmware {fw_ns:.0f} ns + linear plant {linear:.0f} ns = {floor:.0f} ns per step")
-    fw = Firmware(library)
-    design_doc = json.loads(Path(design).read_text())
     closed = {}
-    for label, change in (("effects_on", lambda sc: sc), ("nominal", without_effects)):
-        per_step = []
-        for i in range(draws):
-            for law in ("smc", "pid"):
-                scenario = change(draw_scenario(campaign, i, seconds))
-                run_firmware_loop(scenario.replace(run={"duration_s": 0.01}), FirmwareController(design_doc, law, "fixed", fw))
-                start = time.thread_time()
-                run = run_firmware_loop(scenario, FirmwareController(design_doc, law, "fixed", fw),
-                                        stop_beyond_m=campaign.divergence_limit_um * 1e-6)
-                per_step.append((time.thread_time() - start) / len(run["time"]) * 1e9)
+    for label in ("effects_on", "nominal"):
+        per_step = loop_ns_per_step(design, library, draws, seconds, "effects" if label == "effects_on" else "nominal")
         median = float(np.median(per_step))
         closed[label] = {"runs": len(per_step), "median_ns_per_step": round(median, 1),
                          "steps_per_cpu_s": round(1e9 / median), "max_over_median": round(max(per_step) / median, 3),
-                         "ratio_to_floor": round(median / floor, 2)}
+                         "ratio_to_floor": round(median / floor, 2), "ns_per_step": per_step}
         log(f"   closed loop, {label}: {1e9 / median:,.0f} steps per CPU s, {median / floor:.1f} x the floor")
     return {"firmware": firmware,
             "linear_plant": {"ns_per_step": linear, "how": ("the two pieces' precomputed transitions of draw 0 (d = "
                                                             f"{plant._modal[6].shape[-1]}), {FLOOR_STEPS} steps, CPU time")},
             "floor_ns_per_step": round(floor, 1), "closed_loop": closed,
-            "note": (f"CPU time (time.thread_time) of one process, {draws} draws x smc/pid x {seconds:g} s of robustness.toml; "
-                     "nominal: the same draws through without_effects")}
+            "note": (f"CPU time (time.thread_time) of the compiled loop call alone (sim/experiments/loop_probe.py: the "
+                     f"plant's and the controller's set-up left out), best of two, {draws} draws x smc/pid x {seconds:g} s "
+                     "of robustness.toml; nominal: the same draws through without_effects")}
 
 
 def _c_ns_per_step(exe, law: str) -> float:
@@ -293,23 +377,6 @@ def _linear_steps(n, phi, g, e_tau, x, creep):
             for j in range(nc):
                 creep[j] = w + (creep[j] - w) * e_tau[piece, j]
     return x[0]
-
-
-def without_effects(scenario):
-    """The scenario with the plant effects of sim/plant/effects.py off (the nominal kernel runs it).
-
-    Parameters
-    ----------
-    scenario : Scenario
-        A campaign draw.
-
-    Returns
-    -------
-    Scenario
-        The same draw with no DAC delay, an ideal amplifier, no second mode and the PI hysteresis.
-    """
-    return scenario.replace(signal_chain={"dac_delay_samples": 0.0, "amplifier_bandwidth_Hz": 0.0},
-                            second_mode={"modal_gain": 0.0}, hysteresis={"family": "pi"})
 
 
 def _side_by_side(tasks, payload, warm, rounds: int) -> tuple[dict, dict]:

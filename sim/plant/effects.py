@@ -924,6 +924,11 @@ def borrowed_tables(tables, bw_tables, modal, buffers):
     views (`sim.plant.borrowed`): passed down `_step_fx`'s call chain every sample with no
     reference counting. Made once per run, by a caller that holds the tuples themselves.
 
+    Parameters
+    ----------
+    tables, bw_tables, modal, buffers : tuple of numpy.ndarray
+        The plant's tuples (8, 3, 13 and 9 arrays).
+
     Returns
     -------
     tuple
