@@ -9,8 +9,11 @@ The A2L (ASAP2 1.71, templates/pzc_controller.a2l.j2) describes, for a calibrati
 - one CHARACTERISTIC (VALUE, SLONG) per field of the calibration blocks `pzc_smc_params` and
   `pzc_pid_params` (`generate.parameters`, struct order), named by its C access path, e.g.
   `pzc_smc_params.comp.play_r1`, with its address, a `SYMBOL_LINK` to the block's symbol and the
-  field's offset (so a tool can re-read the addresses from the user's own ELF), its word's range
-  in physical units as limits, and a COMPU_METHOD per Q format: LINEAR, physical = raw * 2^-f;
+  field's offset (so a tool can re-read the addresses from the user's own ELF), as limits the
+  range within which every proof of the step still holds, one field moving at a time
+  (`design.calibration_limits`: no wrap, the 64-bit sums, the recursions' bounds, the clamps),
+  READ_ONLY for a field no proof lets move, and a COMPU_METHOD per Q format: LINEAR, physical =
+  raw * 2^-f;
 - one MEASUREMENT per state word of an SMC state instance but `first` (the signal-flow table's
   words, `fixed_point.signal_flow.smc`: x, v, d = P_est, fe, u_prev, S, u, xp, vp, dp, each z[i]
   and any other block's, in their signal classes' formats, docs/fixed-point.md) and the last DAC
@@ -45,6 +48,7 @@ from elftools.elf.elffile import ELFFile
 
 from codegen.fmu import _version
 from codegen.generate import _environment, _typed, parameters
+from design.calibration_limits import limits as proof_limits
 from design.errors import CodegenError, run_cli
 from design.pipeline import read_design
 
@@ -52,7 +56,6 @@ ASAP2_VERSION = (1, 71)
 CALIBRATION_SECTION = ".pzc_calibration"
 BLOCKS = {"pzc_smc_params": "smc", "pzc_pid_params": "pid"}  # block symbol -> parameters() key
 WORD_BYTES = 4  # every block field and state word is an int32_t
-INT32 = (-(2**31), 2**31 - 1)
 
 
 @dataclass(frozen=True)
@@ -162,6 +165,11 @@ def _a2l_string(text: str) -> str:
     return text.replace("\\", "/").replace('"', "'")
 
 
+def _a2l_comment(text: str) -> str:
+    """Text safe inside a /* */ comment."""
+    return text.replace("*/", "* /")
+
+
 def _conversion(frac_bits: int, unit: str) -> dict:
     """A COMPU_METHOD: LINEAR, physical = raw * 2^-frac_bits (+ 0), in `unit`."""
     decimals = max(0, math.ceil(frac_bits * math.log10(2)))  # enough to show one LSB
@@ -172,14 +180,6 @@ def _conversion(frac_bits: int, unit: str) -> dict:
 
 def _limits(frac_bits: int, lo: int, hi: int) -> tuple[str, str]:
     return repr(lo * 2.0**-frac_bits), repr(hi * 2.0**-frac_bits)
-
-
-def _word_fields(fp) -> set[str]:
-    """The block fields that are int32 words whatever the design's W: a normal-form dot's bias,
-    K and R (docs/fixed-point.md, normal form). Every other field (a clamp, a threshold, a limit,
-    a reference's end) is a value of its signal class, inside the W-bit word."""
-    return {field for name, dot in fp.dots.items()
-            for field in (f"{name}_bias", *(f"{name}_{part}{i}" for i in range(len(dot.terms)) for part in "kr"))}
 
 
 def characteristics(design, addresses: ImageAddresses) -> list[dict]:
@@ -196,7 +196,8 @@ def characteristics(design, addresses: ImageAddresses) -> list[dict]:
     -------
     list of dict
         name, symbol, offset, address, value (the design's raw word), description, unit,
-        conversion (a `_conversion` dict), lower, upper.
+        conversion (a `_conversion` dict), lower, upper (physical), read_only, and `limit` (the
+        `design.calibration_limits.FieldLimit`: raw ends and the proof that stops each).
 
     Raises
     ------
@@ -206,7 +207,6 @@ def characteristics(design, addresses: ImageAddresses) -> list[dict]:
     typed = _typed(design)
     fp = typed.fixed_point
     params = parameters(typed, "fixed")
-    words = _word_fields(fp)
     out = []
     for symbol, law in BLOCKS.items():
         fields = [(f"comp.{p.name}", p) for p in params["compensator"]] + [(p.name, p) for p in params[law]]
@@ -214,13 +214,16 @@ def characteristics(design, addresses: ImageAddresses) -> list[dict]:
         if size != WORD_BYTES * len(fields):
             raise CodegenError(f"{symbol} in {addresses.image} is {size} bytes, but the design's block has "
                                f"{len(fields)} int32 fields ({WORD_BYTES * len(fields)} bytes): the image is not of this design")
+        ranges = proof_limits(typed, law, [p.name for _, p in fields])
         for index, (path, p) in enumerate(fields):
-            lo, hi = INT32 if p.name in words else (fp.word_min, fp.word_max)
-            lower, upper = _limits(p.frac_bits, lo, hi)
+            limit = ranges[p.name]
+            lower, upper = _limits(p.frac_bits, limit.lower, limit.upper)
             out.append({"name": f"{symbol}.{path}", "symbol": symbol, "offset": WORD_BYTES * index,
                         "address": address + WORD_BYTES * index, "value": int(p.value),
                         "description": _a2l_string(p.description), "unit": p.unit,
-                        "conversion": _conversion(p.frac_bits, p.unit), "lower": lower, "upper": upper})
+                        "conversion": _conversion(p.frac_bits, p.unit), "lower": lower, "upper": upper,
+                        "read_only": limit.read_only, "limit": limit,
+                        "below": _a2l_comment(limit.below), "above": _a2l_comment(limit.above)})
     return out
 
 

@@ -100,6 +100,23 @@ def test_an_address_off_by_4_is_caught(image):
     assert found(check(bad, elf, design)) == [(name, "address")]
 
 
+def test_a_limit_one_lsb_beyond_the_proofs_and_a_wrong_read_only_are_caught(image):
+    """The A2L's limits are the proofs' (issue 29, step 1): an UPPER_LIMIT one LSB higher than
+    the checker's own recomputation is a finding, and so is a READ_ONLY dropped or added."""
+    design, elf, text = image
+    name = "pzc_smc_params.law_k2"
+    line = re.search(r"VALUE 0x\S+ RL_VALUE_SLONG 0 (\S+) (\S+) (\S+)\n", block(text, "CHARACTERISTIC", name))
+    sign, digits = re.search(r"CM_F(m?)(\d+)", line[1]).groups()
+    step = 2.0 ** (int(digits) if sign else -int(digits))  # one LSB: 2^-f, f = -digits for CM_Fm
+    bad = seeded(text, "CHARACTERISTIC", name, f" {line[3]}\n", f" {float(line[3]) + step!r}\n")
+    assert found(check(bad, elf, design)) == [(name, "limits")]
+    observer = "pzc_smc_params.obs_correct_x_r1"
+    bad = seeded(text, "CHARACTERISTIC", observer, "      READ_ONLY\n", "")
+    assert found(check(bad, elf, design)) == [(observer, "read_only")]
+    bad = seeded(text, "CHARACTERISTIC", name, "      SYMBOL_LINK", "      READ_ONLY\n      SYMBOL_LINK")
+    assert found(check(bad, elf, design)) == [(name, "read_only")]
+
+
 def test_a_wrong_q_factor_in_one_compu_method_is_caught(image):
     design, elf, text = image
     module = parse(text)

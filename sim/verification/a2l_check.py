@@ -13,7 +13,11 @@ is then checked against what the image and the design say, each from its own sou
 - conversion: a COMPU_METHOD physical = raw * 2^-f (LINEAR a = 2^-f, b = 0, or the same
   RAT_FUNC), f found from design.json by docs/fixed-point.md's rules (a term's Q = K 2^32 + R
   with coef_frac_bits: K has f - 32, R has f; a bias or clamp is in the dot's output format; a
-  limit or threshold in its signal's class), and the limits the raw word's range times 2^-f;
+  limit or threshold in its signal's class);
+- limits: a MEASUREMENT's are its raw word's range times 2^-f; a CHARACTERISTIC's are the raw
+  range within which every proof of the step holds with that field moved alone, recomputed
+  here (sim/verification/proof_limits.py) and times 2^-f, and it is READ_ONLY exactly when that
+  range is the design's value alone;
 - value: the word the ELF holds at the member's address is the design's (the image is of it);
 - coverage: every member of the blocks and of the state (but `first` and the block pointer)
   has exactly one object; the memory segment is the calibration section; the EPK is the design id,
@@ -37,6 +41,7 @@ from elftools.elf.elffile import ELFFile
 from pya2l.parser import A2lError, A2lParser
 
 from design.errors import PzcError, run_cli
+from sim.verification.proof_limits import broken, field_range
 
 BLOCK_SYMBOLS = ("pzc_smc_params", "pzc_pid_params")
 SECTION = ".pzc_calibration"
@@ -59,7 +64,8 @@ class Finding:
     name : str
         The A2L object (a CHARACTERISTIC's or MEASUREMENT's name, or the module's part).
     check : str
-        address, symbol_link, datatype, conversion, limits, value, coverage, segment, epk, byte_order.
+        address, symbol_link, datatype, conversion, limits, read_only, value, coverage, segment, epk,
+        byte_order.
     message : str
         Both sides, in words.
     """
@@ -256,6 +262,37 @@ def field_format(fp: dict, field: str) -> tuple[int, tuple[int, int], int]:
     raise KeyError(field)
 
 
+_RANGES: dict = {}  # (design id, law, field) -> raw range: the same design is checked many times
+
+
+def proof_range(design: dict, law: str, field: str) -> tuple[int, int]:
+    """The raw range of a field of `law`'s block within which every proof holds (proof_limits),
+    remembered per design id.
+
+    Parameters
+    ----------
+    design : dict
+        design.json's dict.
+    law : str
+        "smc" (pzc_smc_params) or "pid" (pzc_pid_params).
+    field : str
+        The field's C name.
+
+    Returns
+    -------
+    tuple of int
+        (lowest, highest) raw value.
+    """
+    key = (design_id(design), law, field)
+    if key not in _RANGES:
+        fp = json.loads(json.dumps(design["fixed_point"]))  # a copy the search may change
+        values, failing = broken(fp, law)
+        if failing:
+            raise PzcError(f"the design's own {law} step breaks {failing[0]}")
+        _RANGES[key] = field_range(fp, law, field, values)
+    return _RANGES[key]
+
+
 def signal_format(fp: dict, member: str) -> int:
     """Fractional bits of a state member (``x``, ``z[3]``): its signal's class (signal_class)."""
     m = re.fullmatch(r"z\[(\d+)\]", member)
@@ -317,7 +354,7 @@ def check(a2l_text: str, elf_path: str | Path, design: dict, state_symbol: str =
     compu = {c.Name.Value: c for c in module.COMPU_METHOD}
     layouts = {r.Name.Value: r for r in module.RECORD_LAYOUT}
 
-    def common(name, address, link, datatype, conversion, lower, upper, expect_bits, raw_range):
+    def common(name, address, link, datatype, conversion, lower, upper, expect_bits, raw_range, why="the raw range"):
         """The checks a CHARACTERISTIC and a MEASUREMENT share; (member, its ELF address), or None."""
         symbol, path = _split(name)
         member = image.members.get(symbol, {}).get(name)
@@ -344,7 +381,7 @@ def check(a2l_text: str, elf_path: str | Path, design: dict, state_symbol: str =
                                     f"2^-{expect_bits} = {want!r}, b = 0")
         limits = (raw_range[0] * want, raw_range[1] * want)
         if (lower, upper) != limits:
-            add(name, "limits", f"A2L [{lower!r}, {upper!r}], the raw range {list(raw_range)} * 2^-{expect_bits} "
+            add(name, "limits", f"A2L [{lower!r}, {upper!r}], {why} {list(raw_range)} * 2^-{expect_bits} "
                                 f"is [{limits[0]!r}, {limits[1]!r}]")
         return member, expected
 
@@ -363,8 +400,14 @@ def check(a2l_text: str, elf_path: str | Path, design: dict, state_symbol: str =
             add(name, "coverage", f"{path} is no field the design's rules know")
             continue
         link = c.SYMBOL_LINK if not c.SYMBOL_LINK.is_none else None
+        symbol = _split(name)[0]
+        law = "smc" if symbol == "pzc_smc_params" else "pid"
+        proven = proof_range(design, law, path.rsplit(".", 1)[-1]) if symbol in BLOCK_SYMBOLS else raw_range
         found = common(name, c.Address.Value, link, datatype, c.Conversion.Value, c.LowerLimit.Value,
-                       c.UpperLimit.Value, bits, raw_range)
+                       c.UpperLimit.Value, bits, proven, "the range every proof holds in")
+        if (proven[0] == proven[1]) != (not c.READ_ONLY.is_none):
+            add(name, "read_only", f"A2L {'READ_ONLY' if not c.READ_ONLY.is_none else 'writable'}, but the proofs "
+                                   f"{'let it not move' if proven[0] == proven[1] else f'allow {list(proven)}'}")
         if found is not None:  # the image's word, at the member's own address: is the image of this design?
             member, address = found
             held = image.word(address, member.size, member.encoding == "signed")
