@@ -20,7 +20,12 @@ The A2L (ASAP2 1.71, templates/pzc_controller.a2l.j2) describes, for a calibrati
   code (UWORD, identity), at the addresses of the image's state and code symbols;
 - the calibration section (`.pzc_calibration`) as a MEMORY_SEGMENT, and the design id (the
   start of the sha256 of design.json's canonical JSON, as the package's files carry it) as the
-  EPK, so that a tool tells this design's image from another's.
+  EPK, so that a tool tells this design's image from another's;
+- when the image has a working page (symbol `pzc_working`: both blocks in RAM, at the offsets
+  they have in the section), the two-page scheme the ASAP2 way: the section is the reference
+  page, `pzc_working` a second MEMORY_SEGMENT (the working page), and a CALIBRATION_METHOD
+  "InCircuit2" whose CALIBRATION_HANDLE names the pointer the step reads its page through (the
+  state's `next`, which `pzc_smc_select` sets) and the reference page it points into.
 
 Rendering and reading the ELF are two steps: `read_addresses` takes the few numbers the text
 needs from the ELF (symbol addresses from `.symtab`, the section header), `render_a2l` makes the
@@ -76,6 +81,10 @@ class ImageAddresses:
         The image's byte order (MOD_COMMON BYTE_ORDER).
     epk_address : int or None
         Where the image holds the design id as a string (symbol `pzc_epk`, ADDR_EPK), if it does.
+    working_address, working_size : int or None, int
+        The working page (symbol `pzc_working`), if the image has one.
+    pointer_bytes : int
+        A pointer's size on the target (the ELF's class: 4 for ELF32).
     """
 
     image: str
@@ -86,9 +95,13 @@ class ImageAddresses:
     section_size: int = 0
     little_endian: bool = True
     epk_address: int | None = None
+    working_address: int | None = None
+    working_size: int = 0
+    pointer_bytes: int = 4
 
 
 EPK_SYMBOL = "pzc_epk"  # optional: a char array holding the design id (the reference image has it)
+WORKING_SYMBOL = "pzc_working"  # optional: the working page, a copy of both blocks in RAM
 
 
 def read_addresses(elf_path: str | Path, state_symbol: str = "pzc_stage", code_symbol: str = "pzc_dac_code") -> ImageAddresses:
@@ -131,9 +144,12 @@ def read_addresses(elf_path: str | Path, state_symbol: str = "pzc_stage", code_s
             if section is None:
                 raise CodegenError(f"{path} has no {CALIBRATION_SECTION} section: link with a script that keeps it "
                                    "(firmware_c/targets/cortex-m4/mps2_an386.ld)")
-            epk = [s for s in (symtab.get_symbol_by_name(EPK_SYMBOL) or []) if s["st_shndx"] != "SHN_UNDEF"]
+            epk, working = ([s for s in (symtab.get_symbol_by_name(name) or []) if s["st_shndx"] != "SHN_UNDEF"]
+                            for name in (EPK_SYMBOL, WORKING_SYMBOL))
             return ImageAddresses(path.name, symbols, state_symbol, code_symbol, int(section["sh_addr"]),
-                                  int(section["sh_size"]), elf.little_endian, int(epk[0]["st_value"]) if epk else None)
+                                  int(section["sh_size"]), elf.little_endian, int(epk[0]["st_value"]) if epk else None,
+                                  int(working[0]["st_value"]) if working else None,
+                                  int(working[0]["st_size"]) if working else 0, elf.elfclass // 8)
     except FileNotFoundError:
         raise CodegenError(f"no ELF file {path}") from None
     except ELFError as err:
@@ -296,7 +312,16 @@ def render_a2l(design: Mapping, addresses: ImageAddresses) -> str:
     return _environment().get_template("pzc_controller.a2l.j2").render(
         version=ASAP2_VERSION, design_id=design_id(design), tool_version=_version(), addresses=addresses,
         section=CALIBRATION_SECTION, characteristics=chars, measurements=meas,
-        conversions=sorted(conversions.values(), key=lambda c: c["name"]), groups=groups)
+        conversions=sorted(conversions.values(), key=lambda c: c["name"]), groups=groups,
+        page_pointer=_page_pointer(design, addresses))
+
+
+def _page_pointer(design, addresses: ImageAddresses) -> int:
+    """The address of the SMC state's `next` (the page its step reads): after the state's int32
+    words (the signal-flow table's, `first` and the plays included), then the pointer `params`."""
+    state, _ = addresses.symbols[addresses.state_symbol]
+    words = _typed(design).fixed_point.signal_flow["smc"].n_words
+    return state + WORD_BYTES * words + addresses.pointer_bytes
 
 
 def write_a2l(design: Mapping, elf_path: str | Path, out: str | Path, state_symbol: str = "pzc_stage",

@@ -117,6 +117,27 @@ def test_a_limit_one_lsb_beyond_the_proofs_and_a_wrong_read_only_are_caught(imag
     assert found(check(bad, elf, design)) == [(name, "read_only")]
 
 
+def test_the_two_pages_are_described_and_a_wrong_page_pointer_is_caught(image):
+    """The reference page (the section, flash) and the working page (pzc_working, RAM) are two
+    MEMORY_SEGMENTs; the CALIBRATION_METHOD "InCircuit2" handle is the pointer the step reads its
+    page through (pzc_stage.next) and the reference page. A handle 4 bytes off, or a working
+    page of the wrong size, is a finding."""
+    design, elf, text = image
+    module = parse(text)
+    assert [s.Name.Value for s in module.MOD_PAR.MEMORY_SEGMENT] == ["pzc_calibration", "pzc_working"]
+    (method,) = module.MOD_PAR.CALIBRATION_METHOD
+    (handle,) = method.CALIBRATION_HANDLE
+    pointer, size, entry, start, length = (h.Value for h in handle.Handle)
+    addresses = read_addresses(elf)
+    assert (size, entry, start, length) == (4, 4, addresses.section_address, addresses.section_size)
+    assert addresses.working_size == addresses.section_size
+    bad = text.replace(f"0x{pointer:08X} 0x4 0x4", f"0x{pointer + 4:08X} 0x4 0x4")
+    assert found(check(bad, elf, design)) == [("MOD_PAR", "pages")]
+    line = f"DATA RAM INTERN 0x{addresses.working_address:08X} 0x{addresses.working_size:X}"
+    bad = text.replace(line, f"DATA RAM INTERN 0x{addresses.working_address:08X} 0x{addresses.working_size + 4:X}")
+    assert found(check(bad, elf, design)) == [("MOD_PAR", "segment")]
+
+
 def test_a_wrong_q_factor_in_one_compu_method_is_caught(image):
     design, elf, text = image
     module = parse(text)

@@ -7,18 +7,21 @@ seeded fault in the state update caught; and the spec refusing a centre near Nyq
 """
 from __future__ import annotations
 
+import copy
 import ctypes
 
 import numpy as np
 import pytest
 
 from codegen.build import CBuild
-from codegen.generate import render, write_files
+from codegen.generate import parameters, render, write_files
+from design.calibration_limits import limits
 from design.errors import SpecError
 from design.laws import Notch, notch_coefficients
 from design.spec import load_spec
 from design.typed import as_design
 from sim.verification.bittrue import BitTruePid, BitTrueSmc
+from sim.verification.proof_limits import broken, field_range
 from sim.verification.vectors import random_extreme_records
 
 TS = 1e-4
@@ -135,3 +138,22 @@ def test_the_notch_design_reads_back_typed(notch_design):
     assert design.notch.centre_Hz == 2000.0
     names = [b.name for b in design.fixed_point.signal_flow["pid"].blocks]
     assert names.index("notch") == names.index("compensator") - 1  # on the command, before the compensator
+
+
+def test_the_a2l_limits_of_the_notch_design_agree_by_both_routes(notch_design):
+    """The notch is a recursion: its coefficients are READ_ONLY; its output clamp (notch_limit)
+    is not, and the command clamps ahead of it may not widen the notch's drive. The checker's
+    route (sim/verification/proof_limits.py) gives every field's range as the A2L's does."""
+    params = parameters(notch_design)
+    for law in ("smc", "pid"):
+        names = [p.name for p in params["compensator"]] + [p.name for p in params[law]]
+        mine = limits(notch_design, law, names)
+        fp = copy.deepcopy(notch_design["fixed_point"])
+        values, failing = broken(fp, law)
+        assert failing == []
+        for name in names:
+            assert field_range(fp, law, name, values) == (mine[name].lower, mine[name].upper), (law, name)
+        assert all(mine[n].read_only for n in names if n.startswith("notch_") and not n.startswith("notch_limit"))
+        assert not mine["notch_limit_hi"].read_only
+    command_hi = limits(notch_design, "smc", ["command_hi"])["command_hi"]
+    assert command_hi.upper == command_hi.value and "notch" in command_hi.above

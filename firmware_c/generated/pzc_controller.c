@@ -228,11 +228,36 @@ const pzc_pid_params_t pzc_pid_params PZC_CALIBRATION_SECTION = {
    pzc_*_init_with is not defined, so a program that binds another block fails to link). */
 #ifdef PZC_CALIBRATION_CONSTANT
 #define PZC_SMC_BLOCK(state) (&pzc_smc_params)
-#define PZC_PID_BLOCK(state) (&pzc_pid_params)
 #else
 #define PZC_SMC_BLOCK(state) ((state)->params)
-#define PZC_PID_BLOCK(state) ((state)->params)
 #endif
+
+/* The page switch at a step boundary: a step reads the requested block (`next`, which
+   pzc_*_select() writes from any context) once, at its start, and every field of the sample
+   from that block; the SMC's update reads the block its output took. */
+static const pzc_smc_params_t *smc_take(pzc_smc_state_t *state)
+{
+#ifdef PZC_CALIBRATION_CONSTANT
+    (void)state;
+    return &pzc_smc_params;
+#else
+    const pzc_smc_params_t *const block = state->next;
+    state->params = block;
+    return block;
+#endif
+}
+
+static const pzc_pid_params_t *pid_take(pzc_pid_state_t *state)
+{
+#ifdef PZC_CALIBRATION_CONSTANT
+    (void)state;
+    return &pzc_pid_params;
+#else
+    const pzc_pid_params_t *const block = state->next;
+    state->params = block;
+    return block;
+#endif
+}
 
 /* Gamma^-1: target displacement x_app -> DAC code; advances the play states z. */
 static uint16_t compensate(const pzc_compensator_params_t *cp, int32_t *z, int32_t x_app)
@@ -348,13 +373,20 @@ void pzc_smc_reset(pzc_smc_state_t *state)
 void pzc_smc_init_with(pzc_smc_state_t *state, const pzc_smc_params_t *params)
 {
     state->params = params;
+    state->next = params;
     pzc_smc_reset(state);
+}
+
+void pzc_smc_select(pzc_smc_state_t *state, const pzc_smc_params_t *block)
+{
+    state->next = block;
 }
 #endif
 
 void pzc_smc_init(pzc_smc_state_t *state)
 {
     state->params = &pzc_smc_params;
+    state->next = &pzc_smc_params;
     pzc_smc_reset(state);
 }
 
@@ -396,7 +428,7 @@ uint16_t pzc_smc_output(pzc_smc_state_t *state, uint16_t pos_code, uint16_t forc
 {
     int64_t acc;
     int32_t acc32;
-    const pzc_smc_params_t *const prm = PZC_SMC_BLOCK(state);
+    const pzc_smc_params_t *const prm = smc_take(state);
     const int32_t pos = (int32_t)pos_code;
     const int32_t force = (int32_t)force_code;
     /* the references, held to their declared ranges: every value below is then proven in range */
@@ -589,13 +621,20 @@ void pzc_pid_reset(pzc_pid_state_t *state)
 void pzc_pid_init_with(pzc_pid_state_t *state, const pzc_pid_params_t *params)
 {
     state->params = params;
+    state->next = params;
     pzc_pid_reset(state);
+}
+
+void pzc_pid_select(pzc_pid_state_t *state, const pzc_pid_params_t *block)
+{
+    state->next = block;
 }
 #endif
 
 void pzc_pid_init(pzc_pid_state_t *state)
 {
     state->params = &pzc_pid_params;
+    state->next = &pzc_pid_params;
     pzc_pid_reset(state);
 }
 
@@ -605,7 +644,7 @@ uint16_t pzc_pid_step(pzc_pid_state_t *state, uint16_t pos_code, uint16_t force_
                           int32_t xd, int32_t vd, int32_t ad)
 {
     int32_t acc32;
-    const pzc_pid_params_t *const prm = PZC_PID_BLOCK(state);
+    const pzc_pid_params_t *const prm = pid_take(state);
     const int32_t pos = (int32_t)pos_code;
     /* the reference, held to its declared range: every value below is then proven in range */
     const int32_t xdc = clamp(xd, prm->xd_min, prm->xd_max);

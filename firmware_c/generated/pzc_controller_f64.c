@@ -231,11 +231,36 @@ const pzc_f64_pid_params_t pzc_f64_pid_params PZC_CALIBRATION_SECTION = {
    pzc_f64_*_init_with is not defined, so a program that binds another block fails to link). */
 #ifdef PZC_CALIBRATION_CONSTANT
 #define PZC_SMC_BLOCK(state) (&pzc_f64_smc_params)
-#define PZC_PID_BLOCK(state) (&pzc_f64_pid_params)
 #else
 #define PZC_SMC_BLOCK(state) ((state)->params)
-#define PZC_PID_BLOCK(state) ((state)->params)
 #endif
+
+/* The page switch at a step boundary: a step reads the requested block (`next`, which
+   pzc_f64_*_select() writes from any context) once, at its start, and every field of the sample
+   from that block; the SMC's update reads the block its output took. */
+static const pzc_f64_smc_params_t *smc_take(pzc_f64_smc_state_t *state)
+{
+#ifdef PZC_CALIBRATION_CONSTANT
+    (void)state;
+    return &pzc_f64_smc_params;
+#else
+    const pzc_f64_smc_params_t *const block = state->next;
+    state->params = block;
+    return block;
+#endif
+}
+
+static const pzc_f64_pid_params_t *pid_take(pzc_f64_pid_state_t *state)
+{
+#ifdef PZC_CALIBRATION_CONSTANT
+    (void)state;
+    return &pzc_f64_pid_params;
+#else
+    const pzc_f64_pid_params_t *const block = state->next;
+    state->params = block;
+    return block;
+#endif
+}
 
 /* Gamma^-1: target displacement x_app -> DAC code; advances the play states z. */
 static uint16_t compensate(const pzc_f64_compensator_params_t *cp, double *z, double x_app)
@@ -321,13 +346,20 @@ void pzc_f64_smc_reset(pzc_f64_smc_state_t *state)
 void pzc_f64_smc_init_with(pzc_f64_smc_state_t *state, const pzc_f64_smc_params_t *params)
 {
     state->params = params;
+    state->next = params;
     pzc_f64_smc_reset(state);
+}
+
+void pzc_f64_smc_select(pzc_f64_smc_state_t *state, const pzc_f64_smc_params_t *block)
+{
+    state->next = block;
 }
 #endif
 
 void pzc_f64_smc_init(pzc_f64_smc_state_t *state)
 {
     state->params = &pzc_f64_smc_params;
+    state->next = &pzc_f64_smc_params;
     pzc_f64_smc_reset(state);
 }
 
@@ -354,7 +386,7 @@ void pzc_f64_smc_update(pzc_f64_smc_state_t *state)
 uint16_t pzc_f64_smc_output(pzc_f64_smc_state_t *state, uint16_t pos_code, uint16_t force_code,
                             double xd, double vd, double ad)
 {
-    const pzc_f64_smc_params_t *const prm = PZC_SMC_BLOCK(state);
+    const pzc_f64_smc_params_t *const prm = smc_take(state);
     const double pos = (double)pos_code;
     const double force = (double)force_code;
     /* the references, held to their declared ranges: every value below is then proven in range */
@@ -493,13 +525,20 @@ void pzc_f64_pid_reset(pzc_f64_pid_state_t *state)
 void pzc_f64_pid_init_with(pzc_f64_pid_state_t *state, const pzc_f64_pid_params_t *params)
 {
     state->params = params;
+    state->next = params;
     pzc_f64_pid_reset(state);
+}
+
+void pzc_f64_pid_select(pzc_f64_pid_state_t *state, const pzc_f64_pid_params_t *block)
+{
+    state->next = block;
 }
 #endif
 
 void pzc_f64_pid_init(pzc_f64_pid_state_t *state)
 {
     state->params = &pzc_f64_pid_params;
+    state->next = &pzc_f64_pid_params;
     pzc_f64_pid_reset(state);
 }
 
@@ -508,7 +547,7 @@ void pzc_f64_pid_init(pzc_f64_pid_state_t *state)
 uint16_t pzc_f64_pid_step(pzc_f64_pid_state_t *state, uint16_t pos_code, uint16_t force_code,
                           double xd, double vd, double ad)
 {
-    const pzc_f64_pid_params_t *const prm = PZC_PID_BLOCK(state);
+    const pzc_f64_pid_params_t *const prm = pid_take(state);
     const double pos = (double)pos_code;
     /* the reference, held to its declared range: every value below is then proven in range */
     const double xdc = clamp(xd, prm->xd_min, prm->xd_max);

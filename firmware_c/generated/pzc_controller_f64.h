@@ -33,6 +33,13 @@
 extern "C" {
 #endif
 
+/* The qualifier of a state's requested block (`next`): volatile, since pzc_*_select() may write
+   it from another context while the step runs. A sequential analysis (Frama-C EVA, whose harness
+   selects nothing) defines it empty: it would take a volatile pointer to point anywhere. */
+#ifndef PZC_SELECT_VOLATILE
+#define PZC_SELECT_VOLATILE volatile
+#endif
+
 /** Number of play operators of the inverse hysteresis compensator. */
 #define PZC_F64_N_PLAY 10u
 /** Number of state words pzc_f64_smc_export_words() writes. */
@@ -219,7 +226,8 @@ typedef struct {
     double vp;        /**< observer: velocity predicted for the next sample (m/s) */
     double dp;        /**< observer: disturbance predicted for the next sample (N) */
     double z[PZC_F64_N_PLAY]; /**< compensator play states (normalised) */
-    const pzc_f64_smc_params_t *params; /**< the calibration block the step reads (bound by init) */
+    const pzc_f64_smc_params_t *params; /**< the calibration block this sample reads: taken from `next` once per step */
+    const pzc_f64_smc_params_t *PZC_SELECT_VOLATILE next; /**< the block pzc_f64_smc_select() asked for (bound by init) */
 } pzc_f64_smc_state_t;
 
 /** State of the PID baseline. */
@@ -230,7 +238,8 @@ typedef struct {
     double I;         /**< integral of the error (m s) */
     double u;         /**< k times the last displacement command (N) */
     double z[PZC_F64_N_PLAY]; /**< compensator play states (normalised) */
-    const pzc_f64_pid_params_t *params; /**< the calibration block the step reads (bound by init) */
+    const pzc_f64_pid_params_t *params; /**< the calibration block this sample reads: taken from `next` once per step */
+    const pzc_f64_pid_params_t *PZC_SELECT_VOLATILE next; /**< the block pzc_f64_pid_select() asked for (bound by init) */
 } pzc_f64_pid_state_t;
 
 
@@ -314,6 +323,22 @@ void pzc_f64_smc_init(pzc_f64_smc_state_t *state);
  * fixed-point.md "Calibration block", the step's rounding and saturation rules hold unchanged.
  */
 void pzc_f64_smc_init_with(pzc_f64_smc_state_t *state, const pzc_f64_smc_params_t *params);
+/**
+ * @brief Switch a running state to another calibration block at a step boundary (the two-page
+ * scheme: a tool writes the inactive page, then switches).
+ * @param state the state, from pzc_f64_smc_init() or pzc_f64_smc_init_with()
+ * @param block the block the state reads from its next pzc_f64_smc_output() (or _step()) on; it must outlive the state's use
+ *
+ * One pointer store, safe to call from another context (a calibration task, an XCP handler)
+ * while the step runs: the step reads the requested block once, at its start, and reads every
+ * field of one sample from that block (the output takes it, and the update of that sample reads the same block). A call during a step takes effect at the next one;
+ * the state words are kept (no reset). Write the block that is not in use, then select it; the
+ * block left is then free to be written. Not defined with -DPZC_CALIBRATION_CONSTANT.
+ *
+ * @par Scaling and overflow
+ * None: no arithmetic. Within each field's A2L limits every proof holds for the new block.
+ */
+void pzc_f64_smc_select(pzc_f64_smc_state_t *state, const pzc_f64_smc_params_t *block);
 /** @brief Reset a state to rest (all words 0, first = 1), keeping its calibration block. */
 void pzc_f64_smc_reset(pzc_f64_smc_state_t *state);
 /**
@@ -405,6 +430,22 @@ void pzc_f64_pid_init(pzc_f64_pid_state_t *state);
  * fixed-point.md "Calibration block", the step's rounding and saturation rules hold unchanged.
  */
 void pzc_f64_pid_init_with(pzc_f64_pid_state_t *state, const pzc_f64_pid_params_t *params);
+/**
+ * @brief Switch a running state to another calibration block at a step boundary (the two-page
+ * scheme: a tool writes the inactive page, then switches).
+ * @param state the state, from pzc_f64_pid_init() or pzc_f64_pid_init_with()
+ * @param block the block the state reads from its next pzc_f64_pid_step() on; it must outlive the state's use
+ *
+ * One pointer store, safe to call from another context (a calibration task, an XCP handler)
+ * while the step runs: the step reads the requested block once, at its start, and reads every
+ * field of one sample from that block. A call during a step takes effect at the next one;
+ * the state words are kept (no reset). Write the block that is not in use, then select it; the
+ * block left is then free to be written. Not defined with -DPZC_CALIBRATION_CONSTANT.
+ *
+ * @par Scaling and overflow
+ * None: no arithmetic. Within each field's A2L limits every proof holds for the new block.
+ */
+void pzc_f64_pid_select(pzc_f64_pid_state_t *state, const pzc_f64_pid_params_t *block);
 /** @brief Reset a PID state to rest, keeping its calibration block. */
 void pzc_f64_pid_reset(pzc_f64_pid_state_t *state);
 /**

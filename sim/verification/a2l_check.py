@@ -19,9 +19,13 @@ is then checked against what the image and the design say, each from its own sou
   here (sim/verification/proof_limits.py) and times 2^-f, and it is READ_ONLY exactly when that
   range is the design's value alone;
 - value: the word the ELF holds at the member's address is the design's (the image is of it);
-- coverage: every member of the blocks and of the state (but `first` and the block pointer)
+- coverage: every member of the blocks and of the state (but `first` and the block pointers)
   has exactly one object; the memory segment is the calibration section; the EPK is the design id,
-  and the image holds it at ADDR_EPK.
+  and the image holds it at ADDR_EPK;
+- pages: when the image has a working page (`pzc_working`), it is the second memory segment,
+  its every member at the offset from its start that the reference block's member has from the
+  section's, and the CALIBRATION_METHOD "InCircuit2" handle is the state's `next` pointer (its
+  DWARF address and size) and the section.
 
 Nothing here comes from codegen: not the names of the fields' formats, not the layout rule. It
 returns findings; an empty list is a pass.
@@ -44,6 +48,7 @@ from design.errors import PzcError, run_cli
 from sim.verification.proof_limits import broken, field_range
 
 BLOCK_SYMBOLS = ("pzc_smc_params", "pzc_pid_params")
+WORKING = "pzc_working"  # the working page: {smc, pid}, the reference page's blocks in RAM
 SECTION = ".pzc_calibration"
 INT32 = (-(2**31), 2**31 - 1)
 # ASAP2 datatypes: (bytes, signed or float).
@@ -348,7 +353,7 @@ def check(a2l_text: str, elf_path: str | Path, design: dict, state_symbol: str =
     """
     fp = design["fixed_point"]
     module = parse(a2l_text)
-    image = read_image(elf_path, (*BLOCK_SYMBOLS, state_symbol, code_symbol))
+    image = read_image(elf_path, (*BLOCK_SYMBOLS, state_symbol, code_symbol, WORKING))
     findings: list[Finding] = []
     add = lambda name, what, message: findings.append(Finding(name, what, message))  # noqa: E731
     compu = {c.Name.Value: c for c in module.COMPU_METHOD}
@@ -443,9 +448,14 @@ def check(a2l_text: str, elf_path: str | Path, design: dict, state_symbol: str =
     segments = [s for s in module.MOD_PAR.MEMORY_SEGMENT]
     if image.section is None:
         add("MOD_PAR", "segment", f"the ELF has no {SECTION} section")
-    elif [(s.Address.Value, s.Size.Value) for s in segments] != [image.section[:2]]:
-        add("MOD_PAR", "segment", f"A2L segments {[(hex(s.Address.Value), s.Size.Value) for s in segments]}, "
-                                  f"ELF {SECTION} at 0x{image.section[0]:X}, {image.section[1]} bytes")
+    else:
+        expected = [image.section[:2]] + ([(image.symbols[WORKING], _extent(image.members[WORKING]))]
+                                          if WORKING in image.members else [])
+        if [(s.Address.Value, s.Size.Value) for s in segments] != expected:
+            add("MOD_PAR", "segment", f"A2L segments {[(hex(s.Address.Value), s.Size.Value) for s in segments]}, "
+                                      f"ELF {[(hex(a), n) for a, n in expected]} ({SECTION}, then {WORKING} if any)")
+        if WORKING in image.members:
+            _check_pages(module, image, state_symbol, add)
     epk = module.MOD_PAR.EPK.Identifier.Value
     if epk != design_id(design):
         add("MOD_PAR", "epk", f"A2L EPK {epk!r}, design id {design_id(design)!r}")
@@ -457,6 +467,34 @@ def check(a2l_text: str, elf_path: str | Path, design: dict, state_symbol: str =
     if order != ("MSB_LAST" if image.little_endian else "MSB_FIRST"):
         add("MOD_COMMON", "byte_order", f"A2L {order}, the ELF is {'little' if image.little_endian else 'big'}-endian")
     return findings
+
+
+def _extent(members: dict) -> int:
+    """Bytes from a variable's start to the end of its last member."""
+    return max(m.offset + m.size for m in members.values())
+
+
+def _check_pages(module, image: Image, state_symbol: str, add) -> None:
+    """The working page mirrors the reference page, and the InCircuit2 handle is the state's
+    page pointer and the section (module docstring, pages)."""
+    start = image.section[0]
+    for path, member in image.members[WORKING].items():
+        law, rest = path.split(".", 2)[1:]
+        reference = f"pzc_{law}_params.{rest}"
+        held = image.members.get(f"pzc_{law}_params", {}).get(reference)
+        if held is None or image.symbols[f"pzc_{law}_params"] + held.offset - start != member.offset:
+            add(path, "pages", f"the working page's {path} (offset {member.offset}) is not at {reference}'s offset "
+                               "in the reference page")
+    pointer = image.members.get(state_symbol, {}).get(f"{state_symbol}.next")
+    if pointer is None:
+        add("MOD_PAR", "pages", f"the ELF's {state_symbol} has no member next (the page pointer)")
+        return
+    want = [image.symbols[state_symbol] + pointer.offset, pointer.size, pointer.size, *image.section[:2]]
+    methods = [(m.Method.Value, [h.Value for h in handle.Handle]) for m in module.MOD_PAR.CALIBRATION_METHOD
+               for handle in m.CALIBRATION_HANDLE]
+    if methods != [("InCircuit2", want)]:
+        add("MOD_PAR", "pages", f"A2L calibration methods {methods}, the ELF's page pointer and section give "
+                                f"[('InCircuit2', {want})]")
 
 
 def main(argv=None, prog: str = "python -m sim.verification.a2l_check") -> int:

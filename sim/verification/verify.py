@@ -276,7 +276,7 @@ def eva_alarms(gen: Path, machdep: str) -> int | None:
     if not shutil.which("frama-c"):
         return None
     done = subprocess.run(["frama-c", "-eva", "-eva-auto-loop-unroll", "128", "-machdep", machdep,
-                           f"-cpp-extra-args=-I{ROOT / 'firmware_c'} -I{gen}",
+                           f"-cpp-extra-args=-I{ROOT / 'firmware_c'} -I{gen} -DPZC_SELECT_VOLATILE=",
                            str(ROOT / "firmware_c/eva/pzc_eva.c"), str(gen / "pzc_controller.c")],
                           capture_output=True, text=True)
     text = done.stdout + done.stderr
