@@ -30,7 +30,7 @@ The checker (sim/verification/proof_limits.py) recomputes the limits by its own 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Callable
 
 from design.errors import FixedPointError
@@ -94,7 +94,6 @@ class _Numbers:
     premises: dict  # signal -> (lo, hi) LSBs: a recursion's proven interval or an input's range
     recursion_dots: frozenset
     notch: bool
-    extra: dict = field(default_factory=dict)
 
 
 def _outward(interval, frac_bits: int) -> tuple[int, int]:
@@ -228,8 +227,8 @@ class _Analysis:
     def sub(self, out: str, a: tuple[int, int], b: tuple[int, int], sign: int = -1) -> tuple[int, int]:
         """a - b (sign -1) or a + b (sign +1), checked inside the word."""
         iv = (a[0] - b[1], a[1] - b[0]) if sign < 0 else (a[0] + b[0], a[1] + b[1])
-        self.inside(iv, self.n.word, f"{out}: the {'subtraction' if sign < 0 else 'addition'} wraps"
-                    if self.n.subtraction == "wrap" else f"{out}: the {'subtraction' if sign < 0 else 'addition'} saturates")
+        what = "subtraction" if sign < 0 else "addition"
+        self.inside(iv, self.n.word, f"{out}: the {what} {'wraps' if self.n.subtraction == 'wrap' else 'saturates'}")
         return min(max(iv[0], self.n.word[0]), self.n.word[1]), min(max(iv[1], self.n.word[0]), self.n.word[1])
 
     def set(self, signal: str, iv) -> None:
@@ -469,3 +468,39 @@ def limits(design: Design | dict, law: str, names) -> dict[str, FieldLimit]:
     if fails:
         raise FixedPointError(f"calibration limits: the design's {law} step fails {fails[0]}")
     return {name: field_limit(n, law, name, baseline) for name in names}
+
+
+def block_failures(design: Design | dict, law: str, values: dict[str, int]) -> list[str]:
+    """The proofs a whole new page breaks: every named field at its new raw value together
+    (the case the per-field limits do not cover), checked as `limits` checks one field.
+
+    Parameters
+    ----------
+    design : Design or dict
+        The design whose structure the page has.
+    law : str
+        "smc" or "pid": the block the page is of.
+    values : dict of str to int
+        Field C name -> new raw word; fields not named keep the design's value.
+
+    Returns
+    -------
+    list of str
+        The failing proofs, in words (empty: the page keeps every proof, and may be selected).
+
+    Raises
+    ------
+    FixedPointError
+        A name that is no field of the block.
+    """
+    n = numbers(design)
+    baseline, _ = analyse(n, law)
+    for name, value in values.items():
+        found = _setter(n, name)
+        if found is None:
+            raise FixedPointError(f"calibration limits: {name} is no field of the design's {law} block")
+        dot = _dot_of(n, name) if name not in n.scalars else None
+        if dot in n.recursion_dots and int(value) != found[0]:
+            return [f"{name}: {dot} is a recursion whose bound is proven for the design's coefficients"]
+        found[2](int(value))
+    return analyse(n, law, baseline)[1]

@@ -79,13 +79,15 @@ def test_rendering_is_a_function_of_the_design_and_the_addresses(image):
     addresses = read_addresses(elf)
     assert render_a2l(design, addresses) == text
     moved = ImageAddresses(addresses.image, {k: (a + 0x100, s) for k, (a, s) in addresses.symbols.items()},
-                           section_address=addresses.section_address + 0x100, section_size=addresses.section_size)
+                           section_address=addresses.section_address + 0x100, section_size=addresses.section_size,
+                           working_address=addresses.working_address + 0x100, working_size=addresses.working_size)
     shifted = render_a2l(design, moved)
     assert shifted != text
-    # The same image's checker catches every object moved (all 0x100 off), one address finding each.
+    # The same image's checker catches every object moved (all 0x100 off), one address finding
+    # each, the segments once, and the page pointer's handle once.
     findings = check(shifted, elf, design)
-    assert {f.check for f in findings} == {"address", "segment"}
-    assert len(findings) == len(parse(text).CHARACTERISTIC) + len(parse(text).MEASUREMENT) + 1
+    assert {f.check for f in findings} == {"address", "segment", "pages"}
+    assert len(findings) == len(parse(text).CHARACTERISTIC) + len(parse(text).MEASUREMENT) + 2
 
 
 def characteristic_address(text: str, name: str) -> int:

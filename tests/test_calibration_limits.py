@@ -14,9 +14,10 @@ import random
 import pytest
 
 import sim.verification.bittrue as bt
+import sim.verification.proof_limits as checker
 from codegen.a2l import ImageAddresses, render_a2l
 from codegen.generate import parameters
-from design.calibration_limits import limits
+from design.calibration_limits import block_failures, limits
 from design.errors import FixedPointError
 from sim.verification.proof_limits import broken, field_range, locate
 from tests.test_bittrue import Literal, _stress_inputs
@@ -129,9 +130,10 @@ def test_the_recursions_are_read_only_and_the_law_is_not(design_limits):
     assert "the field's word" in smc["u_min"].above
 
 
-def test_the_checker_recomputes_every_limit_and_catches_a_wrong_rule(fp, names, design_limits):
-    """Every field of both blocks: the checker's route gives the same raw range. A checker that
-    forgot the DAC's uint16 would allow dac_hi beyond 65535: the two routes would part."""
+def test_the_checker_recomputes_every_limit_and_catches_a_wrong_rule(fp, names, design_limits, monkeypatch):
+    """Every field of both blocks: the checker's route gives the same raw range. Seeded: a
+    checker that forgot that the DAC code is a uint16 allows dac_hi beyond 65535, and the two
+    routes part."""
     for law in ("smc", "pid"):
         work = copy.deepcopy(fp)
         values, failing = broken(work, law)
@@ -140,6 +142,9 @@ def test_the_checker_recomputes_every_limit_and_catches_a_wrong_rule(fp, names, 
             assert field_range(work, law, name, values) == (design_limits[law][name].lower,
                                                             design_limits[law][name].upper), name
     assert design_limits["smc"]["dac_hi"].upper == 65535 and "uint16" in design_limits["smc"]["dac_hi"].above
+    monkeypatch.setattr(checker, "UINT16", (0, 2**31 - 1))
+    work = copy.deepcopy(fp)
+    assert field_range(work, "smc", "dac_hi", broken(work, "smc")[0])[1] > 65535
 
 
 def test_a_design_whose_own_numbers_break_a_proof_is_refused(default_design, names):
@@ -167,3 +172,15 @@ def test_the_a2l_states_the_limits_their_reasons_and_read_only(default_design, d
     assert "law: its 32-bit sum wraps" in block and "READ_ONLY" not in block
     observer = text.split("/begin CHARACTERISTIC pzc_smc_params.obs_correct_x_r1 ")[1].split("/end CHARACTERISTIC")[0]
     assert "READ_ONLY" in observer
+
+
+def test_two_fields_each_inside_its_limit_can_break_a_proof_together(default_design, design_limits):
+    """What the A2L's header warns of: law_k2 and law_bias each at its upper limit keep every
+    proof alone, but together the law's 32-bit sum wraps; block_failures checks a whole page."""
+    k2, bias = design_limits["smc"]["law_k2"], design_limits["smc"]["law_bias"]
+    assert block_failures(default_design, "smc", {"law_k2": k2.upper}) == []
+    assert block_failures(default_design, "smc", {"law_bias": bias.upper}) == []
+    assert "law: its 32-bit sum wraps" in block_failures(default_design, "smc", {"law_k2": k2.upper,
+                                                                                 "law_bias": bias.upper})
+    assert block_failures(default_design, "smc", {"law_k2": k2.value + 1, "law_bias": bias.value + 1000}) == []
+    assert "recursion" in block_failures(default_design, "smc", {"obs_correct_x_r1": 1})[0]
