@@ -9,15 +9,23 @@ The A2L (ASAP2 1.71, templates/pzc_controller.a2l.j2) describes, for a calibrati
 - one CHARACTERISTIC (VALUE, SLONG) per field of the calibration blocks `pzc_smc_params` and
   `pzc_pid_params` (`generate.parameters`, struct order), named by its C access path, e.g.
   `pzc_smc_params.comp.play_r1`, with its address, a `SYMBOL_LINK` to the block's symbol and the
-  field's offset (so a tool can re-read the addresses from the user's own ELF), its word's range
-  in physical units as limits, and a COMPU_METHOD per Q format: LINEAR, physical = raw * 2^-f;
+  field's offset (so a tool can re-read the addresses from the user's own ELF), as limits the
+  range within which every proof of the step still holds, one field moving at a time
+  (`design.calibration_limits`: no wrap, the 64-bit sums, the recursions' bounds, the clamps),
+  READ_ONLY for a field no proof lets move, and a COMPU_METHOD per Q format: LINEAR, physical =
+  raw * 2^-f;
 - one MEASUREMENT per state word of an SMC state instance but `first` (the signal-flow table's
   words, `fixed_point.signal_flow.smc`: x, v, d = P_est, fe, u_prev, S, u, xp, vp, dp, each z[i]
   and any other block's, in their signal classes' formats, docs/fixed-point.md) and the last DAC
   code (UWORD, identity), at the addresses of the image's state and code symbols;
 - the calibration section (`.pzc_calibration`) as a MEMORY_SEGMENT, and the design id (the
   start of the sha256 of design.json's canonical JSON, as the package's files carry it) as the
-  EPK, so that a tool tells this design's image from another's.
+  EPK, so that a tool tells this design's image from another's;
+- when the image has a working page (symbol `pzc_working`: both blocks in RAM, at the offsets
+  they have in the section), the two-page scheme the ASAP2 way: the section is the reference
+  page, `pzc_working` a second MEMORY_SEGMENT (the working page), and a CALIBRATION_METHOD
+  "InCircuit2" whose CALIBRATION_HANDLE names the pointer the step reads its page through (the
+  state's `next`, which `pzc_smc_select` sets) and the reference page it points into.
 
 Rendering and reading the ELF are two steps: `read_addresses` takes the few numbers the text
 needs from the ELF (symbol addresses from `.symtab`, the section header), `render_a2l` makes the
@@ -45,6 +53,7 @@ from elftools.elf.elffile import ELFFile
 
 from codegen.fmu import _version
 from codegen.generate import _environment, _typed, parameters
+from design.calibration_limits import limits as proof_limits
 from design.errors import CodegenError, run_cli
 from design.pipeline import read_design
 
@@ -52,7 +61,6 @@ ASAP2_VERSION = (1, 71)
 CALIBRATION_SECTION = ".pzc_calibration"
 BLOCKS = {"pzc_smc_params": "smc", "pzc_pid_params": "pid"}  # block symbol -> parameters() key
 WORD_BYTES = 4  # every block field and state word is an int32_t
-INT32 = (-(2**31), 2**31 - 1)
 
 
 @dataclass(frozen=True)
@@ -73,6 +81,10 @@ class ImageAddresses:
         The image's byte order (MOD_COMMON BYTE_ORDER).
     epk_address : int or None
         Where the image holds the design id as a string (symbol `pzc_epk`, ADDR_EPK), if it does.
+    working_address, working_size : int or None, int
+        The working page (symbol `pzc_working`), if the image has one.
+    pointer_bytes : int
+        A pointer's size on the target (the ELF's class: 4 for ELF32).
     """
 
     image: str
@@ -83,9 +95,13 @@ class ImageAddresses:
     section_size: int = 0
     little_endian: bool = True
     epk_address: int | None = None
+    working_address: int | None = None
+    working_size: int = 0
+    pointer_bytes: int = 4
 
 
 EPK_SYMBOL = "pzc_epk"  # optional: a char array holding the design id (the reference image has it)
+WORKING_SYMBOL = "pzc_working"  # optional: the working page, a copy of both blocks in RAM
 
 
 def read_addresses(elf_path: str | Path, state_symbol: str = "pzc_stage", code_symbol: str = "pzc_dac_code") -> ImageAddresses:
@@ -128,9 +144,12 @@ def read_addresses(elf_path: str | Path, state_symbol: str = "pzc_stage", code_s
             if section is None:
                 raise CodegenError(f"{path} has no {CALIBRATION_SECTION} section: link with a script that keeps it "
                                    "(firmware_c/targets/cortex-m4/mps2_an386.ld)")
-            epk = [s for s in (symtab.get_symbol_by_name(EPK_SYMBOL) or []) if s["st_shndx"] != "SHN_UNDEF"]
+            epk, working = ([s for s in (symtab.get_symbol_by_name(name) or []) if s["st_shndx"] != "SHN_UNDEF"]
+                            for name in (EPK_SYMBOL, WORKING_SYMBOL))
             return ImageAddresses(path.name, symbols, state_symbol, code_symbol, int(section["sh_addr"]),
-                                  int(section["sh_size"]), elf.little_endian, int(epk[0]["st_value"]) if epk else None)
+                                  int(section["sh_size"]), elf.little_endian, int(epk[0]["st_value"]) if epk else None,
+                                  int(working[0]["st_value"]) if working else None,
+                                  int(working[0]["st_size"]) if working else 0, elf.elfclass // 8)
     except FileNotFoundError:
         raise CodegenError(f"no ELF file {path}") from None
     except ELFError as err:
@@ -162,6 +181,11 @@ def _a2l_string(text: str) -> str:
     return text.replace("\\", "/").replace('"', "'")
 
 
+def _a2l_comment(text: str) -> str:
+    """Text safe inside a /* */ comment."""
+    return text.replace("*/", "* /")
+
+
 def _conversion(frac_bits: int, unit: str) -> dict:
     """A COMPU_METHOD: LINEAR, physical = raw * 2^-frac_bits (+ 0), in `unit`."""
     decimals = max(0, math.ceil(frac_bits * math.log10(2)))  # enough to show one LSB
@@ -172,14 +196,6 @@ def _conversion(frac_bits: int, unit: str) -> dict:
 
 def _limits(frac_bits: int, lo: int, hi: int) -> tuple[str, str]:
     return repr(lo * 2.0**-frac_bits), repr(hi * 2.0**-frac_bits)
-
-
-def _word_fields(fp) -> set[str]:
-    """The block fields that are int32 words whatever the design's W: a normal-form dot's bias,
-    K and R (docs/fixed-point.md, normal form). Every other field (a clamp, a threshold, a limit,
-    a reference's end) is a value of its signal class, inside the W-bit word."""
-    return {field for name, dot in fp.dots.items()
-            for field in (f"{name}_bias", *(f"{name}_{part}{i}" for i in range(len(dot.terms)) for part in "kr"))}
 
 
 def characteristics(design, addresses: ImageAddresses) -> list[dict]:
@@ -196,7 +212,8 @@ def characteristics(design, addresses: ImageAddresses) -> list[dict]:
     -------
     list of dict
         name, symbol, offset, address, value (the design's raw word), description, unit,
-        conversion (a `_conversion` dict), lower, upper.
+        conversion (a `_conversion` dict), lower, upper (physical), read_only, and `limit` (the
+        `design.calibration_limits.FieldLimit`: raw ends and the proof that stops each).
 
     Raises
     ------
@@ -206,7 +223,6 @@ def characteristics(design, addresses: ImageAddresses) -> list[dict]:
     typed = _typed(design)
     fp = typed.fixed_point
     params = parameters(typed, "fixed")
-    words = _word_fields(fp)
     out = []
     for symbol, law in BLOCKS.items():
         fields = [(f"comp.{p.name}", p) for p in params["compensator"]] + [(p.name, p) for p in params[law]]
@@ -214,13 +230,16 @@ def characteristics(design, addresses: ImageAddresses) -> list[dict]:
         if size != WORD_BYTES * len(fields):
             raise CodegenError(f"{symbol} in {addresses.image} is {size} bytes, but the design's block has "
                                f"{len(fields)} int32 fields ({WORD_BYTES * len(fields)} bytes): the image is not of this design")
+        ranges = proof_limits(typed, law, [p.name for _, p in fields])
         for index, (path, p) in enumerate(fields):
-            lo, hi = INT32 if p.name in words else (fp.word_min, fp.word_max)
-            lower, upper = _limits(p.frac_bits, lo, hi)
+            limit = ranges[p.name]
+            lower, upper = _limits(p.frac_bits, limit.lower, limit.upper)
             out.append({"name": f"{symbol}.{path}", "symbol": symbol, "offset": WORD_BYTES * index,
                         "address": address + WORD_BYTES * index, "value": int(p.value),
                         "description": _a2l_string(p.description), "unit": p.unit,
-                        "conversion": _conversion(p.frac_bits, p.unit), "lower": lower, "upper": upper})
+                        "conversion": _conversion(p.frac_bits, p.unit), "lower": lower, "upper": upper,
+                        "read_only": limit.read_only, "limit": limit,
+                        "below": _a2l_comment(limit.below), "above": _a2l_comment(limit.above)})
     return out
 
 
@@ -293,7 +312,16 @@ def render_a2l(design: Mapping, addresses: ImageAddresses) -> str:
     return _environment().get_template("pzc_controller.a2l.j2").render(
         version=ASAP2_VERSION, design_id=design_id(design), tool_version=_version(), addresses=addresses,
         section=CALIBRATION_SECTION, characteristics=chars, measurements=meas,
-        conversions=sorted(conversions.values(), key=lambda c: c["name"]), groups=groups)
+        conversions=sorted(conversions.values(), key=lambda c: c["name"]), groups=groups,
+        page_pointer=_page_pointer(design, addresses))
+
+
+def _page_pointer(design, addresses: ImageAddresses) -> int:
+    """The address of the SMC state's `next` (the page its step reads): after the state's int32
+    words (the signal-flow table's, `first` and the plays included), then the pointer `params`."""
+    state, _ = addresses.symbols[addresses.state_symbol]
+    words = _typed(design).fixed_point.signal_flow["smc"].n_words
+    return state + WORD_BYTES * words + addresses.pointer_bytes
 
 
 def write_a2l(design: Mapping, elf_path: str | Path, out: str | Path, state_symbol: str = "pzc_stage",

@@ -79,13 +79,15 @@ def test_rendering_is_a_function_of_the_design_and_the_addresses(image):
     addresses = read_addresses(elf)
     assert render_a2l(design, addresses) == text
     moved = ImageAddresses(addresses.image, {k: (a + 0x100, s) for k, (a, s) in addresses.symbols.items()},
-                           section_address=addresses.section_address + 0x100, section_size=addresses.section_size)
+                           section_address=addresses.section_address + 0x100, section_size=addresses.section_size,
+                           working_address=addresses.working_address + 0x100, working_size=addresses.working_size)
     shifted = render_a2l(design, moved)
     assert shifted != text
-    # The same image's checker catches every object moved (all 0x100 off), one address finding each.
+    # The same image's checker catches every object moved (all 0x100 off), one address finding
+    # each, the segments once, and the page pointer's handle once.
     findings = check(shifted, elf, design)
-    assert {f.check for f in findings} == {"address", "segment"}
-    assert len(findings) == len(parse(text).CHARACTERISTIC) + len(parse(text).MEASUREMENT) + 1
+    assert {f.check for f in findings} == {"address", "segment", "pages"}
+    assert len(findings) == len(parse(text).CHARACTERISTIC) + len(parse(text).MEASUREMENT) + 2
 
 
 def characteristic_address(text: str, name: str) -> int:
@@ -98,6 +100,44 @@ def test_an_address_off_by_4_is_caught(image):
     address = characteristic_address(text, name)
     bad = seeded(text, "CHARACTERISTIC", name, f"VALUE 0x{address:08X}", f"VALUE 0x{address + 4:08X}")
     assert found(check(bad, elf, design)) == [(name, "address")]
+
+
+def test_a_limit_one_lsb_beyond_the_proofs_and_a_wrong_read_only_are_caught(image):
+    """The A2L's limits are the proofs' (issue 29, step 1): an UPPER_LIMIT one LSB higher than
+    the checker's own recomputation is a finding, and so is a READ_ONLY dropped or added."""
+    design, elf, text = image
+    name = "pzc_smc_params.law_k2"
+    line = re.search(r"VALUE 0x\S+ RL_VALUE_SLONG 0 (\S+) (\S+) (\S+)\n", block(text, "CHARACTERISTIC", name))
+    sign, digits = re.search(r"CM_F(m?)(\d+)", line[1]).groups()
+    step = 2.0 ** (int(digits) if sign else -int(digits))  # one LSB: 2^-f, f = -digits for CM_Fm
+    bad = seeded(text, "CHARACTERISTIC", name, f" {line[3]}\n", f" {float(line[3]) + step!r}\n")
+    assert found(check(bad, elf, design)) == [(name, "limits")]
+    observer = "pzc_smc_params.obs_correct_x_r1"
+    bad = seeded(text, "CHARACTERISTIC", observer, "      READ_ONLY\n", "")
+    assert found(check(bad, elf, design)) == [(observer, "read_only")]
+    bad = seeded(text, "CHARACTERISTIC", name, "      SYMBOL_LINK", "      READ_ONLY\n      SYMBOL_LINK")
+    assert found(check(bad, elf, design)) == [(name, "read_only")]
+
+
+def test_the_two_pages_are_described_and_a_wrong_page_pointer_is_caught(image):
+    """The reference page (the section, flash) and the working page (pzc_working, RAM) are two
+    MEMORY_SEGMENTs; the CALIBRATION_METHOD "InCircuit2" handle is the pointer the step reads its
+    page through (pzc_stage.next) and the reference page. A handle 4 bytes off, or a working
+    page of the wrong size, is a finding."""
+    design, elf, text = image
+    module = parse(text)
+    assert [s.Name.Value for s in module.MOD_PAR.MEMORY_SEGMENT] == ["pzc_calibration", "pzc_working"]
+    (method,) = module.MOD_PAR.CALIBRATION_METHOD
+    (handle,) = method.CALIBRATION_HANDLE
+    pointer, size, entry, start, length = (h.Value for h in handle.Handle)
+    addresses = read_addresses(elf)
+    assert (size, entry, start, length) == (4, 4, addresses.section_address, addresses.section_size)
+    assert addresses.working_size == addresses.section_size
+    bad = text.replace(f"0x{pointer:08X} 0x4 0x4", f"0x{pointer + 4:08X} 0x4 0x4")
+    assert found(check(bad, elf, design)) == [("MOD_PAR", "pages")]
+    line = f"DATA RAM INTERN 0x{addresses.working_address:08X} 0x{addresses.working_size:X}"
+    bad = text.replace(line, f"DATA RAM INTERN 0x{addresses.working_address:08X} 0x{addresses.working_size + 4:X}")
+    assert found(check(bad, elf, design)) == [("MOD_PAR", "segment")]
 
 
 def test_a_wrong_q_factor_in_one_compu_method_is_caught(image):
