@@ -116,7 +116,8 @@ def dask_cluster(tmp_path_factory):
                                str(scheduler_file), "--port", "0", "--dashboard-address", ":0"], **quiet)]
     try:
         deadline = time.monotonic() + 60
-        while not scheduler_file.is_file():
+        while not (scheduler_file.is_file() and scheduler_file.read_text().strip().endswith("}")):
+            # the scheduler writes its file in more than one step: wait for a whole JSON object
             assert time.monotonic() < deadline and procs[0].poll() is None, "the Dask scheduler did not start"
             time.sleep(0.1)
         procs.append(subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", "--scheduler-file",
