@@ -11,9 +11,10 @@ from codegen.package import write_package
 from design.errors import run_cli
 from design.pipeline import read_design
 from design.provenance import check_derived
+from design.typed import Design
 
 
-def stale_files(design: dict, folder: str | Path, flavours) -> list[str]:
+def stale_files(design: Design, folder: str | Path, flavours) -> list[str]:
     """Names of the files in `folder` that differ from what the design generates (or are missing)."""
     folder = Path(folder)
     stale = []

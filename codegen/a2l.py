@@ -47,6 +47,7 @@ from codegen.fmu import _version
 from codegen.generate import _environment, _typed, parameters
 from design.errors import CodegenError, run_cli
 from design.pipeline import read_design
+from design.typed import Design
 
 ASAP2_VERSION = (1, 71)
 CALIBRATION_SECTION = ".pzc_calibration"
@@ -137,20 +138,20 @@ def read_addresses(elf_path: str | Path, state_symbol: str = "pzc_stage", code_s
         raise CodegenError(f"{path} is not an ELF file: {err}") from None
 
 
-def design_id(design: Mapping) -> str:
+def design_id(design: Design) -> str:
     """The design id: the first 16 hex digits of the sha256 of design.json's canonical JSON, the
     id the package's files carry (codegen/package.py; tests/test_a2l.py checks they agree).
 
     Parameters
     ----------
-    design : dict
-        design.json's dict.
+    design : Design
+        The typed design; the id is of its design.json content (`Design.to_dict`).
 
     Returns
     -------
     str
     """
-    return hashlib.sha256(json.dumps(design, sort_keys=True, default=str).encode()).hexdigest()[:16]
+    return hashlib.sha256(json.dumps(design.to_dict(), sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
 def _slug(text: str) -> str:
@@ -182,13 +183,13 @@ def _word_fields(fp) -> set[str]:
             for field in (f"{name}_bias", *(f"{name}_{part}{i}" for i in range(len(dot.terms)) for part in "kr"))}
 
 
-def characteristics(design, addresses: ImageAddresses) -> list[dict]:
+def characteristics(design: Design, addresses: ImageAddresses) -> list[dict]:
     """The CHARACTERISTICs of both blocks, in struct order (offset = field index * 4).
 
     Parameters
     ----------
-    design : Design or dict
-        The design the image was built from.
+    design : Design
+        The typed design the image was built from.
     addresses : ImageAddresses
         From `read_addresses`.
 
@@ -224,14 +225,14 @@ def characteristics(design, addresses: ImageAddresses) -> list[dict]:
     return out
 
 
-def measurements(design, addresses: ImageAddresses) -> list[dict]:
+def measurements(design: Design, addresses: ImageAddresses) -> list[dict]:
     """The MEASUREMENTs: the SMC state's words after `first`, from the signal-flow table (offset =
     word index * 4: the struct's members are its words in export order), and the last DAC code.
 
     Parameters
     ----------
-    design : Design or dict
-        The design the image was built from.
+    design : Design
+        The typed design the image was built from.
     addresses : ImageAddresses
         From `read_addresses`.
 
@@ -258,13 +259,13 @@ def measurements(design, addresses: ImageAddresses) -> list[dict]:
     return out
 
 
-def render_a2l(design: Mapping, addresses: ImageAddresses) -> str:
+def render_a2l(design: Design, addresses: ImageAddresses) -> str:
     """The A2L text from the design and the image's addresses (no file is read).
 
     Parameters
     ----------
-    design : dict
-        design.json's dict, which the image was built from (the id is of that dict).
+    design : Design
+        The typed design the image was built from (the id is of its design.json content).
     addresses : ImageAddresses
         From `read_addresses`, or made by hand for an image one has only the map of.
 
@@ -273,8 +274,6 @@ def render_a2l(design: Mapping, addresses: ImageAddresses) -> str:
     str
         ASAP2 1.71 text.
     """
-    if not isinstance(design, Mapping):
-        raise CodegenError("render_a2l needs design.json's dict (the design id is the hash of its JSON)")
     chars = characteristics(design, addresses)
     meas = measurements(design, addresses)
     conversions, taken = {}, {}  # (frac_bits, unit) -> the method; name -> its key
@@ -296,14 +295,14 @@ def render_a2l(design: Mapping, addresses: ImageAddresses) -> str:
         conversions=sorted(conversions.values(), key=lambda c: c["name"]), groups=groups)
 
 
-def write_a2l(design: Mapping, elf_path: str | Path, out: str | Path, state_symbol: str = "pzc_stage",
+def write_a2l(design: Design, elf_path: str | Path, out: str | Path, state_symbol: str = "pzc_stage",
               code_symbol: str = "pzc_dac_code") -> Path:
     """Read the ELF's addresses, render, write `out`; nothing is written on an error.
 
     Parameters
     ----------
-    design : dict
-        design.json's dict, which the image was built from.
+    design : Design
+        The typed design the image was built from.
     elf_path : str or Path
         The linked image.
     out : str or Path

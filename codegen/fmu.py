@@ -27,7 +27,7 @@ Semantics (the wrapper's header comment says the same, next to the code):
   the same communication point (ModelStructure dependencies="").
 - Inputs: position_m and force_N are quantised exactly as the plant's ADCs quantise
   (sim.signal_chain.Converter.code_of: floor((v - min) / lsb + 1/2), saturated to the code range,
-  with design["converters"]); NaN reads as code 0. With the parameter use_codes = true the Integer
+  with design.converters); NaN reads as code 0. With the parameter use_codes = true the Integer
   inputs pos_code and force_code are used instead (saturated to the code range). Fixed point
   (flavour = 0): the references xd_m, vd_m_per_s, ad_m_per_s2 are converted like
   sim.loop.firmware.to_q: floor(v * 2^f + 1/2) saturated to the word; NaN is 0, +-inf saturate.
@@ -72,6 +72,7 @@ from pathlib import Path
 from codegen.build import FP_FLAGS, BuildError, CBuild
 from codegen.generate import TEMPLATES, CodegenError, _environment, parameters, render
 from design.converters import Converter
+from design.typed import Design
 
 MODEL_IDENTIFIER = "pzc"
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
@@ -107,18 +108,18 @@ def fmi_headers_dir() -> Path:
     return folder
 
 
-def converters(design: dict) -> dict:
+def converters(design: Design) -> dict:
     """The design's converters as sim.signal_chain.Converter (the same code_of as the plant)."""
-    conv = design["converters"]
-    return {name: Converter(conv[name]["bits"], conv[name]["min"], conv[name]["max"])
-            for name in ("dac", "position_adc", "force_adc")}
+    conv = design.converters
+    return {name: Converter(spec.bits, spec.min, spec.max)
+            for name, spec in (("dac", conv.dac), ("position_adc", conv.position_adc), ("force_adc", conv.force_adc))}
 
 
-def variables(design: dict) -> list[dict]:
+def variables(design: Design) -> list[dict]:
     """Every FMU variable, in modelDescription order: the single table both templates render."""
-    conv = design["converters"]
+    conv = design.converters
     cv = converters(design)
-    consts = design["fixed_point"]["constants"]
+    consts = design.fixed_point.constants
     pos, force = cv["position_adc"], cv["force_adc"]
     pos_rng = f"{pos.low:.6g} .. {pos.high:.6g} m"
     force_rng = f"{force.low:.6g} .. {force.high:.6g} N"
@@ -140,9 +141,9 @@ def variables(design: dict) -> list[dict]:
          f"Position ADC code (0 .. {pos.max_code}, saturated), used instead of position_m when use_codes"),
         ("force_code", "Integer", "input", "discrete", 11, None, force.code_of(0.0), None, None,
          f"Force ADC code (0 .. {force.max_code}, saturated), used instead of force_N when use_codes"),
-        ("dac_code", "Integer", "output", "discrete", 30, None, None, consts["code_min"], consts["code_max"],
+        ("dac_code", "Integer", "output", "discrete", 30, None, None, consts.code_min, consts.code_max,
          "DAC code of the sample computed by the last doStep, to hold over that step; the code of 0 V before"),
-        ("voltage_V", "Real", "output", "discrete", 20, "V", None, conv["voltage_min_V"], conv["voltage_max_V"],
+        ("voltage_V", "Real", "output", "discrete", 20, "V", None, conv.voltage_min_V, conv.voltage_max_V,
          "Amplifier voltage dac_code stands for: (dac_min + code*lsb)*gain, clamped to the voltage limits"),
         ("u_N", "Real", "output", "discrete", 21, "N", None, None, None,
          "Force command u of the last step (PID: k times its displacement command)"),
@@ -182,13 +183,13 @@ def variables(design: dict) -> list[dict]:
     return out
 
 
-def calibration(design: dict) -> list[dict]:
+def calibration(design: Design) -> list[dict]:
     """The fixed SMC law's calibration block as FMU parameters, in pzc_smc_params_t's field order.
 
     Parameters
     ----------
-    design : dict
-        The design (its fixed_point section).
+    design : Design
+        The typed design (its fixed_point section).
 
     Returns
     -------
@@ -226,10 +227,10 @@ def _version() -> str:
         return "0+unknown"
 
 
-def _identity(design: dict, firmware: dict[str, str]) -> tuple[str, int]:
+def _identity(design: Design, firmware: dict[str, str]) -> tuple[str, int]:
     """(GUID, state magic) from everything the FMU is made of: same inputs, same GUID."""
     h = hashlib.sha256()
-    h.update(json.dumps(design, sort_keys=True, default=str).encode())
+    h.update(json.dumps(design.to_dict(), sort_keys=True, default=str).encode())  # design.json's content
     for name in sorted(firmware):
         h.update(name.encode() + b"\0" + firmware[name].encode() + b"\0")
     for path in (RUNTIME_HEADER, TEMPLATES / "pzc_fmu.c.j2", TEMPLATES / "modelDescription.xml.j2"):
@@ -241,35 +242,35 @@ def _identity(design: dict, firmware: dict[str, str]) -> tuple[str, int]:
     return guid, magic
 
 
-def context(design: dict, firmware: dict[str, str]) -> dict:
+def context(design: Design, firmware: dict[str, str]) -> dict:
     guid, magic = _identity(design, firmware)
     cv = converters(design)
-    conv = design["converters"]
-    consts = design["fixed_point"]["constants"]
+    conv = design.converters
+    consts = design.fixed_point.constants
     dac = cv["dac"]
-    rest = min(max(dac.code_of(0.0), consts["code_min"]), consts["code_max"])
-    ts = float(design["sample_time_s"])
-    fp = design["fixed_point"]
+    rest = min(max(dac.code_of(0.0), consts.code_min), consts.code_max)
+    ts = float(design.sample_time_s)
+    fp = design.fixed_point
     return {
         "guid": guid, "state_magic": magic, "model_identifier": MODEL_IDENTIFIER, "model_name": MODEL_IDENTIFIER,
         "version": _version(), "ts": ts, "ts_text": repr(ts),
-        "description": (f"Piezo-stage controller firmware, fixed point ({fp['word_bits']}-bit words, flavour = 0) "
+        "description": (f"Piezo-stage controller firmware, fixed point ({fp.word_bits}-bit words, flavour = 0) "
                         f"or float32 (flavour = 1), one step per doStep of {ts:g} s: sliding-mode impedance "
                         "control with perturbation estimation (law = 0) or PID (law = 1), through the inverse "
                         "Prandtl-Ishlinskii compensator; the fixed SMC's calibration block is tunable (cal.smc.*)"),
         "pos": cv["position_adc"], "force": cv["force_adc"], "dac": dac,
-        "amp_gain": float(conv["amplifier_gain"]),
-        "voltage_min": float(conv["voltage_min_V"]), "voltage_max": float(conv["voltage_max_V"]),
+        "amp_gain": float(conv.amplifier_gain),
+        "voltage_min": float(conv.voltage_min_V), "voltage_max": float(conv.voltage_max_V),
         "rest_code": rest, "pos_start_code": cv["position_adc"].code_of(0.0),
         "force_start_code": cv["force_adc"].code_of(0.0),
-        "formats": fp["formats"], "fp": fp, "law_start": 0, "use_codes_start": False, "flavour_start": 0,
+        "formats": fp.formats, "fp": fp, "law_start": 0, "use_codes_start": False, "flavour_start": 0,
         "variables": variables(design), "units": UNITS, "calibration": calibration(design),
         "state_version": STATE_VERSION,
         "source_files": SOURCE_FILES,
     }
 
 
-def render_fmu(design: dict) -> dict[str, str]:
+def render_fmu(design: Design) -> dict[str, str]:
     """{path inside the FMU: text} of every text file (the FMI headers and the binary excepted)."""
     firmware = {**render(design, "fixed"), **render(design, "float")}
     ctx = context(design, firmware)
@@ -287,7 +288,7 @@ def _check_host() -> None:
                            f"(this is {platform.system()} {platform.machine()})")
 
 
-def build_fmu(design: dict, fmu_path: str | Path, compiler: str = "gcc") -> Path:
+def build_fmu(design: Design, fmu_path: str | Path, compiler: str = "gcc") -> Path:
     """Render, compile and zip the FMU; nothing is written to fmu_path unless every step succeeds."""
     _check_host()
     headers = fmi_headers_dir()

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import math
 import textwrap
-from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -20,7 +19,7 @@ import numpy as np
 
 from design.certificate_text import certificate_paragraph
 from design.errors import CodegenError
-from design.typed import Design, Dot, as_design
+from design.typed import Design, Dot, typed_design
 
 TEMPLATES = Path(__file__).parent / "templates"
 FLAVOURS = ("fixed", "double", "float")
@@ -85,22 +84,22 @@ def q_comment(value: float, frac_bits: int, word_bits: int) -> str:
     return f"{value:.9g} in Q{word_bits - 1 - frac_bits}.{frac_bits}"
 
 
-def _typed(design: Design | Mapping) -> Design:
-    """The typed design of codegen's entry points: a `Design` as it is, a dict converted once.
+def _typed(design: Design) -> Design:
+    """The typed design of codegen's entry points, with its `fixed_point` section.
 
-    Raises DesignError (naming the field) for anything the typed loader refuses, including a
-    design without its `fixed_point` section.
+    Raises DesignError for a design without its `fixed_point` section (a float-only design),
+    TypeError for anything but a `Design` (`design.typed.typed_design`).
     """
-    return as_design(design, fixed_point_required=True)
+    return typed_design(design, fixed_point_required=True)
 
 
-def validate(design: Design | Mapping) -> Design:
+def validate(design: Design) -> Design:
     """Refuse designs that cannot give correct C; return the typed design.
 
-    The typed loader (`design.typed.as_design`) refuses missing or unknown fields, wrong types,
-    numbers outside their word (coefficients, int64 biases, int32 constants, shifts in -62..62),
-    bad clamps, a PI model that is not invertible and tables whose length disagrees with the PI
-    inverse, each as a DesignError naming the field. Codegen's own checks, which the loader does
+    The typed loader (`Design.from_dict`, at the file boundary) has refused missing or unknown
+    fields, wrong types, numbers outside their word (coefficients, int64 biases, int32 constants,
+    shifts in -62..62), bad clamps, a PI model that is not invertible and tables whose length
+    disagrees with the PI inverse, each as a DesignError naming the field. Codegen's own checks, which the loader does
     not make, raise CodegenError: the dead-zone branches (`deadzone_sides`).
     """
     design = _typed(design)
@@ -108,7 +107,7 @@ def validate(design: Design | Mapping) -> Design:
     return design
 
 
-def deadzone_sides(design: Design | Mapping) -> list[int]:
+def deadzone_sides(design: Design) -> list[int]:
     """The branch of each inverse dead-zone feature (docs/fixed-point.md, Compensator): +1 for
     max(sub(yn, d'_j), 0), -1 for min(sub(yn, d'_j), 0), 0 for yn itself.
 
@@ -275,15 +274,15 @@ def _block_parameters(design: Design, law: str, functions: tuple[str, ...], flav
     return params + [p for b in blocks for c in b.calibration for p in _constant_parameters(c, design, sides, flavour)]
 
 
-def parameters(design: Design | Mapping, flavour: str = "fixed") -> dict[str, list[Parameter]]:
+def parameters(design: Design, flavour: str = "fixed") -> dict[str, list[Parameter]]:
     """The calibration block's fields, in struct order: what pzc_controller*.h declares in
     pzc_compensator_params_t, pzc_smc_params_t and pzc_pid_params_t (after their `comp` member),
     read off the signal-flow table (`fixed_point.signal_flow`).
 
     Parameters
     ----------
-    design : Design or dict
-        The design (design.json's dict is converted once).
+    design : Design
+        The typed design.
     flavour : str
         "fixed" (raw words), "double" or "float" (real values).
 
@@ -356,8 +355,8 @@ def _dot_entry(name: str, dot: Dot, word: int) -> dict:
     return {**entry, "name": name, "macro": f"PZC_{name.upper()}", "field": name, **form}
 
 
-def context(design: Design | Mapping, flavour: str) -> dict:
-    """The templates' variables, built from the typed design (a dict is converted once).
+def context(design: Design, flavour: str) -> dict:
+    """The templates' variables, built from the typed design.
 
     `design`, `fp` and `consts` are the typed `Design`, `FixedPoint` and `Constants` (Jinja
     reads their attributes; `consts[key]` falls back to the attribute); `dots` are plain dicts
@@ -434,10 +433,10 @@ def _accumulator_kinds(fp, names) -> dict[str, bool]:
     return kinds
 
 
-def render(design: Design | Mapping, flavour: str = "fixed") -> dict[str, str]:
+def render(design: Design, flavour: str = "fixed") -> dict[str, str]:
     """{file name: text} of one flavour; raises before anything is written.
 
-    `design` is a `Design` or design.json's dict (converted once, `design.typed.as_design`).
+    `design` is the typed `Design`.
     DesignError for a design the typed loader refuses (naming the field), CodegenError for
     one codegen refuses (`validate`) or a flavour it does not know.
     """
@@ -458,10 +457,10 @@ def render(design: Design | Mapping, flavour: str = "fixed") -> dict[str, str]:
     return files
 
 
-def generate(design: Design | Mapping, out_dir: str | Path, flavours=FLAVOURS) -> list[Path]:
+def generate(design: Design, out_dir: str | Path, flavours=FLAVOURS) -> list[Path]:
     """Render every flavour, then write them all (nothing is written if any fails).
 
-    `design` is a `Design` or design.json's dict, converted once here.
+    `design` is the typed `Design`.
     """
     design = _typed(design)
     rendered = {}

@@ -29,10 +29,12 @@ import json
 import re
 from pathlib import Path
 
+from codegen.a2l import design_id
 from codegen.build import STANDARD, WARNINGS
 from codegen.fmu import RUNTIME_HEADER, _version, converters
 from codegen.generate import CodegenError, _environment, c_double, render, write_files
 from design.certificate_text import certificate_paragraph
+from design.typed import Design, FixedPoint
 
 ROOT = Path(__file__).resolve().parents[1]
 SPECIFICATION = ROOT / "docs/fixed-point.md"  # the step, in words
@@ -52,8 +54,8 @@ def _q(word_bits: int, frac: int) -> str:
     return f"Q{word_bits - 1 - frac}.{frac}"
 
 
-def _range(fp: dict, frac: int) -> str:
-    return f"{fp['word_min'] * 2.0 ** -frac:.6g} .. {fp['word_max'] * 2.0 ** -frac:.6g}"
+def _range(fp: FixedPoint, frac: int) -> str:
+    return f"{fp.word_min * 2.0 ** -frac:.6g} .. {fp.word_max * 2.0 ** -frac:.6g}"
 
 
 def sources_digest(files: dict[str, str]) -> str:
@@ -94,21 +96,20 @@ def sample_period_ns(ts: float) -> int:
     return ns
 
 
-def context(design: dict) -> dict:
-    fp = design["fixed_point"]
-    word = fp["word_bits"]
-    f = fp["formats"]
+def context(design: Design) -> dict:
+    fp = design.fixed_point
+    word = fp.word_bits
+    f = fp.formats
     cv = converters(design)
-    conv = design["converters"]
-    consts = fp["constants"]
+    conv = design.converters
+    consts = fp.constants
     dac, pos, force = cv["dac"], cv["position_adc"], cv["force_adc"]
-    gain = float(conv["amplifier_gain"])
-    ts = float(design["sample_time_s"])
-    n_play = len(design["pi_model"]["inverse"]["play"]["r"])
-    design_id = hashlib.sha256(json.dumps(design, sort_keys=True, default=str).encode()).hexdigest()[:16]
+    gain = float(conv.amplifier_gain)
+    ts = float(design.sample_time_s)
+    n_play = len(design.pi_model["inverse"]["play"]["r"])  # pi_model is a plain dict (its own schema)
     volts = lambda code: f"{(dac.low + code * dac.lsb) * gain:.6g}"  # noqa: E731
     return {
-        "design": design, "design_id": design_id, "version": _version(), "fp": fp, "word_bits": word,
+        "design": design, "design_id": design_id(design), "version": _version(), "fp": fp, "word_bits": word,
         "formats": f, "ts": repr(ts), "ts_us": f"{ts * 1e6:g}", "fs_hz": f"{1 / ts:g}", "fs_khz": f"{1e-3 / ts:g}",
         "smc_words": 9 + n_play, "pid_words": 5 + n_play,
         "pos": pos, "force": force, "dac": dac, "amp_gain": f"{gain:g}",
@@ -117,20 +118,20 @@ def context(design: dict) -> dict:
         "dac_lsb_mV": f"{dac.lsb * 1e3:.4g}",
         "q": {name: _q(word, f[name]) for name in ("position", "velocity", "acceleration", "force", "sliding")},
         "rng": {name: _range(fp, f[name]) for name in ("position", "velocity", "acceleration")},
-        "code_min": consts["code_min"], "code_max": consts["code_max"],
-        "v_code_min": volts(consts["code_min"]), "v_code_max": volts(consts["code_max"]),
-        "voltage_min": f"{conv['voltage_min_V']:g}", "voltage_max": f"{conv['voltage_max_V']:g}",
+        "code_min": consts.code_min, "code_max": consts.code_max,
+        "v_code_min": volts(consts.code_min), "v_code_max": volts(consts.code_max),
+        "voltage_min": f"{conv.voltage_min_V:g}", "voltage_max": f"{conv.voltage_max_V:g}",
         "c_standard": STANDARD, "c_warnings": " ".join(WARNINGS),  # codegen.build's strict list
         "ts_ns": sample_period_ns(ts), "fs_hz_c": c_double(1 / ts), "ts_us_c": c_double(ts * 1e6),
         "amp_gain_c": c_double(gain),
-        "dac_v_code_min": c_double(dac.low + consts["code_min"] * dac.lsb),
-        "dac_v_code_max": c_double(dac.low + consts["code_max"] * dac.lsb),
+        "dac_v_code_min": c_double(dac.low + consts.code_min * dac.lsb),
+        "dac_v_code_max": c_double(dac.low + consts.code_max * dac.lsb),
         "ppc_compiler": PPC_COMPILER,
-        "certificate_paragraph": certificate_paragraph(design.get("certificate")),
+        "certificate_paragraph": certificate_paragraph(design.certificate),
     }
 
 
-def render_package(design: dict) -> dict[str, str]:
+def render_package(design: Design) -> dict[str, str]:
     """{file name: text} of the whole package; CodegenError before anything is written."""
     files = {**render(design, "fixed"), **render(design, "double"), **render(design, "float")}
     files["pzc_fixed.h"] = RUNTIME_HEADER.read_text()
@@ -154,10 +155,10 @@ def render_package(design: dict) -> dict[str, str]:
     files["CMakeLists.txt"] = env.get_template("CMakeLists.txt.j2").render(**ctx, headers=headers)
     files["pzc_firmware.mk"] = env.get_template("pzc_firmware.mk.j2").render(**ctx, headers=headers)
     files["arm-none-eabi.cmake"] = env.get_template("arm-none-eabi.cmake.j2").render(**ctx)
-    files["design.json"] = json.dumps(design, indent=1, sort_keys=True) + "\n"
+    files["design.json"] = json.dumps(design.to_dict(), indent=1, sort_keys=True) + "\n"  # the file boundary
     return files
 
 
-def write_package(design: dict, out_dir: str | Path) -> list[Path]:
+def write_package(design: Design, out_dir: str | Path) -> list[Path]:
     """Render everything, then write it into out_dir (other files there are left alone)."""
     return write_files(render_package(design), out_dir)

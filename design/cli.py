@@ -34,6 +34,7 @@ from design.pipeline import build_design, design_summary, read_design, write_des
 from design.records import (INPUT_COLUMN, INPUT_UNITS, OUTPUT_COLUMN, OUTPUT_UNITS, TIME_COLUMN, TIME_UNITS,
                             read_record, record_warnings)
 from design.spec import load_spec, spec_markdown
+from design.typed import Design
 
 PROG = "python -m design"
 
@@ -126,9 +127,9 @@ def _subcommand_parser(prog: str) -> argparse.ArgumentParser:
 
 def _certificate(args) -> None:
     design = read_design(args.design)
-    if "certificate" not in design:
+    if design.certificate is None:
         raise CliError(f"{args.design}: no certificate (design it with python -m sim design or python -m design SPEC)")
-    print(certificate_markdown(design["certificate"], args.design), end="")
+    print(certificate_markdown(design.certificate, args.design), end="")
 
 
 ALLOW_UNCERTIFIED_HELP = ("build the design even where a corner of the spec's [uncertainty] has a disk margin below "
@@ -280,22 +281,22 @@ def read_model(path: str) -> PIModel:
         raise CliError(f"{path}: {exc}") from None
 
 
-def report_design(design: dict, path: str, prog: str = PROG) -> None:
+def report_design(design: Design, path: str, prog: str = PROG) -> None:
     """Write design.json, its warnings on stderr and its one-line summary on stdout.
 
     Parameters
     ----------
-    design : dict
-        The design (design.json's content, `design.pipeline.build_design`).
+    design : Design
+        The typed design (`design.pipeline.build_design`).
     path : str
         design.json to write; missing folders are made.
     prog : str
         Program name that prefixes each warning line.
     """
     write_design(design, path)
-    for warning in design["impedance"]["warnings"]:
+    for warning in design.impedance.warnings:
         print(f"{prog}: warning: {warning}", file=sys.stderr)
-    certificate = design.get("certificate")
+    certificate = design.certificate
     if certificate and certificate["built_uncertified"]:
         print(f"{prog}: warning: built uncertified (--allow-uncertified): {certificate_line(certificate)}", file=sys.stderr)
     print(json.dumps(design_summary(design)))

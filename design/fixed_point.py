@@ -37,7 +37,7 @@ import numpy as np
 from design.errors import FixedPointError
 from design.numerics import ceil_log2, exp, floor_log2, matmul
 from design.signal_flow import Block, Constant, StateWord, flow_table
-from design.typed import Design, as_design
+from design.typed import Design, typed_design
 
 MAX_SHIFT = 62
 # The unit of each class of the loop (the physical value of a word is word * 2^-f in it); a
@@ -1321,7 +1321,7 @@ def fixed_point_section(fx: FixedDesigner, d: Design, inputs: InputRanges, pid: 
     return result
 
 
-def design_fixed_point(design: dict, spec_fixed, simulated: dict[str, float] | None = None) -> dict:
+def design_fixed_point(design: Design, spec_fixed, simulated: dict[str, float] | None = None) -> dict:
     """The `fixed_point` section of design.json for both laws.
 
     One function per block, in the order the firmware's step takes them, over the typed design
@@ -1331,8 +1331,9 @@ def design_fixed_point(design: dict, spec_fixed, simulated: dict[str, float] | N
 
     Parameters
     ----------
-    design : dict
-        The float design (`design.pipeline.build_design` without its `fixed_point`), SI units.
+    design : Design
+        The float design (`design.pipeline.build_design`'s sections before `fixed_point`), SI
+        units.
     spec_fixed : design.spec.FixedPoint
         Word length (`word_bits`) and headroom factor (`range_margin`).
     simulated : dict of str to float, optional
@@ -1346,7 +1347,7 @@ def design_fixed_point(design: dict, spec_fixed, simulated: dict[str, float] | N
         coefficients and shifts, integer `constants` (and their real values), the worst-case
         `intervals` (SI), the recursions' checks and the one-step `quantisation` bound.
     """
-    d = as_design(design)
+    d = typed_design(design)
     inputs = input_ranges(d)
     est, pid = observer_ranges(d, inputs), pid_ranges(d, inputs)
     fx = FixedDesigner(spec_fixed.word_bits, spec_fixed.range_margin, simulated)

@@ -31,7 +31,7 @@ from design.numerics import MP_DIGITS, exp
 from design.observer import ObserverFloat
 from design.pi_model import PIModel
 from design.typed import Converters as ConvertersSpec
-from design.typed import Design, as_design
+from design.typed import Design, typed_design
 
 
 def sat(value: float) -> float:
@@ -85,11 +85,9 @@ class Compensator:
 
 
 class Converters:
-    """Code <-> SI conversions the controller uses (from the design's `converters`, typed or a dict)."""
+    """Code <-> SI conversions the controller uses (from the design's typed `converters`)."""
 
-    def __init__(self, conv: ConvertersSpec | dict):
-        if not isinstance(conv, ConvertersSpec):
-            conv = ConvertersSpec.from_dict(conv)
+    def __init__(self, conv: ConvertersSpec):
         pos, force, dac = conv.position_adc, conv.force_adc, conv.dac
         self.pos_low, self.pos_lsb = pos.min, (pos.max - pos.min) / 2 ** pos.bits
         self.force_low, self.force_lsb = force.min, (force.max - force.min) / 2 ** force.bits
@@ -200,12 +198,12 @@ class Notch:
 class _Law:
     """Common plumbing: converters, compensator, displacement clamp, exposed internals.
 
-    Built from a typed `Design` or from design.json's dict (converted once, here, by
-    `design.typed.as_design`); `self.design` is the typed design.
+    Built from the typed `Design` (`design.typed.typed_design` checks it is one);
+    `self.design` is that design.
     """
 
-    def __init__(self, design: Design | dict):
-        design = self.design = as_design(design)
+    def __init__(self, design: Design):
+        design = self.design = typed_design(design)
         self.ts = design.sample_time_s
         self.k = design.stage.k
         self.conv = Converters(design.converters)
@@ -243,7 +241,7 @@ class _Law:
 class SmcFloat(_Law):
     """Impedance sliding-mode control with perturbation estimation (docs/laws.md, 2; as implemented: 2.8)."""
 
-    def __init__(self, design: Design | dict):
+    def __init__(self, design: Design):
         super().__init__(design)
         design = self.design
         st, imp, g = design.stage, design.impedance, design.smc
@@ -314,7 +312,7 @@ class SmcFloat(_Law):
 class PidFloat(_Law):
     """PID on the position error, through the same inverse-PI feedforward."""
 
-    def __init__(self, design: Design | dict):
+    def __init__(self, design: Design):
         super().__init__(design)
         p = self.design.pid
         self.kp, self.ki, self.kd = p.kp, p.ki_per_s, p.kd_s

@@ -15,14 +15,14 @@ from design.observer import design_observer, observer_report
 from design.pi_model import PIModel
 from design.provenance import derived_from
 from design.spec import Spec
-from design.typed import Design
+from design.typed import Design, load_design
 
 SCHEMA = "piezo-fw/design/1"
 
 
 def build_design(spec: Spec, pi_model: PIModel, fixed_point: bool = True,
-                 simulate: Callable[[dict, float], dict[str, float]] | None = None,
-                 certify: bool = False, allow_uncertified: bool = False) -> dict:
+                 simulate: Callable[[Design, float], dict[str, float]] | None = None,
+                 certify: bool = False, allow_uncertified: bool = False) -> Design:
     """The design for the spec's gain sets (SMC: table1 or tuned; PID: robust or nominal), with its fixed-point numbers.
 
     Parameters
@@ -35,7 +35,7 @@ def build_design(spec: Spec, pi_model: PIModel, fixed_point: bool = True,
         Also choose the fixed-point formats (the `fixed_point` section).
     simulate : callable (design, seconds) -> {class: magnitude}, optional
         Measures the largest magnitude of each fixed-point class in a float closed-loop run of
-        `seconds` s (SI units). Needed when the spec's `fixed_point.simulation_s` is above 0;
+        `seconds` s (SI units) of the float design (a `Design` without `fixed_point`). Needed when the spec's `fixed_point.simulation_s` is above 0;
         `sim.loop.ranges.simulated_ranges` is the one on the reference plant.
     certify : bool
         Compute both laws' margins at every corner of the spec's [uncertainty]
@@ -48,14 +48,15 @@ def build_design(spec: Spec, pi_model: PIModel, fixed_point: bool = True,
 
     Returns
     -------
-    dict
-        The design (design.json's content), SI units throughout.
+    Design
+        The typed design (`design.typed.Design`; design.json's content is its `to_dict()`), SI
+        units throughout; `fixed_point` is None when `fixed_point` is False.
 
     Notes
     -----
     Every real is computed by machine-independent operations (`design.numerics`), so the same
     spec and model give the same design on every machine (docs/fixed-point.md, "Canonical design
-    numbers").
+    numbers"). The sections are assembled as design.json's dict and typed once, at the end.
     """
     design = _float_design(spec, pi_model)
     seconds = spec.fixed_point.simulation_s
@@ -63,24 +64,25 @@ def build_design(spec: Spec, pi_model: PIModel, fixed_point: bool = True,
         raise DesignError(f"the spec asks for {seconds:g} s of simulated ranges (fixed_point.simulation_s): "
                           "build it with `python -m sim design`, which runs the plant, or set simulation_s = 0")
     if certify:
-        certificate = certify_design(design, spec.stage, spec.uncertainty)
+        certificate = certify_design(design, spec.stage, spec.uncertainty)  # certify.py takes the dict (being reworked)
         certified = all(law["certified"] for law in certificate["laws"].values())
         if not certified and not allow_uncertified:
             check_certificate(certificate)
         design["certificate"] = {**certificate, "certified": certified, "built_uncertified": not certified}
     if fixed_point:
-        simulated = simulate(design, seconds) if seconds > 0 else None
+        float_design = Design.from_dict(design, fixed_point_required=False)
+        simulated = simulate(float_design, seconds) if seconds > 0 else None
         if simulated:
-            check_simulated_position(design, simulated)
+            check_simulated_position(float_design, simulated)
             check_simulated_travel(simulated, spec.stage.travel_um * 1e-6)
-        design["fixed_point"] = design_fixed_point(design, spec.fixed_point, simulated)
+        design["fixed_point"] = design_fixed_point(float_design, spec.fixed_point, simulated)
         design["derived_from"] = derived_from(design)  # codegen refuses the design if a field is edited later
     if "certificate" in design:  # last in design.json: the float design's keys keep their order
         design["certificate"] = design.pop("certificate")
-    return design
+    return Design.from_dict(design, fixed_point_required=fixed_point)
 
 
-def check_simulated_position(design: dict, simulated: dict[str, float]) -> None:
+def check_simulated_position(design: Design, simulated: dict[str, float]) -> None:
     """Refuse a design whose simulated run leaves the position sensor's span.
 
     A stage that moves beyond what its ADC can read (a spec's stage or PI model that is not the
@@ -88,7 +90,7 @@ def check_simulated_position(design: dict, simulated: dict[str, float]) -> None:
 
     Parameters
     ----------
-    design : dict
+    design : Design
         The float design (`converters.position_adc`: min and max, m).
     simulated : dict of str to float
         Largest magnitudes of the simulated run (`position`: |x^|, m).
@@ -98,12 +100,12 @@ def check_simulated_position(design: dict, simulated: dict[str, float]) -> None:
     DesignError
         |x^| beyond the larger magnitude of the ADC's ends, with both figures in um.
     """
-    adc = design["converters"]["position_adc"]
-    reach, seen = max(abs(adc["min"]), abs(adc["max"])), simulated.get("position", 0.0)
+    adc = design.converters.position_adc
+    reach, seen = max(abs(adc.min), abs(adc.max)), simulated.get("position", 0.0)
     if seen > reach:
         raise DesignError(
             f"the simulated table2 run reaches |x^| = {seen * 1e6:.3g} um, beyond the position ADC's "
-            f"span [{adc['min'] * 1e6:.3g}, {adc['max'] * 1e6:.3g}] um: the stage would leave its sensor's "
+            f"span [{adc.min * 1e6:.3g}, {adc.max * 1e6:.3g}] um: the stage would leave its sensor's "
             "range. Check [stage], [actuator] and [ranges] against [sensors] position_min_um/position_max_um, "
             "and identify the PI model on this stage (--model)")
 
@@ -190,12 +192,12 @@ def _float_design(spec: Spec, pi_model: PIModel) -> dict:
     return design
 
 
-def design_summary(design: dict) -> dict:
+def design_summary(design: Design) -> dict:
     """A one-line view of a design, for the command line.
 
     Parameters
     ----------
-    design : dict
+    design : Design
         The design (`build_design`).
 
     Returns
@@ -205,22 +207,23 @@ def design_summary(design: dict) -> dict:
         impedance damping ratio,
         the SMC gains (lambda N s/m, gamma N, phi m/s, force filter Hz) and the PID gains.
     """
-    fit = design["pi_model"].get("fit") or {}
-    return {"gain_set": design["smc"]["gain_set"], "pi_orders": [fit.get("n_play"), fit.get("n_deadzone")],
+    fit = design.pi_model.get("fit") or {}  # pi_model is a plain dict (its own schema)
+    smc = design.smc
+    return {"gain_set": smc.gain_set, "pi_orders": [fit.get("n_play"), fit.get("n_deadzone")],
             "pi_fit_rms_pct": fit.get("rms_pct"), "pi_validation_rms_pct": fit.get("validation_rms_pct"),
-            "observer_bandwidth_Hz": design["observer"]["bandwidth_Hz"],
-            "impedance_damping_ratio": design["impedance"]["damping_ratio"],
-            "smc": {k: design["smc"][k] for k in ("lambda", "gamma", "phi", "force_filter_Hz")},
-            "pid": design["pid"]}
+            "observer_bandwidth_Hz": design.observer.bandwidth_Hz,
+            "impedance_damping_ratio": design.impedance.damping_ratio,
+            "smc": {"lambda": smc.lambda_, "gamma": smc.gamma, "phi": smc.phi, "force_filter_Hz": smc.force_filter_Hz},
+            "pid": design.pid.to_dict()}
 
 
-def write_design(design: dict, path: str | Path) -> Path:
+def write_design(design: Design, path: str | Path) -> Path:
     """Write a design as design.json (indented JSON, keys in the order built).
 
     Parameters
     ----------
-    design : dict
-        As `build_design` returns it.
+    design : Design
+        As `build_design` or `read_design` returns it; written as its `to_dict()`.
     path : str or Path
         The file to write; its folder is made if missing.
 
@@ -231,7 +234,7 @@ def write_design(design: dict, path: str | Path) -> Path:
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(design_json(design) + "\n")
+    path.write_text(design_json(design.to_dict()) + "\n")
     return path
 
 
@@ -261,8 +264,11 @@ def design_json(value, indent: int = 0) -> str:
     return json.dumps(value)
 
 
-def read_design(path: str | Path) -> dict:
-    """Read a design file, checked field by field as it is loaded (design.typed.Design).
+def read_design(path: str | Path) -> Design:
+    """Read a design file, checked field by field as it is loaded: the typed design.
+
+    The file boundary: design.json's dict exists only here and in `write_design`; every
+    consumer reads the `Design`'s attributes.
 
     Parameters
     ----------
@@ -271,23 +277,13 @@ def read_design(path: str | Path) -> dict:
 
     Returns
     -------
-    dict
-        The design, as `build_design` returns it.
+    Design
+        The typed design (`design.typed.load_design`), as `build_design` returns it.
 
     Raises
     ------
     DesignError
-        No such file, not JSON, another schema, or a missing, unknown or mistyped field,
-        named as "<path>: <field path>: ...".
+        No such file, not JSON, another schema, a design without its `fixed_point` section, or a
+        missing, unknown or mistyped field, named as "<path>: <field path>: ...".
     """
-    path = Path(path)
-    try:
-        design = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise DesignError(f"{path}: no such design file") from None
-    except json.JSONDecodeError as err:
-        raise DesignError(f"{path}: not valid JSON: {err}") from None
-    if not isinstance(design, dict) or design.get("schema") != SCHEMA:
-        raise DesignError(f"{path}: schema is {design.get('schema') if isinstance(design, dict) else None!r}, expected {SCHEMA!r}")
-    Design.from_dict(design, where=str(path))
-    return design
+    return load_design(path)

@@ -18,6 +18,7 @@ import json
 from collections.abc import Mapping
 
 from design.errors import DesignError
+from design.typed import Design
 
 DERIVED_SECTIONS = ("fixed_point", "certificate")  # the certificate too: it is of the gains it was computed on
 NOT_INPUTS = ("schema", "derived_from", *DERIVED_SECTIONS)
@@ -73,13 +74,14 @@ def derived_from(design: Mapping) -> dict:
     return {"sections": list(DERIVED_SECTIONS), "digest": _digest(fields), "fields": fields}
 
 
-def check_derived(design: Mapping, where: str = "design.json") -> None:
+def check_derived(design: Design, where: str = "design.json") -> None:
     """Refuse a design whose input fields changed after its derived sections were computed.
 
     Parameters
     ----------
-    design : mapping
-        design.json's content.
+    design : Design
+        The typed design (`design.pipeline.read_design`); the digests are of its design.json
+        content (`Design.to_dict`), as `derived_from` took them.
     where : str
         The file, first in the message.
 
@@ -89,11 +91,11 @@ def check_derived(design: Mapping, where: str = "design.json") -> None:
         No `derived_from`, or the fields that were edited, added or removed, with the command
         that regenerates the design.
     """
-    recorded = design.get("derived_from")
+    recorded = design.derived_from
     if not isinstance(recorded, Mapping) or not isinstance(recorded.get("fields"), Mapping):
         raise DesignError(f"{where}: derived_from: missing: the design does not say what its fixed_point section was "
                           f"computed from (written by an older piezo-fw?); regenerate it: {REGENERATE}")
-    now, then = input_fields(design), recorded["fields"]
+    now, then = input_fields(design.to_dict()), recorded["fields"]
     changed = [path for path in now if path in then and now[path] != then[path]]
     added = [path for path in now if path not in then]
     removed = [path for path in then if path not in now]

@@ -1265,16 +1265,17 @@ def load_design(path: str | Path, *, fixed_point_required: bool = True) -> Desig
     return Design.from_dict(data, str(path), fixed_point_required=fixed_point_required)
 
 
-def as_design(design: Design | Mapping, *, fixed_point_required: bool = False) -> Design:
-    """The typed design, from a `Design` (returned as it is) or from design.json's dict.
+def typed_design(design: Design, *, fixed_point_required: bool = False) -> Design:
+    """The typed design a consumer was given, checked: the one form of the design in code.
 
-    The one place where the consumers (the float laws, the bit-true model, codegen, the
-    report) accept either form: a dict is converted once, with `Design.from_dict`.
+    design.json's dict exists only at the file boundary (`design.pipeline.read_design`,
+    `write_design`, `Design.from_dict`); a consumer (the float laws, the bit-true model,
+    codegen, the loops, the report) is given the `Design` and reads its attributes.
 
     Parameters
     ----------
-    design : Design or mapping
-        A typed design, or design.json's content (SI units throughout, see `Design`).
+    design : Design
+        The typed design (SI units throughout, see `Design`).
     fixed_point_required : bool
         Refuse a design without its `fixed_point` section. Off by default: the float laws
         also run on a float-only design (the simulated ranges are found before the fixed-point
@@ -1283,37 +1284,19 @@ def as_design(design: Design | Mapping, *, fixed_point_required: bool = False) -
     Returns
     -------
     Design
-        The typed design (the same object if one was given).
+        The same object.
 
     Raises
     ------
+    TypeError
+        Anything but a `Design` (design.json's dict included: read the file with `read_design`,
+        or type a dict once with `Design.from_dict`).
     DesignError
-        Any field `Design.from_dict` refuses, or a missing `fixed_point` when it is required.
+        A missing `fixed_point` when it is required.
     """
-    if isinstance(design, Design):
-        if design.fixed_point is None and fixed_point_required:
-            raise DesignError(f"{Design.WHERE}: fixed_point: missing field")
-        return design
-    return Design.from_dict(design, fixed_point_required=fixed_point_required)
-
-
-def as_fixed_point(fixed_point: FixedPoint | Mapping) -> FixedPoint:
-    """The typed fixed-point section, from a `FixedPoint` (returned as it is) or its dict.
-
-    Parameters
-    ----------
-    fixed_point : FixedPoint or mapping
-        design.json's `fixed_point` section, typed or as a dict (formats and words in bits,
-        real values in SI units).
-
-    Returns
-    -------
-    FixedPoint
-        The typed section (the same object if one was given).
-
-    Raises
-    ------
-    DesignError
-        Any field `FixedPoint.from_dict` refuses, named by its path under "fixed_point".
-    """
-    return fixed_point if isinstance(fixed_point, FixedPoint) else FixedPoint.from_dict(fixed_point)
+    if not isinstance(design, Design):
+        raise TypeError(f"expected a typed design (design.typed.Design), got {type(design).__name__}: "
+                        "type design.json's content once, with design.pipeline.read_design or Design.from_dict")
+    if design.fixed_point is None and fixed_point_required:
+        raise DesignError(f"{Design.WHERE}: fixed_point: missing field")
+    return design

@@ -2,9 +2,7 @@
 (sim/verification/a2l_check.py, DWARF and design.json) finds nothing in it and catches each
 seeded fault, and a gain changed through the block at the A2L's offset changes the firmware's
 output exactly as the bit-true model predicts for the new coefficient."""
-import copy
 import ctypes
-import json
 import math
 import re
 
@@ -15,8 +13,11 @@ from codegen.build import CBuild
 from codegen.generate import parameters, render, split_coefficient, write_files
 from codegen.package import context as package_context
 from design.errors import CodegenError
+from design.pipeline import write_design
+from design.typed import Design
 from sim.loop.firmware import to_q
 from sim.verification.a2l_check import Finding, check, parse, read_image
+from sim.verification.a2l_check import design_id as checker_design_id
 from sim.verification.a2l_image import build_image, package_a2l
 from sim.verification.bittrue import BitTrueSmc
 from sim.verification.verify import M4_CC
@@ -55,23 +56,25 @@ def test_the_a2l_parses_and_the_checker_finds_nothing(image):
     design, elf, text = image
     module = parse(text)
     params = parameters(design)
-    n_play = len(design["fixed_point"]["constants"]["play_r"])
+    n_play = len(design.fixed_point.constants.play_r)
     assert text.startswith("ASAP2_VERSION 1 71\n")
     assert len(module.CHARACTERISTIC) == 2 * len(params["compensator"]) + len(params["smc"]) + len(params["pid"])
     assert len(module.MEASUREMENT) == 10 + n_play + 1
     assert module.MOD_PAR.EPK.Identifier.Value == design_id(design) and len(module.MOD_PAR.ADDR_EPK) == 1
-    assert check(text, elf, design) == []
+    assert check(text, elf, design.to_dict()) == []
 
 
 def test_an_epk_address_that_misses_the_id_is_caught(image):
     design, elf, text = image
     address = read_addresses(elf).epk_address
     bad = text.replace(f"ADDR_EPK 0x{address:08X}", f"ADDR_EPK 0x{address + 1:08X}")
-    assert bad != text and found(check(bad, elf, design)) == [("MOD_PAR", "epk")]
+    assert bad != text and found(check(bad, elf, design.to_dict())) == [("MOD_PAR", "epk")]
 
 
 def test_the_design_id_is_the_packages(default_design):
-    assert design_id(default_design) == package_context(default_design)["design_id"]
+    """The package's id, the A2L's, and the independent checker's of design.json's content."""
+    independent = checker_design_id(default_design.to_dict())
+    assert design_id(default_design) == package_context(default_design)["design_id"] == independent
 
 
 def test_rendering_is_a_function_of_the_design_and_the_addresses(image):
@@ -83,7 +86,7 @@ def test_rendering_is_a_function_of_the_design_and_the_addresses(image):
     shifted = render_a2l(design, moved)
     assert shifted != text
     # The same image's checker catches every object moved (all 0x100 off), one address finding each.
-    findings = check(shifted, elf, design)
+    findings = check(shifted, elf, design.to_dict())
     assert {f.check for f in findings} == {"address", "segment"}
     assert len(findings) == len(parse(text).CHARACTERISTIC) + len(parse(text).MEASUREMENT) + 1
 
@@ -97,7 +100,7 @@ def test_an_address_off_by_4_is_caught(image):
     name = "pzc_smc_params.law_bias"
     address = characteristic_address(text, name)
     bad = seeded(text, "CHARACTERISTIC", name, f"VALUE 0x{address:08X}", f"VALUE 0x{address + 4:08X}")
-    assert found(check(bad, elf, design)) == [(name, "address")]
+    assert found(check(bad, elf, design.to_dict())) == [(name, "address")]
 
 
 def test_a_wrong_q_factor_in_one_compu_method_is_caught(image):
@@ -110,7 +113,7 @@ def test_a_wrong_q_factor_in_one_compu_method_is_caught(image):
     factor = re.search(r"COEFFS_LINEAR (\S+) 0", block(text, "COMPU_METHOD", method.Name.Value))[1]
     bad = seeded(text, "COMPU_METHOD", method.Name.Value, f"COEFFS_LINEAR {factor} 0",
                  f"COEFFS_LINEAR {float(factor) * 2!r} 0")
-    assert found(check(bad, elf, design)) == [(users[method.Name.Value][0], "conversion")]
+    assert found(check(bad, elf, design.to_dict())) == [(users[method.Name.Value][0], "conversion")]
 
 
 def test_a_wrong_datatype_size_is_caught(image):
@@ -119,9 +122,9 @@ def test_a_wrong_datatype_size_is_caught(image):
     layout = "    /begin RECORD_LAYOUT RL_VALUE_SWORD\n      FNC_VALUES 1 SWORD COLUMN_DIR DIRECT\n    /end RECORD_LAYOUT\n"
     bad = seeded(text, "CHARACTERISTIC", name, "RL_VALUE_SLONG", "RL_VALUE_SWORD")
     bad = bad.replace("    /begin RECORD_LAYOUT RL_VALUE_SLONG", layout + "    /begin RECORD_LAYOUT RL_VALUE_SLONG")
-    assert found(check(bad, elf, design)) == [(name, "datatype")]
+    assert found(check(bad, elf, design.to_dict())) == [(name, "datatype")]
     bad = seeded(text, "MEASUREMENT", "pzc_dac_code", "UWORD", "ULONG")
-    assert found(check(bad, elf, design)) == [("pzc_dac_code", "datatype")]
+    assert found(check(bad, elf, design.to_dict())) == [("pzc_dac_code", "datatype")]
 
 
 def test_a_measurement_at_a_wrong_offset_is_caught(image):
@@ -132,14 +135,14 @@ def test_a_measurement_at_a_wrong_offset_is_caught(image):
     offset = int(re.search(r'SYMBOL_LINK "pzc_stage" (\d+)', original)[1])
     bad = seeded(text, "MEASUREMENT", name, f"ECU_ADDRESS 0x{address:08X}", f"ECU_ADDRESS 0x{address + 4:08X}")
     bad = seeded(bad, "MEASUREMENT", name, f'SYMBOL_LINK "pzc_stage" {offset}', f'SYMBOL_LINK "pzc_stage" {offset + 4}')
-    assert found(check(bad, elf, design)) == [(name, "address"), (name, "symbol_link")]
+    assert found(check(bad, elf, design.to_dict())) == [(name, "address"), (name, "symbol_link")]
 
 
 def test_a_missing_object_and_another_designs_image_are_caught(image):
     design, elf, text = image
     name = "pzc_smc_params.u_max"
-    assert found(check(text.replace(block(text, "CHARACTERISTIC", name), ""), elf, design)) == [(name, "coverage")]
-    other = copy.deepcopy(design)
+    assert found(check(text.replace(block(text, "CHARACTERISTIC", name), ""), elf, design.to_dict())) == [(name, "coverage")]
+    other = design.to_dict()  # another design.json: the checker reads the file's content
     other["fixed_point"]["constants"]["u_max"] += 1
     assert ("MOD_PAR", "epk") in found(check(text, elf, other))
     assert {f.name for f in check(text, elf, other) if f.check == "value"} == {name}
@@ -149,8 +152,7 @@ def test_a_missing_symbol_names_the_symbol_and_the_elf(image, tmp_path, capsys):
     design, elf, _ = image
     with pytest.raises(CodegenError, match=rf"symbol pzc_other_stage is not defined in .*{elf.name}"):
         read_addresses(elf, state_symbol="pzc_other_stage")
-    path = tmp_path / "design.json"
-    path.write_text(json.dumps(design))
+    path = write_design(design, tmp_path / "design.json")
     assert main([str(path), "--elf", str(elf), "-o", str(tmp_path / "x.a2l"), "--code-symbol", "nope"]) == 2
     assert "symbol nope is not defined in" in capsys.readouterr().err and not (tmp_path / "x.a2l").exists()
     assert main([str(path), "--elf", str(tmp_path / "none.elf"), "-o", str(tmp_path / "x.a2l")]) == 2
@@ -165,15 +167,15 @@ def test_package_a2l_writes_the_checked_file(default_design, tmp_path):
     assert parse(path.read_text()).MOD_PAR.EPK.Identifier.Value == design_id(default_design)
 
 
-def stimulus(design: dict, steps: int):
+def stimulus(design: Design, steps: int):
     """A few hundred samples of a stage that follows a sine reference (10 +- 5 um, 50 Hz) one
     sample late, out of contact: the law works in its linear range, not at a DAC limit."""
-    fp, conv, ts = design["fixed_point"], design["converters"], design["sample_time_s"]
-    f, lo, hi = fp["formats"], fp["word_min"], fp["word_max"]
+    fp, conv, ts = design.fixed_point, design.converters, design.sample_time_s
+    f, lo, hi = fp.formats, fp.word_min, fp.word_max
 
     def code(value, adc):
-        full = 2 ** adc["bits"]
-        return min(max(math.floor((value - adc["min"]) / (adc["max"] - adc["min"]) * full + 0.5), 0), full - 1)
+        full = 2 ** adc.bits
+        return min(max(math.floor((value - adc.min) / (adc.max - adc.min) * full + 0.5), 0), full - 1)
 
     w = 2 * math.pi * 50.0
     rows = []
@@ -181,7 +183,7 @@ def stimulus(design: dict, steps: int):
         t = k * ts
         xd, vd, ad = 10e-6 + 5e-6 * math.sin(w * t), 5e-6 * w * math.cos(w * t), -5e-6 * w * w * math.sin(w * t)
         x = 10e-6 + 5e-6 * math.sin(w * (t - ts))
-        rows.append((code(x, conv["position_adc"]), code(0.0, conv["force_adc"]), to_q(xd, f["position"], lo, hi),
+        rows.append((code(x, conv.position_adc), code(0.0, conv.force_adc), to_q(xd, f["position"], lo, hi),
                      to_q(vd, f["velocity"], lo, hi), to_q(ad, f["acceleration"], lo, hi)))
     return rows
 
@@ -198,8 +200,8 @@ def run_firmware(lib, params, rows) -> list[tuple]:
     return out
 
 
-def run_bittrue(design: dict, rows) -> list[tuple]:
-    model = BitTrueSmc(design["fixed_point"])
+def run_bittrue(design: Design, rows) -> list[tuple]:
+    model = BitTrueSmc(design.fixed_point)
     return [(model.step(*row), *model.words()) for row in rows]
 
 
@@ -221,16 +223,17 @@ def test_a_gain_changed_through_the_block_changes_the_output_as_the_bit_true_mod
     start, _, data = read_image(elf, ()).section
     assert bytes(default) == data[base - start:base - start + size]
     # The law's coefficient of the position error e: its residual R, at the A2L's offset.
-    law = design["fixed_point"]["dots"]["law"]
-    term = next(i for i, t in enumerate(law["terms"]) if t["signal"] == "e")
-    whole, resid = split_coefficient(law["terms"][term]["coef"])
+    law = design.fixed_point.dots["law"]
+    term = next(i for i, t in enumerate(law.terms) if t.signal == "e")
+    whole, resid = split_coefficient(law.terms[term].coef)
     offset = characteristic_address(text, f"pzc_smc_params.law_r{term}") - base
     assert offset % 4 == 0 and default[offset // 4] == resid
     new_resid = resid + resid // 4 if abs(resid) < 2**30 else resid - resid // 4
     tuned = block_t.from_buffer_copy(default)
     tuned[offset // 4] = new_resid
-    changed = copy.deepcopy(design)
+    changed = design.to_dict()  # the design with the tuned word, as a file would hold it
     changed["fixed_point"]["dots"]["law"]["terms"][term]["coef"] = whole * 2**32 + new_resid
+    changed = Design.from_dict(changed)
     rows = stimulus(design, STEPS)
     assert run_firmware(lib, default, rows) == run_bittrue(design, rows)
     got = run_firmware(lib, tuned, rows)

@@ -16,6 +16,7 @@ from codegen.generate import CodegenError, context, generate, render
 from design.errors import DesignError
 from design.pi_model import PIModel
 from design.spec import load_spec
+from design.typed import Design, FixedPoint
 from sim.loop.fast_loop import run_firmware_loop
 from sim.loop.firmware import Firmware, FirmwareController
 from sim.loop.plant_design import design_from_spec
@@ -84,12 +85,12 @@ def assert_bit_exact(runner, law, records, fixed_point, workdir, model=None):
 @pytest.mark.parametrize("law", ["smc", "pid"])
 def test_closed_loop_bit_exact(built, law):
     name, design, fw, runner, out = built
-    scenario = load_scenario("table2").replace(run={"sample_time_s": design["sample_time_s"]})
+    scenario = load_scenario("table2").replace(run={"sample_time_s": design.sample_time_s})
     if law == "pid":  # the PID shares the compensator and converters: a 10 s stretch covers it
         scenario = scenario.replace(run={"duration_s": 10.0})
     run = run_firmware_loop(scenario, FirmwareController(design, law, "fixed", fw))
     records = closed_loop_records(run, design)
-    codes = assert_bit_exact(runner, law, records, design["fixed_point"], out)
+    codes = assert_bit_exact(runner, law, records, design.fixed_point, out)
     assert np.array_equal(codes, run["dac_code"])  # the library in the loop and the runner agree too
     assert np.ptp(run["contact_force"]) > 0.05  # the run made and broke contact
 
@@ -99,9 +100,9 @@ def test_random_and_extreme_inputs_bit_exact(built, law, steps):
     name, design, fw, runner, out = built
     records = random_extreme_records(design, steps, seed=zlib.crc32(name.encode()))
     assert {0, 65535} <= set(records[:, 0].tolist())  # the extremes are in the stream
-    codes = assert_bit_exact(runner, law, records, design["fixed_point"], out)
-    consts = design["fixed_point"]["constants"]
-    assert codes.min() >= consts["code_min"] and codes.max() <= consts["code_max"]
+    codes = assert_bit_exact(runner, law, records, design.fixed_point, out)
+    consts = design.fixed_point.constants
+    assert codes.min() >= consts.code_min and codes.max() <= consts.code_max
 
 
 # ------------------------------------------------------------------------------ constructed designs
@@ -140,8 +141,8 @@ def test_deadzone_threshold_that_quantises_to_zero_bit_exact(default_spec, plant
     branch (the real threshold's side, max/min(yn - 0, 0)), not yn, which the quantised
     threshold alone would suggest."""
     design = design_from_spec(_constructed_spec(default_spec), _tiny_threshold_model(plant_model))
-    fp = design["fixed_point"]
-    real, quantised = fp["constants_real"]["deadzone_d"], fp["constants"]["deadzone_d"]
+    fp = design.fixed_point
+    real, quantised = fp.constants_real.deadzone_d, fp.constants.deadzone_d
     tiny = [j for j, (r, q) in enumerate(zip(real, quantised)) if r != 0 and q == 0]
     assert sorted(int(np.sign(real[j])) for j in tiny) == [-1, 1], (real, quantised)
     source, params = _fixed_source(design, tmp_path)
@@ -154,8 +155,7 @@ def test_deadzone_threshold_that_quantises_to_zero_bit_exact(default_spec, plant
         codes = assert_bit_exact(runner, law, records, fp, tmp_path)
         # The stream depends on those two branches: read as yn (what the quantised threshold 0
         # says), the model's codes differ on a good share of the steps.
-        wrong = copy.deepcopy(fp)
-        wrong["deadzone_side"] = [0 if j in tiny else int(np.sign(r)) for j, r in enumerate(real)]
+        wrong = dataclasses.replace(fp, deadzone_side=tuple(0 if j in tiny else int(np.sign(r)) for j, r in enumerate(real)))
         other = (BitTrueSmc if law == "smc" else BitTruePid)(wrong)
         first = records[:20_000].tolist()
         differ = sum(other.step(*rec) != code for rec, code in zip(first, codes[:20_000].tolist()))
@@ -176,11 +176,11 @@ def test_saturating_dot_bit_exact(default_spec, plant_model, tmp_path):
     """The dot branch with 64-bit saturation (pzc_add_sat_s64 / pzc_lshift_sat_s64), C against
     the bit-true model over a random/extreme stream on which the saturation acts."""
     design = saturating_design(default_spec, plant_model)
-    fp = design["fixed_point"]
+    fp = design.fixed_point
     ctx = context(design, "fixed")
     saturating = [name for name, dot in ctx["dots"].items() if not dot["normal"] and not dot["modular"]]
     assert saturating == ["sliding"], saturating
-    assert min(t["shift"] for t in fp["dots"]["sliding"]["terms"]) < 0
+    assert min(t.shift for t in fp.dots["sliding"].terms) < 0
     source, _ = _fixed_source(design, tmp_path)
     block = re.search(r"/\* sliding -> S_new \*/\n(.*?)\n    S_new = clamp", source, re.S).group(1)
     assert "pzc_add_sat_s64" in block and "pzc_lshift_sat_s64" in block and "accu" not in block, block
@@ -199,15 +199,17 @@ def test_saturating_dot_bit_exact(default_spec, plant_model, tmp_path):
 
 def test_deadzone_side_is_one_declared_fact(default_design):
     """The side comes from fixed_point.deadzone_side, or else from the sign of
-    constants_real.deadzone_d; both readers refuse a side its quantised threshold contradicts."""
-    fp = default_design["fixed_point"]
-    sides = [int(np.sign(d)) for d in fp["constants_real"]["deadzone_d"]]
-    assert fp["deadzone_side"] == sides  # the designer declares it
-    explicit = copy.deepcopy(default_design)
-    implicit = copy.deepcopy(default_design)
+    constants_real.deadzone_d; both readers refuse a side its quantised threshold contradicts.
+    The seeded designs are design.json's content, typed at the boundary (`Design.from_dict`,
+    `FixedPoint.from_dict`: the loader's refusals happen there)."""
+    fp = default_design.fixed_point
+    sides = [int(np.sign(d)) for d in fp.constants_real.deadzone_d]
+    assert list(fp.deadzone_side) == sides  # the designer declares it
+    explicit = default_design.to_dict()
+    implicit = default_design.to_dict()
     del implicit["fixed_point"]["deadzone_side"]  # a design written before the field existed
-    assert render(implicit) == render(explicit)  # the field changes no byte
-    assert BitTrueSmc(implicit["fixed_point"]).deadzone_side == tuple(sides) == BitTrueSmc(fp).deadzone_side
+    assert render(Design.from_dict(implicit)) == render(default_design)  # the field changes no byte
+    assert BitTrueSmc(FixedPoint.from_dict(implicit["fixed_point"])).deadzone_side == tuple(sides) == BitTrueSmc(fp).deadzone_side
     j_pos, j_zero = sides.index(1), sides.index(0)
     # a side other than -1, 0, +1 is refused by the typed loader (DesignError naming the field),
     # a side its quantised threshold contradicts by codegen (CodegenError)
@@ -216,18 +218,18 @@ def test_deadzone_side_is_one_declared_fact(default_design):
         bad = copy.deepcopy(explicit)
         bad["fixed_point"]["deadzone_side"][j] = side
         with pytest.raises(error, match=why):
-            render(bad)
+            render(Design.from_dict(bad))
         with pytest.raises(ValueError, match="side"):
-            BitTrueSmc(bad["fixed_point"])
+            BitTrueSmc(FixedPoint.from_dict(bad["fixed_point"]))
     # a zero threshold declared one-sided: a valid integer step (the case of a threshold that
     # quantises to 0), but not the float compensator's branch, which codegen checks
     bad = copy.deepcopy(explicit)
     bad["fixed_point"]["deadzone_side"][j_zero] = 1
     with pytest.raises(CodegenError, match="disagrees with pi_model.inverse.deadzone.d"):
-        render(bad)
+        render(Design.from_dict(bad))
     bare = copy.deepcopy(implicit)
     del bare["fixed_point"]["constants_real"]["deadzone_d"]
     with pytest.raises(DesignError, match=r"constants_real\.deadzone_d: missing field"):  # the typed loader
-        render(bare)
+        render(Design.from_dict(bare))
     with pytest.raises(ValueError, match=r"constants_real\.deadzone_d"):  # the field named
-        BitTrueSmc(bare["fixed_point"])
+        BitTrueSmc(FixedPoint.from_dict(bare["fixed_point"]))

@@ -7,7 +7,6 @@ against the float reference laws (design/laws.py).
 - shadow runs on one recorded input stream (see the notes there on what can and cannot agree);
 - the state words, and 100,000 random steps over the full input ranges, for W = 32 and W = 24.
 """
-import copy
 import dataclasses
 import math
 import random
@@ -17,6 +16,7 @@ import numpy as np
 import pytest
 
 from design.laws import PidFloat, SmcFloat
+from design.typed import FixedPoint, FrozenDict, Term
 from sim.loop.closed_loop import metrics, run_closed_loop
 from sim.loop.plant_design import design_from_spec
 from sim.plant.scenario import load_scenario
@@ -184,7 +184,7 @@ def test_to_q_rounds_half_up_and_saturates():
 
 def test_design_numbers_are_self_consistent(dsg):
     """shift = coef_frac_bits + f_signal - f_out and out_frac_bits = f(out class), for every term."""
-    fp = dsg["fixed_point"]
+    fp = dsg.to_dict()["fixed_point"]  # the numbers as design.json holds them
     fmt, cls = fp["formats"], fp["signal_class"]
     for name, entry in fp["dots"].items():
         f_out = fmt[cls[entry["out"]]]
@@ -200,9 +200,10 @@ def test_design_numbers_are_self_consistent(dsg):
 @pytest.mark.parametrize("which", ["dsg", "dsg24"])
 def test_fast_dots_equal_the_literal_rule(which, request):
     """The compiled dots the step calls, and ev(env), against dot_reference on random and extreme words."""
-    fp = request.getfixturevalue(which)["fixed_point"]
+    typed = request.getfixturevalue(which).fixed_point
+    fp = typed.to_dict()  # the literal rule reads the dots as design.json holds them
     lo, hi = fp["word_min"], fp["word_max"]
-    dots = {**BitTrueSmc(fp).dots, **BitTruePid(fp).dots}
+    dots = {**BitTrueSmc(typed).dots, **BitTruePid(typed).dots}
     assert set(dots) == set(fp["dots"])
     rng = random.Random(11)
     extremes = [lo, hi, 0, -1, 1, lo + 1, hi - 1]
@@ -239,21 +240,24 @@ def test_a_dot_that_can_saturate_follows_the_document_order():
     assert Dot("synthetic", entry3).ev({"a": 5}) == 2**23 - 1
 
 
+def _with_dots(fp: FixedPoint, **dots) -> FixedPoint:
+    """A copy of the typed section with dots replaced (a dot None: removed), past the loader's
+    checks (dataclasses.replace checks nothing): the bit-true model's own checks must catch it."""
+    kept = {name: dot for name, dot in {**fp.dots, **dots}.items() if dot is not None}
+    return dataclasses.replace(fp, dots=FrozenDict(kept))
+
+
 def test_construction_rejects_numbers_the_document_does_not_allow(dsg):
-    fp = copy.deepcopy(dsg["fixed_point"])
-    fp["dots"]["sliding"]["clamp"] = [-5, 5]
+    fp = dsg.fixed_point
     with pytest.raises(ValueError, match="sliding"):
-        BitTrueSmc(fp)
-    fp = copy.deepcopy(dsg["fixed_point"])
-    fp["dots"]["law"]["terms"].append({"signal": "w", "coef": 1, "coef_frac_bits": 0, "shift": 0})
+        BitTrueSmc(_with_dots(fp, sliding=dataclasses.replace(fp.dots["sliding"], clamp=(-5, 5))))
+    extra = Term(signal="w", coef=1, coef_frac_bits=0, shift=0, value=1.0)
     with pytest.raises(ValueError, match="law"):
-        BitTrueSmc(fp)
-    fp = copy.deepcopy(dsg["fixed_point"])
-    del fp["dots"]["pid_out"]
+        BitTrueSmc(_with_dots(fp, law=dataclasses.replace(fp.dots["law"], terms=(*fp.dots["law"].terms, extra))))
     with pytest.raises(ValueError, match="pid_out"):
-        BitTruePid(fp)
+        BitTruePid(_with_dots(fp, pid_out=None))
     with pytest.raises(ValueError):
-        BitTrueSmc(dsg["fixed_point"]).step(70000, 0, 0, 0, 0)
+        BitTrueSmc(fp).step(70000, 0, 0, 0, 0)
 
 
 # ------------------------------------------------------------------------------ closed loop
@@ -272,8 +276,7 @@ def test_closed_loop_rms_within_2_percent_of_float(law, dsg, short_table2, float
 
 
 def test_controller_converts_its_words_back(dsg):
-    fp = dsg["fixed_point"]
-    f = fp["formats"]
+    f = dsg.fixed_point.formats
     ctl = BitTrueController(dsg, "smc")
     ctl.step(30000, 20000, 5e-6, 1e-5, 0.01)
     assert ctl.u == ctl.model.u * 2.0 ** -f["force"]
@@ -366,14 +369,14 @@ def test_shadow_per_step(law, stream, dsg, float_runs):
     beyond the stroke: the command saturates) exercises the observer's use of fe and the
     anti-windup decisions, which the free-running comparison cannot isolate.
     """
-    fmt = dsg["fixed_point"]["formats"]
+    fmt = dsg.fixed_point.formats
     run = float_runs[law]
     stream_in = inputs_of(run) if stream == "recorded" else _stress_reference(run)[:6_000]
     f = SmcFloat(dsg) if law == "smc" else PidFloat(dsg)
     b = BitTrueController(dsg, law)
     f.reset(), b.reset()
     du, dcode, worst = [], [], {}
-    bound, consts, unexplained = code_bound(dsg, law), dsg["fixed_point"]["constants"], []
+    bound, consts, unexplained = code_bound(dsg, law), dsg.fixed_point.constants, []
     reasons, boundary = dict.fromkeys(EXPLAINED, 0), 0.0
     assert bound < 0.5
     for k, args in enumerate(stream_in):
@@ -398,12 +401,12 @@ def test_shadow_per_step(law, stream, dsg, float_runs):
     print(f"  codes: {reasons} (bound B = {bound:.3f} codes, largest distance to the boundary {boundary:.3f})")
     lsb_u = 2.0 ** -fmt["force"]
     assert du.max() <= 21 * lsb_u
-    if law == "smc" and "quantisation" in dsg["fixed_point"]:  # the design's own one-step bound
-        assert du.max() <= dsg["fixed_point"]["quantisation"]["u_N"]
+    if law == "smc":  # the design's own one-step bound
+        assert du.max() <= dsg.fixed_point.quantisation["u_N"]
     assert not unexplained, f"{len(unexplained)} codes differ without a reason: " + "; ".join(unexplained[:3])
     limits = dict.fromkeys(worst, 4.0)
     if law == "pid":  # D takes (1 - alpha)/Ts (e - e_prev): e's 1.5 LSB (code map, subtraction) in LSB of velocity
-        ts, alpha = dsg["sample_time_s"], math.exp(-2 * math.pi * dsg["pid"]["derivative_filter_Hz"] * dsg["sample_time_s"])
+        ts, alpha = dsg.sample_time_s, math.exp(-2 * math.pi * dsg.pid.derivative_filter_Hz * dsg.sample_time_s)
         gain = (1 - alpha) / ts * 2.0 ** (fmt["velocity"] - fmt["position"])
         limits["pid_D"] = 1.0 + 1.5 * gain
     assert all(worst[n] <= limits[n] for n in worst), (worst, limits)
@@ -427,9 +430,9 @@ def test_shadow_smc_free_running(dsg, float_runs):
     filter); |(u + p_est)_fixed - (u + p_est)_float| <= 1e-3 N; and |du| no larger than the
     float law's own drift with fe held a constant +-delta off (the worst dead-band offset).
     """
-    fmt = dsg["fixed_point"]["formats"]
+    fmt = dsg.fixed_point.formats
     lsb_f = 2.0 ** -fmt["force"]
-    alpha = math.exp(-2 * math.pi * dsg["smc"]["force_filter_Hz"] * dsg["sample_time_s"])
+    alpha = math.exp(-2 * math.pi * dsg.smc.force_filter_Hz * dsg.sample_time_s)
     delta = lsb_f / (1 - alpha)
     stream = inputs_of(float_runs["smc"])
     f, b = SmcFloat(dsg), BitTrueController(dsg, "smc")
@@ -474,9 +477,9 @@ def test_shadow_pid_free_running(dsg, float_runs):
     roundings (`running_code_bound`). Measured: about 0.25 codes at most, and the codes that differ
     sit within 0.06 of a boundary; 2.9 % of them differ, all by 1.
     """
-    fp = dsg["fixed_point"]
-    k, f_u, consts = dsg["stage"]["k"], fp["formats"]["force"], fp["constants"]
-    applied = dot_bound(fp["dots"]["pid_applied"], {}, fp) + 0.5 * 2.0 ** -fp["formats"]["position"] * k
+    fp = dsg.fixed_point
+    k, f_u, consts = dsg.stage.k, fp.formats["force"], fp.constants
+    applied = dot_bound(fp.dots["pid_applied"], {}, fp) + 0.5 * 2.0 ** -fp.formats["position"] * k
     step_bound = code_bound(dsg, "pid")
     f, b = PidFloat(dsg), BitTrueController(dsg, "pid")
     f.reset(), b.reset()
@@ -621,8 +624,9 @@ class Literal:
 def test_model_equals_the_literal_transcription(which, law, request, float_runs):
     """Bit for bit, on the recorded stream and on extreme random inputs (saturating every sub)."""
     dsg_w = request.getfixturevalue(which)
-    fp = dsg_w["fixed_point"]
-    fast = BitTrueSmc(fp) if law == "smc" else BitTruePid(fp)
+    typed = dsg_w.fixed_point
+    fp = typed.to_dict()  # the literal rules read design.json's content
+    fast = BitTrueSmc(typed) if law == "smc" else BitTruePid(typed)
     ref = Literal(fp, law)
     fmt, W = fp["formats"], fp["word_bits"]
     recorded = [(p, f, to_q(xd, fmt["position"], W), to_q(vd, fmt["velocity"], W), to_q(ad, fmt["acceleration"], W))
@@ -639,9 +643,10 @@ def test_model_equals_the_literal_transcription(which, law, request, float_runs)
 @pytest.mark.parametrize("law", ["smc", "pid"])
 def test_model_equals_the_literal_transcription_from_extreme_states(which, law, request):
     """One step from states at the word limits, where every sub/add and clamp saturates."""
-    fp = request.getfixturevalue(which)["fixed_point"]
+    typed = request.getfixturevalue(which).fixed_point
+    fp = typed.to_dict()  # the literal rules read design.json's content
     lo, hi = fp["word_min"], fp["word_max"]
-    fast = BitTrueSmc(fp) if law == "smc" else BitTruePid(fp)
+    fast = BitTrueSmc(typed) if law == "smc" else BitTruePid(typed)
     ref = Literal(fp, law)
     rng = random.Random(5)
     pick = lambda: rng.choice((lo, hi, 0, lo + 1, hi - 1, rng.randint(lo, hi), rng.randint(-1000, 1000)))  # noqa: E731
@@ -670,7 +675,8 @@ def test_no_proven_word_wraps_from_init(which, law, request, float_runs, monkeyp
     ranges and reached by no input, it does: the count is not vacuous."""
     import sim.verification.bittrue as bt
 
-    fp = request.getfixturevalue(which)["fixed_point"]
+    typed = request.getfixturevalue(which).fixed_point
+    fp = typed.to_dict()  # the literal rules read design.json's content
     wrapped = []
     exact = bt.wrap32
 
@@ -705,11 +711,11 @@ def test_no_proven_word_wraps_from_init(which, law, request, float_runs, monkeyp
 
 @pytest.mark.parametrize("cls, fixed", [(BitTrueSmc, 11), (BitTruePid, 5)])
 def test_words_layout_first_flag_and_reset(cls, fixed, dsg):
-    fp = dsg["fixed_point"]
-    n = len(fp["constants"]["play_r"])
+    fp = dsg.fixed_point
+    n = len(fp.constants.play_r)
     m = cls(fp)
     assert m.words() == [1] + [0] * (fixed - 1 + n)
-    xd = to_q(8e-6, fp["formats"]["position"], fp["word_bits"])
+    xd = to_q(8e-6, fp.formats["position"], fp.word_bits)
     m.step(30000, 20000, xd, 0, 0)
     w = m.words()
     assert len(w) == fixed + n and w[0] == 0
@@ -730,12 +736,12 @@ def test_words_layout_first_flag_and_reset(cls, fixed, dsg):
 def first_step_errors(m, dsg, pos_code, force_code):
     """After m's first SMC step from rest at (pos_code, force_code): x^ - y, v^ and fe - fe_raw
     in words, and d^ - (k y + fe) in force LSBs, exactly (docs/fixed-point.md's init)."""
-    fp = dsg["fixed_point"]
-    y = dot_reference(fp["dots"]["pos_adc"], {"pos_code": pos_code})
-    fe = dot_reference(fp["dots"]["force_adc"], {"force_code": force_code})
+    fp = dsg.fixed_point
+    y = dot_reference(fp.dots["pos_adc"], {"pos_code": pos_code})
+    fe = dot_reference(fp.dots["force_adc"], {"force_code": force_code})
     m.step(pos_code, force_code, 0, 0, 0)
-    f_x, f_f = fp["formats"]["position"], fp["formats"]["force"]
-    d_real = Fraction(dsg["stage"]["k"]) * Fraction(y, 2**f_x) + Fraction(fe, 2**f_f)
+    f_x, f_f = fp.formats["position"], fp.formats["force"]
+    d_real = Fraction(dsg.stage.k) * Fraction(y, 2**f_x) + Fraction(fe, 2**f_f)
     return m.x - y, m.v, m.fe - fe, float(m.d - d_real * 2**f_f)
 
 
@@ -748,14 +754,14 @@ FIRST_STEP_CODES = [(32000, 20000), (0, 0), (65535, 65535), (12345, 54321), (655
 @pytest.mark.parametrize("pos_code, force_code", FIRST_STEP_CODES)
 def test_first_step_starts_the_observer_at_the_measurement(dsg, pos_code, force_code):
     """After the first SMC step from rest at y, fe: x^ = y, v^ = 0, d^ = k y + fe (doc's init)."""
-    dx, v, dfe, dd = first_step_errors(BitTrueSmc(dsg["fixed_point"]), dsg, pos_code, force_code)
+    dx, v, dfe, dd = first_step_errors(BitTrueSmc(dsg.fixed_point), dsg, pos_code, force_code)
     assert (dx, v, dfe) == (0, 0, 0)
     assert abs(dd) <= 0.5
 
 
 def test_an_init_one_lsb_off_is_seen(dsg):
     """obs_init_d one force LSB high (the old bound, 1e-3 N, let about 1,000 LSB through)."""
-    m = BitTrueSmc(dsg["fixed_point"])
+    m = BitTrueSmc(dsg.fixed_point)
     init_d = m._obs_init_d
     m._obs_init_d = lambda y, fe_raw: init_d(y, fe_raw) + 1
     dx, v, dfe, dd = first_step_errors(m, dsg, 32000, 20000)
@@ -795,11 +801,11 @@ def _stress_inputs(rng: random.Random, n: int, wlo: int, whi: int):
 @pytest.mark.parametrize("which, law, n", [("dsg", "smc", 100_000), ("dsg", "pid", 100_000),
                                            ("dsg24", "smc", 20_000), ("dsg24", "pid", 20_000)])
 def test_random_steps_stay_in_range(which, law, n, request):
-    fp = request.getfixturevalue(which)["fixed_point"]
-    wlo, whi = fp["word_min"], fp["word_max"]
-    cmin, cmax = fp["constants"]["code_min"], fp["constants"]["code_max"]
+    fp = request.getfixturevalue(which).fixed_point
+    wlo, whi = fp.word_min, fp.word_max
+    cmin, cmax = fp.constants.code_min, fp.constants.code_max
     m = BitTrueSmc(fp) if law == "smc" else BitTruePid(fp)
-    n_z = len(fp["constants"]["play_r"])
+    n_z = len(fp.constants.play_r)
     bad_code = bad_word = 0
     for i, args in enumerate(_stress_inputs(random.Random(1234 + n), n, wlo, whi)):
         if i % 25_000 == 24_999:

@@ -17,8 +17,7 @@ import pytest
 from scipy.signal import cont2discrete, dlsim
 
 from design.errors import CampaignError
-from design.pipeline import write_design
-from design.typed import as_design
+from design.pipeline import read_design, write_design
 from sim.__main__ import main
 from sim.experiments.campaign import TIMING_COLUMNS, parse_controllers, read_journal, run_campaign
 from sim.experiments.campaign_file import (
@@ -351,7 +350,7 @@ def test_a_draw_that_raises_is_a_failed_row_with_its_error(one_worker, campaign_
 
 def test_the_rows_are_what_a_direct_run_of_the_draw_file_gives(two_workers, build, campaign_file):
     out = two_workers[0]
-    design = as_design(json.loads(build[0].read_text()), fixed_point_required=True)
+    design = read_design(build[0])
     firmware = Firmware(build[1])
     rows = {(r["draw"], r["controller"]): r for r in table(out).to_pylist()}
     c = load_campaign(campaign_file)
@@ -458,7 +457,7 @@ def test_a_run_stops_at_the_divergence_limit_and_is_the_full_runs_prefix(build):
     """With a limit every run exceeds (0.01 um: the noise alone reaches it), the compiled loop stops
     at the first sample after the settling time beyond it; the signals up to there are the
     full run's, bit for bit, and that sample is the full run's first one beyond the limit."""
-    design = as_design(json.loads(build[0].read_text()), fixed_point_required=True)
+    design = read_design(build[0])
     firmware = Firmware(build[1])
     scenario = load_scenario("table2").replace(run={"duration_s": 1.0})
     full = run_firmware_loop(scenario, FirmwareController(design, "pid", "fixed", firmware))

@@ -29,8 +29,13 @@ NARROW = dict(mass_factor=[1.0, 1.0], damping_factor=[1.0, 1.0], stiffness_facto
 
 
 @pytest.fixture(scope="module")
-def float_design(default_spec, plant_model):
+def float_typed(default_spec, plant_model):
     return build_design(default_spec, plant_model, fixed_point=False)
+
+
+@pytest.fixture(scope="module")
+def float_design(float_typed):
+    return float_typed.to_dict()  # design/certify.py works on design.json's content (it is being reworked)
 
 
 def _corner(**changes) -> Corner:
@@ -130,13 +135,13 @@ def test_the_band_grid_is_fine_enough(float_design):
 # -- the linear loops ----------------------------------------------------------------------------
 
 @pytest.mark.parametrize("law, cls", [("smc", SmcFloat), ("pid", PidFloat)])
-def test_the_linear_law_is_the_float_law_inside_its_boundary_layer(float_design, law, cls):
+def test_the_linear_law_is_the_float_law_inside_its_boundary_layer(float_design, float_typed, law, cls):
     """design/laws.py's step (the firmware's reference), driven by codes near zero with zero
     references (no clamp, |S| < phi), against the certifier's state-space law; a law built with
     the wrong observer gain is caught."""
     controller = certify.CONTROLLERS[law](float_design)
     rng = np.random.default_rng(3)
-    float_law = cls(float_design)
+    float_law = cls(float_typed)
     codes = list(zip(rng.integers(13300, 13500, 200), rng.integers(13000, 13200, 200)))
 
     def worst_difference(model):
@@ -198,7 +203,7 @@ def test_the_disk_margin_is_python_controls(float_design, law):
 
 def test_the_certifier_refuses_a_600_hz_observer_naming_the_corner(default_spec, plant_model):
     spec = default_spec.replace(uncertainty=NARROW, fixed_point={"simulation_s": 0.0})
-    held = build_design(spec, plant_model, fixed_point=False, certify=True)["certificate"]
+    held = build_design(spec, plant_model, fixed_point=False, certify=True).certificate
     assert held["certified"] and held["laws"]["smc"]["worst"]["alpha"]["value"] >= 0.67
     assert certificate_paragraph(held).endswith(" Certified.")
     fast = spec.replace(tuned={"observer_bandwidth_Hz": 600.0})
@@ -208,7 +213,7 @@ def test_the_certifier_refuses_a_600_hz_observer_naming_the_corner(default_spec,
     assert message.startswith("the proposed law (SMC) is not certified: disk margin alpha = 0.000 (the closed loop is unstable)")
     assert "at corner 1 (m 2.17 kg, b 1078 N s/m, k 3e+05 N/m, gain 1, free, delay 0 samples, amplifier 10000 Hz, " \
            "ideal sensor, mode 1500 Hz gain 0.01 zeta 0.03)" in message
-    built = build_design(fast, plant_model, fixed_point=False, certify=True, allow_uncertified=True)["certificate"]
+    built = build_design(fast, plant_model, fixed_point=False, certify=True, allow_uncertified=True).certificate
     assert built["built_uncertified"] and not built["laws"]["smc"]["certified"] and built["laws"]["pid"]["certified"]
     assert "proposed law (SMC): smallest disk margin alpha 0.000 over 48 corners" in certificate_paragraph(built)
     assert certificate_paragraph(built).endswith("BUILT UNCERTIFIED (--allow-uncertified): do not rely on this firmware "
@@ -223,7 +228,7 @@ def test_the_committed_header_states_the_default_designs_certificate():
 
 def test_the_certificate_is_rounded_and_complete(default_spec, plant_model):
     spec = default_spec.replace(uncertainty=NARROW)
-    cert = build_design(spec, plant_model, fixed_point=False, certify=True)["certificate"]
+    cert = build_design(spec, plant_model, fixed_point=False, certify=True).certificate
     n = len(corners(spec.stage, spec.uncertainty))
     assert len(cert["corners"]) == n and cert["corner_keys"] == list(Corner.__dataclass_fields__)
     for law in ("smc", "pid"):
@@ -236,7 +241,7 @@ def test_the_certificate_is_rounded_and_complete(default_spec, plant_model):
 
 # -- the second route: the corner plant in the closed loop --------------------------------------
 
-def test_a_corner_called_unstable_diverges_in_the_closed_loop_and_a_stable_one_does_not(float_design):
+def test_a_corner_called_unstable_diverges_in_the_closed_loop_and_a_stable_one_does_not(float_design, float_typed):
     """The reference plant (hysteresis, creep, converters, the effects) at a corner, closed with
     the float law: the unstable corner diverges at the growth rate the eigenvalues give (within
     30 %), the stable one does not; the same loop without the mode is stable in both routes."""
@@ -245,7 +250,7 @@ def test_a_corner_called_unstable_diverges_in_the_closed_loop_and_a_stable_one_d
     loops = _loops(float_design, "smc")
     bad, good = loops.analyse(unstable), loops.analyse(stable)
     assert not bad["stable"] and good["stable"]
-    ran_bad, ran_good = run_corner(float_design, "smc", unstable), run_corner(float_design, "smc", stable)
+    ran_bad, ran_good = run_corner(float_typed, "smc", unstable), run_corner(float_typed, "smc", stable)
     assert ran_bad["diverged"] and not ran_good["diverged"]
     assert ran_bad["growth_per_s"] == pytest.approx(-bad["decay_per_s"], rel=0.3)
     assert ran_good["max_oscillation_m"] < 0.1e-6
@@ -265,7 +270,7 @@ def test_the_certified_loop_has_the_designs_notch_after_the_law(default_spec, pl
     H(z) = (b0 + b1/z + b2/z^2) / (1 + a1/z + a2/z^2), at every frequency and from both inputs;
     without a notch it is the law alone."""
     notched = build_design(default_spec.replace(notch={"centre_Hz": 2000.0, "q": 2.0, "depth_dB": 20.0}),
-                           plant_model, fixed_point=False)
+                           plant_model, fixed_point=False).to_dict()
     assert "notch" not in float_design and certify.law_controller(float_design, law).A.shape == \
         certify.CONTROLLERS[law](float_design).A.shape
     plain, with_notch = certify.CONTROLLERS[law](notched), certify.law_controller(notched, law)

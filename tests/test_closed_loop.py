@@ -90,7 +90,7 @@ def test_compiled_loop_is_bit_identical_to_the_python_harness_with_every_effect_
 def test_saturation_recovers_with_anti_windup(default_design, firmware, law):
     s = load_scenario("saturation")
     run = run_firmware_loop(s, FirmwareController(default_design, law, "fixed", firmware))
-    vmax = default_design["converters"]["voltage_max_V"]
+    vmax = default_design.converters.voltage_max_V
     out_of_reach = (run["time"] > 0.4) & (run["time"] < 0.6)
     assert np.all(run["volts"][out_of_reach] >= vmax - 0.01)  # saturated while out of reach
     back = run["time"] > 0.85

@@ -1,6 +1,6 @@
 """Codegen (issue 4): deterministic, committed, warning-free, refuses bad designs; the double
 flavour matches the Python float reference."""
-import copy
+import dataclasses
 import re
 import shutil
 import subprocess
@@ -10,6 +10,7 @@ import pytest
 
 from codegen.generate import CodegenError, generate, render
 from design.errors import DesignError
+from design.typed import Design
 from tests.conftest import GENERATED, ROOT, compile_library, require_tools
 
 
@@ -45,7 +46,7 @@ def test_the_stale_firmware_check_fails_on_an_edited_committed_file(default_desi
 
 
 def test_generation_is_deterministic(default_design):
-    assert render(copy.deepcopy(default_design), "fixed") == render(default_design, "fixed")
+    assert render(Design.from_dict(default_design.to_dict()), "fixed") == render(default_design, "fixed")
 
 
 @pytest.mark.parametrize("compiler", ["gcc", "clang"])
@@ -68,7 +69,8 @@ def test_generated_code_has_no_libm_heap_or_mutable_globals():
 
 
 def broken(design, path, value):
-    bad = copy.deepcopy(design)
+    """design.json's content of `design` with the field at the dotted path replaced (or deleted)."""
+    bad = design.to_dict()
     node = bad
     keys = path.split(".")
     for key in keys[:-1]:
@@ -96,7 +98,8 @@ def broken(design, path, value):
 def test_bad_designs_write_no_c(default_design, tmp_path, path, value, error, message):
     out = tmp_path / "out"
     with pytest.raises(error) as err:
-        generate(broken(default_design, path, value), out)
+        # typed at the file boundary; a missing fixed_point section is codegen's refusal
+        generate(Design.from_dict(broken(default_design, path, value), fixed_point_required=False), out)
     assert message in str(err.value)
     assert not out.exists() or not any(out.iterdir())
 
@@ -120,12 +123,12 @@ def test_a_narrow_word_is_designed_and_its_bound_says_what_it_costs(plant_model,
     from sim.loop.plant_design import design_from_spec
 
     spec = load_spec("default").replace(fixed_point={"word_bits": 12, "simulation_s": 0.0})
-    narrow = design_from_spec(spec, plant_model)["fixed_point"]
-    assert all("accumulator" in dot for dot in narrow["dots"].values())
-    assert narrow["quantisation"]["u_N"] > 1000 * default_design["fixed_point"]["quantisation"]["u_N"]
+    narrow = design_from_spec(spec, plant_model).fixed_point
+    assert all(dot.accumulator is not None for dot in narrow.dots.values())
+    assert narrow.quantisation["u_N"] > 1000 * default_design.fixed_point.quantisation["u_N"]
 
 
-def worst_case_over_simulated(fp: dict) -> dict[str, float]:
+def worst_case_over_simulated(fp: dict) -> dict[str, float]:  # the fixed_point section's content
     """Per simulated class: the largest magnitude of the worst-case intervals of the class's
     signals over the largest magnitude the float simulation saw (not the design's own ratios:
     its class bounds already include the simulated range times the margin)."""
@@ -139,7 +142,7 @@ def worst_case_over_simulated(fp: dict) -> dict[str, float]:
 def test_worst_case_ranges_contain_the_simulated_ones(default_design):
     """The worst-case analysis covers what the simulation saw, with the range margin to spare:
     measured 14.9 (position) to 33,000 (sliding) against a margin of 2."""
-    fp = default_design["fixed_point"]
+    fp = default_design.fixed_point.to_dict()
     assert fp["simulated_max"]["force"] > 0.1  # the simulation really ran
     ratios = worst_case_over_simulated(fp)
     assert set(ratios) == {"position", "velocity", "acceleration", "force", "sliding", "integral"}
@@ -153,8 +156,8 @@ def test_a_simulated_range_beyond_the_worst_case_is_caught(default_design, defau
     sees the worst-case intervals fall short."""
     from design.fixed_point import design_fixed_point
 
-    float_design = {k: v for k, v in copy.deepcopy(default_design).items() if k != "fixed_point"}
-    simulated = {**default_design["fixed_point"]["simulated_max"], "position": 1e-3}
+    float_design = dataclasses.replace(default_design, fixed_point=None)
+    simulated = {**default_design.fixed_point.simulated_max, "position": 1e-3}
     fp = design_fixed_point(float_design, default_spec.fixed_point, simulated)
     ratios = worst_case_over_simulated(fp)
     assert ratios["position"] < 1 < fp["range_margin"] <= min(r for k, r in ratios.items() if k != "position")

@@ -164,10 +164,11 @@ def derive_tables(dsg: dict, formats: dict) -> dict:
 
 @pytest.fixture(scope="module")
 def float_design(default_spec, plant_model):
-    """The default design without its fixed-point section: nothing to copy from."""
+    """The default design without its fixed-point section: nothing to copy from (design.json's
+    content: the derivation here reads the file's numbers, independently of the typed classes)."""
     dsg = design_from_spec(default_spec, plant_model, fixed_point=False)
-    assert "fixed_point" not in dsg
-    return dsg
+    assert dsg.fixed_point is None
+    return dsg.to_dict()
 
 
 def test_observer_matrices_follow_from_the_stage(float_design):
@@ -323,13 +324,14 @@ def check_header(text: str, source: str, float_design: dict) -> None:
 
 
 def _designs(default_design, spec, pi_model):
-    yield "default", default_design
-    yield "24_bit_words", design_from_spec(spec.replace(fixed_point={"word_bits": 24, "simulation_s": 0.0}), pi_model)
+    """(label, design.json's content) of each design."""
+    yield "default", default_design.to_dict()
+    yield "24_bit_words", design_from_spec(spec.replace(fixed_point={"word_bits": 24, "simulation_s": 0.0}), pi_model).to_dict()
     ts200 = spec.replace(hysteresis_model={"orders": "fixed", "play_operators": 1}, sampling={"sample_time_s": 2e-4},
                          fixed_point={"simulation_s": 0.0})
-    yield "1_play_Ts_200us", design_from_spec(ts200, identify_plant_record(ts200))
+    yield "1_play_Ts_200us", design_from_spec(ts200, identify_plant_record(ts200)).to_dict()
     # the constructed design of tests/test_bitexact.py whose sliding dot shifts left and saturates
-    yield "saturating_sliding", saturating_design(spec, pi_model)
+    yield "saturating_sliding", saturating_design(spec, pi_model).to_dict()
 
 
 def test_design_dots_are_the_coefficients_of_the_float_design(default_design, default_spec, plant_model):

@@ -1,6 +1,6 @@
 """Design pipeline in floating point (issue 3 'Must show'): specs, identification on the
 plant's record, the float SMC in closed loop, impedance in contact, drift rejection."""
-import copy
+import dataclasses
 import json
 import subprocess
 import sys
@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from design.laws import PidFloat, SmcFloat, impedance_facts
-from design.pipeline import SCHEMA, read_design
+from design.pipeline import SCHEMA, read_design, write_design
 from design.spec import SpecError, load_spec, spec_markdown
 from sim.loop.closed_loop import metrics, run_closed_loop
 from sim.plant.scenario import load_scenario
@@ -50,14 +50,14 @@ def test_identification_on_the_plants_record(model):
 
 
 def test_design_artefact_has_what_codegen_and_sim_need(design, tmp_path):
-    assert design["schema"] == SCHEMA
+    assert design.schema == SCHEMA
     for key in ("stage", "impedance", "smc", "observer", "pid", "pi_model", "compensator", "converters", "ranges"):
-        assert key in design
-    report = design["observer"]["report"]
+        assert getattr(design, key) is not None
+    report = design.observer.report
     assert max(report["eigenvalue_magnitudes"]) < 1 and report["lyapunov"]["min_eig_P"] > 0
     path = tmp_path / "design.json"
-    path.write_text(json.dumps(design))
-    assert read_design(path)["smc"] == design["smc"]
+    write_design(design, path)
+    assert read_design(path).smc == design.smc
 
 
 def test_impedance_facts_warn_for_table1_damping():
@@ -69,9 +69,9 @@ def test_impedance_facts_warn_for_table1_damping():
 
 
 def test_tuned_set_keeps_mb_and_kb(spec, design):
-    assert design["smc"]["gain_set"] == "tuned"
-    assert design["impedance"]["mb"] == spec.impedance.mass_kg == 0.8
-    assert design["impedance"]["kb"] == spec.impedance.stiffness_N_per_m == 1e5
+    assert design.smc.gain_set == "tuned"
+    assert design.impedance.mb == spec.impedance.mass_kg == 0.8
+    assert design.impedance.kb == spec.impedance.stiffness_N_per_m == 1e5
 
 
 def test_float_smc_tracks_within_four_times_sensor_noise(design):
@@ -92,7 +92,7 @@ def test_steady_contact_realises_the_target_stiffness(design):
     deflection = np.mean((run["position"] - run["xd"])[last])
     force = np.mean(run["contact_force"][last])
     assert force > 0.1  # N: really in contact
-    assert deflection == pytest.approx(-force / design["impedance"]["kb"], rel=0.05)
+    assert deflection == pytest.approx(-force / design.impedance.kb, rel=0.05)
 
 
 def test_temperature_drift_is_rejected(design):
@@ -106,8 +106,7 @@ def test_pid_runs_through_the_same_feedforward(design):
     gains at zero (the inverse PI model alone), the robust PID (a slow PI, crossover 4 Hz) halves
     the error at 26 degC (measured 0.068 against 0.148 um RMS) and cuts the thermal error at
     45 degC by more than ten (0.146 against 2.15 um)."""
-    open_loop = copy.deepcopy(design)
-    open_loop["pid"].update(kp=0.0, ki_per_s=0.0, kd_s=0.0)
+    open_loop = dataclasses.replace(design, pid=dataclasses.replace(design.pid, kp=0.0, ki_per_s=0.0, kd_s=0.0))
     for temperature, factor in ((26.0, 0.6), (45.0, 0.1)):
         scenario = free_motion(temperature={"values_C": (temperature,)})
         with_feedback = metrics(run_closed_loop(scenario, PidFloat(design), progress=False), design)
@@ -123,7 +122,7 @@ def test_saturation_is_recovered_with_anti_windup(design):
                     reference={"kind": "step", "offset_um": 10.0, "amplitude_um": 30.0, "step_time_s": 0.3, "step_duration_s": 0.3})
     run = run_closed_loop(s, SmcFloat(design), progress=False)
     during = (run["time"] > 0.4) & (run["time"] < 0.6)
-    assert np.all(run["volts"][during] >= design["converters"]["voltage_max_V"] - 0.01)
+    assert np.all(run["volts"][during] >= design.converters.voltage_max_V - 0.01)
     after = run["time"] > 0.8
     assert np.max(np.abs(run["position"] - run["xd"])[after]) < 0.05e-6
     assert np.max(np.abs(run["s"])) < 1.0  # S did not wind up
@@ -164,7 +163,7 @@ def test_design_cli_writes_a_design_and_rejects_a_bad_spec(tmp_path):
     assert done.returncode == 0, done.stderr
     assert "warning: built uncertified (--allow-uncertified)" in done.stderr
     design = read_design(out)
-    assert design["schema"] == SCHEMA and design["certificate"]["built_uncertified"]
+    assert design.schema == SCHEMA and design.certificate["built_uncertified"]
     bad = tmp_path / "bad.toml"
     bad.write_text('extends = "defaults"\n[stage]\nmass_kg = nan\n')
     done = subprocess.run([sys.executable, "-m", "sim", "design", str(bad), "-o", str(tmp_path / "x.json")], cwd=ROOT, capture_output=True, text=True)
@@ -185,12 +184,11 @@ def test_the_design_cli_builds_from_data_alone(tmp_path, model):
     pure.write_text(f'extends = "{ROOT / "design/specs/default.toml"}"\n[fixed_point]\nsimulation_s = 0.0\n')
     done = run(pure, "--model", model_path, "--allow-uncertified", "-o", tmp_path / "b.json")
     assert done.returncode == 0, done.stderr
-    assert "simulated_max" not in read_design(tmp_path / "b.json")["fixed_point"]
+    assert read_design(tmp_path / "b.json").fixed_point.simulated_max is None
 
 
 def test_sim_run_writes_metrics_and_figures(tmp_path, design):
-    path = tmp_path / "design.json"
-    path.write_text(json.dumps(design))
+    path = write_design(design, tmp_path / "design.json")
     scen = tmp_path / "short.toml"
     scen.write_text('extends = "' + str(ROOT / "sim/plant/scenarios/table2.toml") + '"\n[run]\nduration_s = 1.0\n')
     done = subprocess.run([sys.executable, "-m", "sim", "run", "--design", str(path), "--scenario", str(scen),
@@ -220,7 +218,7 @@ def test_a_simulated_run_beyond_the_position_adc_is_refused(spec, model):
     with pytest.raises(DesignError, match=r"reaches \|x\^\| = 106 um, beyond the position ADC's span \[-10, 40\] um"):
         build_design(spec, model, simulate=lambda design, seconds: seen)
     inside = build_design(spec, model, simulate=lambda design, seconds: {**seen, "position": 1.7e-5})
-    assert inside["fixed_point"]["simulated_max"]["position"] == 1.7e-5
+    assert inside.fixed_point.simulated_max["position"] == 1.7e-5
 
 
 def test_design_json_reads_back_the_same_and_keeps_rows_on_one_line(default_design):
@@ -228,10 +226,11 @@ def test_design_json_reads_back_the_same_and_keeps_rows_on_one_line(default_desi
     a certificate row on one line, and well under the size of the plain two-space indent."""
     from design.pipeline import design_json
 
-    text = design_json(default_design)
-    assert json.loads(text) == default_design
-    row = default_design["certificate"]["laws"]["smc"]["rows"][0]
+    content = default_design.to_dict()
+    text = design_json(content)
+    assert json.loads(text) == content
+    row = default_design.certificate["laws"]["smc"]["rows"][0]
     assert json.dumps(row) + "," in [line.strip() for line in text.splitlines()]
-    assert len(text) < 0.6 * len(json.dumps(default_design, indent=2))
+    assert len(text) < 0.6 * len(json.dumps(content, indent=2))
     assert design_json({"a": [], "b": {}, "c": [[1, 2], {"d": None}]}) == \
         '{\n  "a": [],\n  "b": {},\n  "c": [\n    [1, 2],\n    {\n      "d": null\n    }\n  ]\n}'

@@ -1,4 +1,6 @@
 """A design runs only on a scenario of its sample time and converters (issue 26, "Inconsistencies are errors")."""
+import dataclasses
+
 import pytest
 
 from design.errors import EXIT_USAGE, ScenarioError
@@ -105,7 +107,7 @@ def test_a_stage_or_mode_beyond_the_declared_uncertainty_is_named(default_design
     low_mode = load_scenario("table2").replace(second_mode={"frequency_Hz": 900.0, "modal_gain": 0.04, "damping_ratio": 0.02})
     [line] = outside_declared_uncertainty(default_design, low_mode)
     assert "second_mode.frequency_Hz = 900 Hz" in line and "[1500, 4000] Hz" in line
-    uncertified = {key: value for key, value in default_design.items() if key != "certificate"}
+    uncertified = dataclasses.replace(default_design, certificate=None)
     assert outside_declared_uncertainty(uncertified, heavy) == []
 
 

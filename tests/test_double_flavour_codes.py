@@ -28,7 +28,7 @@ DOUBLE_ROUNDING_CODES = 1e-9
 
 @pytest.mark.parametrize("law,float_cls", [("smc", SmcFloat), ("pid", PidFloat)])
 def test_double_flavour_codes_equal_the_python_float_reference(default_design, firmware, law, float_cls):
-    fp, k = default_design["fixed_point"], default_design["stage"]["k"]
+    fp, k = default_design.fixed_point, default_design.stage.k
     scenario = load_scenario("table2").replace(run={"duration_s": 1.0})
     run = run_closed_loop(scenario, float_cls(default_design), progress=False)
     stream = list(zip(run["pos_code"].tolist(), run["force_code"].tolist(), run["xd"], run["vd"], run["ad"]))
@@ -40,7 +40,7 @@ def test_double_flavour_codes_equal_the_python_float_reference(default_design, f
         du = max(du, abs(c_law.u - py_law.u))
         us.append(py_law.u)
         bound = running_code_bound(fp, DOUBLE_ROUNDING_CODES, du / k)
-        why, _ = code_reason(code_c, code_py, float_code(py_law, default_design), bound, fp["constants"])
+        why, _ = code_reason(code_c, code_py, float_code(py_law, default_design), bound, fp.constants)
         if why in reasons:
             reasons[why] += 1
         else:

@@ -19,7 +19,7 @@
 """
 from __future__ import annotations
 
-import copy
+import dataclasses
 import math
 import os
 import re
@@ -58,6 +58,7 @@ from codegen.fmu import (
 from codegen.generate import generate, parameters
 from codegen.package import README_FILES, render_package, write_package
 from design.spec import load_spec
+from design.typed import Design, FrozenDict
 from sim.loop.closed_loop import run_closed_loop
 from sim.loop.firmware import Firmware, FirmwareController, to_q
 from sim.loop.plant_design import design_from_spec
@@ -135,7 +136,7 @@ class FmuController:
     def __init__(self, built, law, use_codes=True, log=None):
         self.slave = open_slave(built.unzip, built.md, law=("smc", "pid").index(law), use_codes=use_codes, log=log)
         self.md, self.law, self.use_codes = built.md, ("smc", "pid").index(law), use_codes
-        self.ts = built.design["sample_time_s"]
+        self.ts = built.design.sample_time_s
         vr = built.vr
         self.codes_in = [vr["pos_code"], vr["force_code"]]
         self.si_in = [vr["position_m"], vr["force_N"], vr["xd_m"], vr["vd_m_per_s"], vr["ad_m_per_s2"]]
@@ -174,7 +175,7 @@ class FmuController:
 
 
 def table2_3s(design):
-    return load_scenario("table2").replace(run={"duration_s": 3.0, "sample_time_s": design["sample_time_s"]})
+    return load_scenario("table2").replace(run={"duration_s": 3.0, "sample_time_s": design.sample_time_s})
 
 
 # ------------------------------------------------------------------------------ the FMU itself
@@ -190,8 +191,8 @@ def test_fmpy_validation_is_clean_and_the_fmu_is_a_source_fmu(built):
         assert f"sources/{name}" not in names, name
     assert built.md.fmiVersion == "2.0" and built.md.coSimulation.modelIdentifier == MODEL_IDENTIFIER
     assert list(built.md.buildConfigurations[0].sourceFileSets[0].sourceFiles) == list(SOURCE_FILES)
-    assert built.md.defaultExperiment.stepSize == repr(built.design["sample_time_s"])
-    assert render_fmu(copy.deepcopy(built.design)) == render_fmu(built.design)
+    assert built.md.defaultExperiment.stepSize == repr(built.design.sample_time_s)
+    assert render_fmu(Design.from_dict(built.design.to_dict())) == render_fmu(built.design)
     # The FMI headers come from FMPy at build time; none is kept in the repository.
     for folder in ("codegen", "firmware_c", "sim", "design", "tests", "docs"):
         assert not list((ROOT / folder).rglob("fmi2*.h")), folder
@@ -203,10 +204,10 @@ def test_fmpy_master_runs_it(built):
                           output=["dac_code", "voltage_V", "u_N", "S", "p_est_N", "adc_pos_code"])
     assert len(result) == 201
     assert np.all(np.isfinite(result["voltage_V"])) and np.all(np.isfinite(result["u_N"]))
-    code_min, code_max = (built.design["fixed_point"]["constants"][k] for k in ("code_min", "code_max"))
+    code_min, code_max = (getattr(built.design.fixed_point.constants, k) for k in ("code_min", "code_max"))
     assert np.all((result["dac_code"] >= code_min) & (result["dac_code"] <= code_max))
     with pytest.raises(FMICallException):  # another step size is refused
-        simulate_fmu(str(built.fmu), stop_time=0.01, output_interval=2 * built.design["sample_time_s"])
+        simulate_fmu(str(built.fmu), stop_time=0.01, output_interval=2 * built.design.sample_time_s)
 
 
 def test_sources_rebuild_the_binary(built, tmp_path):
@@ -239,7 +240,7 @@ def test_sources_rebuild_the_binary(built, tmp_path):
         for k, (p, f, x) in enumerate(records):
             slave.setInteger([built.vr["pos_code"], built.vr["force_code"]], [p, f])
             slave.setReal([built.vr["xd_m"]], [x])
-            slave.doStep(k * built.design["sample_time_s"], built.design["sample_time_s"])
+            slave.doStep(k * built.design.sample_time_s, built.design.sample_time_s)
             out.append(slave.getInteger([built.vr["dac_code"]])[0])
         slave.terminate()
         slave.freeInstance()
@@ -307,8 +308,8 @@ def q_rule(value, frac, fp):
     if math.isnan(value):
         return 0
     if math.isinf(value * 2.0**frac + 0.5):  # also a huge finite value: to_q cannot floor inf
-        return fp["word_max"] if value > 0 else fp["word_min"]
-    return to_q(value, frac, fp["word_min"], fp["word_max"])
+        return fp.word_max if value > 0 else fp.word_min
+    return to_q(value, frac, fp.word_min, fp.word_max)
 
 
 def hostile_records(design, n=3000, seed=3):
@@ -338,12 +339,12 @@ def test_wrong_inputs_saturate_as_documented(built):
     """Every hostile record: the FMU's ADC codes follow the documented rule, and its DAC code is the
     library's for the documented codes and references; outputs stay finite and inside their limits."""
     d = built.design
-    fp, f = d["fixed_point"], d["fixed_point"]["formats"]
+    fp, f = d.fixed_point, d.fixed_point.formats
     cv = converters(d)
     log = Log()
     fmu = FmuController(built, "smc", use_codes=False, log=log)
     lib = FirmwareController(d, "smc", "fixed", built.fw)
-    consts = fp["constants"]
+    consts = fp.constants
     for k, (p, fo, xd, vd, ad) in enumerate(hostile_records(d)):
         code = fmu.step_si(p, fo, xd, vd, ad)
         want_adc = (adc_rule(p, cv["position_adc"]), adc_rule(fo, cv["force_adc"]))
@@ -351,9 +352,9 @@ def test_wrong_inputs_saturate_as_documented(built):
         want = lib._step(lib._ptr, *want_adc, q_rule(xd, f["position"], fp), q_rule(vd, f["velocity"], fp),
                          q_rule(ad, f["acceleration"], fp))
         assert code == want, (k, p, fo, xd, vd, ad)
-        assert consts["code_min"] <= code <= consts["code_max"]
+        assert consts.code_min <= code <= consts.code_max
         assert all(math.isfinite(v) for v in (fmu.u, fmu.s, fmu.p_est, fmu.volts))
-        assert d["converters"]["voltage_min_V"] <= fmu.volts <= d["converters"]["voltage_max_V"]
+        assert d.converters.voltage_min_V <= fmu.volts <= d.converters.voltage_max_V
     warnings = log.texts(status=1)
     for name in ("position_m", "force_N", "xd_m", "vd_m_per_s", "ad_m_per_s2"):
         nan = [m for m in warnings if m.startswith(f"input {name} is NaN")]
@@ -487,7 +488,7 @@ SMC_STATE = ("first", "x", "v", "d", "fe", "u_prev", "S", "u", "xp", "vp", "dp")
 def stream(built):
     """600 samples recorded in closed loop on table2 (the bit-true fixed SMC against the plant):
     ADC codes and SI references, fed open loop below so that every controller sees the same."""
-    ts = built.design["sample_time_s"]
+    ts = built.design.sample_time_s
     scenario = load_scenario("table2").replace(run={"duration_s": 0.06, "sample_time_s": ts})
     run = run_closed_loop(scenario, BitTrueController(built.design, "smc"), progress=False)
     rows = list(zip(run["pos_code"].tolist(), run["force_code"].tolist(), run["xd"].tolist(), run["vd"].tolist(),
@@ -527,7 +528,7 @@ def test_float32_flavour_is_the_float32_models_bit_for_bit(built, stream, law):
     plain float cast, as numpy.float32 rounds); the fixed flavour gives other outputs on the same stream
     (its u is a Q11.20 word: it differs from the float32 u almost everywhere; the DAC codes differ on
     a few samples only, 18 of the SMC's and 1 of the PID's 600 when written)."""
-    ts = built.design["sample_time_s"]
+    ts = built.design.sample_time_s
     index = ("smc", "pid").index(law)
     f32 = open_slave(built.unzip, built.md, law=index, use_codes=True, flavour=1, instance="f32")
     fixed = open_slave(built.unzip, built.md, law=index, use_codes=True, flavour=0, instance="fixed")
@@ -567,23 +568,31 @@ def test_float32_flavour_with_wrong_si_inputs_follows_the_documented_rules(built
     cv = converters(d)
     log = Log()
     slave = open_slave(built.unzip, built.md, law=0, use_codes=False, flavour=1, log=log, instance="hostile32")
-    vr, ts = built.vr, d["sample_time_s"]
+    vr, ts = built.vr, d.sample_time_s
     si = [vr[n] for n in ("position_m", "force_N", "xd_m", "vd_m_per_s", "ad_m_per_s2")]
     model = BitTrueSmc32(d)
-    consts = d["fixed_point"]["constants"]
+    consts = d.fixed_point.constants
     for k, (p, fo, xd, vd, ad) in enumerate(hostile_records(d, n=1500, seed=5)):
         slave.setReal(si, [p, fo, xd, vd, ad])
         slave.doStep(k * ts, ts)
         code, pos, force = slave.getInteger([vr["dac_code"], vr["adc_pos_code"], vr["adc_force_code"]])
         assert (pos, force) == (adc_rule(p, cv["position_adc"]), adc_rule(fo, cv["force_adc"])), k
         assert code == model.step(pos, force, f32_rule(xd), f32_rule(vd), f32_rule(ad)), (k, xd, vd, ad)
-        assert consts["code_min"] <= code <= consts["code_max"]
+        assert consts.code_min <= code <= consts.code_max
     slave.terminate()
     slave.freeInstance()
     warnings = log.texts(status=1)
     for name in ("xd_m", "vd_m_per_s", "ad_m_per_s2"):
         assert len([m for m in warnings if m.startswith(f"input {name} is NaN")]) == 1, name
         assert len([m for m in warnings if m.startswith(f"input {name} =") and "saturated" in m]) == 1, name
+
+
+def tuned_law_coefficient(design: Design, delta: int) -> Design:
+    """The design with the law dot's first coefficient `delta` larger (a term replaced; nothing else)."""
+    law = design.fixed_point.dots["law"]
+    term = dataclasses.replace(law.terms[0], coef=law.terms[0].coef + delta)
+    dots = FrozenDict({**design.fixed_point.dots, "law": dataclasses.replace(law, terms=(term, *law.terms[1:]))})
+    return dataclasses.replace(design, fixed_point=dataclasses.replace(design.fixed_point, dots=dots))
 
 
 def load_words(model, words):
@@ -598,11 +607,10 @@ def test_calibration_parameter_changes_the_codes_as_the_model_predicts(built, st
     design whose law coefficient 0 is 2^24 larger, continued from the first model's state words.
     The tuned copy is part of the FMU state (restored in another instance after this one is reset,
     it still steps tuned), and fmi2Reset restores the design's block."""
-    d, vr, ts = built.design, built.vr, built.design["sample_time_s"]
+    d, vr, ts = built.design, built.vr, built.design.sample_time_s
     name, delta, K = "cal.smc.law_r0", 1 << 24, 200
     start = {p.name: p.value for p in parameters(d)["smc"]}["law_r0"]
-    tuned = copy.deepcopy(d)
-    tuned["fixed_point"]["dots"]["law"]["terms"][0]["coef"] += delta
+    tuned = tuned_law_coefficient(d, delta)
     assert {p.name: p.value for p in parameters(tuned)["smc"]}["law_r0"] == start + delta  # the field is that R
     slave = open_slave(built.unzip, built.md, law=0, use_codes=True, instance="tuned")
     assert slave.getInteger([vr[name]]) == [start]
@@ -637,10 +645,9 @@ def test_calibration_parameter_changes_the_codes_as_the_model_predicts(built, st
 
 
 def test_a_calibration_set_in_initialization_acts_from_the_first_step(built, stream):
-    d, vr, ts = built.design, built.vr, built.design["sample_time_s"]
+    d, vr, ts = built.design, built.vr, built.design.sample_time_s
     start = {p.name: p.value for p in parameters(d)["smc"]}["law_r0"]
-    tuned = copy.deepcopy(d)
-    tuned["fixed_point"]["dots"]["law"]["terms"][0]["coef"] += 1 << 24
+    tuned = tuned_law_coefficient(d, 1 << 24)
     slave = FMU2Slave(guid=built.md.guid, unzipDirectory=str(built.unzip), modelIdentifier=MODEL_IDENTIFIER)
     slave.instantiate()
     slave.setupExperiment(startTime=0.0)
@@ -710,7 +717,7 @@ def test_package_contents(built, package):
     assert (package / "fixed-point.md").read_text() == (ROOT / "docs/fixed-point.md").read_text()
     assert "fixed-point.md" in (package / "pzc_controller.c").read_text()
     readme = (package / "README.md").read_text()
-    f = built.design["fixed_point"]["formats"]["position"]  # 32-bit words: Q(31-f).f
+    f = built.design.fixed_point.formats["position"]  # 32-bit words: Q(31-f).f
     for needle in ("Ts = 100 us", "C Caller", "S-Function Builder", "dSPACE", f"Q{31 - f}.{f}",
                    f"floor(xd * 2^{f} + 1/2)", "0.7629 nm"):
         assert needle in readme, needle
@@ -767,7 +774,7 @@ def test_the_readmes_make_snippet_builds_as_written(built, package, tmp_path):
     link = next(line for line in done.stdout.splitlines() if " -o app " in line)
     assert "--as-needed" in link and "-std=gnu11" in link  # the link line keeps CFLAGS and LDFLAGS
     codes = [int(c) for c in subprocess.run([str(user / "app")], capture_output=True, text=True, check=True).stdout.split()]
-    model = BitTrueSmc(built.design["fixed_point"])
+    model = BitTrueSmc(built.design.fixed_point)
     want = [model.step(20000 + (k * 37) % 9000, 13107 + k % 5, 8796093 + 7036 * (k % 250), 0, 0) for k in range(400)]
     assert codes == want
 
@@ -824,7 +831,7 @@ def test_the_readmes_cmake_commands_build_install_and_cross_compile_as_written(b
         assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
     codes = [int(c) for c in subprocess.run([str(user / "b" / "app")], capture_output=True, text=True,
                                             check=True).stdout.split()]
-    model = BitTrueSmc(built.design["fixed_point"])
+    model = BitTrueSmc(built.design.fixed_point)
     assert codes == [model.step(20000 + (k * 37) % 9000, 13107 + k % 5, 8796093 + 7036 * (k % 250), 0, 0)
                      for k in range(400)]
 
@@ -897,7 +904,7 @@ def test_the_installed_package_is_found_with_find_package(built, package, tmp_pa
     _cmake("-S", app, "-B", app / "b", f"-DCMAKE_PREFIX_PATH={prefix}")
     _cmake("--build", app / "b")
     codes = [int(c) for c in subprocess.run([str(app / "b/app")], capture_output=True, text=True, check=True).stdout.split()]
-    model = BitTrueSmc(built.design["fixed_point"])
+    model = BitTrueSmc(built.design.fixed_point)
     assert codes == [model.step(20000 + (k * 37) % 9000, 13107 + k % 5, 8796093 + 7036 * (k % 250), 0, 0) for k in range(400)]
 
 

@@ -16,8 +16,8 @@ from codegen.build import CBuild
 from codegen.generate import render, write_files
 from design.errors import SpecError
 from design.laws import Notch, notch_coefficients
+from design.pipeline import read_design, write_design
 from design.spec import load_spec
-from design.typed import as_design
 from sim.verification.bittrue import BitTruePid, BitTrueSmc
 from sim.verification.vectors import random_extreme_records
 
@@ -68,8 +68,8 @@ def notch_design(plant_model):
 
 
 def test_the_default_design_has_no_notch(default_design):
-    assert "notch" not in default_design
-    assert not any(name.startswith("notch") for name in default_design["fixed_point"]["dots"])
+    assert default_design.notch is None and "notch" not in default_design.to_dict()
+    assert not any(name.startswith("notch") for name in default_design.fixed_point.dots)
 
 
 def _library(gen, out):
@@ -85,7 +85,7 @@ def _first_mismatch(lib, design, law, records) -> int | None:
     step.argtypes = [ctypes.c_void_p, ctypes.c_uint16, ctypes.c_uint16, ctypes.c_int32, ctypes.c_int32, ctypes.c_int32]
     export = getattr(lib, f"pzc_{law}_export_words")
     export.restype = ctypes.c_uint32
-    model = (BitTrueSmc if law == "smc" else BitTruePid)(design["fixed_point"])
+    model = (BitTrueSmc if law == "smc" else BitTruePid)(design.fixed_point)
     words = (ctypes.c_int32 * 128)()
     for k, rec in enumerate(records.tolist()):
         code = step(state, *rec)
@@ -96,9 +96,9 @@ def _first_mismatch(lib, design, law, records) -> int | None:
 
 
 def test_the_notch_firmware_is_bit_exact_and_a_seeded_fault_is_caught(notch_design, default_design, tmp_path):
-    fp = notch_design["fixed_point"]
-    assert fp["signal_flow"]["smc"]["n_words"] == default_design["fixed_point"]["signal_flow"]["smc"]["n_words"] + 4
-    assert [r["dot"] for r in fp["recursions"] if r["dot"] == "notch"] == ["notch"]
+    fp = notch_design.fixed_point
+    assert fp.signal_flow["smc"].n_words == default_design.fixed_point.signal_flow["smc"].n_words + 4
+    assert [r["dot"] for r in fp.recursions if r["dot"] == "notch"] == ["notch"]
     gen = tmp_path / "gen"
     write_files(render(notch_design, "fixed"), gen)
     records = random_extreme_records(notch_design, 3000, seed=11)
@@ -130,8 +130,8 @@ def test_the_float32_notch_firmware_is_bit_exact(notch_design, tmp_path):
     assert steps == 4000
 
 
-def test_the_notch_design_reads_back_typed(notch_design):
-    design = as_design(notch_design, fixed_point_required=True)
-    assert design.notch.centre_Hz == 2000.0
+def test_the_notch_design_reads_back_typed(notch_design, tmp_path):
+    design = read_design(write_design(notch_design, tmp_path / "notch.json"))
+    assert design == notch_design and design.notch.centre_Hz == 2000.0
     names = [b.name for b in design.fixed_point.signal_flow["pid"].blocks]
     assert names.index("notch") == names.index("compensator") - 1  # on the command, before the compensator

@@ -38,7 +38,7 @@ def test_output_then_update_is_the_step_and_the_models_split(firmware, default_d
     whole, split = firmware.state("smc"), firmware.state("smc")
     for state in (whole, split):
         firmware.lib.pzc_smc_reset(state)
-    model = BitTrueSmc(default_design["fixed_point"])
+    model = BitTrueSmc(default_design.fixed_point)
     changed_by_update = 0
     for k, rec in enumerate(records):
         code = output(split, *rec)
@@ -55,8 +55,8 @@ def test_output_then_update_is_the_step_and_the_models_split(firmware, default_d
 
 
 def test_double_flavour_halves_are_its_step(firmware, default_design):
-    fp = default_design["fixed_point"]
-    fmt = fp["formats"]
+    fp = default_design.fixed_point
+    fmt = fp.formats
     records = random_extreme_records(default_design, STEPS, seed=zlib.crc32(b"output_update_f64"))
     si = [(int(p), int(f), from_q(int(xd), fmt["position"]), from_q(int(vd), fmt["velocity"]),
            from_q(int(ad), fmt["acceleration"])) for p, f, xd, vd, ad in records.tolist()]

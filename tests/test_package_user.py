@@ -15,8 +15,8 @@
 """
 from __future__ import annotations
 
-import copy
 import ctypes
+import dataclasses
 import hashlib
 import json
 import re
@@ -31,6 +31,7 @@ from codegen.fmu import converters
 from codegen.generate import parameters
 from codegen.package import FIGURES, render_package, sources_digest, write_package
 from design.spec import load_spec
+from design.typed import FrozenDict
 from sim.loop.plant_design import design_from_spec
 from sim.verification.bittrue import BitTruePid, BitTrueSmc
 from sim.verification.m4_cost import triangle_stream
@@ -64,14 +65,14 @@ def recorded_samples(design, n_smooth: int = 150, n_random: int = 250) -> np.nda
 
 
 def bit_true_codes(design, rows) -> list[int]:
-    model = BitTrueSmc(design["fixed_point"])
+    model = BitTrueSmc(design.fixed_point)
     return [model.step(*map(int, r)) for r in rows]
 
 
 # ------------------------------------------------------------------------------ Simulink wrapper
 def si_rows(design, rows) -> list[tuple[float, ...]]:
     """SI inputs that the wrapper's conversions turn back into exactly these codes and words."""
-    cv, f = converters(design), design["fixed_point"]["formats"]
+    cv, f = converters(design), design.fixed_point.formats
     pos, force = cv["position_adc"], cv["force_adc"]
     return [(pos.low + int(p) * pos.lsb, force.low + int(c) * force.lsb, int(x) * 2.0 ** -f["position"],
              int(v) * 2.0 ** -f["velocity"], int(a) * 2.0 ** -f["acceleration"]) for p, c, x, v, a in rows]
@@ -110,8 +111,8 @@ def test_two_wrapper_instances_run_two_streams_without_sharing_state(design, sim
     """SMC instances A and B and a PID instance, stepped in turn on different streams: each
     gives, at every step, what the bit-true model gives run alone on its stream; after the
     reset a second run repeats the first, output for output."""
-    lib, fp = simulink, design["fixed_point"]
-    f = fp["formats"]
+    lib, fp = simulink, design.fixed_point
+    f = fp.formats
     streams = {"a": recorded_samples(design, 300, 0), "b": random_extreme_records(design, 300, seed=23)}
     si = {k: si_rows(design, rows) for k, rows in streams.items()}
     insts = {k: ctypes.create_string_buffer(lib.pzc_sl_smc_bytes()) for k in ("a", "b")}
@@ -166,7 +167,7 @@ def test_two_wrapper_instances_run_two_calibrations_from_one_build(design, simul
     """Instance A on the design's block, instance B bound (init_with) to a copy whose law gain
     differs, stepped in turn on one stream: each equals the bit-true model of its own
     coefficients, the two differ, and A's block is untouched."""
-    lib, fp = simulink, design["fixed_point"]
+    lib, fp = simulink, design.fixed_point
     blocks = parameters(design)
     fields = [p.name for p in blocks["compensator"]] + [p.name for p in blocks["smc"]]
     default = (ctypes.c_int32 * len(fields)).in_dll(lib, "pzc_smc_params")
@@ -178,8 +179,10 @@ def test_two_wrapper_instances_run_two_calibrations_from_one_build(design, simul
     a, b = (ctypes.create_string_buffer(lib.pzc_sl_smc_bytes()) for _ in range(2))
     lib.pzc_sl_smc_init(a)
     lib.pzc_sl_smc_init_with(b, ctypes.byref(tuned))
-    tuned_fp = copy.deepcopy(fp)
-    tuned_fp["dots"]["law"]["terms"][0]["coef"] += LAW_R0_STEP
+    law = fp.dots["law"]
+    tuned_law = dataclasses.replace(law, terms=(dataclasses.replace(law.terms[0], coef=law.terms[0].coef + LAW_R0_STEP),
+                                                *law.terms[1:]))
+    tuned_fp = dataclasses.replace(fp, dots=FrozenDict({**fp.dots, "law": tuned_law}))
     models = {"a": BitTrueSmc(fp), "b": BitTrueSmc(tuned_fp)}
     rows = recorded_samples(design, 300, 0)
     si = si_rows(design, rows)
@@ -230,6 +233,7 @@ def board_constants(folder: Path, workdir: Path) -> dict[str, str]:
 
 def expected_constants(design) -> dict[str, str]:
     """The same constants, from design.json alone (not through codegen)."""
+    design = design.to_dict()  # design.json's content: the id is the digest of its JSON
     ts, conv, fp = design["sample_time_s"], design["converters"], design["fixed_point"]
     c = fp["constants"]
     g = lambda v: f"{float(v):.17g}"  # noqa: E731 - as printf's %.17g (the same shortest round trip)
@@ -542,8 +546,7 @@ def test_the_readme_shows_the_committed_figures(default_design):
     assert rows["stack, deepest call chain (`pzc_smc_step`)"] == tuple(str(levels[o]["stack"]["chains"]["pzc_smc_step"]) for o in OPT_LEVELS)
     assert rows["code (`.text` of `pzc_controller.o`, both laws)"] == tuple(str(levels[o]["text_bytes"]) for o in OPT_LEVELS)
     assert levels["-O2"]["stack"]["chains"]["pzc_smc_step"] >= max(levels["-O2"]["stack"]["functions"].values())
-    moved = copy.deepcopy(default_design)
-    moved["sample_time_s"] = 5e-5  # other sources (their comments and the f64 flavour's Ts)
+    moved = dataclasses.replace(default_design, sample_time_s=5e-5)  # other sources (their comments and the f64 flavour's Ts)
     other = render_package(moved)["README.md"]
     assert "measured on **other sources**" in other and "measured\non these very sources" not in other
 

@@ -41,7 +41,7 @@ def test_a_range_margin_near_one_still_gives_a_consistent_design(model, margin):
     """With no headroom, the margin no longer hides a declared interval that one step leaves:
     the design builds only when each recursion's declared interval is invariant, and every
     signal lies inside its class's range."""
-    fp = design_with(model, range_margin=margin)["fixed_point"]
+    fp = design_with(model, range_margin=margin).to_dict()["fixed_point"]  # the section as design.json holds it
     iv = {name: tuple(v) for name, v in fp["intervals"].items()}
     self_referencing = [name for name, dot in fp["dots"].items() if dot["out"] in [t["signal"] for t in dot["terms"]]]
     assert {"force_filter", "pid_deriv"} <= set(self_referencing)
@@ -66,9 +66,7 @@ def test_one_block_designs_alone(model):
     its classes and the signals it reads (xd, y), records its own dots and its recursion, the
     derivative declared at its invariant interval."""
     from design.fixed_point import add_loop_classes, input_ranges, observer_ranges, pid_dots, pid_ranges
-    from design.typed import as_design
-
-    d = as_design(design_with(model))
+    d = design_with(model)
     inputs = input_ranges(d)
     pid = pid_ranges(d, inputs)
     fx = FixedDesigner(32, 2.0)
@@ -158,7 +156,7 @@ def test_the_defaults_recursions_are_declared_at_their_tight_invariant_bound(mod
     """Simulating each self-referencing dot with its worst-case inputs (each input at the end
     of its interval that pushes the output outwards, every step) approaches the declared
     interval and never exceeds it."""
-    fp = design_with(model)["fixed_point"]
+    fp = design_with(model).to_dict()["fixed_point"]
     iv = fp["intervals"]
     for name in ("force_filter", "pid_deriv"):
         dot = fp["dots"][name]
@@ -188,7 +186,7 @@ def test_the_observer_states_stay_inside_their_l1_bounds(model):
     """The observer's box is not one-step invariant (rho(|A_e|) > 1: no box is), so its states
     are declared at their l1 bound, which holds for every trajectory: check it against the
     worst-case inputs of each state (the signs of its impulse responses) from the worst start."""
-    d = design_with(model)
+    d = design_with(model).to_dict()
     obs, fp = d["observer"], d["fixed_point"]
     ad, bd, L = np.array(obs["Ad"]), np.array(obs["Bd"]), np.array(obs["L"])
     ic = np.eye(3) - np.outer(L, [1.0, 0.0, 0.0])

@@ -42,7 +42,7 @@ def independent_yield(kb: float, settle_s: float = 0.5) -> tuple[float, float]:
 
 
 def test_the_yield_prediction_equals_an_independent_computation(default_design):
-    kb = default_design["impedance"]["kb"]
+    kb = default_design.impedance.kb
     e_max, rms = independent_yield(kb)
     predicted = designed_yield(load_scenario("table2"), default_design)
     assert predicted["e_max_um"] == pytest.approx(e_max, rel=1e-12)
@@ -59,7 +59,7 @@ def test_the_measured_proposed_row_is_the_designed_yield(default_design, firmwar
     measured = metrics(run, default_design)
     summary = yield_summary(default_design, {"proposed_fixed": measured}, {"proposed_fixed": run})
     predicted = summary["proposed_yield_predicted"]
-    e_max, rms = independent_yield(default_design["impedance"]["kb"], measured["settle_s"])
+    e_max, rms = independent_yield(default_design.impedance.kb, measured["settle_s"])
     assert (predicted["e_max_um"], predicted["rms_um"]) == (pytest.approx(e_max, rel=1e-12), pytest.approx(rms, rel=1e-12))
     assert measured["e_max_um"] == pytest.approx(predicted["e_max_um"], rel=YIELD_TOLERANCE)
     assert measured["rms_um"] == pytest.approx(predicted["rms_um"], rel=YIELD_TOLERANCE)

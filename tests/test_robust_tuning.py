@@ -126,8 +126,8 @@ def test_the_pid_nominal_gain_set_builds_todays_pid():
     default = load_spec("default")
     nominal = default.replace(controller={"pid_gain_set": "nominal"})
     design = build_design(nominal, LINEAR_MODEL, fixed_point=False)
-    assert design["pid"] == {"gain_set": "nominal", **TODAYS_PID}
+    assert design.pid.to_dict() == {"gain_set": "nominal", **TODAYS_PID}
     # the spec kept for comparison builds the same PID, and the default one builds the robust set
-    assert build_design(load_spec("nominal"), LINEAR_MODEL, fixed_point=False)["pid"] == design["pid"]
-    robust = build_design(default, LINEAR_MODEL, fixed_point=False)["pid"]
-    assert robust["gain_set"] == "robust" and robust["kp"] != TODAYS_PID["kp"]
+    assert build_design(load_spec("nominal"), LINEAR_MODEL, fixed_point=False).pid == design.pid
+    robust = build_design(default, LINEAR_MODEL, fixed_point=False).pid
+    assert robust.gain_set == "robust" and robust.kp != TODAYS_PID["kp"]

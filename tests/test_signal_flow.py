@@ -8,7 +8,6 @@ harnesses, which compile unchanged and draw and check it; a fault seeded into th
 """
 from __future__ import annotations
 
-import copy
 import ctypes
 import re
 import subprocess
@@ -27,9 +26,10 @@ EXTRA = "extra_word"
 STRICT = list(STRICT_FLAGS)
 
 
-def with_extra_word(design: dict, reset: int = 3, lo: int = -7, hi: int = 7) -> dict:
-    """A copy of the design whose SMC "law" block keeps one more state word, just before the plays."""
-    new = copy.deepcopy(design)
+def with_extra_word(design: Design, reset: int = 3, lo: int = -7, hi: int = 7) -> dict:
+    """design.json's content of the design with its SMC "law" block keeping one more state
+    word, just before the plays (a file edited by hand: typed by `Design.from_dict`)."""
+    new = design.to_dict()
     flow = new["fixed_point"]["signal_flow"]["smc"]
     law = next(b for b in flow["blocks"] if b["name"] == "law")
     index = min(w["index"] for b in flow["blocks"] for w in b["state"] if w["name"].startswith("z["))
@@ -46,15 +46,14 @@ def with_extra_word(design: dict, reset: int = 3, lo: int = -7, hi: int = 7) -> 
 
 @pytest.fixture(scope="module")
 def extended(default_design, tmp_path_factory):
-    design = with_extra_word(default_design)
+    design = Design.from_dict(with_extra_word(default_design))  # the table is checked on the way
     gen = tmp_path_factory.mktemp("flow") / "gen"
     write_files(render(design, "fixed"), gen)
     return design, gen
 
 
-def _index(design: dict) -> int:
-    return next(w["index"] for b in design["fixed_point"]["signal_flow"]["smc"]["blocks"] for w in b["state"]
-                if w["name"] == EXTRA)
+def _index(design: Design) -> int:
+    return next(w.index for b in design.fixed_point.signal_flow["smc"].blocks for w in b.state if w.name == EXTRA)
 
 
 def test_the_table_is_checked_on_read(default_design):
@@ -73,7 +72,7 @@ def test_the_header_struct_and_export_follow_a_new_word(extended):
     header = (gen / "pzc_controller.h").read_text()
     assert f"X({index}u, {EXTRA}, ((int32_t)-7), ((int32_t)7))" in header
     assert f"X({index + 1}u, z[0]," in header
-    assert re.search(rf"#define PZC_SMC_N_WORDS {design['fixed_point']['signal_flow']['smc']['n_words']}u", header)
+    assert re.search(rf"#define PZC_SMC_N_WORDS {design.fixed_point.signal_flow['smc'].n_words}u", header)
     assert f"int32_t {EXTRA};" in header
     source = (gen / "pzc_controller.c").read_text()
     assert f"state->{EXTRA} = ((int32_t)3);" in source  # its reset value
@@ -93,11 +92,11 @@ def test_the_firmware_exports_the_new_word_where_the_table_and_the_replay_say(ex
     lib.pzc_smc_export_words.restype = ctypes.c_uint32
     n = lib.pzc_smc_export_words(state, words, 64)
     index = _index(design)
-    assert n == design["fixed_point"]["signal_flow"]["smc"]["n_words"]
+    assert n == design.fixed_point.signal_flow["smc"].n_words
     assert words[index] == 3  # the new word, at its index, at its reset value
     names, low, high = state_word_limits(design, "smc", n)
     assert names[index] == EXTRA and names[index + 1] == "z0"
-    assert (low[index], high[index]) == (design["fixed_point"]["word_min"], design["fixed_point"]["word_max"])
+    assert (low[index], high[index]) == (design.fixed_point.word_min, design.fixed_point.word_max)
     with pytest.raises(ValueError, match="signal-flow table has"):
         state_word_limits(design, "smc", n - 1)  # a firmware of another layout
 

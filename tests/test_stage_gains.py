@@ -46,18 +46,18 @@ sample_time_s = 5e-5
 def test_a_spec_of_its_own_stage_gets_gains_of_its_own_stage(tmp_path):
     spec = _spec(tmp_path, ISSUE_STAGE)
     design = build_design(spec, MODEL, fixed_point=False)
-    assert design["smc"]["gain_set"] == "stage" and design["pid"]["gain_set"] == "stage"
-    assert design["impedance"]["mb"] == 0.05  # the stage's mass, not Table 1's 0.8 kg
+    assert design.smc.gain_set == "stage" and design.pid.gain_set == "stage"
+    assert design.impedance.mb == 0.05  # the stage's mass, not Table 1's 0.8 kg
     nyquist = math.pi / spec.sampling.sample_time_s
     # the fault the rules exist for: the paper's gains (the [tuned] and Table 1 defaults) on this stage
     for section in (spec.tuned, spec.smc_table1):
         paper = {"lambda": section.lambda_Ns_per_m, "gamma": section.gamma_N, "phi": section.phi_m_per_s}
         assert _corner(0.05, paper) > nyquist
-    corner = _corner(0.05, design["smc"])
-    wt = math.sqrt(design["impedance"]["kb"] / design["impedance"]["mb"])
+    corner = _corner(0.05, {"lambda": design.smc.lambda_, "gamma": design.smc.gamma, "phi": design.smc.phi})
+    wt = math.sqrt(design.impedance.kb / design.impedance.mb)
     assert corner == pytest.approx(wt / 10, rel=1e-12) and corner < 0.1 * nyquist
-    assert design["impedance"]["damping_ratio"] == pytest.approx(0.7, rel=1e-12)
-    assert design["observer"]["bandwidth_Hz"] <= 0.1 / spec.sampling.sample_time_s
+    assert design.impedance.damping_ratio == pytest.approx(0.7, rel=1e-12)
+    assert design.observer.bandwidth_Hz <= 0.1 / spec.sampling.sample_time_s
 
 
 def test_the_rules_give_the_paper_stage_about_its_tuned_pid_and_table1_stays_a_named_set(tmp_path):
@@ -67,8 +67,8 @@ def test_the_rules_give_the_paper_stage_about_its_tuned_pid_and_table1_stays_a_n
     assert pid.kp == pytest.approx(0.107, rel=0.1) and pid.ki_per_s == pytest.approx(25.7, rel=0.1)  # the robust set
     assert paper.stage_gains["impedance"]["kb"] == pytest.approx(1e5, rel=1e-12)  # Table 1's kb = k / 3
     table1 = build_design(paper.replace(controller={"gain_set": "table1"}), MODEL, fixed_point=False)
-    assert (table1["smc"]["lambda"], table1["smc"]["gamma"], table1["smc"]["phi"]) == (0.3, 250.0, 0.05)
-    assert (table1["impedance"]["mb"], table1["impedance"]["kb"]) == (0.8, 1e5)
+    assert (table1.smc.lambda_, table1.smc.gamma, table1.smc.phi) == (0.3, 250.0, 0.05)
+    assert (table1.impedance.mb, table1.impedance.kb) == (0.8, 1e5)
 
 
 def test_tuning_a_stage_spec_starts_from_its_gains_and_selects_the_tuned_sets(tmp_path):

@@ -30,27 +30,34 @@ def dumps(design: dict) -> str:
     return design_json(design) + "\n"  # as write_design writes it
 
 
+@pytest.fixture
+def design_dict(default_design):
+    """design.json's content of the default design (a fresh copy): what the file holds."""
+    return default_design.to_dict()
+
+
 @pytest.fixture(scope="module")
 def variant_designs(default_spec, plant_model):
-    """Designs of other shapes: no simulated ranges, one play operator, 24-bit words."""
+    """design.json's content of designs of other shapes: no simulated ranges, one play operator,
+    24-bit words."""
     from sim.loop.plant_design import design_from_spec
 
     return {
-        "no_simulation": design_from_spec(default_spec.replace(fixed_point={"simulation_s": 0.0}), plant_model),
-        "one_play": design_from_spec(default_spec.replace(hysteresis_model={"orders": "fixed", "play_operators": 1})),
+        "no_simulation": design_from_spec(default_spec.replace(fixed_point={"simulation_s": 0.0}), plant_model).to_dict(),
+        "one_play": design_from_spec(default_spec.replace(hysteresis_model={"orders": "fixed", "play_operators": 1})).to_dict(),
         "24_bit_words": design_from_spec(default_spec.replace(fixed_point={"word_bits": 24, "simulation_s": 0.0}),
-                                         plant_model),
+                                         plant_model).to_dict(),
     }
 
 
 # -- round trips ---------------------------------------------------------------------------
 
-def test_default_design_round_trips_exactly(default_design):
-    before = copy.deepcopy(default_design)
-    out = Design.from_dict(default_design).to_dict()
-    assert out == default_design
-    assert dumps(out) == dumps(default_design)  # same keys, same order, same number types
-    assert default_design == before  # the input is not changed
+def test_default_design_round_trips_exactly(design_dict):
+    before = copy.deepcopy(design_dict)
+    out = Design.from_dict(design_dict).to_dict()
+    assert out == design_dict
+    assert dumps(out) == dumps(design_dict)  # same keys, same order, same number types
+    assert design_dict == before  # the input is not changed
 
 
 @pytest.mark.parametrize("name", ["no_simulation", "one_play", "24_bit_words"])
@@ -71,31 +78,31 @@ def test_file_round_trip_is_byte_identical(default_design, tmp_path):
     path = write_design(default_design, tmp_path / "design.json")
     typed = load_design(path)
     assert dumps(typed.to_dict()) == path.read_text()
-    assert Design.from_json_file(path) == typed == Design.from_dict(default_design)
+    assert Design.from_json_file(path) == typed == default_design
 
 
-def test_a_float_only_design_needs_the_flag(default_design):
-    float_only = {k: v for k, v in default_design.items() if k != "fixed_point"}
+def test_a_float_only_design_needs_the_flag(design_dict):
+    float_only = {k: v for k, v in design_dict.items() if k != "fixed_point"}
     with pytest.raises(DesignError, match=r"^design.json: fixed_point: missing field$"):
         Design.from_dict(float_only)
     typed = Design.from_dict(float_only, fixed_point_required=False)
     assert typed.fixed_point is None and typed.to_dict() == float_only
 
 
-def test_an_old_design_without_deadzone_side(default_design):
-    old = copy.deepcopy(default_design)
+def test_an_old_design_without_deadzone_side(design_dict):
+    old = copy.deepcopy(design_dict)
     del old["fixed_point"]["deadzone_side"]
     typed = Design.from_dict(old)
     assert typed.fixed_point.deadzone_side is None and typed.to_dict() == old
 
 
-def test_ints_stay_ints_and_an_int_is_a_fine_float(default_design):
-    bad = copy.deepcopy(default_design)
+def test_ints_stay_ints_and_an_int_is_a_fine_float(design_dict):
+    bad = copy.deepcopy(design_dict)
     bad["stage"]["m"] = 2
     typed = Design.from_dict(bad)
     assert typed.stage.m == 2 and type(typed.to_dict()["stage"]["m"]) is int
-    dac = Design.from_dict(default_design).fixed_point.dots["dac"]
-    assert type(dac.bias) is int and dac.clamp == tuple(default_design["fixed_point"]["dots"]["dac"]["clamp"])
+    dac = Design.from_dict(design_dict).fixed_point.dots["dac"]
+    assert type(dac.bias) is int and dac.clamp == tuple(design_dict["fixed_point"]["dots"]["dac"]["clamp"])
 
 
 # -- seeded faults: each names the exact field path ------------------------------------------
@@ -171,42 +178,42 @@ FAULTS = [
 
 
 @pytest.mark.parametrize("what,path,value,field,message", FAULTS, ids=[f[0] for f in FAULTS])
-def test_seeded_fault_names_the_field(default_design, what, path, value, field, message):
+def test_seeded_fault_names_the_field(design_dict, what, path, value, field, message):
     with pytest.raises(DesignError) as err:
-        Design.from_dict(seeded(default_design, path, value))
+        Design.from_dict(seeded(design_dict, path, value))
     text = str(err.value)
     assert text.startswith(f"design.json: {field}: "), text
     assert message in text, text
 
 
-def test_the_message_is_exactly_the_documented_one(default_design):
+def test_the_message_is_exactly_the_documented_one(design_dict):
     with pytest.raises(DesignError) as err:
-        Design.from_dict(seeded(default_design, ("smc", "lambda"), "x"))
+        Design.from_dict(seeded(design_dict, ("smc", "lambda"), "x"))
     assert str(err.value) == "design.json: smc.lambda: expected a finite number, got 'x'"
 
 
-def test_a_section_on_its_own_names_its_own_path(default_design):
+def test_a_section_on_its_own_names_its_own_path(design_dict):
     with pytest.raises(DesignError, match=r"^smc\.gamma: missing field$"):
-        Smc.from_dict({k: v for k, v in default_design["smc"].items() if k != "gamma"})
+        Smc.from_dict({k: v for k, v in design_dict["smc"].items() if k != "gamma"})
     with pytest.raises(DesignError, match=r"^fixed_point\.dots\.law\.terms\[3\]\.coef: expected an integer, got 1\.5$"):
-        FixedPoint.from_dict(seeded(default_design, ("fixed_point", "dots", "law", "terms", 3, "coef"), 1.5)["fixed_point"])
+        FixedPoint.from_dict(seeded(design_dict, ("fixed_point", "dots", "law", "terms", 3, "coef"), 1.5)["fixed_point"])
     with pytest.raises(DesignError, match=r"^stage: expected an object, got \[1, 2\]$"):
         Stage.from_dict([1, 2])
 
 
 # -- the file loader -------------------------------------------------------------------------
 
-def test_load_design_errors_name_the_file(default_design, tmp_path):
+def test_load_design_errors_name_the_file(design_dict, tmp_path):
     with pytest.raises(DesignError, match="no such design file"):
         load_design(tmp_path / "absent.json")
     (tmp_path / "bad.json").write_text("{not json")
     with pytest.raises(DesignError, match="bad.json: not valid JSON"):
         load_design(tmp_path / "bad.json")
-    (tmp_path / "old.json").write_text(json.dumps({**default_design, "schema": "piezo-fw/design/0"}))
+    (tmp_path / "old.json").write_text(json.dumps({**design_dict, "schema": "piezo-fw/design/0"}))
     with pytest.raises(DesignError, match=r"old.json: schema is 'piezo-fw/design/0', expected 'piezo-fw/design/1'"):
         load_design(tmp_path / "old.json")
     path = tmp_path / "nan.json"
-    path.write_text(json.dumps(seeded(default_design, ("pid", "kp"), math.nan)))  # json writes NaN
+    path.write_text(json.dumps(seeded(design_dict, ("pid", "kp"), math.nan)))  # json writes NaN
     with pytest.raises(DesignError) as err:
         load_design(path)
     assert str(err.value) == f"{path}: pid.kp: expected a finite number, got nan"
@@ -221,26 +228,26 @@ def test_schema_strings_agree():
 
 # -- attribute access and immutability ------------------------------------------------------
 
-def test_attribute_access(default_design):
-    typed = Design.from_dict(default_design)
-    assert typed.smc.lambda_ == default_design["smc"]["lambda"]  # the JSON key stays "lambda"
+def test_attribute_access(design_dict):
+    typed = Design.from_dict(design_dict)
+    assert typed.smc.lambda_ == design_dict["smc"]["lambda"]  # the JSON key stays "lambda"
     assert "lambda" in typed.smc.to_dict() and "lambda_" not in typed.smc.to_dict()
     assert not hasattr(typed.smc, "lambda")
-    assert typed.stage.k == default_design["stage"]["k"]
+    assert typed.stage.k == design_dict["stage"]["k"]
     assert typed.converters.position_adc.bits == 16
-    assert typed.observer.L == tuple(default_design["observer"]["L"]) and len(typed.observer.Ad) == 3
+    assert typed.observer.L == tuple(design_dict["observer"]["L"]) and len(typed.observer.Ad) == 3
     fp = typed.fixed_point
     law = fp.dots["law"]
     assert isinstance(law, Dot) and isinstance(law.terms[0], Term)
-    assert law.terms[0].shift == default_design["fixed_point"]["dots"]["law"]["terms"][0]["shift"]
+    assert law.terms[0].shift == design_dict["fixed_point"]["dots"]["law"]["terms"][0]["shift"]
     assert fp.dots["sliding"].clamp[0] < fp.dots["sliding"].clamp[1] and law.clamp is None
     assert fp.formats[fp.signal_class[law.out]] == law.out_frac_bits
     assert isinstance(fp.constants, Constants) and fp.constants.code_max == 65535
     assert isinstance(typed.observer, Observer) and typed.observer.report["form"] == "current"
 
 
-def test_frozen(default_design):
-    typed = Design.from_dict(default_design)
+def test_frozen(design_dict):
+    typed = Design.from_dict(design_dict)
     with pytest.raises(dataclasses.FrozenInstanceError):
         typed.smc.lambda_ = 1.0
     with pytest.raises(dataclasses.FrozenInstanceError):
@@ -251,11 +258,46 @@ def test_frozen(default_design):
         typed.fixed_point.formats["position"] = 0  # FrozenDict: read-only
     assert isinstance(typed.fixed_point.formats, FrozenDict) and isinstance(typed.observer.Ad, tuple)
     # it owns its data: changing the input or the output afterwards changes nothing
-    source = copy.deepcopy(default_design)
+    source = copy.deepcopy(design_dict)
     typed = Design.from_dict(source)
     source["pi_model"]["play_offset"] = 0.0
     source["smc"]["lambda"] = 0.0
     typed.to_dict()["observer"]["report"]["form"] = "changed"
-    assert typed.to_dict() == default_design
+    assert typed.to_dict() == design_dict
     assert pickle.loads(pickle.dumps(typed)) == typed
     assert dataclasses.replace(typed.smc, gamma=2.0).gamma == 2.0 and typed.smc.gamma != 2.0
+
+
+# -- one form in code: the dict only at the file boundary -------------------------------------
+
+def test_read_design_gives_the_consumers_the_typed_design(default_design, tmp_path):
+    """read_design returns the typed Design, the form every consumer reads; build_design
+    returns it too. A dict handed to a consumer is refused by name, not half-read."""
+    from codegen.generate import render
+    from design.laws import SmcFloat
+    from design.pipeline import read_design
+    from sim.verification.bittrue import BitTrueSmc
+
+    assert isinstance(default_design, Design)  # build_design's result (the session fixture)
+    typed = read_design(write_design(default_design, tmp_path / "design.json"))
+    assert isinstance(typed, Design) and not isinstance(typed, dict)
+    assert typed == default_design and isinstance(typed.fixed_point, FixedPoint)
+    as_dict = typed.to_dict()
+    for consumer in (lambda d: render(d, "fixed"), SmcFloat, BitTrueSmc):
+        with pytest.raises(TypeError, match=r"expected .*typed.*got dict"):
+            consumer(as_dict)
+    assert render(typed, "fixed") == render(default_design, "fixed")
+
+
+@pytest.mark.parametrize("name", ["default", "no_simulation", "one_play", "24_bit_words"])
+def test_design_json_round_trips_byte_identical(default_design, variant_designs, name, tmp_path):
+    """write -> read -> write gives the same bytes, read gives the same typed design."""
+    from design.pipeline import read_design
+
+    design = default_design if name == "default" else Design.from_dict(variant_designs[name])
+    first = write_design(design, tmp_path / "first.json")
+    again = read_design(first)
+    second = write_design(again, tmp_path / "second.json")
+    assert again == design
+    assert first.read_bytes() == second.read_bytes()
+    assert first.read_text() == dumps(design.to_dict())

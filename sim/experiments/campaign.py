@@ -51,7 +51,6 @@ from tqdm import tqdm
 
 from design.errors import CampaignError, UsageError
 from design.pipeline import read_design
-from design.typed import as_design
 from sim.experiments.campaign_figures import campaign_figures
 from sim.experiments.campaign_file import Campaign, draw_scenario, draw_values, load_campaign, write_draw
 from sim.experiments.campaign_run import (
@@ -116,7 +115,7 @@ def parse_controllers(text: str, design: str | Path, library: str | Path | None)
             raise UsageError(f"--controllers: the name {name!r} is given twice")
         law, flavour = kind.split("-")
         design_bytes = Path(design_path).read_bytes() if Path(design_path).is_file() else None
-        as_design(read_design(design_path), fixed_point_required=flavour == "fixed")  # a bad design stops here
+        read_design(design_path)  # a bad design stops here
         library_sha = None
         if flavour != "float":
             if library_path is None:
@@ -182,7 +181,7 @@ def run_campaign(campaign_file: str | Path, design: str | Path, library: str | P
     specs, payload = parse_controllers(controllers, design, library)
     scenarios = {i: draw_scenario(campaign, i, duration) for i in range(n_draws)}
     for spec in specs:  # before any run: a design made for another Ts or other converters than a draw's stops here
-        spec_design = as_design(read_design(spec.design_path))
+        spec_design = read_design(spec.design_path)
         for scenario in scenarios.values():
             check_design_scenario(spec_design, scenario)
     out = Path(out)

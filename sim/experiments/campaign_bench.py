@@ -49,6 +49,7 @@ from numba import njit
 
 from codegen.build import CBuild
 from design.errors import run_cli
+from design.pipeline import read_design
 from sim.experiments.campaign import parse_controllers, run_campaign
 from sim.experiments.campaign_file import draw_scenario, load_campaign
 from sim.experiments.campaign_run import FirmwarePlugin, install, run_row
@@ -224,7 +225,7 @@ def bench_floors(design: str, library: str, draws: int = 4, seconds: float = FLO
     floor = fw_ns + linear
     log(f"   floor: firmware {fw_ns:.0f} ns + linear plant {linear:.0f} ns = {floor:.0f} ns per step")
     fw = Firmware(library)
-    design_doc = json.loads(Path(design).read_text())
+    design_doc = read_design(design)
     closed = {}
     for label, change in (("effects_on", lambda sc: sc), ("nominal", without_effects)):
         per_step = []

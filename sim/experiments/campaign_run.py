@@ -32,7 +32,7 @@ import numpy as np
 from distributed import WorkerPlugin
 
 from design.laws import PidFloat, SmcFloat
-from design.typed import Design, as_design
+from design.typed import Design
 from sim.loop.closed_loop import metrics, run_closed_loop
 from sim.loop.fast_loop import run_firmware_loop
 from sim.loop.firmware import Firmware, FirmwareController
@@ -160,7 +160,7 @@ def design_of(sha: str) -> Design:
         The typed design.
     """
     if sha not in _LOADED:
-        _LOADED[sha] = as_design(json.loads(_bytes(sha)))
+        _LOADED[sha] = Design.from_dict(json.loads(_bytes(sha)), fixed_point_required=False)  # the file boundary
     return _LOADED[sha]
 
 

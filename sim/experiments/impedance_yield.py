@@ -11,14 +11,14 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from design.typed import Design, as_design
+from design.typed import Design, typed_design
 from sim.plant.scenario import Scenario
 from sim.plant.signals import reference, sample_times
 
 YIELD_FORMULA = "x - xd = -kc/(kb + kc) (xd - gap) while xd > gap, 0 out of contact"
 
 
-def yield_trace(scenario: Scenario, design: Design | dict) -> np.ndarray:
+def yield_trace(scenario: Scenario, design: Design) -> np.ndarray:
     """The designed yield of the proposed law along the scenario's reference, per sample (m).
 
     In contact the target impedance yields: against a load cell of stiffness kc behind a gap,
@@ -29,15 +29,15 @@ def yield_trace(scenario: Scenario, design: Design | dict) -> np.ndarray:
     ----------
     scenario : Scenario
         Gives the reference (sample instants 0, Ts, ...) and the load (gap in um, kc in N/m).
-    design : Design or dict
-        Gives the target stiffness kb (N/m); a dict is converted once by `as_design`.
+    design : Design
+        Gives the target stiffness kb (N/m).
 
     Returns
     -------
     numpy.ndarray
         x - xd (m) at each sample instant; zeros when the load is disabled.
     """
-    design = as_design(design)
+    design = typed_design(design)
     xd = reference(scenario, sample_times(scenario))[0]
     load, kb = scenario.load, design.impedance.kb
     if not load.enabled:
@@ -46,7 +46,7 @@ def yield_trace(scenario: Scenario, design: Design | dict) -> np.ndarray:
     return np.where(xd > gap, -kc / (kb + kc) * (xd - gap), 0.0)
 
 
-def designed_yield(scenario: Scenario, design: Design | dict, settle_s: float = 0.5) -> dict:
+def designed_yield(scenario: Scenario, design: Design, settle_s: float = 0.5) -> dict:
     """Table 2's e_max and RMS that the designed yield alone gives (`yield_trace`).
 
     Same window and definitions as the measured ones (`sim.loop.closed_loop.metrics`): the
@@ -56,7 +56,7 @@ def designed_yield(scenario: Scenario, design: Design | dict, settle_s: float = 
     ----------
     scenario : Scenario
         The run (table2), with its reference and load.
-    design : Design or dict
+    design : Design
         The design (its impedance's kb).
     settle_s : float
         Samples before this time (s) are left out, as in `metrics`.
@@ -67,7 +67,7 @@ def designed_yield(scenario: Scenario, design: Design | dict, settle_s: float = 
         e_max_um and rms_um (um), and what they came from: kc_N_per_m, kb_N_per_m (N/m), gap_um
         (um), settle_s (s) and the formula.
     """
-    design = as_design(design)
+    design = typed_design(design)
     keep = sample_times(scenario) >= settle_s
     y = yield_trace(scenario, design)[keep]
     return {"e_max_um": float(np.max(np.abs(y)) * 1e6), "rms_um": float(np.sqrt(np.mean(y**2)) * 1e6),
@@ -77,7 +77,7 @@ def designed_yield(scenario: Scenario, design: Design | dict, settle_s: float = 
 
 
 def yield_residual(signals: Mapping[str, np.ndarray], measured: Mapping[str, float], scenario: Scenario,
-                   design: Design | dict) -> dict:
+                   design: Design) -> dict:
     """How far a proposed-law run is from its designed yield.
 
     Parameters
@@ -88,7 +88,7 @@ def yield_residual(signals: Mapping[str, np.ndarray], measured: Mapping[str, flo
         Its `metrics` (e_max_um, rms_um in um; settle_s in s).
     scenario : Scenario
         The scenario it ran.
-    design : Design or dict
+    design : Design
         The design it ran.
 
     Returns

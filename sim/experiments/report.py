@@ -19,7 +19,7 @@ import numpy as np
 
 from design.laws import PidFloat, SmcFloat
 from design.pipeline import read_design
-from design.typed import Design, as_design
+from design.typed import Design, typed_design
 from sim.experiments.impedance_yield import designed_yield, yield_residual
 from sim.experiments.model_error import feedforward_error, feedforward_text
 from sim.experiments.report_figures import READING, openloop_report_figures, report_figures
@@ -42,12 +42,12 @@ FLAVOUR_METRICS = ("e_max_um", "rms_um", "free_motion_rms_um", "impedance_realis
 SIGNALS_KEPT = ("time", "xd", "position", "contact_force", "temperature", "volts", "u", "s", "p_est", "dac_code")
 
 
-def run_one(design: Design | dict, library: str, scenario_name: str, key: str) -> tuple[str, str, dict, dict, float]:
+def run_one(design: Design, library: str, scenario_name: str, key: str) -> tuple[str, str, dict, dict, float]:
     """One closed-loop run; returns (scenario, controller, metrics, signals, wall seconds).
 
-    `design` is a `Design` or design.json's dict (converted once by `design.typed.as_design`).
+    `design` is the typed `Design`.
     """
-    design = as_design(design)
+    design = typed_design(design)
     law, flavour = {**CONTROLLERS, **FLAVOUR_RUNS}[key]
     scenario = load_scenario(scenario_name)
     start = time.perf_counter()
@@ -60,12 +60,12 @@ def run_one(design: Design | dict, library: str, scenario_name: str, key: str) -
     return scenario_name, key, metrics(run, design), {k: run[k] for k in SIGNALS_KEPT}, wall
 
 
-def shadow_difference(design: Design | dict, library: str, scenario_name: str, steps: int = 200_000) -> dict:
+def shadow_difference(design: Design, library: str, scenario_name: str, steps: int = 200_000) -> dict:
     """max |u_fixed - u_float| with the float law fed the fixed loop's inputs and state each step.
 
-    `design` is a `Design` or design.json's dict (converted once by `design.typed.as_design`).
+    `design` is the typed `Design`.
     """
-    design = as_design(design, fixed_point_required=True)
+    design = typed_design(design, fixed_point_required=True)
     scenario = load_scenario(scenario_name).replace(run={"duration_s": steps * design.sample_time_s})
     run = run_firmware_loop(scenario, FirmwareController(design, "smc", "fixed", Firmware(library)))
     records = closed_loop_records(run, design)
@@ -127,7 +127,7 @@ def build_report(design_path: str, library: str, out_dir: str, workers: int = 2,
         RMS; the one-step u difference and its bound, N), the feedforward's error (um) and the
         open-loop figures' summary (`openloop`: creep in um and %, loops in um and %, N).
     """
-    design = as_design(read_design(design_path), fixed_point_required=True)
+    design = read_design(design_path)
     for name in ("table2", "fig11"):  # before any run: a design made for another Ts or other converters stops here
         check_design_scenario(design, load_scenario(name))
     out = Path(out_dir)
@@ -218,13 +218,13 @@ def flavour_summary(table2: Mapping[str, dict], flavour_results: Mapping[str, di
     return out
 
 
-def yield_summary(design: Design | dict, measured: Mapping[str, dict], signals: Mapping[str, dict]) -> dict:
+def yield_summary(design: Design, measured: Mapping[str, dict], signals: Mapping[str, dict]) -> dict:
     """table2.json's designed-yield entries: the prediction beside the proposed rows, and each
     proposed run against it.
 
     Parameters
     ----------
-    design : Design or dict
+    design : Design
         The design that ran.
     measured : mapping
         Controller key -> the table2 run's `metrics` (um; settle_s in s); the keys that start
@@ -282,13 +282,13 @@ def table2_text(summary: dict) -> str:
     return "\n".join(lines)
 
 
-def report_markdown(design: Design | dict, summary: dict, figures: list[tuple[Path, str]]) -> str:
+def report_markdown(design: Design, summary: dict, figures: list[tuple[Path, str]]) -> str:
     """report.md: Table 2 with the designed yield, what the paper leaves open, the feedforward's
     error, the runs beyond Table 2, fixed against float, the design, and the figures.
 
     Parameters
     ----------
-    design : Design or dict
+    design : Design
         The design that ran (fixed point required).
     summary : dict
         `build_report`'s summary (table2.json's content).
@@ -300,7 +300,7 @@ def report_markdown(design: Design | dict, summary: dict, figures: list[tuple[Pa
     str
         The markdown text.
     """
-    design = as_design(design, fixed_point_required=True)
+    design = typed_design(design, fixed_point_required=True)
     fp, obs, imp, smc = design.fixed_point, design.observer, design.impedance, design.smc
     fit = design.pi_model.get("fit") or {}
     beyond = summary["beyond_table2"]

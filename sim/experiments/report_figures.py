@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from design.pi_model import PIModel
-from design.typed import Design, as_design
+from design.typed import Design, typed_design
 from sim.experiments.figures import UM, _save, creep_figure, load_force_figure, loops_figure, plt
 from sim.experiments.impedance_yield import yield_trace
 from sim.experiments.openloop import CREEP_SETTLED_S, creep_summary, loop_summary, record_arrays, run_cases
@@ -25,13 +25,13 @@ READING = "this project's reading"
 OPENLOOP_SCENARIOS = ("creep", "hysteresis_temperature", "load")
 
 
-def report_figures(design: Design | dict, signals: dict, out: Path) -> list[tuple[Path, str]]:
+def report_figures(design: Design, signals: dict, out: Path) -> list[tuple[Path, str]]:
     """The closed-loop figures (Figs. 8-11, error traces) and the identified loop, with captions.
 
     Parameters
     ----------
-    design : Design or dict
-        The design that ran (its PI model is drawn; a dict is converted by `as_design`).
+    design : Design
+        The design that ran (its PI model is drawn).
     signals : dict
         (scenario, controller key) -> the run's kept signals (s, m, N, degC), as
         `sim.experiments.report.run_one` returns them, for table2 and fig11.
@@ -43,7 +43,7 @@ def report_figures(design: Design | dict, signals: dict, out: Path) -> list[tupl
     list of (Path, str)
         Each figure and its caption (markdown).
     """
-    design = as_design(design)
+    design = typed_design(design)
     t2 = {key: sig for (scenario, key), sig in signals.items() if scenario == "table2"}
     table2, fig11 = load_scenario("table2"), load_scenario("fig11")
     temp, load, ref = table2.temperature, table2.load, table2.reference

@@ -8,7 +8,7 @@ from pathlib import Path
 from design.errors import UsageError
 from design.laws import LAWS
 from design.pipeline import read_design
-from design.typed import Design, as_design
+from design.typed import Design, typed_design
 from sim.experiments.campaign_run import CONTROLLER_KINDS, FIRMWARE_FLAVOUR
 from sim.experiments.figures import closed_loop_figures
 from sim.loop.closed_loop import metrics as loop_metrics
@@ -23,12 +23,12 @@ from sim.verification.bittrue import BitTrueController
 CONTROLLER_NAMES = (*CONTROLLER_KINDS, "smc-bittrue", "pid-bittrue")
 
 
-def controller_for(design: Design | dict, name: str, library=None):
+def controller_for(design: Design, name: str, library=None):
     """A controller adapter by name (CONTROLLER_NAMES): the C firmware, the bit-true model or the float reference.
 
-    `design` is a `Design` or design.json's dict (converted once by `design.typed.as_design`).
+    `design` is the typed `Design`.
     """
-    design = as_design(design)
+    design = typed_design(design)
     law, _, flavour = name.partition("-")
     if name in CONTROLLER_KINDS and name not in LAWS:
         return FirmwareController(design, law, FIRMWARE_FLAVOUR.get(flavour, flavour), Firmware(library or DEFAULT_LIBRARY))
@@ -68,7 +68,7 @@ def run_command(design_path, scenario_path, controller: str, out_dir, progress: 
     dict
         controller, scenario, steps, and `sim.loop.closed_loop.metrics` (um, N).
     """
-    design = as_design(read_design(design_path))
+    design = read_design(design_path)
     scenario = load_scenario(scenario_path)
     for line in outside_declared_uncertainty(design, scenario):
         warn(f"warning: {line}")

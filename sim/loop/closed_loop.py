@@ -18,7 +18,7 @@ from numba import njit
 from scipy.signal import cont2discrete
 
 from design.errors import ScenarioError
-from design.typed import Design, as_design
+from design.typed import Design, typed_design
 from sim.plant.model import Plant
 from sim.plant.scenario import Scenario
 from sim.plant.signals import reference, sample_times
@@ -94,7 +94,7 @@ def _mismatches(design: Design, scenario: Scenario) -> list[tuple]:
     return differ
 
 
-def check_design_scenario(design: Design | dict, scenario: Scenario) -> None:
+def check_design_scenario(design: Design, scenario: Scenario) -> None:
     """Stop a closed loop whose design was made for another sample time or other converters.
 
     Every closed loop goes through here (`start_loop`, which `run_closed_loop` and
@@ -107,7 +107,7 @@ def check_design_scenario(design: Design | dict, scenario: Scenario) -> None:
 
     Parameters
     ----------
-    design : Design or dict
+    design : Design
         The design (design.json).
     scenario : Scenario
         The scenario it is to run on.
@@ -117,7 +117,7 @@ def check_design_scenario(design: Design | dict, scenario: Scenario) -> None:
     ScenarioError
         Naming every value that differs, the design's and the scenario's, and what to do.
     """
-    differ = _mismatches(as_design(design), scenario)
+    differ = _mismatches(typed_design(design), scenario)
     if differ:
         parts = [f"{what}: design {mine!r} {unit}, scenario {key} = {theirs!r} {unit}"
                  for what, mine, key, theirs, unit, _ in differ]
@@ -128,7 +128,7 @@ def check_design_scenario(design: Design | dict, scenario: Scenario) -> None:
             "values ([run] sample_time_s, [signal_chain])")
 
 
-def outside_declared_uncertainty(design: Design | dict, scenario: Scenario) -> list[str]:
+def outside_declared_uncertainty(design: Design, scenario: Scenario) -> list[str]:
     """Where a scenario's plant lies outside the uncertainty its design was certified for.
 
     The certificate's corners (design.json `certificate`) span the spec's declared
@@ -140,7 +140,7 @@ def outside_declared_uncertainty(design: Design | dict, scenario: Scenario) -> l
 
     Parameters
     ----------
-    design : Design or dict
+    design : Design
         The design (design.json); one without a certificate gives no warning.
     scenario : Scenario
         The scenario it is to run on.
@@ -150,7 +150,7 @@ def outside_declared_uncertainty(design: Design | dict, scenario: Scenario) -> l
     list of str
         One line per parameter outside, naming it, the scenario's value and the declared range.
     """
-    certificate = as_design(design).certificate
+    certificate = typed_design(design).certificate
     if not certificate:
         return []
     rows = [dict(zip(certificate["corner_keys"], corner)) for corner in certificate["corners"]]
@@ -184,7 +184,7 @@ def outside_declared_uncertainty(design: Design | dict, scenario: Scenario) -> l
             if value < lo - slack * abs(lo) or value > hi + slack * abs(hi)]
 
 
-def scenario_for_design(scenario: Scenario, design: Design | dict) -> Scenario:
+def scenario_for_design(scenario: Scenario, design: Design) -> Scenario:
     """The scenario at the design's sample time and with its converters (values that agree kept).
 
     For the callers that run a design on a built-in scenario on purpose, whatever sample time
@@ -192,7 +192,7 @@ def scenario_for_design(scenario: Scenario, design: Design | dict) -> Scenario:
     the scenario's plant and reference, at the design's rate and through its converters.
     """
     run, chain = {}, {}
-    for _, mine, key, _, _, _ in _mismatches(as_design(design), scenario):
+    for _, mine, key, _, _, _ in _mismatches(typed_design(design), scenario):
         section, name = key.split(".")
         (run if section == "run" else chain)[name] = mine
     return scenario.replace(run=run, signal_chain=chain) if run or chain else scenario
@@ -285,16 +285,15 @@ def _zoh_position(ad, bd, force):
     return y
 
 
-def metrics(run: dict, design: Design | dict, settle_s: float = 0.5) -> dict:
+def metrics(run: dict, design: Design, settle_s: float = 0.5) -> dict:
     """Table 2 figures and more, in micrometres and newtons, after `settle_s`.
 
     Parameters
     ----------
     run : dict
         A closed-loop run (`run_closed_loop`).
-    design : Design or dict
-        The design it ran (its impedance and voltage limits are used); a dict is converted
-        once by `design.typed.as_design`.
+    design : Design
+        The design it ran (its impedance and voltage limits are used).
     settle_s : float
         Samples before this time (s) are left out.
 
@@ -305,7 +304,7 @@ def metrics(run: dict, design: Design | dict, settle_s: float = 0.5) -> dict:
         max (um), peak_contact_force_N (N), contact_fraction and voltage_saturated_fraction (0..1),
         and settle_s (s).
     """
-    design = as_design(design)
+    design = typed_design(design)
     keep = run["time"] >= settle_s
     err = (run["position"] - run["xd"])[keep]
     contact = (run["contact_force"] > 0)[keep]

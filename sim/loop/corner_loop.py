@@ -30,6 +30,7 @@ import math
 import numpy as np
 
 from design.laws import PidFloat, SmcFloat
+from design.typed import Design
 from design.uncertainty import Corner
 from sim.loop.closed_loop import run_closed_loop
 from sim.plant.scenario import Scenario, load_scenario
@@ -137,13 +138,13 @@ def _first(flags: np.ndarray, default: int) -> int:
     return int(hits[0]) if len(hits) else default
 
 
-def run_corner(design: dict, law: str, corner: Corner, duration_s: float = 0.5) -> dict:
+def run_corner(design: Design, law: str, corner: Corner, duration_s: float = 0.5) -> dict:
     """A corner in the closed loop with the float law: diverged or not, and the growth rate.
 
     Parameters
     ----------
-    design : dict
-        The design (design.json's content).
+    design : Design
+        The typed design.
     law : str
         "smc" or "pid".
     corner : Corner

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from codegen.generate import SUFFIX
 from design.errors import UsageError
-from design.typed import Design, as_design
+from design.typed import Design, typed_design
 
 DEFAULT_LIBRARY = Path(__file__).resolve().parents[2] / "build" / "libpzc.so"
 # Flavour -> (C prefix, codegen's pzc{suffix}_*; ctypes type of the references, u, S and P_est).
@@ -81,11 +81,10 @@ class Firmware:
 class FirmwareController:
     """Closed-loop adapter: law "smc" or "pid", flavour "fixed", "double" or "float" (float32).
 
-    `design` is a `Design` or design.json's dict (converted once by `design.typed.as_design`;
-    its `fixed_point` section is required).
+    `design` is the typed `Design`, with its `fixed_point` section.
     """
 
-    def __init__(self, design: Design | dict, law: str, flavour: str = "fixed", library: Firmware | None = None):
+    def __init__(self, design: Design, law: str, flavour: str = "fixed", library: Firmware | None = None):
         if law not in ("smc", "pid") or flavour not in FLAVOURS:
             raise UsageError(f"law must be smc or pid and flavour fixed, double or float, got {law!r}, {flavour!r}")
         self.fw = library or Firmware()
@@ -97,7 +96,7 @@ class FirmwareController:
         self._ptr = ctypes.cast(self._state, ctypes.c_void_p)
         self._step = getattr(self.fw.lib, f"{prefix}_{law}_step")
         self._reset = getattr(self.fw.lib, f"{prefix}_{law}_reset")
-        self.design = as_design(design, fixed_point_required=True)  # the loop checks it against the scenario
+        self.design = typed_design(design, fixed_point_required=True)  # the loop checks it against the scenario
         fp = self.design.fixed_point
         f = fp.formats
         self._word = (fp.word_min, fp.word_max)

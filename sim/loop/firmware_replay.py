@@ -18,16 +18,16 @@ import ctypes
 import numpy as np
 from numba import njit
 
-from design.typed import Design, as_design
+from design.typed import Design, typed_design
 
 
-def state_word_limits(design: Design | dict, law: str, n_words: int) -> tuple[tuple[str, ...], np.ndarray, np.ndarray]:
+def state_word_limits(design: Design, law: str, n_words: int) -> tuple[tuple[str, ...], np.ndarray, np.ndarray]:
     """The names of a law's exported state words and the clamp each one can sit at.
 
     Parameters
     ----------
-    design : Design or dict
-        The design (its fixed_point section); a dict is converted once by `design.typed.as_design`.
+    design : Design
+        The design (its fixed_point section).
     law : str
         "smc" or "pid".
     n_words : int
@@ -42,7 +42,7 @@ def state_word_limits(design: Design | dict, law: str, n_words: int) -> tuple[tu
     low, high : numpy.ndarray of int64
         Per word, its lower and upper clamp (integer LSBs); `first` gets limits it never reaches.
     """
-    fp = as_design(design, fixed_point_required=True).fixed_point
+    fp = typed_design(design, fixed_point_required=True).fixed_point
     words = fp.signal_flow[law].words
     if len(words) != n_words:
         raise ValueError(f"the {law} firmware exports {n_words} state words, its design's signal-flow table has {len(words)}")
@@ -53,7 +53,7 @@ def state_word_limits(design: Design | dict, law: str, n_words: int) -> tuple[tu
     return names, low, high
 
 
-def clamped_steps(run: dict, controller, design: Design | dict, limits=None) -> tuple[int, dict[str, int]]:
+def clamped_steps(run: dict, controller, design: Design, limits=None) -> tuple[int, dict[str, int]]:
     """Steps of a fixed-point firmware run with any state word at its clamp, and which words.
 
     Parameters
@@ -62,7 +62,7 @@ def clamped_steps(run: dict, controller, design: Design | dict, limits=None) -> 
         A `run_firmware_loop` run of `controller` (its pos_code, force_code, xd, vd, ad, dac_code).
     controller : FirmwareController
         The fixed-flavour firmware adapter that ran it (its library and law; its state is left alone).
-    design : Design or dict
+    design : Design
         The design it ran.
     limits : callable, optional
         Takes (names, low, high) and returns the (low, high) to count against instead of the
@@ -77,7 +77,7 @@ def clamped_steps(run: dict, controller, design: Design | dict, limits=None) -> 
     """
     if controller.flavour != "fixed":
         raise ValueError("clamped_steps replays the fixed-point firmware only")
-    design = as_design(design, fixed_point_required=True)
+    design = typed_design(design, fixed_point_required=True)
     fp, law, lib = design.fixed_point, controller.law, controller.fw.lib
     state = controller.fw.state(law, "fixed")
     getattr(lib, f"pzc_{law}_reset")(state)

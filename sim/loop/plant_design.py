@@ -9,6 +9,7 @@ from __future__ import annotations
 from design.pi_model import PIModel
 from design.pipeline import build_design
 from design.spec import Spec
+from design.typed import Design
 from sim.loop.ranges import simulated_ranges
 from sim.plant.identification import identify_plant_record
 from sim.plant.scenario import load_scenario
@@ -16,7 +17,7 @@ from sim.plant.stage import describe_stage, stage_scenario
 
 
 def design_from_spec(spec: Spec, pi_model: PIModel | None = None, fixed_point: bool = True,
-                     certify: bool = False, allow_uncertified: bool = False) -> dict:
+                     certify: bool = False, allow_uncertified: bool = False) -> Design:
     """The design of a spec on the reference plant.
 
     Parameters
@@ -36,8 +37,8 @@ def design_from_spec(spec: Spec, pi_model: PIModel | None = None, fixed_point: b
 
     Returns
     -------
-    dict
-        The design (design.json's content), SI units.
+    Design
+        The typed design (`build_design`), SI units.
     """
     model = identify_plant_record(spec) if pi_model is None else pi_model
     table2 = stage_scenario(spec, load_scenario("table2"))

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from design.laws import PidFloat, SmcFloat
 from design.numerics import round_up
-from design.typed import Design, as_design
+from design.typed import Design, typed_design
 from sim.loop.closed_loop import run_closed_loop, scenario_for_design
 from sim.plant.scenario import Scenario, load_scenario
 
@@ -16,14 +16,14 @@ from sim.plant.scenario import Scenario, load_scenario
 SIMULATED_BITS = 24  # significand bits of a simulated maximum (see the end of simulated_ranges)
 
 
-def simulated_ranges(design: Design | dict, seconds: float, scenario: Scenario | None = None) -> dict[str, float]:
+def simulated_ranges(design: Design, seconds: float, scenario: Scenario | None = None) -> dict[str, float]:
     """Largest magnitudes per class seen in a float run of the table2 scenario (made to match the design).
 
     Parameters
     ----------
-    design : Design or dict
-        The float design (`design.pipeline.build_design` before its fixed-point part); a dict
-        is converted once by `design.typed.as_design` (no `fixed_point` section needed).
+    design : Design
+        The float design (`design.pipeline.build_design` before its fixed-point part; no
+        `fixed_point` section needed).
     seconds : float
         Length of the table2 run (s).
     scenario : Scenario, optional
@@ -36,7 +36,7 @@ def simulated_ranges(design: Design | dict, seconds: float, scenario: Scenario |
         Largest magnitude per class: position (m), velocity (m/s), acceleration (m/s^2), force
         (N), sliding (m/s) from the SMC run, integral (m s) from the PID run.
     """
-    design = as_design(design)
+    design = typed_design(design)
     # table2's plant and reference at the design's sample time and through its converters
     base = load_scenario("table2") if scenario is None else scenario
     scenario = scenario_for_design(base.replace(run={"duration_s": seconds}), design)

@@ -34,7 +34,7 @@ import numpy as np
 from design.laws import PidFloat, SmcFloat
 from design.margins import LinearStage, pid_margins
 from design.spec import Spec
-from design.typed import as_design
+from design.typed import typed_design
 from sim.loop.closed_loop import metrics, run_closed_loop
 from sim.loop.ensemble import HELD_OUT, TUNING_ENSEMBLE, describe, ensemble_scenarios, held_out_scenarios, linear_stages
 from sim.loop.plant_design import design_from_spec
@@ -85,7 +85,7 @@ def perturbation_error(run: dict, u_applied, design) -> np.ndarray:
         An SMC closed-loop run (`run_closed_loop`), SI units.
     u_applied : sequence of float
         Force asked of the actuator per sample, after the clamp (N) (`TracedSmc.u_applied`).
-    design : dict or Design
+    design : Design
         The design that ran (its nominal m, b, k and Ts).
 
     Returns
@@ -93,7 +93,7 @@ def perturbation_error(run: dict, u_applied, design) -> np.ndarray:
     numpy.ndarray
         P~ per sample (N), one shorter than the run.
     """
-    design = as_design(design)
+    design = typed_design(design)
     m, b, k, ts = design.stage.m, design.stage.b, design.stage.k, design.sample_time_s
     x, v, fe = run["position"], run["velocity"], run["contact_force"]
     u = np.asarray(u_applied, dtype=float)
@@ -111,7 +111,7 @@ def smc_robustness(run: dict, u_applied, design) -> dict:
         An SMC closed-loop run, SI units.
     u_applied : sequence of float
         Force asked of the actuator per sample, after the clamp (N).
-    design : dict or Design
+    design : Design
         The design that ran.
 
     Returns
@@ -122,7 +122,7 @@ def smc_robustness(run: dict, u_applied, design) -> dict:
         p_error_p99_N and p_error_rms_N (|P~| after SETTLE_S, N), theorem1 (gamma > max |P~|)
         and gamma_over_p_error (gamma / max |P~|).
     """
-    design = as_design(design)
+    design = typed_design(design)
     phi, gamma = design.smc.phi, design.smc.gamma
     keep = run["time"] >= SETTLE_S
     ratio = np.abs(run["s"]) / phi
@@ -146,7 +146,7 @@ def plant_pid_margins(design, scenario: Scenario, delay_samples: int = 0) -> dic
 
     Parameters
     ----------
-    design : dict or Design
+    design : Design
         The design (its PID gains and sample time).
     scenario : Scenario
         The plant.
@@ -159,7 +159,7 @@ def plant_pid_margins(design, scenario: Scenario, delay_samples: int = 0) -> dic
         phase_margin_deg, gain_margin_dB (the smaller over the loops), closed_loop_stable (all
         loops), agree (both routes agree on every loop), and loops: loop name -> `pid_margins`.
     """
-    design = as_design(design)
+    design = typed_design(design)
     loops = {name: pid_margins(design.pid, stage, design.sample_time_s, delay_samples)
              for name, stage in linear_stages(scenario).items()}
     first = [m["control"] for m in loops.values()]
@@ -202,11 +202,10 @@ def robustness_report(spec: Spec, pi_model, scenarios=None) -> dict:
     """
     scenarios = list(scenarios) if scenarios is not None else ensemble_scenarios() + held_out_scenarios()
     design = design_from_spec(spec, pi_model, fixed_point=False)
-    typed = as_design(design)
     nominal_stage = LinearStage(spec.stage.mass_kg, spec.stage.damping_Ns_per_m, spec.stage.stiffness_N_per_m)
-    report = {"gains": {"smc": typed.smc.to_dict(), "pid": typed.pid.to_dict(),
-                        "impedance_bb": typed.impedance.bb, "observer_bandwidth_Hz": typed.observer.bandwidth_Hz},
-              "nominal_margins": {d: pid_margins(typed.pid, nominal_stage, typed.sample_time_s, d) for d in (0, 1)},
+    report = {"gains": {"smc": design.smc.to_dict(), "pid": design.pid.to_dict(),
+                        "impedance_bb": design.impedance.bb, "observer_bandwidth_Hz": design.observer.bandwidth_Hz},
+              "nominal_margins": {d: pid_margins(design.pid, nominal_stage, design.sample_time_s, d) for d in (0, 1)},
               "plants": {}}
     corners = [stage for stage in pid_constraint_stages(ensemble_scenarios()) if stage.has_effects]
     at_corners = member_pid_margins(spec, corners)

@@ -69,7 +69,7 @@ from design.laws import PidFloat, SmcFloat
 from design.margins import (MIN_GAIN_MARGIN_DB, MIN_PHASE_MARGIN_DEG, LinearStage, loop_margins,
                             loop_margins_with_effects, pid_loop)
 from design.spec import Spec
-from design.typed import as_design
+from design.typed import typed_design
 from sim.loop.closed_loop import run_closed_loop, target_impedance_deflection
 from sim.loop.ensemble import TUNING_ENSEMBLE, effect_corners, ensemble_scenarios, linear_stages, on_stage
 from sim.loop.plant_design import design_from_spec
@@ -145,7 +145,7 @@ def law_controller(design, law: str):
 
     Parameters
     ----------
-    design : dict or Design
+    design : Design
         A design (float part suffices).
     law : str
         "smc" or "pid".
@@ -165,7 +165,7 @@ def run_cost(run: dict, design, law: str) -> float:
     ----------
     run : dict
         A closed-loop run (`run_closed_loop`), SI units.
-    design : dict or Design
+    design : Design
         The design that ran (its impedance mb, bb, kb for the SMC).
     law : str
         "smc" or "pid".
@@ -177,7 +177,7 @@ def run_cost(run: dict, design, law: str) -> float:
     """
     deflection = None
     if law == "smc":
-        imp = as_design(design).impedance
+        imp = typed_design(design).impedance
         deflection = target_impedance_deflection(run, imp.mb, imp.bb, imp.kb)
     return cost(run, deflection)
 

@@ -22,6 +22,7 @@ from codegen.build import CBuild
 from codegen.generate import render, write_files
 from design.errors import CodegenError, run_cli
 from design.pipeline import read_design
+from design.typed import Design
 from sim.verification.a2l_check import check
 from sim.verification.tools import require
 from sim.verification.verify import M4_CC, M4_DIR, M4_FLAGS, M4_LINK
@@ -30,13 +31,13 @@ IMAGE_SOURCE = M4_DIR / "pzc_a2l_image.c"
 A2L_NAME = "pzc_controller.a2l"
 
 
-def build_image(design: dict, workdir: str | Path, compiler: str = M4_CC) -> Path:
+def build_image(design: Design, workdir: str | Path, compiler: str = M4_CC) -> Path:
     """Compile and link the reference image of a design, with debug information.
 
     Parameters
     ----------
-    design : dict
-        design.json's dict.
+    design : Design
+        The typed design.
     workdir : str or Path
         Where the sources (`src/`) and the ELF go.
     compiler : str
@@ -54,13 +55,13 @@ def build_image(design: dict, workdir: str | Path, compiler: str = M4_CC) -> Pat
     return build.build([IMAGE_SOURCE, M4_DIR / "pzc_startup_m4.c", src / "pzc_controller.c"], workdir / "pzc_a2l_image.elf")
 
 
-def package_a2l(design: dict, out_dir: str | Path, workdir: str | Path) -> tuple[Path, int, int]:
+def package_a2l(design: Design, out_dir: str | Path, workdir: str | Path) -> tuple[Path, int, int]:
     """Build the image, render its A2L, check it, write `out_dir/pzc_controller.a2l`.
 
     Parameters
     ----------
-    design : dict
-        design.json's dict.
+    design : Design
+        The typed design.
     out_dir : str or Path
         The package folder.
     workdir : str or Path
@@ -78,7 +79,7 @@ def package_a2l(design: dict, out_dir: str | Path, workdir: str | Path) -> tuple
     """
     elf = build_image(design, workdir)
     text = render_a2l(design, read_addresses(elf))
-    findings = check(text, elf, design)
+    findings = check(text, elf, design.to_dict())  # the independent checker reads design.json's content
     if findings:
         raise CodegenError(f"the A2L of {elf} fails its check:\n" + "\n".join(map(str, findings)))
     out = Path(out_dir) / A2L_NAME

@@ -39,7 +39,7 @@ import math
 from fractions import Fraction
 
 from design.errors import DesignError
-from design.typed import Design, FixedPoint, as_design, as_fixed_point
+from design.typed import Design, FixedPoint, typed_design
 from design.typed import Dot as DotSpec
 
 INT64_MIN, INT64_MAX = -(1 << 63), (1 << 63) - 1
@@ -319,14 +319,15 @@ class _BitTrueBase:
 
     LAW_DOTS: dict = {}
 
-    def __init__(self, fixed_point: FixedPoint | Design | dict):
+    def __init__(self, fixed_point: FixedPoint | Design):
         if isinstance(fixed_point, Design):
             fixed_point = fixed_point.fixed_point  # the whole typed design was passed
-        elif not isinstance(fixed_point, FixedPoint) and "fixed_point" in fixed_point and "dots" not in fixed_point:
-            fixed_point = fixed_point["fixed_point"]  # the whole design was passed
         if fixed_point is None:
             raise DesignError("fixed_point: missing field (a float-only design has no bit-true model)")
-        fp = self.fp = as_fixed_point(fixed_point)  # a dict is converted (and checked) once, here
+        if not isinstance(fixed_point, FixedPoint):
+            raise TypeError(f"expected the typed fixed_point section (design.typed.FixedPoint) or Design, "
+                            f"got {type(fixed_point).__name__}")
+        fp = self.fp = fixed_point
         self.W = W = int(fp.word_bits)
         if not 2 <= W <= 32:
             raise DesignError(f"word_bits = {W}: the document allows at most 32 (and a sign bit)")
@@ -457,7 +458,7 @@ class BitTrueSmc(_BitTrueBase):
 
     LAW_DOTS = _SMC_DOTS
 
-    def __init__(self, fixed_point: FixedPoint | Design | dict):
+    def __init__(self, fixed_point: FixedPoint | Design):
         super().__init__(fixed_point)
         c = self.fp.constants
         self.u_min, self.u_max = int(c.u_min), int(c.u_max)
@@ -573,7 +574,7 @@ class BitTruePid(_BitTrueBase):
 
     LAW_DOTS = _PID_DOTS
 
-    def __init__(self, fixed_point: FixedPoint | Design | dict):
+    def __init__(self, fixed_point: FixedPoint | Design):
         super().__init__(fixed_point)
         self.integral_max = int(self.fp.constants.integral_max)
         self._check_word("integral_max", self.integral_max)
@@ -651,10 +652,10 @@ class BitTrueController:
     'sliding' for the SMC, 'integral' for the PID).
     """
 
-    def __init__(self, design: Design | dict, law: str = "smc"):
+    def __init__(self, design: Design, law: str = "smc"):
         if law not in ("smc", "pid"):
             raise DesignError(f"law must be 'smc' or 'pid', got {law!r}")
-        self.design = as_design(design, fixed_point_required=True)  # the loop checks it against the scenario
+        self.design = typed_design(design, fixed_point_required=True)  # the loop checks it against the scenario
         fp = self.design.fixed_point
         self.law = law
         self.model = BitTrueSmc(fp) if law == "smc" else BitTruePid(fp)

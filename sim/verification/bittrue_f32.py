@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from design.errors import DesignError
-from design.typed import Design, as_design
+from design.typed import Design, typed_design
 
 F32 = np.float32
 ZERO = F32(0.0)
@@ -100,8 +100,8 @@ class Dot32:
 class _Base32:
     """Shared: the constants, the reference clamp and the compensator (both laws)."""
 
-    def __init__(self, design: Design | dict):
-        design = as_design(design, fixed_point_required=True)
+    def __init__(self, design: Design):
+        design = typed_design(design, fixed_point_required=True)
         fp = design.fixed_point
         self.dots = {name: Dot32(name, entry) for name, entry in fp.dots.items()}
         real = fp.constants_real
@@ -187,13 +187,13 @@ class BitTrueSmc32(_Base32):
 
     Parameters
     ----------
-    design : Design or dict
+    design : Design
         The design (its fixed_point section's dots and real constants, and its ranges).
     """
 
-    def __init__(self, design: Design | dict):
+    def __init__(self, design: Design):
         super().__init__(design)
-        self.sliding_max = f32(as_design(design).fixed_point.constants_real.sliding_max)
+        self.sliding_max = f32(typed_design(design).fixed_point.constants_real.sliding_max)
 
     def reset(self) -> None:
         """At rest, first step pending: every value +0.0, first = 1."""
@@ -297,7 +297,7 @@ class BitTruePid32(_Base32):
 
     Parameters
     ----------
-    design : Design or dict
+    design : Design
         The design.
     """
 
@@ -355,12 +355,12 @@ class BitTruePid32(_Base32):
         return self._compensator(self._notch(x_app))
 
 
-def references_f32(design: Design | dict, records: np.ndarray) -> np.ndarray:
+def references_f32(design: Design, records: np.ndarray) -> np.ndarray:
     """The Q references of vector records as float32 SI values: q * 2^-f, rounded once.
 
     Parameters
     ----------
-    design : Design or dict
+    design : Design
         The design (its formats).
     records : numpy.ndarray
         Rows pos_code, force_code, xd_q, vd_q, ad_q (make verify's vectors).
@@ -370,18 +370,18 @@ def references_f32(design: Design | dict, records: np.ndarray) -> np.ndarray:
     numpy.ndarray
         float32 rows xd (m), vd (m/s), ad (m/s^2).
     """
-    f = as_design(design, fixed_point_required=True).fixed_point.formats
+    f = typed_design(design, fixed_point_required=True).fixed_point.formats
     q = np.asarray(records, dtype=np.int64)[:, 2:5].astype(np.float64)  # |q| < 2^31: exact
     scale = np.array([2.0 ** -f["position"], 2.0 ** -f["velocity"], 2.0 ** -f["acceleration"]])
     return (q * scale).astype(np.float32)  # exact products (powers of two), one rounding each
 
 
-def records_f32(design: Design | dict, records: np.ndarray) -> np.ndarray:
+def records_f32(design: Design, records: np.ndarray) -> np.ndarray:
     """Vector records with the references as float32 bit patterns, for the float32 runner.
 
     Parameters
     ----------
-    design : Design or dict
+    design : Design
         The design.
     records : numpy.ndarray
         Rows pos_code, force_code, xd_q, vd_q, ad_q.
@@ -396,12 +396,12 @@ def records_f32(design: Design | dict, records: np.ndarray) -> np.ndarray:
     return np.column_stack([np.asarray(records, dtype=np.int64)[:, :2], refs])
 
 
-def expected_outputs_f32(design: Design | dict, records: np.ndarray, law: str = "smc") -> np.ndarray:
+def expected_outputs_f32(design: Design, records: np.ndarray, law: str = "smc") -> np.ndarray:
     """The float32 runner's output file as the model computes it (little-endian int32 words).
 
     Parameters
     ----------
-    design : Design or dict
+    design : Design
         The design.
     records : numpy.ndarray
         Rows pos_code, force_code, xd_q, vd_q, ad_q (Q references, converted by `references_f32`).

@@ -42,7 +42,7 @@ from codegen.build import CBuild
 from codegen.generate import SUFFIX
 from design.errors import run_cli
 from design.pipeline import read_design
-from design.typed import as_design
+from design.typed import typed_design
 from sim.verification.bittrue import BitTruePid, BitTrueSmc, from_q
 from sim.verification.bittrue_f32 import BitTruePid32, BitTrueSmc32, references_f32
 from sim.verification.m4_static import StaticBoundsError, disassemble, static_bounds
@@ -354,7 +354,7 @@ def si_references(design, records: np.ndarray) -> np.ndarray:
 
     Parameters
     ----------
-    design : Design or dict
+    design : Design
         The design (its fixed_point formats).
     records : ndarray
         Rows pos_code, force_code, xd_q, vd_q, ad_q.
@@ -364,7 +364,7 @@ def si_references(design, records: np.ndarray) -> np.ndarray:
     ndarray
         Rows xd (m), vd (m/s), ad (m/s^2).
     """
-    f = as_design(design, fixed_point_required=True).fixed_point.formats
+    f = typed_design(design, fixed_point_required=True).fixed_point.formats
     fmt = (f["position"], f["velocity"], f["acceleration"])
     return np.array([[from_q(int(q), b) for q, b in zip(row[2:], fmt)] for row in records], dtype=float).reshape(-1, 3)
 
@@ -374,7 +374,7 @@ def bit_true_reference(design, law: str):
 
     Parameters
     ----------
-    design : Design or dict
+    design : Design
         The design the firmware was generated from.
     law : str
         "smc" or "pid".
@@ -384,7 +384,7 @@ def bit_true_reference(design, law: str):
     BitTrueSmc or BitTruePid
         `reset()`, and `step(pos_code, force_code, xd_q, vd_q, ad_q)` -> DAC code.
     """
-    return (BitTrueSmc if law == "smc" else BitTruePid)(as_design(design, fixed_point_required=True).fixed_point)
+    return (BitTrueSmc if law == "smc" else BitTruePid)(typed_design(design, fixed_point_required=True).fixed_point)
 
 
 class HostReference:
@@ -559,7 +559,7 @@ def input_streams(design, steps: int, seed: int) -> dict:
 
     Parameters
     ----------
-    design : Design or dict
+    design : Design
         The design (formats of the references, ranges of the random stream).
     steps : int
         Steps of each stream.
@@ -592,7 +592,7 @@ def m4_report(design, gen: Path = GENERATED, steps: int = 2000, seed: int = 6, o
 
     Parameters
     ----------
-    design : Design or dict
+    design : Design
         The design (streams, and the bit-true reference).
     gen : path
         Folder of the controller sources (firmware_c/generated, or firmware_c/baseline with
@@ -652,7 +652,7 @@ def float32_reference(design, law: str):
 
     Parameters
     ----------
-    design : Design or dict
+    design : Design
         The design the firmware was generated from.
     law : str
         "smc" or "pid".
@@ -670,7 +670,7 @@ def m4f_report(design, gen: Path = GENERATED, steps: int = 2000, seed: int = 6, 
 
     Parameters
     ----------
-    design : Design or dict
+    design : Design
         The design (streams, and both references).
     gen : path
         Folder of pzc_controller.c and pzc_controller_f32.c.

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from design.typed import Design, as_design
+from design.typed import Design, typed_design
 from sim.loop.firmware import to_q
 
 
@@ -38,25 +38,25 @@ def read_outputs(path: str | Path, steps: int) -> tuple[np.ndarray, np.ndarray]:
     return table[:, 0], table[:, 2:]
 
 
-def closed_loop_records(run: dict, design: Design | dict) -> np.ndarray:
+def closed_loop_records(run: dict, design: Design) -> np.ndarray:
     """The input stream a closed-loop run fed its controller, in firmware units.
 
-    `design` is a `Design` or design.json's dict (converted once by `design.typed.as_design`).
+    `design` is the typed `Design`.
     """
-    fp = as_design(design, fixed_point_required=True).fixed_point
+    fp = typed_design(design, fixed_point_required=True).fixed_point
     f, lo, hi = fp.formats, fp.word_min, fp.word_max
     refs = [[to_q(v, f[c], lo, hi) for v in run[key]] for key, c in (("xd", "position"), ("vd", "velocity"), ("ad", "acceleration"))]
     return np.column_stack([run["pos_code"], run["force_code"], *refs]).astype(np.int64)
 
 
-def random_extreme_records(design: Design | dict, steps: int, seed: int = 0) -> np.ndarray:
+def random_extreme_records(design: Design, steps: int, seed: int = 0) -> np.ndarray:
     """Random and extreme inputs: full code ranges, runs of min and max codes, jumps between
     them, and references over the declared ranges and out to the word limits.
 
-    `design` is a `Design` or design.json's dict (converted once by `design.typed.as_design`).
+    `design` is the typed `Design`.
     """
     rng = np.random.default_rng(seed)
-    design = as_design(design, fixed_point_required=True)
+    design = typed_design(design, fixed_point_required=True)
     fp, ranges = design.fixed_point, design.ranges
     f, lo, hi = fp.formats, fp.word_min, fp.word_max
     rec = np.empty((steps, 5), dtype=np.int64)

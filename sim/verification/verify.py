@@ -40,6 +40,7 @@ from design.errors import run_cli
 from design.fixed_point import FixedPointError
 from design.pipeline import read_design
 from design.spec import load_spec
+from design.typed import Design
 from sim.loop.closed_loop import scenario_for_design
 from sim.loop.fast_loop import run_firmware_loop
 from sim.loop.firmware import Firmware, FirmwareController
@@ -94,10 +95,10 @@ M4F_SOURCES = [F32_RUNNER, M4_DIR / "pzc_startup_m4.c"]
 FMA_HOST = ["-march=haswell"]  # x86-64 with FMA3: what contraction would use
 
 
-def expected_outputs(design: dict, records: np.ndarray, law: str = "smc") -> np.ndarray:
+def expected_outputs(design: Design, records: np.ndarray, law: str = "smc") -> np.ndarray:
     """The runner's output file, as the bit-true model computes it (little-endian int32)."""
 
-    model = (BitTrueSmc if law == "smc" else BitTruePid)(design["fixed_point"])
+    model = (BitTrueSmc if law == "smc" else BitTruePid)(design.fixed_point)
     rows = []
     for rec in records.tolist():
         code = model.step(*rec)
@@ -232,7 +233,7 @@ def parse_avr_uart(text: str) -> np.ndarray:
     raise ValueError("the AVR runner did not reach its END line")
 
 
-def avr_segments(design: dict, records: dict, table2_expected: np.ndarray, steps: int = AVR_STEPS_PER_IMAGE) -> dict:
+def avr_segments(design: Design, records: dict, table2_expected: np.ndarray, steps: int = AVR_STEPS_PER_IMAGE) -> dict:
     """The shortened AVR vector set, one flash image per segment: {name: (records, start words
     or None for init, expected outputs)}. Table2 windows: its start, from init, and three
     stretches where the stage makes contact (once per 1 s period, 0.35 s in), early, midway and
@@ -397,13 +398,13 @@ def bare_metal_target(name: str, tools: list[str], compiler: str, flags: list[st
             "toolchain": [tool_version(t) for t in tools], **({"problem": why} if why else {})}
 
 
-def float32_streams(design: dict, records: dict, out_dir: Path, log=print) -> dict:
+def float32_streams(design: Design, records: dict, out_dir: Path, log=print) -> dict:
     """The float32 runner's vector files and the model's expected outputs, SMC and PID.
 
     Parameters
     ----------
-    design : dict
-        The design.
+    design : Design
+        The typed design.
     records : dict
         Stream name -> Q-format records (make verify's table2 and random streams).
     out_dir : path
@@ -473,14 +474,14 @@ def float32_target(compiler: str, flags: list[str], gen: Path, out: Path, stream
             **({"problem": why} if why else {})}
 
 
-def float32_targets(design: dict, gen: Path, out_dir: Path, records: dict, log=print, host_opts=("-O0", "-O2", "-O3", "-Os"),
+def float32_targets(design: Design, gen: Path, out_dir: Path, records: dict, log=print, host_opts=("-O0", "-O2", "-O3", "-Os"),
                     cross: bool = True, m4f: bool = True) -> tuple[dict, dict]:
     """The float32 flavour on every target, bit for bit against the numpy float32 model.
 
     Parameters
     ----------
-    design : dict
-        The design.
+    design : Design
+        The typed design.
     gen : path
         The generated sources (pzc_controller_f32.c).
     out_dir : path
@@ -535,7 +536,7 @@ def float32_targets(design: dict, gen: Path, out_dir: Path, records: dict, log=p
     return targets, without
 
 
-def verify(design: dict, gen: Path, out_dir: Path, random_steps: int = 200_000, log=print, fuzz_seconds: int = 60,
+def verify(design: Design, gen: Path, out_dir: Path, random_steps: int = 200_000, log=print, fuzz_seconds: int = 60,
            fuzz_variants: bool = True) -> dict:
     out_dir.mkdir(parents=True, exist_ok=True)
     lib = out_dir / "libpzc_verify.so"
