@@ -79,9 +79,9 @@ def test_the_certified_design_is_bit_exact(tmp_path, law, steps):
     generated from it against the bit-true model on random and extreme inputs."""
     spec = load_spec("certified").replace(fixed_point={"simulation_s": 0.0})
     design = design_from_spec(spec, identify_plant_record(spec))
-    assert design["stage"]["stiffness_factor"] == spec.tuned.model_stiffness_factor
+    assert design.stage.stiffness_factor == spec.tuned.model_stiffness_factor
     generate(design, tmp_path)
     compile_library([tmp_path / "pzc_controller.c", tmp_path / "pzc_controller_f64.c"], tmp_path / "libpzc.so")
     records = random_extreme_records(design, steps, seed=25)
-    codes = assert_bit_exact(build_runner(tmp_path), law, records, design["fixed_point"], tmp_path)
-    assert codes.min() >= design["fixed_point"]["constants"]["code_min"]
+    codes = assert_bit_exact(build_runner(tmp_path), law, records, design.fixed_point, tmp_path)
+    assert codes.min() >= design.fixed_point.constants["code_min"]

@@ -50,6 +50,7 @@ from numba import njit
 
 from codegen.build import CBuild
 from design.errors import run_cli
+from design.pipeline import read_design
 from sim.experiments.campaign import parse_controllers, run_campaign
 from sim.experiments.campaign_file import draw_scenario, load_campaign
 from sim.experiments.campaign_run import FirmwarePlugin, install, run_row
