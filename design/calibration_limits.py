@@ -33,8 +33,8 @@ import math
 from dataclasses import dataclass
 from typing import Callable
 
-from design.errors import FixedPointError
-from design.typed import Design, as_design
+from design.errors import DesignError, FixedPointError
+from design.typed import Design
 
 INT32 = (-(1 << 31), (1 << 31) - 1)
 INT64_TOP = 1 << 63
@@ -126,20 +126,22 @@ def _on_a_cycle(dots: dict, states: set[str]) -> set[str]:
     return found
 
 
-def numbers(design: Design | dict) -> _Numbers:
+def numbers(design: Design) -> _Numbers:
     """The step's integers and the proven intervals of the recursions, from the design.
 
     Parameters
     ----------
-    design : Design or dict
-        The design (design.json's dict is converted once).
+    design : Design
+        The typed design, with its fixed-point section.
 
     Returns
     -------
     _Numbers
         A mutable copy, for `limits` and `analyse`.
     """
-    fp = as_design(design, fixed_point_required=True).fixed_point
+    fp = design.fixed_point
+    if fp is None:
+        raise DesignError("fixed_point: missing field (a float-only design has no calibration limits)")
     dots = {name: _Dot(d.out, int(d.bias), [[t.signal, int(t.coef), int(t.shift)] for t in d.terms],
                        None if d.clamp is None else [int(d.clamp[0]), int(d.clamp[1])],
                        None if d.accumulator is None else int(d.accumulator), int(d.out_word_bits))
@@ -446,13 +448,13 @@ def field_limit(n: _Numbers, law: str, name: str, baseline: dict) -> FieldLimit:
     return FieldLimit(name, value, lower, upper, below, above)
 
 
-def limits(design: Design | dict, law: str, names) -> dict[str, FieldLimit]:
+def limits(design: Design, law: str, names) -> dict[str, FieldLimit]:
     """Every named field's range for one law's block (module docstring).
 
     Parameters
     ----------
-    design : Design or dict
-        The design.
+    design : Design
+        The typed design.
     law : str
         "smc" or "pid" (the compensator's fields of that law's block included).
     names : iterable of str
@@ -470,7 +472,7 @@ def limits(design: Design | dict, law: str, names) -> dict[str, FieldLimit]:
     return {name: field_limit(n, law, name, baseline) for name in names}
 
 
-def block_failures(design: Design | dict, law: str, values: dict[str, int]) -> list[str]:
+def block_failures(design: Design, law: str, values: dict[str, int]) -> list[str]:
     """The proofs a whole new page breaks: every named field at its new raw value together
     (the case the per-field limits do not cover), checked as `limits` checks one field.
 

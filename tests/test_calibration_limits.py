@@ -19,6 +19,7 @@ from codegen.a2l import ImageAddresses, render_a2l
 from codegen.generate import parameters
 from design.calibration_limits import block_failures, limits
 from design.errors import FixedPointError
+from design.typed import Design
 from sim.verification.proof_limits import broken, field_range, locate
 from tests.test_bittrue import Literal, _stress_inputs
 
@@ -37,7 +38,7 @@ SAMPLE = [
 
 @pytest.fixture(scope="module")
 def fp(default_design):
-    return default_design["fixed_point"]
+    return default_design.to_dict()["fixed_point"]
 
 
 @pytest.fixture(scope="module")
@@ -148,11 +149,10 @@ def test_the_checker_recomputes_every_limit_and_catches_a_wrong_rule(fp, names, 
 
 
 def test_a_design_whose_own_numbers_break_a_proof_is_refused(default_design, names):
-    bad = copy.deepcopy(default_design)
-    law = bad["fixed_point"]["dots"]["law"]
-    law["bias"] = 2**31 - 1  # the law's 32-bit sum then wraps with the design's own values
+    bad = default_design.to_dict()
+    bad["fixed_point"]["dots"]["law"]["bias"] = 2**31 - 1  # the law's 32-bit sum then wraps with the design's own values
     with pytest.raises(FixedPointError, match="law: its 32-bit sum wraps"):
-        limits(bad, "smc", names["smc"])
+        limits(Design.from_dict(bad), "smc", names["smc"])
     with pytest.raises(FixedPointError, match="no field"):
         limits(default_design, "smc", ["no_such_field"])
 

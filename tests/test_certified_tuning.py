@@ -84,4 +84,4 @@ def test_the_certified_design_is_bit_exact(tmp_path, law, steps):
     compile_library([tmp_path / "pzc_controller.c", tmp_path / "pzc_controller_f64.c"], tmp_path / "libpzc.so")
     records = random_extreme_records(design, steps, seed=25)
     codes = assert_bit_exact(build_runner(tmp_path), law, records, design.fixed_point, tmp_path)
-    assert codes.min() >= design.fixed_point.constants["code_min"]
+    assert codes.min() >= design.fixed_point.constants.code_min

@@ -7,7 +7,6 @@ fault, the tool writing the active page word by word, gives steps that are neith
 is not vacuous. A select between the SMC's output and update leaves that sample on the block its
 output took.
 """
-import copy
 import ctypes
 import re
 
@@ -15,6 +14,7 @@ import pytest
 
 from codegen.build import CBuild
 from codegen.generate import parameters, render, write_files
+from design.typed import Design
 from sim.verification.bittrue import BitTruePid, BitTrueSmc
 from sim.verification.proof_limits import locate
 from sim.verification.vectors import random_extreme_records
@@ -42,10 +42,10 @@ def lib(default_design, tmp_path_factory):
     return lib
 
 
-def new_design(design: dict, law: str) -> tuple[dict, list[int]]:
+def new_design(design: Design, law: str) -> tuple[Design, list[int]]:
     """Another calibration of the same structure: every dot's residual R in the law's block (and
     its compensator's) an eighth smaller, everything else kept. Returns (design, block words)."""
-    changed = copy.deepcopy(design)
+    changed = design.to_dict()
     words = []
     for p in parameters(design)["compensator"] + parameters(design)[law]:
         value = int(p.value)
@@ -53,7 +53,7 @@ def new_design(design: dict, law: str) -> tuple[dict, list[int]]:
             value -= value // 8
             locate(changed["fixed_point"], p.name)[1](value)
         words.append(value)
-    return changed, words
+    return Design.from_dict(changed), words
 
 
 class Firmware:
@@ -77,9 +77,9 @@ class Firmware:
         return (code, *self.words())
 
 
-def model_step(design: dict, law: str, words: list[int], row) -> tuple:
+def model_step(design: Design, law: str, words: list[int], row) -> tuple:
     """The bit-true step of `design` from the state `words` (export order)."""
-    model = MODELS[law](design["fixed_point"])
+    model = MODELS[law](design.fixed_point)
     model.first = words[0]
     for name, value in zip(NAMES[law], words[1:]):
         setattr(model, name, value)
@@ -96,7 +96,7 @@ def classify(design, changed, law, fw, row) -> str:
     return "both" if got == old == new else "old" if got == old else "new" if got == new else "neither"
 
 
-def rows_for(design: dict, law: str, n: int):
+def rows_for(design: Design, law: str, n: int):
     if law == "smc":
         return stimulus(design, n)
     return [tuple(int(v) for v in r) for r in random_extreme_records(design, n, seed=4)]

@@ -17,7 +17,7 @@ import time
 
 import sim
 import sim.loop.fast_loop as fast_loop
-from design.typed import as_design
+from design.pipeline import read_design
 from sim.experiments.campaign_file import draw_scenario, load_campaign
 from sim.loop.firmware import Firmware, FirmwareController
 
@@ -64,8 +64,7 @@ def loop_ns_per_step(design_path: str, library: str, draws: int, seconds: float,
 def _runs(design_path, library, draws, seconds, mode, timed):
     """`loop_ns_per_step`'s runs, with `timed` collecting each loop call's CPU time (s)."""
     campaign = load_campaign("robustness")
-    with open(design_path) as f:
-        design = as_design(json.load(f))
+    design = read_design(design_path)
     fw = Firmware(library)
     result = []
     for i in range(draws):
