@@ -64,11 +64,12 @@ def streams(default_design, firmware):
 def test_the_model_state_layout_is_the_structs(default_design, firmware):
     for law in ("smc", "pid"):
         model = MODELS[law](default_design)
-        # the model's values, 4 bytes each, then the pointer to the calibration block (aligned)
+        # the model's values, 4 bytes each, then the two pointers to calibration blocks (aligned):
+        # the one the last step read (params) and the one select asked for (next)
         assert len(model.bits()) == len(model.values())
         ptr = ctypes.sizeof(ctypes.c_void_p)
         values = 4 * len(model.values())
-        assert getattr(firmware.lib, f"pzc_f32_{law}_state_bytes")() == -(-values // ptr) * ptr + ptr
+        assert getattr(firmware.lib, f"pzc_f32_{law}_state_bytes")() == -(-values // ptr) * ptr + 2 * ptr
 
 
 @pytest.mark.parametrize("law", ["smc", "pid"])
