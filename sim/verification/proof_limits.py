@@ -61,8 +61,8 @@ class Step:
     """One evaluation of a law's operations over integer intervals (`broken` lists the rules
     that fail)."""
 
-    def __init__(self, fp: dict, law: str, design_values: dict | None):
-        self.fp, self.law, self.design_values = fp, law, design_values
+    def __init__(self, fp: dict, design_values: dict | None):
+        self.fp, self.design_values = fp, design_values
         self.word = (fp["word_min"], fp["word_max"])
         self.recursive = {r["dot"] for r in fp["recursions"]} | {n for n in fp["dots"] if n.startswith("obs_predict_")}
         f = {s: fp["formats"][c] for s, c in fp["signal_class"].items()}
@@ -194,7 +194,7 @@ def broken(fp: dict, law: str, design_values: dict | None = None) -> tuple[dict,
     tuple
         (signal -> (lo, hi) in LSBs, list of str).
     """
-    step = Step(fp, law, design_values)
+    step = Step(fp, design_values)
     step.run(SMC_STEP if law == "smc" else PID_STEP)
     return step.at, step.broken
 
