@@ -7,7 +7,6 @@ seeded fault in the state update caught; and the spec refusing a centre near Nyq
 """
 from __future__ import annotations
 
-import copy
 import ctypes
 
 import numpy as np
@@ -148,7 +147,7 @@ def test_the_a2l_limits_of_the_notch_design_agree_by_both_routes(notch_design):
     for law in ("smc", "pid"):
         names = [p.name for p in params["compensator"]] + [p.name for p in params[law]]
         mine = limits(notch_design, law, names)
-        fp = copy.deepcopy(notch_design["fixed_point"])
+        fp = notch_design.to_dict()["fixed_point"]  # the checker reads design.json's dict (its own route)
         values, failing = broken(fp, law)
         assert failing == []
         for name in names:
