@@ -64,6 +64,7 @@ class CornerSet:
     omega: np.ndarray
     responses: np.ndarray   # (corner, frequency, output): P(e^{j w Ts}) x_cmd -> [y, Fe]
     systems: list
+    by_size: dict           # state count -> corner indices: the eigenvalue batches, one per size
 
     @classmethod
     def of(cls, spec: Spec, mode_step_Hz: float | None = SEARCH_MODE_STEP_HZ) -> "CornerSet":
@@ -85,7 +86,11 @@ class CornerSet:
         plants = corners(spec.stage, u, mode_step_Hz)
         omega = frequency_grid(ts, u.mode_frequency_Hz if u.mode_gain_max else (), u.mode_damping_min)
         responses = np.array([plant_response(c, ts)(omega)[:, :, 0] for c in plants])
-        return cls(plants, omega, responses, [corner_plant(c, ts) for c in plants])
+        systems = [corner_plant(c, ts) for c in plants]
+        by_size = defaultdict(list)
+        for i, system in enumerate(systems):
+            by_size[system.A.shape[0]].append(i)
+        return cls(plants, omega, responses, systems, {n: np.array(members) for n, members in by_size.items()})
 
     def alphas(self, controller, ts: float, signed: bool = False) -> np.ndarray:
         """Each corner's disk margin alpha (0 where the closed loop is unstable).
@@ -108,14 +113,11 @@ class CornerSet:
         k = _response(controller, np.exp(1j * self.omega * ts))[:, 0, :]
         loop = -(self.responses[:, :, 0] * k[None, :, 0] + self.responses[:, :, 1] * k[None, :, 1])
         alpha = 2.0 / np.max(np.abs(1 - loop) / np.abs(1 + loop), axis=1)
-        by_size = defaultdict(list)  # eigenvalues in batches of equal size
-        for i, system in enumerate(self.systems):
-            by_size[system.A.shape[0]].append(i)
-        for members in by_size.values():
+        for members in self.by_size.values():
             mats = np.array([closed_loop_matrix(self.systems[i], controller) for i in members])
             radius = np.max(np.abs(np.linalg.eigvals(mats)), axis=1)
             unstable = radius >= STABLE_RADIUS
-            alpha[np.array(members)[unstable]] = -UNSTABLE_SLOPE * (radius[unstable] - STABLE_RADIUS) if signed else 0.0
+            alpha[members[unstable]] = -UNSTABLE_SLOPE * (radius[unstable] - STABLE_RADIUS) if signed else 0.0
         return alpha
 
 
